@@ -1,0 +1,39 @@
+#![doc = include_str!("../README.md")]
+#![no_std]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+#![deny(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing,
+    clippy::std_instead_of_core,
+    clippy::alloc_instead_of_core
+)]
+
+mod contact;
+mod free_flight;
+mod impact;
+mod mat2;
+mod params;
+mod real;
+mod reference;
+mod state;
+
+pub use contact::{
+    ContactFault, ContactFlow, Fidelity, actuator_matrix, contact_design, contact_plant,
+    coulomb_direction, design_drift, inertia_matrix, inputs_from_virtual, virtual_inputs,
+};
+pub use free_flight::{free_flight_design, free_flight_plant, lateral_force};
+pub use impact::{
+    ImpactKind, ReboundMap, ReboundModel, Restitution, dock_reset, impact_guard, min_deformation,
+    pendulum_rate, rebound_reset, restitution,
+};
+pub use mat2::{Mat2, Vec2};
+pub use params::{ParamError, ParamErrorKind, Params, SETTLING_BAND, settling_time};
+pub use real::Real;
+pub use reference::{
+    ContactReference, ContactShape, FreeFlightReference, TimeLawSample, contact_reference,
+    free_flight_reference,
+};
+pub use state::{ArmAngle, ContactState, Disturbance, Input, State};

@@ -1,0 +1,186 @@
+//! State, input and disturbance types and the contact geometry (SPEC 1, 4).
+
+use crate::{Params, Real};
+
+/// Free-flight state `xi = (x, xdot, z, zdot, theta, thetadot)` of the centre of mass and pitch
+/// (SPEC 1). Inertial frame: `x` horizontal towards the wall, `z` up. Also used for its time
+/// derivative.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
+pub struct State<T> {
+    /// `x`, horizontal position of the centre of mass, m.
+    pub x: T,
+    /// `xdot`, horizontal speed, m/s.
+    pub xdot: T,
+    /// `z`, height of the centre of mass, m.
+    pub z: T,
+    /// `zdot`, vertical speed, m/s.
+    pub zdot: T,
+    /// `theta`, pitch, rad; positive tilts the thrust towards the wall.
+    pub theta: T,
+    /// `thetadot`, pitch rate, rad/s.
+    pub thetadot: T,
+}
+
+/// Generalised coordinates of the vertical-interaction mode (SPEC 4): the pitch and the height
+/// `beta` of the contact point `P_V1`, which touches the wall.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactState<T> {
+    /// `theta`, pitch, rad.
+    pub theta: T,
+    /// `thetadot`, pitch rate, rad/s.
+    pub thetadot: T,
+    /// `beta`, height of `P_V1`, m.
+    pub beta: T,
+    /// `betadot`, vertical speed of `P_V1` along the wall, m/s.
+    pub betadot: T,
+}
+
+/// Actuator inputs `u = (u_M, u_F)`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Input<T> {
+    /// `u_M`, propeller thrust along the body up axis, N, in `[thrust_min, thrust_max]`.
+    pub thrust: T,
+    /// `u_F`, flap angle of attack, rad, in `[-flap_max, flap_max]`.
+    pub flap: T,
+}
+
+/// Exogenous forces on the centre of mass (wind), inertial frame, N (SPEC 3: `d_x`, `d_z`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Disturbance<T> {
+    /// `d_x`, horizontal force, N.
+    pub x: T,
+    /// `d_z`, vertical force, N.
+    pub z: T,
+}
+
+/// `(sin, cos)` of `theta + gamma_M`, the arm from the centre of mass to `P_V1` (SPEC 1: `s`, `c`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArmAngle<T> {
+    /// `s = sin(theta + gamma_M)`.
+    pub sin: T,
+    /// `c = cos(theta + gamma_M)`.
+    pub cos: T,
+}
+
+impl<T: Real> ArmAngle<T> {
+    /// Evaluates `s` and `c` at a pitch angle.
+    #[inline]
+    #[must_use]
+    pub fn at(params: &Params<T>, theta: T) -> Self {
+        let (sin, cos) = (theta + params.arm_angle).sin_cos();
+        Self { sin, cos }
+    }
+}
+
+impl<T: Real> Input<T> {
+    /// Clamps both inputs into the box `U` of the paper (NaN goes to the lower limit).
+    #[inline]
+    #[must_use]
+    pub fn clamped(self, params: &Params<T>) -> Self {
+        Self {
+            thrust: self.thrust.clamp_to(params.thrust_min, params.thrust_max),
+            flap: self.flap.clamp_to(-params.flap_max, params.flap_max),
+        }
+    }
+
+    /// `true` when both inputs are finite and inside the box `U`.
+    #[must_use]
+    pub fn is_inside_box(&self, params: &Params<T>) -> bool {
+        self.thrust >= params.thrust_min
+            && self.thrust <= params.thrust_max
+            && self.flap >= -params.flap_max
+            && self.flap <= params.flap_max
+    }
+}
+
+impl<T: Real> State<T> {
+    /// `true` when every component is finite.
+    #[must_use]
+    pub fn is_finite(&self) -> bool {
+        self.x.is_finite()
+            && self.xdot.is_finite()
+            && self.z.is_finite()
+            && self.zdot.is_finite()
+            && self.theta.is_finite()
+            && self.thetadot.is_finite()
+    }
+
+    /// `alpha_V = x + l_V cos(theta + gamma_M)`, horizontal position of `P_V1`, m.
+    #[inline]
+    #[must_use]
+    pub fn contact_point_x(&self, params: &Params<T>) -> T {
+        self.x + params.arm_length * ArmAngle::at(params, self.theta).cos
+    }
+
+    /// `alpha_V_dot = xdot - l_V sin(theta + gamma_M) thetadot`, horizontal speed of `P_V1`, m/s.
+    #[inline]
+    #[must_use]
+    pub fn contact_point_x_rate(&self, params: &Params<T>) -> T {
+        self.xdot - params.arm_length * ArmAngle::at(params, self.theta).sin * self.thetadot
+    }
+
+    /// `beta = z - l_V sin(theta + gamma_M)`, height of `P_V1`, m.
+    #[inline]
+    #[must_use]
+    pub fn contact_point_z(&self, params: &Params<T>) -> T {
+        self.z - params.arm_length * ArmAngle::at(params, self.theta).sin
+    }
+
+    /// The VI coordinates of this state (SPEC 4): `beta = z - l_V s`,
+    /// `betadot = zdot - l_V c thetadot`. `x` and `xdot` are dropped: on the wall they follow
+    /// from the constraint.
+    #[must_use]
+    pub fn to_contact(&self, params: &Params<T>) -> ContactState<T> {
+        let arm = ArmAngle::at(params, self.theta);
+        ContactState {
+            theta: self.theta,
+            thetadot: self.thetadot,
+            beta: self.z - params.arm_length * arm.sin,
+            betadot: self.zdot - params.arm_length * arm.cos * self.thetadot,
+        }
+    }
+
+    /// Kinetic energy `M (xdot^2 + zdot^2) / 2 + J thetadot^2 / 2`, J.
+    #[must_use]
+    pub fn kinetic_energy(&self, params: &Params<T>) -> T {
+        T::HALF
+            * (params.mass * (self.xdot.squared() + self.zdot.squared())
+                + params.inertia * self.thetadot.squared())
+    }
+}
+
+impl<T: Real> ContactState<T> {
+    /// The free-flight state of a vehicle whose `P_V1` touches a wall at `wall` (SPEC 4):
+    /// `x = wall - l_V c`, `xdot = l_V s thetadot`, `z = beta + l_V s`,
+    /// `zdot = betadot + l_V c thetadot`.
+    #[must_use]
+    pub fn to_free_flight(&self, params: &Params<T>, wall: T) -> State<T> {
+        let arm = ArmAngle::at(params, self.theta);
+        let l = params.arm_length;
+        State {
+            x: wall - l * arm.cos,
+            xdot: l * arm.sin * self.thetadot,
+            z: self.beta + l * arm.sin,
+            zdot: self.betadot + l * arm.cos * self.thetadot,
+            theta: self.theta,
+            thetadot: self.thetadot,
+        }
+    }
+
+    /// `true` when every component is finite.
+    #[must_use]
+    pub fn is_finite(&self) -> bool {
+        self.theta.is_finite()
+            && self.thetadot.is_finite()
+            && self.beta.is_finite()
+            && self.betadot.is_finite()
+    }
+
+    /// `true` while `-gamma_M < theta < gamma_F`, where `G(theta)` is invertible (5).
+    #[must_use]
+    pub fn geometry_valid(&self, params: &Params<T>) -> bool {
+        self.theta > -params.arm_angle && self.theta < params.flap_arm_angle
+    }
+}

@@ -1,0 +1,27 @@
+//! Links the model and the controller into a freestanding library. See `Cargo.toml`.
+#![no_std]
+
+// Link both crates even where no item of theirs is used yet.
+extern crate dfmav_control;
+extern crate dfmav_model;
+
+use core::panic::PanicInfo;
+
+use dfmav_model::{Params, TimeLawSample, free_flight_reference};
+
+#[panic_handler]
+fn panic(_info: &PanicInfo<'_>) -> ! {
+    loop {}
+}
+
+/// Forces code generation of the f32 model path, as firmware would use it.
+#[unsafe(no_mangle)]
+pub extern "C" fn dfmav_hover_thrust_f32(height: f32) -> f32 {
+    let params = Params::<f32>::paper();
+    free_flight_reference(
+        &params,
+        &TimeLawSample::constant(0.0),
+        &TimeLawSample::constant(height),
+    )
+    .map_or(0.0, |reference| reference.input.thrust)
+}

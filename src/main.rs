@@ -1,0 +1,2 @@
+//! The `dfmav` command-line interface.
+fn main() {}
