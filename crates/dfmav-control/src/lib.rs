@@ -2,3 +2,34 @@
 #![no_std]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
+#![deny(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing,
+    clippy::std_instead_of_core,
+    clippy::alloc_instead_of_core
+)]
+
+mod computer;
+mod fault;
+mod ff;
+mod paper_plan;
+mod plan;
+pub mod supervisor;
+mod time_law;
+mod vi;
+
+pub use computer::{
+    ActuatorCommand, Config, ConfigError, FlightComputer, MeasurementLimits, Mode, SensorFrame,
+    Telemetry,
+};
+pub use fault::{FaultFlags, FaultKind};
+pub use ff::{FreeFlightGains, FreeFlightOutput, free_flight_control, saturation};
+pub use paper_plan::{PAPER_PHASES, PAPER_PLAN_F32, PAPER_PLAN_F64, PaperPlan, phase};
+pub use plan::{
+    MAX_TRIGGERS, Next, Phase, PhaseId, Plan, PlanError, PlanErrorKind, Shape, Source, Trigger,
+};
+pub use supervisor::Supervisor;
+pub use time_law::{Primitive, TimeLaw};
+pub use vi::{ContactGains, ContactOutput, contact_control};

@@ -113,8 +113,21 @@ pub fn virtual_inputs<T: Real>(params: &Params<T>, theta: T, input: Input<T>) ->
     inertia_matrix(params, arm, T::ZERO).try_solve(forces)
 }
 
-/// The actuator inputs that produce given virtual inputs, `(u_M, u_M u_F) = G^-1 L (F_1, F_2)`
-/// (10). `None` if `G` is singular or the thrust would not be positive.
+/// `(u_M, u_M u_F) = G^-1(theta) L(theta) (F_1, F_2)` (10): thrust and thrust-times-flap that
+/// produce given virtual inputs. `None` if `G` is singular.
+#[must_use]
+pub fn thrust_and_lift_from_virtual<T: Real>(
+    params: &Params<T>,
+    theta: T,
+    arm: ArmAngle<T>,
+    virtual_input: Vec2<T>,
+) -> Option<Vec2<T>> {
+    let forces = inertia_matrix(params, arm, T::ZERO) * virtual_input;
+    actuator_matrix(params, theta).try_solve(forces)
+}
+
+/// The actuator inputs that produce given virtual inputs (10). `None` if `G` is singular or the
+/// thrust would not be positive (then `u_F` is undefined).
 #[must_use]
 pub fn inputs_from_virtual<T: Real>(
     params: &Params<T>,
@@ -122,8 +135,7 @@ pub fn inputs_from_virtual<T: Real>(
     arm: ArmAngle<T>,
     virtual_input: Vec2<T>,
 ) -> Option<Input<T>> {
-    let forces = inertia_matrix(params, arm, T::ZERO) * virtual_input;
-    let thrust_and_lift = actuator_matrix(params, theta).try_solve(forces)?;
+    let thrust_and_lift = thrust_and_lift_from_virtual(params, theta, arm, virtual_input)?;
     if thrust_and_lift.x <= T::EPSILON || !thrust_and_lift.y.is_finite() {
         return None;
     }

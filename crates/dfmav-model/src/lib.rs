@@ -22,7 +22,8 @@ mod state;
 
 pub use contact::{
     ContactFault, ContactFlow, Fidelity, actuator_matrix, contact_design, contact_plant,
-    coulomb_direction, design_drift, inertia_matrix, inputs_from_virtual, virtual_inputs,
+    coulomb_direction, design_drift, inertia_matrix, inputs_from_virtual,
+    thrust_and_lift_from_virtual, virtual_inputs,
 };
 pub use free_flight::{free_flight_design, free_flight_plant, lateral_force};
 pub use impact::{

@@ -1,0 +1,495 @@
+//! The flight computer: one owned state, one `tick(sensors) -> command` entry point at a fixed
+//! period, and an off-grid evaluation for the contact-sensor interrupt (SPEC 7).
+
+use core::fmt;
+
+use dfmav_model::{
+    ContactShape, ContactState, Input, ParamError, Params, Real, State, TimeLawSample,
+    contact_reference, free_flight_reference, lateral_force,
+};
+
+use crate::{
+    ContactGains, FaultFlags, FaultKind, FreeFlightGains, PhaseId, Plan, PlanError, Shape,
+    Supervisor, contact_control, free_flight_control, supervisor::Events,
+};
+
+/// The actuator command `(u_M, u_F)`, always finite and inside the input box.
+pub type ActuatorCommand<T> = Input<T>;
+
+/// What the sensors give the flight computer at one evaluation (SPEC 7).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SensorFrame<T> {
+    /// The controller's clock, ns. Ticks are expected at `first + k * period`.
+    pub time_nanos: i64,
+    /// The measured free-flight state `(x, xdot, z, zdot, theta, thetadot)`.
+    pub state: State<T>,
+    /// The contact sensor at `P_V1`: in contact now.
+    pub contact: bool,
+    /// The latched impact counter: impacts since power-up, wrapping. The flight computer
+    /// differences it, so a rebound that starts and ends between two ticks is still seen.
+    pub impact_count: u32,
+}
+
+/// The flight mode, chosen by the contact sensor.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Mode {
+    /// Free flight.
+    #[default]
+    FreeFlight,
+    /// Vertical interaction: `P_V1` on the wall.
+    Contact,
+}
+
+impl Mode {
+    /// `"FF"` or `"VI"`, the paper's names.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::FreeFlight => "FF",
+            Self::Contact => "VI",
+        }
+    }
+}
+
+/// Plausibility limits of the measured state; anything outside is an invalid measurement.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeasurementLimits<T> {
+    /// Largest `|x|`, `|z|`, m. Default 1000.
+    pub position: T,
+    /// Largest `|xdot|`, `|zdot|`, m/s. Default 50.
+    pub speed: T,
+    /// Largest `|theta|`, rad. Default pi/2 (the FF law needs `cos(theta) > 0`).
+    pub pitch: T,
+    /// Largest `|thetadot|`, rad/s. Default 50.
+    pub pitch_rate: T,
+}
+
+impl<T: Real> Default for MeasurementLimits<T> {
+    fn default() -> Self {
+        Self {
+            position: T::lit(1000.0),
+            speed: T::lit(50.0),
+            pitch: T::HALF * T::PI,
+            pitch_rate: T::lit(50.0),
+        }
+    }
+}
+
+impl<T: Real> MeasurementLimits<T> {
+    /// `true` when the state is finite and inside the limits.
+    #[must_use]
+    pub fn accepts(&self, state: &State<T>) -> bool {
+        // Comparisons with NaN are false, so non-finite values fail here too.
+        state.x.abs() <= self.position
+            && state.z.abs() <= self.position
+            && state.xdot.abs() <= self.speed
+            && state.zdot.abs() <= self.speed
+            && state.theta.abs() < self.pitch
+            && state.thetadot.abs() <= self.pitch_rate
+    }
+}
+
+/// Everything the flight computer is built from.
+#[derive(Clone, Copy, Debug)]
+pub struct Config<T, const N: usize> {
+    /// Vehicle parameters (the controller reads only the nominal ones).
+    pub params: Params<T>,
+    /// FF controller gains.
+    pub free_flight: FreeFlightGains<T>,
+    /// VI controller gains.
+    pub contact: ContactGains<T>,
+    /// The plan.
+    pub plan: Plan<T, N>,
+    /// The tick period, ns, > 0.
+    pub period_nanos: i64,
+    /// Plausibility limits of measurements.
+    pub limits: MeasurementLimits<T>,
+}
+
+/// Why a [`Config`] was rejected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// A vehicle parameter.
+    Params(ParamError),
+    /// The plan.
+    Plan(PlanError),
+    /// A gain (named) is not finite and positive.
+    Gain(&'static str),
+    /// The tick period is not positive.
+    Period,
+    /// A measurement limit is not finite and positive.
+    Limits,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Params(e) => write!(f, "vehicle parameters: {e}"),
+            Self::Plan(e) => write!(f, "plan: {e}"),
+            Self::Gain(which) => write!(f, "{which} gains must be finite and positive"),
+            Self::Period => f.write_str("the tick period must be positive"),
+            Self::Limits => f.write_str("measurement limits must be finite and positive"),
+        }
+    }
+}
+
+/// What happened in the last evaluation, for whoever embeds the controller to log.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Telemetry<T> {
+    /// The evaluation's time, ns.
+    pub time_nanos: i64,
+    /// Periodic ticks so far.
+    pub ticks: u64,
+    /// `true` for an off-grid evaluation at a contact-sensor edge.
+    pub interrupt: bool,
+    /// The mode the contact sensor selected.
+    pub mode: Mode,
+    /// The current phase.
+    pub phase: PhaseId,
+    /// When the phase started, ns.
+    pub phase_entered_nanos: i64,
+    /// The time law `q` at this evaluation.
+    pub law: TimeLawSample<T>,
+    /// The state reference `xi*` in free-flight coordinates (a VI reference is mapped through
+    /// the nominal wall position).
+    pub reference: State<T>,
+    /// The VI reference `(theta*, theta*', beta*, beta*')` (zero in FF).
+    pub contact_reference: ContactState<T>,
+    /// The input reference `u*`.
+    pub reference_input: Input<T>,
+    /// FF tracking errors `xi - xi*` (zero in VI).
+    pub error: State<T>,
+    /// VI tracking errors (zero in FF).
+    pub contact_error: ContactState<T>,
+    /// The command sent.
+    pub command: Input<T>,
+    /// `F_X` of the command at the measured pitch, N.
+    pub lateral_force: T,
+    /// `true` when the safe fallback command was sent.
+    pub safe_command: bool,
+    /// Every fault raised so far.
+    pub faults: FaultFlags,
+    /// The fault raised in this evaluation, if any.
+    pub new_fault: Option<FaultKind>,
+    /// Impacts counted in this evaluation.
+    pub impacts: u32,
+    /// A rebound was detected.
+    pub rebound: bool,
+    /// Phase changes in this evaluation.
+    pub transitions: u8,
+}
+
+/// The flight computer: supervisor, controllers and their state, with a fixed tick period.
+///
+/// # Example
+/// ```
+/// use dfmav_control::{Config, FlightComputer, PAPER_PLAN_F32, SensorFrame};
+/// use dfmav_model::State;
+/// let config = Config::standard(PAPER_PLAN_F32, 1_000_000);
+/// let mut computer = FlightComputer::new(config).unwrap();
+/// let frame = SensorFrame {
+///     time_nanos: 0,
+///     state: State { x: 0.1, z: 2.8, ..State::default() },
+///     contact: false,
+///     impact_count: 0,
+/// };
+/// let command = computer.tick(&frame);
+/// assert!(command.thrust > 14.0 && command.thrust.is_finite());
+/// ```
+#[derive(Clone, Copy, Debug)]
+pub struct FlightComputer<T, const N: usize> {
+    params: Params<T>,
+    free_flight: FreeFlightGains<T>,
+    contact: ContactGains<T>,
+    limits: MeasurementLimits<T>,
+    period_nanos: i64,
+    supervisor: Supervisor<T, N>,
+    next_tick_nanos: Option<i64>,
+    last_time_nanos: Option<i64>,
+    ticks: u64,
+    telemetry: Telemetry<T>,
+}
+
+impl<T: Real, const N: usize> Config<T, N> {
+    /// The paper's parameters, the standard gains and limits, and the given plan and period.
+    #[must_use]
+    pub fn standard(plan: Plan<T, N>, period_nanos: i64) -> Self {
+        Self {
+            params: Params::paper(),
+            free_flight: FreeFlightGains::standard(),
+            contact: ContactGains::standard(),
+            plan,
+            period_nanos,
+            limits: MeasurementLimits::default(),
+        }
+    }
+
+    /// Checks every part of the configuration.
+    ///
+    /// # Errors
+    /// The first problem found.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.params.validate().map_err(ConfigError::Params)?;
+        self.plan.validate().map_err(ConfigError::Plan)?;
+        if !self.free_flight.is_valid() {
+            return Err(ConfigError::Gain("free-flight"));
+        }
+        if !self.contact.is_valid() {
+            return Err(ConfigError::Gain("contact"));
+        }
+        if self.period_nanos <= 0 {
+            return Err(ConfigError::Period);
+        }
+        let l = &self.limits;
+        let ok = [l.position, l.speed, l.pitch, l.pitch_rate]
+            .into_iter()
+            .all(|v| v.is_finite() && v > T::ZERO);
+        if !ok {
+            return Err(ConfigError::Limits);
+        }
+        Ok(())
+    }
+}
+
+/// The result of evaluating the laws for one frame.
+struct Evaluation<T> {
+    command: Input<T>,
+    reference: State<T>,
+    contact_reference: ContactState<T>,
+    reference_input: Input<T>,
+    error: State<T>,
+    contact_error: ContactState<T>,
+}
+
+impl<T: Real, const N: usize> FlightComputer<T, N> {
+    /// Builds a flight computer.
+    ///
+    /// # Errors
+    /// The configuration's first problem ([`Config::validate`]).
+    pub fn new(config: Config<T, N>) -> Result<Self, ConfigError> {
+        config.validate()?;
+        Ok(Self {
+            params: config.params,
+            free_flight: config.free_flight,
+            contact: config.contact,
+            limits: config.limits,
+            period_nanos: config.period_nanos,
+            supervisor: Supervisor::new(config.plan),
+            next_tick_nanos: None,
+            last_time_nanos: None,
+            ticks: 0,
+            telemetry: Telemetry::default(),
+        })
+    }
+
+    /// The tick period, ns.
+    #[must_use]
+    pub fn period_nanos(&self) -> i64 {
+        self.period_nanos
+    }
+
+    /// The vehicle parameters the computer was built with.
+    #[must_use]
+    pub fn params(&self) -> &Params<T> {
+        &self.params
+    }
+
+    /// The supervisor (phase, faults, plan).
+    #[must_use]
+    pub fn supervisor(&self) -> &Supervisor<T, N> {
+        &self.supervisor
+    }
+
+    /// What happened in the last evaluation.
+    #[must_use]
+    pub fn telemetry(&self) -> &Telemetry<T> {
+        &self.telemetry
+    }
+
+    /// The periodic evaluation. Call it at `first + k * period`; a tick off that grid still
+    /// runs but latches [`FaultKind::Timing`].
+    pub fn tick(&mut self, sensors: &SensorFrame<T>) -> ActuatorCommand<T> {
+        if let Some(expected) = self.next_tick_nanos {
+            if sensors.time_nanos != expected {
+                self.supervisor.flag(FaultKind::Timing);
+            }
+        }
+        self.next_tick_nanos = Some(sensors.time_nanos.saturating_add(self.period_nanos));
+        self.ticks = self.ticks.saturating_add(1);
+        self.evaluate(sensors, false)
+    }
+
+    /// An extra evaluation off the tick grid, at a contact-sensor edge (SPEC 7). It uses the
+    /// same laws and supervisor but leaves the periodic schedule untouched.
+    pub fn interrupt(&mut self, sensors: &SensorFrame<T>) -> ActuatorCommand<T> {
+        self.evaluate(sensors, true)
+    }
+
+    /// The command when nothing better can be computed: hover thrust, flap neutral.
+    #[must_use]
+    pub fn safe_command(&self) -> ActuatorCommand<T> {
+        Input {
+            thrust: self.params.hover_thrust(),
+            flap: T::ZERO,
+        }
+        .clamped(&self.params)
+    }
+
+    fn evaluate(&mut self, sensors: &SensorFrame<T>, interrupt: bool) -> ActuatorCommand<T> {
+        let now = sensors.time_nanos;
+        if self.last_time_nanos.is_some_and(|last| now < last) {
+            self.supervisor.flag(FaultKind::Timing);
+        }
+        self.last_time_nanos = Some(now);
+        let valid = self.limits.accepts(&sensors.state);
+        let state = valid.then_some(&sensors.state);
+        let mut events = self.supervisor.step(
+            &self.params,
+            now,
+            state,
+            sensors.contact,
+            sensors.impact_count,
+        );
+        let mode = if sensors.contact {
+            Mode::Contact
+        } else {
+            Mode::FreeFlight
+        };
+        let mut evaluation = None;
+        if valid {
+            // At most two attempts: the phase's law, then (after a fault) the safe phase's.
+            for _ in 0..2 {
+                match self.laws(&sensors.state, mode, now) {
+                    Ok(found) => {
+                        evaluation = Some(found);
+                        break;
+                    }
+                    Err(kind) => {
+                        let fault_events = self.supervisor.fault(
+                            kind,
+                            &self.params,
+                            now,
+                            &sensors.state,
+                            sensors.contact,
+                        );
+                        merge(&mut events, fault_events);
+                        if fault_events.transitions == 0 {
+                            break;
+                        }
+                    }
+                }
+            }
+        }
+        let safe = evaluation.is_none();
+        let evaluation = evaluation.unwrap_or_else(|| Evaluation {
+            command: self.safe_command(),
+            reference: State::default(),
+            contact_reference: ContactState::default(),
+            reference_input: Input::default(),
+            error: State::default(),
+            contact_error: ContactState::default(),
+        });
+        let command = if evaluation.command.is_inside_box(&self.params)
+            && evaluation.command.thrust.is_finite()
+            && evaluation.command.flap.is_finite()
+        {
+            evaluation.command
+        } else {
+            self.safe_command()
+        };
+        let lateral = if valid {
+            lateral_force(&self.params, sensors.state.theta, command)
+        } else {
+            T::ZERO
+        };
+        self.telemetry = Telemetry {
+            time_nanos: now,
+            ticks: self.ticks,
+            interrupt,
+            mode,
+            phase: self.supervisor.phase(),
+            phase_entered_nanos: self.supervisor.entered_nanos(),
+            law: self.supervisor.sample(now),
+            reference: evaluation.reference,
+            contact_reference: evaluation.contact_reference,
+            reference_input: evaluation.reference_input,
+            error: evaluation.error,
+            contact_error: evaluation.contact_error,
+            command,
+            lateral_force: lateral,
+            safe_command: safe,
+            faults: self.supervisor.faults(),
+            new_fault: events.fault,
+            impacts: events.impacts,
+            rebound: events.rebound,
+            transitions: events.transitions,
+        };
+        command
+    }
+
+    /// Reference and control law for the current phase and mode. When the phase's shape does
+    /// not match the mode (a chain of transitions longer than the per-tick bound), the vehicle
+    /// holds where it is in the mode it is in.
+    fn laws(&self, state: &State<T>, mode: Mode, now: i64) -> Result<Evaluation<T>, FaultKind> {
+        let params = &self.params;
+        let law = self.supervisor.sample(now);
+        let constant = self.supervisor.constant();
+        match (mode, self.supervisor.shape()) {
+            (Mode::FreeFlight, shape) => {
+                let (x, z) = match shape {
+                    Shape::Lateral { .. } => (law, TimeLawSample::constant(constant)),
+                    _ => (
+                        TimeLawSample::constant(state.x),
+                        TimeLawSample::constant(state.z),
+                    ),
+                };
+                let reference = free_flight_reference(params, &x, &z).ok_or(FaultKind::Singular)?;
+                let output = free_flight_control(params, &self.free_flight, &reference, state);
+                Ok(Evaluation {
+                    command: output.command,
+                    reference: reference.state,
+                    contact_reference: ContactState::default(),
+                    reference_input: reference.input,
+                    error: output.error,
+                    contact_error: ContactState::default(),
+                })
+            }
+            (Mode::Contact, shape) => {
+                let measured = state.to_contact(params);
+                if !self.contact.pitch_allowed(params, measured.theta) {
+                    return Err(FaultKind::GeometryLimit);
+                }
+                let (contact_shape, law) = match shape {
+                    Shape::Slide { .. } => (ContactShape::Slide { pitch: constant }, law),
+                    Shape::Rotate { .. } => (ContactShape::Rotate { height: constant }, law),
+                    Shape::Lateral { .. } => (
+                        ContactShape::Slide {
+                            pitch: measured.theta,
+                        },
+                        TimeLawSample::constant(measured.beta),
+                    ),
+                };
+                let reference =
+                    contact_reference(params, contact_shape, &law).ok_or(FaultKind::Singular)?;
+                let output = contact_control(params, &self.contact, &reference, &measured)
+                    .ok_or(FaultKind::Singular)?;
+                Ok(Evaluation {
+                    command: output.command,
+                    reference: reference.state.to_free_flight(params, params.wall_nominal),
+                    contact_reference: reference.state,
+                    reference_input: reference.input,
+                    error: State::default(),
+                    contact_error: output.error,
+                })
+            }
+        }
+    }
+}
+
+fn merge(events: &mut Events, more: Events) {
+    events.transitions = events.transitions.saturating_add(more.transitions);
+    if more.fault.is_some() {
+        events.fault = more.fault;
+    }
+}

@@ -1,0 +1,357 @@
+//! The supervisor (SPEC 9): runs a [`Plan`], reads contact events, switches phases and
+//! (re)starts the time law.
+
+use dfmav_model::{Params, Real, State, TimeLawSample};
+
+use crate::{FaultFlags, FaultKind, Next, Phase, PhaseId, Plan, Shape, Source, TimeLaw, Trigger};
+
+/// The most phase changes in one evaluation. A plan whose new phase's trigger holds at once
+/// chains; the bound keeps the work per tick fixed whatever the plan says.
+pub const MAX_TRANSITIONS_PER_TICK: usize = 4;
+
+/// What the supervisor saw and did in one evaluation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Events {
+    /// Impacts counted since the previous evaluation.
+    pub impacts: u32,
+    /// A rebound was detected (impacts counted, no contact).
+    pub rebound: bool,
+    /// The contact sensor switched on.
+    pub contact_made: bool,
+    /// The contact sensor switched off.
+    pub contact_lost: bool,
+    /// Phase changes in this evaluation.
+    pub transitions: u8,
+    /// A fault was raised in this evaluation.
+    pub fault: Option<FaultKind>,
+}
+
+/// The supervisor's state: the plan, the current phase and its time law.
+#[derive(Clone, Copy, Debug)]
+pub struct Supervisor<T, const N: usize> {
+    plan: Plan<T, N>,
+    phase: PhaseId,
+    shape: Shape<T>,
+    entered_nanos: i64,
+    law: TimeLaw<T>,
+    /// The constant part of the shape: `z*` (lateral), `theta_c` (slide) or `beta_c` (rotate).
+    constant: T,
+    /// The phase must still be entered from a valid measurement.
+    pending_entry: bool,
+    started: bool,
+    last_impact_count: u32,
+    previous_contact: bool,
+    rebounds_in_a_row: u8,
+    faults: FaultFlags,
+    active_fault: Option<FaultKind>,
+}
+
+/// The measured quantities the supervisor reads, in the coordinates of each shape.
+#[derive(Clone, Copy, Debug)]
+struct Measured<T> {
+    x: T,
+    xdot: T,
+    z: T,
+    theta: T,
+    thetadot: T,
+    beta: T,
+    betadot: T,
+}
+
+impl<T: Real> Measured<T> {
+    fn of(params: &Params<T>, state: &State<T>) -> Self {
+        let contact = state.to_contact(params);
+        Self {
+            x: state.x,
+            xdot: state.xdot,
+            z: state.z,
+            theta: state.theta,
+            thetadot: state.thetadot,
+            beta: contact.beta,
+            betadot: contact.betadot,
+        }
+    }
+
+    /// `(rho, rho', constant)` of a shape, measured.
+    fn for_shape(&self, shape: &Shape<T>) -> (T, T, T) {
+        match shape {
+            Shape::Lateral { .. } => (self.x, self.xdot, self.z),
+            Shape::Slide { .. } => (self.beta, self.betadot, self.theta),
+            Shape::Rotate { .. } => (self.theta, self.thetadot, self.beta),
+        }
+    }
+}
+
+impl<T: Real, const N: usize> Supervisor<T, N> {
+    /// A supervisor at the start of a (validated) plan; the start phase is entered at the first
+    /// evaluation.
+    #[must_use]
+    pub fn new(plan: Plan<T, N>) -> Self {
+        let start = plan.start;
+        let shape = plan.phase(start).map_or(
+            Shape::Lateral {
+                height: Source::Measured,
+            },
+            |p| p.shape,
+        );
+        Self {
+            plan,
+            phase: start,
+            shape,
+            entered_nanos: 0,
+            law: TimeLaw::at_rest(0, T::ZERO),
+            constant: T::ZERO,
+            pending_entry: true,
+            started: false,
+            last_impact_count: 0,
+            previous_contact: false,
+            rebounds_in_a_row: 0,
+            faults: FaultFlags::NONE,
+            active_fault: None,
+        }
+    }
+
+    /// The plan.
+    #[must_use]
+    pub fn plan(&self) -> &Plan<T, N> {
+        &self.plan
+    }
+
+    /// The current phase.
+    #[must_use]
+    pub fn phase(&self) -> PhaseId {
+        self.phase
+    }
+
+    /// The current phase's reference shape.
+    #[must_use]
+    pub fn shape(&self) -> Shape<T> {
+        self.shape
+    }
+
+    /// When the current phase started, ns.
+    #[must_use]
+    pub fn entered_nanos(&self) -> i64 {
+        self.entered_nanos
+    }
+
+    /// The constant part of the current shape (`z*`, `theta_c` or `beta_c`).
+    #[must_use]
+    pub fn constant(&self) -> T {
+        self.constant
+    }
+
+    /// Every fault raised so far.
+    #[must_use]
+    pub fn faults(&self) -> FaultFlags {
+        self.faults
+    }
+
+    /// The most recent fault that sent the supervisor to a safe phase.
+    #[must_use]
+    pub fn active_fault(&self) -> Option<FaultKind> {
+        self.active_fault
+    }
+
+    /// Rebounds since the last docking.
+    #[must_use]
+    pub fn rebounds_in_a_row(&self) -> u8 {
+        self.rebounds_in_a_row
+    }
+
+    /// The time law sampled at `now_nanos`.
+    #[must_use]
+    pub fn sample(&self, now_nanos: i64) -> TimeLawSample<T> {
+        self.law.sample(now_nanos)
+    }
+
+    /// Latches a fault flag without a phase change (e.g. timing).
+    pub fn flag(&mut self, kind: FaultKind) {
+        self.faults.insert(kind);
+    }
+
+    /// One evaluation: reads the contact sensor and the impact counter, fires at most
+    /// [`MAX_TRANSITIONS_PER_TICK`] phase changes. `state` is `None` when the measurement is
+    /// invalid: then a fault sends the supervisor to its safe phase, whose entry waits for the
+    /// next valid measurement.
+    pub fn step(
+        &mut self,
+        params: &Params<T>,
+        now_nanos: i64,
+        state: Option<&State<T>>,
+        contact: bool,
+        impact_count: u32,
+    ) -> Events {
+        let impacts = if self.started {
+            impact_count.wrapping_sub(self.last_impact_count)
+        } else {
+            0
+        };
+        self.last_impact_count = impact_count;
+        let contact_made = contact && !self.previous_contact && self.started;
+        let contact_lost = !contact && self.previous_contact;
+        self.previous_contact = contact;
+        self.started = true;
+        let mut events = Events {
+            impacts,
+            rebound: impacts > 0 && !contact,
+            contact_made,
+            contact_lost,
+            transitions: 0,
+            fault: None,
+        };
+
+        let Some(state) = state else {
+            self.raise(FaultKind::InvalidMeasurement, contact, &mut events);
+            self.pending_entry = true;
+            return events;
+        };
+        let measured = Measured::of(params, state);
+        if self.pending_entry {
+            self.enter(self.phase, now_nanos, &measured);
+        }
+
+        let mut rebound = events.rebound;
+        let mut docked = contact_made;
+        if rebound {
+            self.rebounds_in_a_row = self.rebounds_in_a_row.saturating_add(1);
+        }
+        if docked {
+            self.rebounds_in_a_row = 0;
+        }
+        for _ in 0..MAX_TRANSITIONS_PER_TICK {
+            let Some(next) = self.decide(params, now_nanos, contact, docked, rebound) else {
+                break;
+            };
+            // Events are consumed by the first transition they cause.
+            rebound = false;
+            docked = false;
+            events.transitions = events.transitions.saturating_add(1);
+            match next {
+                Next::Phase(id) => self.enter(id, now_nanos, &measured),
+                Next::Fault(kind) => {
+                    self.raise(kind, contact, &mut events);
+                    self.enter(self.phase, now_nanos, &measured);
+                }
+            }
+        }
+        events
+    }
+
+    /// Raises a fault from outside the plan (the control law could not be evaluated) and moves
+    /// to the safe phase, unless already in it.
+    pub fn fault(
+        &mut self,
+        kind: FaultKind,
+        params: &Params<T>,
+        now_nanos: i64,
+        state: &State<T>,
+        contact: bool,
+    ) -> Events {
+        let mut events = Events::default();
+        let safe = self.safe_phase(contact);
+        self.faults.insert(kind);
+        if self.phase == safe && self.active_fault == Some(kind) {
+            return events;
+        }
+        self.raise(kind, contact, &mut events);
+        self.enter(self.phase, now_nanos, &Measured::of(params, state));
+        events.transitions = 1;
+        events
+    }
+
+    fn safe_phase(&self, contact: bool) -> PhaseId {
+        if contact {
+            self.plan.safe_contact
+        } else {
+            self.plan.safe_free_flight
+        }
+    }
+
+    fn raise(&mut self, kind: FaultKind, contact: bool, events: &mut Events) {
+        self.faults.insert(kind);
+        self.active_fault = Some(kind);
+        events.fault = Some(kind);
+        self.phase = self.safe_phase(contact);
+    }
+
+    fn current(&self) -> Option<&Phase<T>> {
+        self.plan.phase(self.phase)
+    }
+
+    fn decide(
+        &self,
+        params: &Params<T>,
+        now_nanos: i64,
+        contact: bool,
+        docked: bool,
+        rebound: bool,
+    ) -> Option<Next> {
+        let phase = self.current()?;
+        let listed = |wanted: Trigger<T>| {
+            phase
+                .triggers
+                .iter()
+                .flatten()
+                .find(|(trigger, _)| *trigger == wanted)
+                .map(|(_, next)| *next)
+        };
+        if rebound {
+            if self.rebounds_in_a_row >= self.plan.max_rebounds {
+                return Some(Next::Fault(FaultKind::RepeatedRebounds));
+            }
+            return Some(listed(Trigger::Rebound).unwrap_or(Next::Phase(self.plan.recovery)));
+        }
+        let in_phase = now_nanos.saturating_sub(self.entered_nanos);
+        let sample = self.law.sample(now_nanos);
+        for (trigger, next) in phase.triggers.iter().flatten() {
+            let fires = match *trigger {
+                Trigger::Elapsed(duration) => in_phase >= duration,
+                Trigger::AtTime(at) => now_nanos >= at && in_phase >= self.plan.min_dwell_nanos,
+                Trigger::ContactMade => contact,
+                Trigger::Docked => docked,
+                Trigger::Rebound => false,
+                Trigger::ContactLost => !contact,
+                Trigger::WallDistanceBelow(distance) => {
+                    params.wall_nominal - sample.value <= distance
+                }
+                Trigger::ValueBelow(value) => sample.value <= value,
+                Trigger::ValueAbove(value) => sample.value >= value,
+            };
+            if fires {
+                return Some(*next);
+            }
+        }
+        match (phase.shape.in_contact(), contact) {
+            (true, false) => Some(Next::Fault(FaultKind::ContactLost)),
+            (false, true) => Some(Next::Fault(FaultKind::UnplannedContact)),
+            _ => None,
+        }
+    }
+
+    fn enter(&mut self, id: PhaseId, now_nanos: i64, measured: &Measured<T>) {
+        let Some(phase) = self.plan.phase(id).copied() else {
+            return;
+        };
+        let keep = !self.pending_entry && phase.shape.same_kind(&self.shape);
+        let previous = self.law.sample(now_nanos);
+        let (value_measured, rate_measured, constant_measured) = measured.for_shape(&phase.shape);
+        let resolve = |source: Source<T>, kept: T, measured: T| match source {
+            Source::Keep if keep => kept,
+            Source::Keep | Source::Measured => measured,
+            Source::Given(value) => value,
+        };
+        let constant_source = match phase.shape {
+            Shape::Lateral { height } | Shape::Rotate { height } => height,
+            Shape::Slide { pitch } => pitch,
+        };
+        let value = resolve(phase.value, previous.value, value_measured);
+        let rate = resolve(phase.rate, previous.rate, rate_measured);
+        self.constant = resolve(constant_source, self.constant, constant_measured);
+        self.law = TimeLaw::start(now_nanos, value, rate, phase.law);
+        self.phase = id;
+        self.shape = phase.shape;
+        self.entered_nanos = now_nanos;
+        self.pending_entry = false;
+    }
+}
