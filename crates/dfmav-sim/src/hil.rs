@@ -1,0 +1,281 @@
+//! What sits between the plant and the controller (SPEC 7): sensors, actuators, wind.
+
+use std::collections::VecDeque;
+
+use dfmav_model::{Disturbance, Input, Params, State};
+use serde::{Deserialize, Serialize};
+
+use crate::rng::Rng;
+
+/// Per-component settings for the six measured states `(x, xdot, z, zdot, theta, thetadot)`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PerState {
+    /// For `x`, m (or m/s, rad... per the quantity).
+    pub x: f64,
+    /// For `xdot`.
+    pub xdot: f64,
+    /// For `z`.
+    pub z: f64,
+    /// For `zdot`.
+    pub zdot: f64,
+    /// For `theta`.
+    pub theta: f64,
+    /// For `thetadot`.
+    pub thetadot: f64,
+}
+
+impl PerState {
+    fn values(&self) -> [f64; 6] {
+        [
+            self.x,
+            self.xdot,
+            self.z,
+            self.zdot,
+            self.theta,
+            self.thetadot,
+        ]
+    }
+}
+
+/// Sensor settings. Ideal by default.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensorSettings {
+    /// Standard deviation of white Gaussian noise per component (units of the component).
+    pub noise: PerState,
+    /// Constant bias per component.
+    pub bias: PerState,
+    /// Quantisation step per component (0 = none).
+    pub quantization: PerState,
+    /// The measured state is this many controller ticks old (the contact sensor and the impact
+    /// counter are not delayed: they are switches).
+    pub latency_ticks: u32,
+}
+
+fn to_array(s: &State<f64>) -> [f64; 6] {
+    [s.x, s.xdot, s.z, s.zdot, s.theta, s.thetadot]
+}
+
+fn from_array(a: [f64; 6]) -> State<f64> {
+    let [x, xdot, z, zdot, theta, thetadot] = a;
+    State {
+        x,
+        xdot,
+        z,
+        zdot,
+        theta,
+        thetadot,
+    }
+}
+
+/// The sensors: delay line, bias, noise, quantisation.
+#[derive(Clone, Debug)]
+pub struct Sensors {
+    settings: SensorSettings,
+    history: VecDeque<State<f64>>,
+    rng: Rng,
+}
+
+impl Sensors {
+    /// Sensors with a seeded noise generator.
+    #[must_use]
+    pub fn new(settings: SensorSettings, seed: u64) -> Self {
+        Self {
+            settings,
+            history: VecDeque::with_capacity(settings.latency_ticks as usize + 1),
+            rng: Rng::new(seed),
+        }
+    }
+
+    /// Records the true state at a controller tick (feeds the delay line).
+    pub fn record_tick(&mut self, truth: &State<f64>) {
+        self.history.push_back(*truth);
+        while self.history.len() > self.settings.latency_ticks as usize + 1 {
+            self.history.pop_front();
+        }
+    }
+
+    /// The measurement: the delayed true state (or `now` when there is no history yet or no
+    /// latency) with bias, noise and quantisation.
+    pub fn measure(&mut self, now: &State<f64>) -> State<f64> {
+        let source = if self.settings.latency_ticks == 0 {
+            *now
+        } else {
+            self.history.front().copied().unwrap_or(*now)
+        };
+        let noise = self.settings.noise.values();
+        let bias = self.settings.bias.values();
+        let step = self.settings.quantization.values();
+        let mut out = to_array(&source);
+        for (i, value) in out.iter_mut().enumerate() {
+            let mut v = *value + bias[i];
+            if noise[i] > 0.0 {
+                v += noise[i] * self.rng.normal();
+            }
+            if step[i] > 0.0 {
+                v = (v / step[i]).round() * step[i];
+            }
+            *value = v;
+        }
+        from_array(out)
+    }
+}
+
+/// Actuator settings. Ideal (saturation only) by default.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ActuatorSettings {
+    /// First-order motor lag of the thrust, s (0 = none).
+    pub thrust_time_constant: f64,
+    /// Flap rate limit, rad/s (0 = none).
+    pub flap_rate_limit: f64,
+}
+
+/// The actuators: saturation to the input box, optional thrust lag and flap rate limit, both
+/// discretised exactly at the integration step (the output is held over each step).
+#[derive(Clone, Copy, Debug)]
+pub struct Actuators {
+    settings: ActuatorSettings,
+    output: Input<f64>,
+}
+
+impl Actuators {
+    /// Actuators starting at `initial` (hover thrust, neutral flap).
+    #[must_use]
+    pub fn new(settings: ActuatorSettings, initial: Input<f64>) -> Self {
+        Self {
+            settings,
+            output: initial,
+        }
+    }
+
+    /// The input applied over a step of length `h` for a command: saturated, then lagged and
+    /// rate limited from the previous output.
+    pub fn apply(&mut self, params: &Params<f64>, command: Input<f64>, h: f64) -> Input<f64> {
+        let target = command.clamped(params);
+        let tau = self.settings.thrust_time_constant;
+        let thrust = if tau > 0.0 {
+            target.thrust + (self.output.thrust - target.thrust) * (-h / tau).exp()
+        } else {
+            target.thrust
+        };
+        let rate = self.settings.flap_rate_limit;
+        let flap = if rate > 0.0 {
+            let limit = rate * h;
+            self.output.flap + (target.flap - self.output.flap).clamp(-limit, limit)
+        } else {
+            target.flap
+        };
+        self.output = Input { thrust, flap }.clamped(params);
+        self.output
+    }
+
+    /// The last applied input.
+    #[must_use]
+    pub fn output(&self) -> Input<f64> {
+        self.output
+    }
+}
+
+/// A wind step: from `t` on, add `(x, z)` N.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindStep {
+    /// Start, s.
+    pub t: f64,
+    /// Added `d_x`, N.
+    #[serde(default)]
+    pub x: f64,
+    /// Added `d_z`, N.
+    #[serde(default)]
+    pub z: f64,
+}
+
+/// A "1 - cos" gust: `amplitude (1 - cos(2 pi (t - start) / duration)) / 2` during
+/// `[start, start + duration]`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gust {
+    /// Start, s.
+    pub start: f64,
+    /// Duration, s, > 0.
+    pub duration: f64,
+    /// Peak `d_x`, N.
+    #[serde(default)]
+    pub x: f64,
+    /// Peak `d_z`, N.
+    #[serde(default)]
+    pub z: f64,
+}
+
+/// Wind: constant force, steps, gusts and optional seeded turbulence (white noise through a
+/// first-order filter). Evaluated at the start of each integration step and held over it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WindSettings {
+    /// Constant `d_x`, N.
+    pub x: f64,
+    /// Constant `d_z`, N.
+    pub z: f64,
+    /// Steps.
+    pub steps: Vec<WindStep>,
+    /// Gusts.
+    pub gusts: Vec<Gust>,
+    /// Standard deviation of the turbulence force, N (0 = none).
+    pub turbulence: f64,
+    /// Correlation time of the turbulence, s (> 0 when `turbulence` > 0).
+    pub turbulence_time: f64,
+}
+
+/// The wind model's state.
+#[derive(Clone, Debug)]
+pub struct Wind {
+    settings: WindSettings,
+    rng: Rng,
+    turbulence: [f64; 2],
+}
+
+impl Wind {
+    /// Wind with a seeded turbulence generator.
+    #[must_use]
+    pub fn new(settings: WindSettings, seed: u64) -> Self {
+        Self {
+            settings,
+            rng: Rng::new(seed),
+            turbulence: [0.0; 2],
+        }
+    }
+
+    /// The force at time `t`, advancing the turbulence filter by `h`.
+    pub fn at(&mut self, t: f64, h: f64) -> Disturbance<f64> {
+        let s = &self.settings;
+        let mut x = s.x;
+        let mut z = s.z;
+        for step in &s.steps {
+            if t >= step.t {
+                x += step.x;
+                z += step.z;
+            }
+        }
+        for gust in &s.gusts {
+            let phase = (t - gust.start) / gust.duration;
+            if (0.0..=1.0).contains(&phase) {
+                let shape = 0.5 * (1.0 - (std::f64::consts::TAU * phase).cos());
+                x += gust.x * shape;
+                z += gust.z * shape;
+            }
+        }
+        if s.turbulence > 0.0 {
+            // Exact discretisation of a first-order Gauss-Markov process.
+            let decay = (-h / s.turbulence_time).exp();
+            let drive = s.turbulence * (1.0 - decay * decay).sqrt();
+            for value in &mut self.turbulence {
+                *value = decay * *value + drive * self.rng.normal();
+            }
+            x += self.turbulence[0];
+            z += self.turbulence[1];
+        }
+        Disturbance { x, z }
+    }
+}

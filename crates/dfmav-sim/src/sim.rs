@@ -1,0 +1,534 @@
+//! The HIL-style loop (SPEC 7): plant -> sensors -> flight computer -> actuators -> plant, at a
+//! fixed integration step with the controller ticked every `tick / step` steps.
+
+use dfmav_control::{
+    Config, ContactGains, FaultKind, FlightComputer, FreeFlightGains, MeasurementLimits, Mode,
+    Plan, SensorFrame, Telemetry,
+};
+use dfmav_model::{Fidelity, Input, Params, ReboundModel, State};
+use serde::Serialize;
+
+use crate::hil::{ActuatorSettings, Actuators, SensorSettings, Sensors, Wind, WindSettings};
+use crate::plant::{
+    Advance, Impact, MAX_EVENTS_PER_STEP, Plant, PlantEvent, PlantFailure, RestCause, ZenoSettings,
+};
+
+/// Capacity of plans built from scenario files.
+pub const MAX_PHASES: usize = 32;
+
+/// Everything a run needs, already validated (see [`crate::scenario`]).
+#[derive(Clone, Debug)]
+pub struct SimConfig {
+    /// Vehicle, wall and impact parameters. The plant uses the true values; the controller
+    /// reads only the nominal ones.
+    pub params: Params<f64>,
+    /// VI plant fidelity.
+    pub fidelity: Fidelity,
+    /// Rebound reset model.
+    pub rebound: ReboundModel,
+    /// Zeno guard.
+    pub zeno: ZenoSettings,
+    /// Integration step, ns.
+    pub step_nanos: i64,
+    /// Controller period, ns (a multiple of the step).
+    pub tick_nanos: i64,
+    /// Run length, ns.
+    pub duration_nanos: i64,
+    /// Initial state.
+    pub initial: State<f64>,
+    /// Seed of every random stream.
+    pub seed: u64,
+    /// FF gains.
+    pub free_flight: FreeFlightGains<f64>,
+    /// VI gains.
+    pub contact: ContactGains<f64>,
+    /// Measurement plausibility limits of the controller.
+    pub limits: MeasurementLimits<f64>,
+    /// The plan.
+    pub plan: Plan<f64, MAX_PHASES>,
+    /// Sensors.
+    pub sensors: SensorSettings,
+    /// Actuators.
+    pub actuators: ActuatorSettings,
+    /// Wind.
+    pub wind: WindSettings,
+}
+
+/// Why a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Termination {
+    /// The run reached its duration.
+    Completed,
+    /// The plant failed.
+    Plant(PlantFailure),
+}
+
+impl Termination {
+    /// A stable name: `completed`, `geometry_failure`, `painleve`, `non_finite`, `zeno`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Completed => "completed",
+            Self::Plant(PlantFailure::GeometryFailure) => "geometry_failure",
+            Self::Plant(PlantFailure::Painleve) => "painleve",
+            Self::Plant(PlantFailure::NonFinite) => "non_finite",
+            Self::Plant(PlantFailure::Zeno) => "zeno",
+        }
+    }
+
+    /// A one-line description.
+    #[must_use]
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::Completed => "run completed",
+            Self::Plant(failure) => failure.describe(),
+        }
+    }
+}
+
+/// Something the run reports: plant events and what the controller did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SimEvent {
+    /// An impact.
+    Impact(Impact),
+    /// A resting contact (no impact).
+    Rest {
+        /// Time, s.
+        t: f64,
+        /// Why.
+        cause: RestCause,
+        /// `F_X`, N.
+        lateral_force: f64,
+        /// Approach speed, m/s.
+        contact_speed: f64,
+    },
+    /// The contact was lost.
+    Release {
+        /// Time, s.
+        t: f64,
+        /// Pitch, rad.
+        theta: f64,
+        /// Contact force, N.
+        normal_force: f64,
+    },
+    /// The plant changed mode.
+    ModeSwitch {
+        /// Time, s.
+        t: f64,
+        /// From.
+        from: Mode,
+        /// To.
+        to: Mode,
+    },
+    /// The supervisor changed phase.
+    PhaseChange {
+        /// Time, s.
+        t: f64,
+        /// From (phase index).
+        from: u8,
+        /// To (phase index).
+        to: u8,
+    },
+    /// The controller raised a fault.
+    Fault {
+        /// Time, s.
+        t: f64,
+        /// Which.
+        kind: FaultKind,
+    },
+    /// A reset would have raised the kinetic energy (never expected; logged if it happens).
+    EnergyGain {
+        /// Time, s.
+        t: f64,
+        /// Before, J.
+        before: f64,
+        /// After, J.
+        after: f64,
+    },
+    /// The run ended.
+    Termination {
+        /// Time, s.
+        t: f64,
+        /// Why.
+        cause: Termination,
+    },
+}
+
+/// One controller tick as the loggers see it.
+#[derive(Clone, Copy, Debug)]
+pub struct TickSample<'a> {
+    /// Simulation time, ns.
+    pub time_nanos: i64,
+    /// True state (free-flight coordinates).
+    pub truth: State<f64>,
+    /// What the sensors reported.
+    pub measured: State<f64>,
+    /// The plant's mode (what the contact sensor reported).
+    pub in_contact: bool,
+    /// The latched impact counter the controller saw.
+    pub impact_count: u32,
+    /// The applied input.
+    pub applied: Input<f64>,
+    /// `alpha_V`, m.
+    pub contact_point_x: f64,
+    /// The true `F_X` of the applied input, N.
+    pub lateral_force: f64,
+    /// The wall's normal force (paper: `F_X + d_x`; rigid: `N`), N, in contact.
+    pub normal_force: Option<f64>,
+    /// The controller's telemetry.
+    pub telemetry: &'a Telemetry<f64>,
+}
+
+/// Receives the run as it happens (the MCAP logger, the summary builder).
+pub trait Recorder {
+    /// Called at every controller tick.
+    ///
+    /// # Errors
+    /// A recorder may fail (I/O); the run stops and reports it.
+    fn tick(&mut self, sample: &TickSample<'_>) -> Result<(), crate::SimError>;
+    /// Called for every event, in time order.
+    ///
+    /// # Errors
+    /// As for [`Recorder::tick`].
+    fn event(&mut self, event: &SimEvent) -> Result<(), crate::SimError>;
+}
+
+/// A recorder that ignores everything.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoRecorder;
+
+impl Recorder for NoRecorder {
+    fn tick(&mut self, _: &TickSample<'_>) -> Result<(), crate::SimError> {
+        Ok(())
+    }
+    fn event(&mut self, _: &SimEvent) -> Result<(), crate::SimError> {
+        Ok(())
+    }
+}
+
+/// Fans out to two recorders.
+pub struct Both<'a, A: ?Sized, B: ?Sized>(pub &'a mut A, pub &'a mut B);
+
+impl<A: Recorder + ?Sized, B: Recorder + ?Sized> Recorder for Both<'_, A, B> {
+    fn tick(&mut self, sample: &TickSample<'_>) -> Result<(), crate::SimError> {
+        self.0.tick(sample)?;
+        self.1.tick(sample)
+    }
+    fn event(&mut self, event: &SimEvent) -> Result<(), crate::SimError> {
+        self.0.event(event)?;
+        self.1.event(event)
+    }
+}
+
+/// What a finished run reports directly (the summary has the rest).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Outcome {
+    /// Why it ended.
+    pub termination: Termination,
+    /// When, s.
+    pub end_time: f64,
+    /// The final true state.
+    pub final_state: State<f64>,
+    /// Every applied input was inside the box.
+    pub input_box_ok: bool,
+    /// Every state and command was finite.
+    pub finite: bool,
+    /// Controller faults raised.
+    pub faults: dfmav_control::FaultFlags,
+}
+
+/// A simulation ready to run.
+pub struct Simulation {
+    config: SimConfig,
+    plant: Plant,
+    computer: FlightComputer<f64, MAX_PHASES>,
+    sensors: Sensors,
+    actuators: Actuators,
+    wind: Wind,
+    impact_count: u32,
+    last_phase: u8,
+    events: Vec<PlantEvent>,
+}
+
+impl Simulation {
+    /// Builds the plant, the flight computer and the HIL models.
+    ///
+    /// # Errors
+    /// [`crate::SimError::Config`] if the flight computer rejects the configuration.
+    pub fn new(config: SimConfig) -> Result<Self, crate::SimError> {
+        let computer = FlightComputer::new(Config {
+            params: config.params,
+            free_flight: config.free_flight,
+            contact: config.contact,
+            plan: config.plan,
+            period_nanos: config.tick_nanos,
+            limits: config.limits,
+        })
+        .map_err(|e| crate::SimError::Config(e.to_string()))?;
+        let plant = Plant::new(
+            config.params,
+            config.fidelity,
+            config.rebound,
+            config.zeno,
+            config.initial,
+        );
+        // Independent, reproducible streams for sensors and wind.
+        let sensors = Sensors::new(config.sensors, config.seed ^ 0x5E45_0005);
+        let wind = Wind::new(config.wind.clone(), config.seed ^ 0x0057_14D0);
+        let hover = Input {
+            thrust: config.params.hover_thrust(),
+            flap: 0.0,
+        };
+        let actuators = Actuators::new(config.actuators, hover);
+        let last_phase = config.plan.start;
+        Ok(Self {
+            config,
+            plant,
+            computer,
+            sensors,
+            actuators,
+            wind,
+            impact_count: 0,
+            last_phase,
+            events: Vec::with_capacity(MAX_EVENTS_PER_STEP),
+        })
+    }
+
+    /// The configuration.
+    #[must_use]
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// The flight computer.
+    #[must_use]
+    pub fn computer(&self) -> &FlightComputer<f64, MAX_PHASES> {
+        &self.computer
+    }
+
+    /// Runs to the end (or to a plant failure), feeding `recorder`.
+    ///
+    /// # Errors
+    /// Only a recorder's error; the simulation itself always ends with an [`Outcome`].
+    pub fn run(&mut self, recorder: &mut dyn Recorder) -> Result<Outcome, crate::SimError> {
+        let params = self.config.params;
+        let step = self.config.step_nanos;
+        let steps_per_tick = self.config.tick_nanos / step;
+        let total_steps = self.config.duration_nanos / step;
+        let h = step as f64 * 1e-9;
+        let mut command = self.actuators.output();
+        let mut input_box_ok = true;
+        let mut finite = true;
+        for k in 0..total_steps {
+            let time_nanos = k * step;
+            let t = time_nanos as f64 * 1e-9;
+            let end = (time_nanos + step) as f64 * 1e-9;
+            let disturbance = self.wind.at(t, h);
+            if k % steps_per_tick == 0 {
+                self.plant.release_hold();
+                let truth = self.plant.state();
+                self.sensors.record_tick(&truth);
+                let measured = self.sensors.measure(&truth);
+                let frame = SensorFrame {
+                    time_nanos,
+                    state: measured,
+                    contact: self.plant.in_contact(),
+                    impact_count: self.impact_count,
+                };
+                command = self.computer.tick(&frame);
+                self.controller_events(t, recorder)?;
+                let telemetry = *self.computer.telemetry();
+                let sample = TickSample {
+                    time_nanos,
+                    truth,
+                    measured,
+                    in_contact: frame.contact,
+                    impact_count: frame.impact_count,
+                    applied: command.clamped(&params),
+                    contact_point_x: truth.contact_point_x(&params),
+                    lateral_force: dfmav_model::lateral_force(&params, truth.theta, command),
+                    normal_force: self
+                        .plant
+                        .normal_force(command.clamped(&params), disturbance),
+                    telemetry: &telemetry,
+                };
+                recorder.tick(&sample)?;
+            }
+            let mut applied = self.actuators.apply(&params, command, h);
+            let mut segment_start = t;
+            let mut done = false;
+            for _ in 0..=MAX_EVENTS_PER_STEP {
+                input_box_ok &= applied.is_inside_box(&params);
+                let was_contact = self.plant.in_contact();
+                self.events.clear();
+                let advance =
+                    self.plant
+                        .advance(segment_start, end, applied, disturbance, &mut self.events);
+                let events = std::mem::take(&mut self.events);
+                let mut contact = was_contact;
+                for event in &events {
+                    contact = self.plant_event(event, contact, recorder)?;
+                }
+                self.events = events;
+                match advance {
+                    Advance::Reached => {
+                        done = true;
+                        break;
+                    }
+                    Advance::Released(at) => {
+                        // Contact-sensor interrupt: evaluate the controller at the release.
+                        let truth = self.plant.state();
+                        let frame = SensorFrame {
+                            time_nanos: (at * 1e9).round() as i64,
+                            state: self.sensors.measure(&truth),
+                            contact: false,
+                            impact_count: self.impact_count,
+                        };
+                        command = self.computer.interrupt(&frame);
+                        self.controller_events(at, recorder)?;
+                        applied = self.actuators.apply(&params, command, 0.0);
+                        segment_start = at;
+                    }
+                    Advance::Failed(at, failure) => {
+                        return self.finish(
+                            at,
+                            Termination::Plant(failure),
+                            input_box_ok,
+                            finite,
+                            recorder,
+                        );
+                    }
+                }
+            }
+            if !done {
+                return self.finish(
+                    end,
+                    Termination::Plant(PlantFailure::Zeno),
+                    input_box_ok,
+                    finite,
+                    recorder,
+                );
+            }
+            let state = self.plant.state();
+            finite &= state.is_finite() && command.thrust.is_finite() && command.flap.is_finite();
+            if !state.is_finite() {
+                return self.finish(
+                    end,
+                    Termination::Plant(PlantFailure::NonFinite),
+                    input_box_ok,
+                    false,
+                    recorder,
+                );
+            }
+        }
+        let end = self.config.duration_nanos as f64 * 1e-9;
+        self.finish(end, Termination::Completed, input_box_ok, finite, recorder)
+    }
+
+    fn finish(
+        &mut self,
+        t: f64,
+        termination: Termination,
+        input_box_ok: bool,
+        finite: bool,
+        recorder: &mut dyn Recorder,
+    ) -> Result<Outcome, crate::SimError> {
+        recorder.event(&SimEvent::Termination {
+            t,
+            cause: termination,
+        })?;
+        Ok(Outcome {
+            termination,
+            end_time: t,
+            final_state: self.plant.state(),
+            input_box_ok,
+            finite,
+            faults: self.computer.supervisor().faults(),
+        })
+    }
+
+    fn controller_events(
+        &mut self,
+        t: f64,
+        recorder: &mut dyn Recorder,
+    ) -> Result<(), crate::SimError> {
+        let telemetry = self.computer.telemetry();
+        if let Some(kind) = telemetry.new_fault {
+            recorder.event(&SimEvent::Fault { t, kind })?;
+        }
+        let phase = telemetry.phase;
+        if phase != self.last_phase || telemetry.transitions > 0 {
+            recorder.event(&SimEvent::PhaseChange {
+                t,
+                from: self.last_phase,
+                to: phase,
+            })?;
+            self.last_phase = phase;
+        }
+        Ok(())
+    }
+
+    fn plant_event(
+        &mut self,
+        event: &PlantEvent,
+        was_contact: bool,
+        recorder: &mut dyn Recorder,
+    ) -> Result<bool, crate::SimError> {
+        let mode = |contact: bool| {
+            if contact {
+                Mode::Contact
+            } else {
+                Mode::FreeFlight
+            }
+        };
+        let (t, contact_after) = match *event {
+            PlantEvent::Impact(impact) => {
+                self.impact_count = self.impact_count.wrapping_add(1);
+                recorder.event(&SimEvent::Impact(impact))?;
+                if impact.energy_after > impact.energy_before * (1.0 + 1e-12) {
+                    recorder.event(&SimEvent::EnergyGain {
+                        t: impact.t,
+                        before: impact.energy_before,
+                        after: impact.energy_after,
+                    })?;
+                }
+                (impact.t, impact.kind == dfmav_model::ImpactKind::Inelastic)
+            }
+            PlantEvent::Rest {
+                t,
+                cause,
+                lateral_force,
+                contact_speed,
+            } => {
+                recorder.event(&SimEvent::Rest {
+                    t,
+                    cause,
+                    lateral_force,
+                    contact_speed,
+                })?;
+                (t, true)
+            }
+            PlantEvent::Release {
+                t,
+                theta,
+                normal_force,
+            } => {
+                recorder.event(&SimEvent::Release {
+                    t,
+                    theta,
+                    normal_force,
+                })?;
+                (t, false)
+            }
+        };
+        if contact_after != was_contact {
+            recorder.event(&SimEvent::ModeSwitch {
+                t,
+                from: mode(was_contact),
+                to: mode(contact_after),
+            })?;
+        }
+        Ok(contact_after)
+    }
+}

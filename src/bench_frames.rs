@@ -1,0 +1,157 @@
+//! Sensor frames recorded from the paper scenario, for the controller benchmarks
+//! (`benches/controller.rs`, `examples/tick_latency.rs`, `examples/tick_count.rs`).
+//!
+//! The scenario is simulated once; the frames the flight computer saw at its periodic ticks are
+//! replayed into fresh computers, which reproduces the run (the supervisor and controllers are
+//! deterministic functions of their frames).
+
+use dfmav_control::{Config, FlightComputer, PAPER_PHASES, PaperPlan, SensorFrame};
+use dfmav_model::{Real, State};
+use dfmav_sim::sim::{Recorder, SimEvent, TickSample};
+
+/// The paper scenario, embedded so the benchmarks run from any directory.
+pub const PAPER_SCENARIO: &str = include_str!("../scenarios/paper_dock_undock.toml");
+
+/// Frames of one run, with the indices where the modes change.
+#[derive(Clone, Debug)]
+pub struct Recording {
+    /// Every periodic tick's frame.
+    pub frames: Vec<SensorFrame<f64>>,
+    /// Index of the first frame in contact.
+    pub first_contact: usize,
+    /// Index of the first frame out of contact after `first_contact`.
+    pub release: usize,
+}
+
+#[derive(Default)]
+struct Frames(Vec<SensorFrame<f64>>);
+
+impl Recorder for Frames {
+    fn tick(&mut self, sample: &TickSample<'_>) -> Result<(), dfmav_sim::SimError> {
+        self.0.push(SensorFrame {
+            time_nanos: sample.time_nanos,
+            state: sample.measured,
+            contact: sample.in_contact,
+            impact_count: sample.impact_count,
+        });
+        Ok(())
+    }
+    fn event(&mut self, _: &SimEvent) -> Result<(), dfmav_sim::SimError> {
+        Ok(())
+    }
+}
+
+/// Simulates the paper scenario and records its frames.
+///
+/// # Panics
+/// If the embedded scenario does not parse or run (a bug).
+#[must_use]
+pub fn paper_recording() -> Recording {
+    let scenario = dfmav_sim::scenario::parse(PAPER_SCENARIO, "paper_dock_undock.toml".as_ref())
+        .expect("the embedded paper scenario is valid");
+    let mut simulation =
+        dfmav_sim::Simulation::new(scenario.config).expect("the paper scenario configures");
+    let mut frames = Frames::default();
+    simulation.run(&mut frames).expect("recording cannot fail");
+    let frames = frames.0;
+    let first_contact = frames
+        .iter()
+        .position(|f| f.contact)
+        .unwrap_or(frames.len());
+    let release = frames
+        .iter()
+        .skip(first_contact)
+        .position(|f| !f.contact)
+        .map_or(frames.len(), |p| p + first_contact);
+    Recording {
+        frames,
+        first_contact,
+        release,
+    }
+}
+
+/// A computer and the frames to feed it, in its precision.
+pub struct FrameSet<T> {
+    /// The computer before the first frame.
+    pub computer: FlightComputer<T, PAPER_PHASES>,
+    /// The frames.
+    pub frames: Vec<SensorFrame<T>>,
+}
+
+/// Converts a state to another precision.
+#[must_use]
+pub fn convert_state<T: Real>(s: &State<f64>) -> State<T> {
+    State {
+        x: T::lit(s.x),
+        xdot: T::lit(s.xdot),
+        z: T::lit(s.z),
+        zdot: T::lit(s.zdot),
+        theta: T::lit(s.theta),
+        thetadot: T::lit(s.thetadot),
+    }
+}
+
+fn convert<T: Real>(frames: &[SensorFrame<f64>]) -> Vec<SensorFrame<T>> {
+    frames
+        .iter()
+        .map(|f| SensorFrame {
+            time_nanos: f.time_nanos,
+            state: convert_state(&f.state),
+            contact: f.contact,
+            impact_count: f.impact_count,
+        })
+        .collect()
+}
+
+fn fresh<T: Real + PaperPlan>(period_nanos: i64) -> FlightComputer<T, PAPER_PHASES> {
+    FlightComputer::new(Config::standard(T::PAPER_PLAN, period_nanos))
+        .expect("the paper plan configures")
+}
+
+impl Recording {
+    fn period(&self) -> i64 {
+        match self.frames.as_slice() {
+            [a, b, ..] => b.time_nanos - a.time_nanos,
+            _ => 1_000_000,
+        }
+    }
+
+    /// Free flight: hover and the first approach (frames before the first contact, less the
+    /// last 50 so no impact is counted).
+    #[must_use]
+    pub fn free_flight<T: Real + PaperPlan>(&self) -> FrameSet<T> {
+        let end = self.first_contact.saturating_sub(50);
+        FrameSet {
+            computer: fresh(self.period()),
+            frames: convert(self.frames.get(..end).unwrap_or_default()),
+        }
+    }
+
+    /// Wall contact: the computer as it was at the first contact, then every frame in contact
+    /// (docking, slide, hold, rotation).
+    #[must_use]
+    pub fn contact<T: Real + PaperPlan>(&self) -> FrameSet<T> {
+        let mut computer = fresh(self.period());
+        let before = convert::<T>(self.frames.get(..self.first_contact).unwrap_or_default());
+        for frame in &before {
+            let _ = computer.tick(frame);
+        }
+        let during = self
+            .frames
+            .get(self.first_contact..self.release)
+            .unwrap_or_default();
+        FrameSet {
+            computer,
+            frames: convert(during),
+        }
+    }
+
+    /// The whole scenario: every phase, both modes, every transition.
+    #[must_use]
+    pub fn supervisor<T: Real + PaperPlan>(&self) -> FrameSet<T> {
+        FrameSet {
+            computer: fresh(self.period()),
+            frames: convert(&self.frames),
+        }
+    }
+}
