@@ -71,10 +71,18 @@ pub fn run_command(
     if report.summary.succeeded() {
         ExitCode::SUCCESS
     } else {
-        eprintln!(
-            "run ended in a fault: {}",
-            report.outcome.termination.describe()
-        );
+        if report.summary.termination == "completed" {
+            let faults: Vec<&str> = report.summary.faults.iter().map(|f| f.kind).collect();
+            eprintln!(
+                "run ended in a fault: controller faults {}",
+                faults.join(", ")
+            );
+        } else {
+            eprintln!(
+                "run ended in a fault: {}",
+                report.outcome.termination.describe()
+            );
+        }
         ExitCode::from(1)
     }
 }

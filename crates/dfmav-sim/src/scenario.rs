@@ -10,7 +10,7 @@ use dfmav_control::{
     ContactGains, FaultKind, FreeFlightGains, MeasurementLimits, Next, PAPER_PLAN_F64, Phase, Plan,
     Primitive, Shape, Source, Trigger,
 };
-use dfmav_model::{Fidelity, Params, ReboundModel, State};
+use dfmav_model::{Fidelity, ParamErrorKind, Params, ReboundModel, State};
 use serde::de::{self, Deserializer, Visitor};
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
@@ -420,7 +420,7 @@ fn keep() -> SourceSpec {
     SourceSpec::Keep
 }
 
-/// `[plan]`: either `builtin = "paper"` or phases.
+/// `[plan]`: either `builtin = "paper"` or phases. A file without `[plan]` flies the paper plan.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlanSpec {
@@ -445,7 +445,7 @@ pub struct PlanSpec {
 impl Default for PlanSpec {
     fn default() -> Self {
         Self {
-            builtin: Some("paper".to_owned()),
+            builtin: None,
             start: None,
             recovery: None,
             safe_free_flight: None,
@@ -613,9 +613,18 @@ fn build(
             }
         }
     }
-    params
-        .validate()
-        .map_err(|e| invalid(&format!("vehicle.{}", e.field), e.to_string()))?;
+    params.validate().map_err(|e| {
+        // Point at the key the file sets: `thrust_min = 40` breaks the default `thrust_max`.
+        let field = match e.kind {
+            ParamErrorKind::NotAbove(other) | ParamErrorKind::NotBelow(other)
+                if !vehicle_has(e.field) && vehicle_has(other) =>
+            {
+                other
+            }
+            _ => e.field,
+        };
+        invalid(&format!("vehicle.{field}"), e.to_string())
+    })?;
 
     // Initial state.
     let i = spec.initial;
@@ -793,7 +802,16 @@ fn build(
     positive(invalid, "impact.zeno_window", im.zeno_window)?;
     non_negative(invalid, "impact.rest_speed", im.rest_speed)?;
 
-    let (plan, phase_names) = build_plan(&spec.plan, invalid)?;
+    // A file without a `[plan]` table flies the paper's plan.
+    let plan_spec = if table.contains_key("plan") {
+        spec.plan.clone()
+    } else {
+        PlanSpec {
+            builtin: Some("paper".to_owned()),
+            ..PlanSpec::default()
+        }
+    };
+    let (plan, phase_names) = build_plan(&plan_spec, invalid)?;
 
     let config = SimConfig {
         params,
