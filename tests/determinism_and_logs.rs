@@ -76,7 +76,8 @@ fn the_log_reads_back_with_channels_schemas_counts_and_summary() {
     assert_eq!(topics["/scene/vehicle"].1, "foxglove.SceneUpdate");
     assert_eq!(topics["/scene/wall"].1, "foxglove.SceneUpdate");
 
-    // Message counts: 45 000 ticks logged every 10th, scenes every 50th, one wall, and the events.
+    // Message counts: 45 000 ticks logged every 20th; the vehicle scene every 1000th tick and
+    // at the two mode switches; one wall; and the events.
     let count = |topic: &str| {
         let id = summary
             .channels
@@ -94,9 +95,9 @@ fn the_log_reads_back_with_channels_schemas_counts_and_summary() {
         "/dfmav/supervisor",
         "/tf",
     ] {
-        assert_eq!(count(topic), 4500, "{topic}");
+        assert_eq!(count(topic), 2250, "{topic}");
     }
-    assert_eq!(count("/scene/vehicle"), 900);
+    assert_eq!(count("/scene/vehicle"), 45 + 2);
     assert_eq!(count("/scene/wall"), 1);
     // Two impacts, one release, two mode switches, eight phase changes and the termination.
     assert_eq!(count("/dfmav/events"), 2 + 1 + 2 + 8 + 1);

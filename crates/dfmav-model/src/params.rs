@@ -53,7 +53,8 @@ pub struct Params<T> {
     pub coulomb_speed: T,
     /// `u_M` lower limit, thrust, N, > 0. Paper section 4: 1.
     pub thrust_min: T,
-    /// `u_M` upper limit, thrust, N, > `thrust_min` and > `M g`. Paper section 4: `2 M g` = 29.43.
+    /// `u_M` upper limit, thrust, N, > `thrust_min` and > `M g`. Paper section 4: `2 M g` = 29.43
+    /// (scenario files derive it from `mass` and `gravity` unless they set it).
     pub thrust_max: T,
     /// `u_F` limit: the flap angle ranges in `[-flap_max, flap_max]`, rad, > 0. Paper: 0.5.
     pub flap_max: T,
@@ -269,7 +270,7 @@ impl<T: Real> Params<T> {
             return Err(ParamError::new("thrust_max", K::CannotHover));
         }
         if self.wall_lower > self.wall_nominal {
-            return Err(ParamError::new("wall_lower", K::NotAbove("wall_nominal")));
+            return Err(ParamError::new("wall_lower", K::Exceeds("wall_nominal")));
         }
         if self.wall_upper < self.wall_nominal {
             return Err(ParamError::new("wall_upper", K::NotBelow("wall_nominal")));
@@ -309,8 +310,10 @@ pub enum ParamErrorKind {
     NotAFraction,
     /// Must be strictly greater than the named parameter (and this one is not).
     NotAbove(&'static str),
-    /// Must not exceed the named parameter (and this one does).
+    /// Must not be less than the named parameter (and this one is).
     NotBelow(&'static str),
+    /// Must not exceed the named parameter (and this one does).
+    Exceeds(&'static str),
     /// The thrust limit is at or below the weight `M g`: the vehicle cannot hover.
     CannotHover,
 }
@@ -336,6 +339,9 @@ impl fmt::Display for ParamError {
             }
             ParamErrorKind::NotBelow(other) => {
                 write!(f, "`{field}` must not be less than `{other}`")
+            }
+            ParamErrorKind::Exceeds(other) => {
+                write!(f, "`{field}` must not exceed `{other}`")
             }
             ParamErrorKind::CannotHover => write!(
                 f,

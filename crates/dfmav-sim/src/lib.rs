@@ -81,14 +81,14 @@ pub fn run(scenario: &Scenario, log: Option<&Path>) -> Result<RunReport, SimErro
         });
     };
     let target = log::LogTarget::new(output);
-    let mut mcap = log::McapLog::<BufWriter<File>>::create(
+    let mut mcap = log::BackgroundLog::spawn(log::McapLog::<BufWriter<File>>::create(
         &target,
         scenario.config.params,
         scenario.phase_names.clone(),
         &scenario.text,
         scenario.log_every,
         scenario.scene_every,
-    )?;
+    )?)?;
     let result = simulation.run(&mut sim::Both(&mut summary, &mut mcap));
     let finished = mcap.finish();
     let place = |to: &Path| {

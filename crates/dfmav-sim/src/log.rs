@@ -134,7 +134,7 @@ fn schemas() -> Vec<(&'static str, &'static str, Vec<u8>)> {
             "dfmav.State",
             schema(
                 "dfmav.State",
-                json!({"t": {"type": "number"}, "mode": {"type": "string"}, "truth": state.clone(),
+                json!({"mode": {"type": "string"}, "truth": state.clone(),
                        "measured": state.clone(), "alpha_v": {"type": "number"}, "beta": {"type": "number"}}),
             ),
         ),
@@ -143,7 +143,7 @@ fn schemas() -> Vec<(&'static str, &'static str, Vec<u8>)> {
             "dfmav.Reference",
             schema(
                 "dfmav.Reference",
-                json!({"t": {"type": "number"}, "x": {"type": "number"}, "xdot": {"type": "number"},
+                json!({"x": {"type": "number"}, "xdot": {"type": "number"},
                        "z": {"type": "number"}, "zdot": {"type": "number"}, "theta": {"type": "number"},
                        "thetadot": {"type": "number"}, "beta": {"type": "number"}, "betadot": {"type": "number"},
                        "thrust": {"type": "number"}, "flap": {"type": "number"}, "law": law.clone()}),
@@ -154,7 +154,7 @@ fn schemas() -> Vec<(&'static str, &'static str, Vec<u8>)> {
             "dfmav.Command",
             schema(
                 "dfmav.Command",
-                json!({"t": {"type": "number"}, "thrust": {"type": "number"}, "flap": {"type": "number"},
+                json!({"thrust": {"type": "number"}, "flap": {"type": "number"},
                        "applied_thrust": {"type": "number"}, "applied_flap": {"type": "number"},
                        "safe": {"type": "boolean"}}),
             ),
@@ -164,7 +164,7 @@ fn schemas() -> Vec<(&'static str, &'static str, Vec<u8>)> {
             "dfmav.Contact",
             schema(
                 "dfmav.Contact",
-                json!({"t": {"type": "number"}, "mode": {"type": "string", "enum": ["FF", "VI"]},
+                json!({"mode": {"type": "string", "enum": ["FF", "VI"]},
                        "alpha_v": {"type": "number"}, "f_x": {"type": "number"},
                        "normal_force": {"type": ["number", "null"]}}),
             ),
@@ -174,7 +174,7 @@ fn schemas() -> Vec<(&'static str, &'static str, Vec<u8>)> {
             "dfmav.Supervisor",
             schema(
                 "dfmav.Supervisor",
-                json!({"t": {"type": "number"}, "phase": {"type": "integer"}, "phase_name": {"type": "string"},
+                json!({"phase": {"type": "integer"}, "phase_name": {"type": "string"},
                        "phase_entered": {"type": "number"}, "law": law,
                        "faults": {"type": "array", "items": {"type": "string"}},
                        "safe_command": {"type": "boolean"},
@@ -268,6 +268,8 @@ pub struct McapLog<W: Write + Seek> {
     log_every: u32,
     scene_every: u32,
     ticks: u64,
+    vehicle_scene: [(Vec<u8>, Vec<u8>); 2],
+    scene_mode: Option<bool>,
 }
 
 fn io(context: &str) -> impl Fn(mcap::McapError) -> SimError + '_ {
@@ -354,6 +356,8 @@ impl<W: Write + Seek> McapLog<W> {
             log_every,
             scene_every,
             ticks: 0,
+            vehicle_scene: vehicle_scenes(&params),
+            scene_mode: None,
         };
         log.wall(0)?;
         Ok(log)
@@ -368,6 +372,10 @@ impl<W: Write + Seek> McapLog<W> {
         self.buffer.clear();
         serde_json::to_writer(&mut self.buffer, value)
             .map_err(|e| SimError::Log(format!("cannot encode a message: {e}")))?;
+        self.write_buffer(channel, nanos)
+    }
+
+    fn write_buffer(&mut self, channel: usize, nanos: u64) -> Result<(), SimError> {
         self.sequence = self.sequence.wrapping_add(1);
         let channel_id = self.channels.ids.get(channel).copied().unwrap_or(0);
         self.writer
@@ -424,116 +432,320 @@ impl<W: Write + Seek> McapLog<W> {
     }
 }
 
+/// The vehicle's `SceneUpdate` for free flight and contact, encoded once, split around the
+/// timestamp.
+fn vehicle_scenes(p: &Params<f64>) -> [(Vec<u8>, Vec<u8>); 2] {
+    // P_V1 in the body frame: l_V at gamma_M below the body x axis (SPEC 1).
+    let arm = ArmAngle::at(p, 0.0);
+    let scene = |in_contact: bool| {
+        let contact = json!({"x": p.arm_length * arm.cos, "y": 0.0, "z": -p.arm_length * arm.sin});
+        let identity = json!({"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0});
+        let duct_color = if in_contact {
+            json!({"r": 0.9, "g": 0.45, "b": 0.1, "a": 0.9})
+        } else {
+            json!({"r": 0.2, "g": 0.5, "b": 0.9, "a": 0.9})
+        };
+        let update = json!({
+            "deletions": [],
+            "entities": [{
+                "timestamp": "@STAMP@",
+                "frame_id": "body",
+                "id": "vehicle",
+                "lifetime": {"sec": 0, "nsec": 0},
+                "frame_locked": true,
+                "metadata": [{"key": "mode", "value": if in_contact { "VI" } else { "FF" }}],
+                "arrows": [],
+                "cubes": [],
+                "spheres": [{"pose": {"position": contact, "orientation": identity.clone()},
+                             "size": {"x": 0.06, "y": 0.06, "z": 0.06},
+                             "color": {"r": 1.0, "g": 0.1, "b": 0.1, "a": 1.0}}],
+                "cylinders": [{"pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": identity},
+                               "size": {"x": 2.0 * p.arm_length * arm.cos, "y": 2.0 * p.arm_length * arm.cos, "z": 2.0 * p.arm_length * arm.sin},
+                               "bottom_scale": 1.0, "top_scale": 1.0,
+                               "color": duct_color}],
+                "lines": [], "triangles": [], "texts": [], "models": []
+            }]
+        });
+        let text = update.to_string();
+        let (head, tail) = text.split_once("\"@STAMP@\"").unwrap_or((&text, ""));
+        (head.as_bytes().to_vec(), tail.as_bytes().to_vec())
+    };
+    [scene(false), scene(true)]
+}
+
 fn stamp(nanos: u64) -> serde_json::Value {
     json!({"sec": nanos / 1_000_000_000, "nsec": nanos % 1_000_000_000})
 }
 
 #[derive(Serialize)]
 struct Six {
-    x: f64,
-    xdot: f64,
-    z: f64,
-    zdot: f64,
-    theta: f64,
-    thetadot: f64,
+    x: f32,
+    xdot: f32,
+    z: f32,
+    zdot: f32,
+    theta: f32,
+    thetadot: f32,
 }
 
 impl From<dfmav_model::State<f64>> for Six {
     fn from(s: dfmav_model::State<f64>) -> Self {
         Self {
-            x: s.x,
-            xdot: s.xdot,
-            z: s.z,
-            zdot: s.zdot,
-            theta: s.theta,
-            thetadot: s.thetadot,
+            x: s.x as f32,
+            xdot: s.xdot as f32,
+            z: s.z as f32,
+            zdot: s.zdot as f32,
+            theta: s.theta as f32,
+            thetadot: s.thetadot as f32,
         }
     }
 }
 
 #[derive(Serialize)]
 struct Law {
-    value: f64,
-    rate: f64,
-    accel: f64,
+    value: f32,
+    rate: f32,
+    accel: f32,
+}
+
+#[derive(Serialize)]
+struct StateMessage {
+    mode: &'static str,
+    truth: Six,
+    measured: Six,
+    alpha_v: f32,
+    beta: f32,
+}
+
+#[derive(Serialize)]
+struct ReferenceMessage {
+    x: f32,
+    xdot: f32,
+    z: f32,
+    zdot: f32,
+    theta: f32,
+    thetadot: f32,
+    beta: f32,
+    betadot: f32,
+    thrust: f32,
+    flap: f32,
+    law: Law,
+}
+
+#[derive(Serialize)]
+struct CommandMessage {
+    thrust: f32,
+    flap: f32,
+    applied_thrust: f32,
+    applied_flap: f32,
+    safe: bool,
+}
+
+#[derive(Serialize)]
+struct ContactMessage {
+    mode: &'static str,
+    alpha_v: f32,
+    f_x: f32,
+    normal_force: Option<f32>,
+}
+
+#[derive(Serialize)]
+struct ContactError {
+    theta: f32,
+    thetadot: f32,
+    beta: f32,
+    betadot: f32,
+}
+
+#[derive(Serialize)]
+struct SupervisorMessage<'a> {
+    phase: u8,
+    phase_name: &'a str,
+    phase_entered: f64,
+    law: Law,
+    faults: Faults,
+    safe_command: bool,
+    error: Six,
+    contact_error: ContactError,
+}
+
+/// The fault flags as a list of names, serialised without collecting.
+struct Faults(dfmav_control::FaultFlags);
+
+impl Serialize for Faults {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.0.iter().map(dfmav_control::FaultKind::name))
+    }
+}
+
+#[derive(Serialize)]
+struct Stamp {
+    sec: u64,
+    nsec: u64,
+}
+
+impl Stamp {
+    fn of(nanos: u64) -> Self {
+        Self {
+            sec: nanos / 1_000_000_000,
+            nsec: nanos % 1_000_000_000,
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct Vector3 {
+    x: f32,
+    y: f32,
+    z: f32,
+}
+
+#[derive(Serialize)]
+struct Quaternion {
+    x: f32,
+    y: f32,
+    z: f32,
+    w: f32,
+}
+
+#[derive(Serialize)]
+struct FrameTransform {
+    timestamp: Stamp,
+    parent_frame_id: &'static str,
+    child_frame_id: &'static str,
+    translation: Vector3,
+    rotation: Quaternion,
 }
 
 impl<W: Write + Seek> Recorder for McapLog<W> {
     fn tick(&mut self, sample: &TickSample<'_>) -> Result<(), SimError> {
-        let ticks = self.ticks;
+        let index = self.ticks;
         self.ticks += 1;
+        self.tick_at(index, sample)
+    }
+
+    fn event(&mut self, event: &SimEvent) -> Result<(), SimError> {
+        self.event_message(event)
+    }
+}
+
+impl<W: Write + Seek> McapLog<W> {
+    /// Logs the controller tick number `ticks` (counted from 0).
+    fn tick_at(&mut self, ticks: u64, sample: &TickSample<'_>) -> Result<(), SimError> {
         let nanos = u64::try_from(sample.time_nanos).unwrap_or(0);
-        if ticks % u64::from(self.scene_every) == 0 {
+        // The vehicle entity is frame-locked to `body`, so /tf moves it; the scene itself is
+        // re-sent when the mode (its colour) changes and every `scene_every` ticks for players
+        // that seek.
+        if ticks % u64::from(self.scene_every) == 0 || self.scene_mode != Some(sample.in_contact) {
             self.vehicle(nanos, sample.in_contact)?;
+            self.scene_mode = Some(sample.in_contact);
         }
         if ticks % u64::from(self.log_every) != 0 {
             return Ok(());
         }
-        let t = sample.time_nanos as f64 * 1e-9;
         let tel = sample.telemetry;
         let mode = if sample.in_contact { "VI" } else { "FF" };
-        let beta = sample.truth.contact_point_z(&self.params);
-        self.write(0, nanos, &json!({
-            "t": t, "mode": mode, "truth": Six::from(sample.truth), "measured": Six::from(sample.measured),
-            "alpha_v": sample.contact_point_x, "beta": beta,
-        }))?;
-        let law = Law {
-            value: tel.law.value,
-            rate: tel.law.rate,
-            accel: tel.law.accel,
+        // Logs are for plots: single precision (7 digits) halves the encoding and compression
+        // work. Times stay f64; the summary and the events keep full precision.
+        let law = || Law {
+            value: tel.law.value as f32,
+            rate: tel.law.rate as f32,
+            accel: tel.law.accel as f32,
         };
-        self.write(1, nanos, &json!({
-            "t": t, "x": tel.reference.x, "xdot": tel.reference.xdot, "z": tel.reference.z,
-            "zdot": tel.reference.zdot, "theta": tel.reference.theta, "thetadot": tel.reference.thetadot,
-            "beta": tel.contact_reference.beta, "betadot": tel.contact_reference.betadot,
-            "thrust": tel.reference_input.thrust, "flap": tel.reference_input.flap, "law": law,
-        }))?;
+        self.write(
+            0,
+            nanos,
+            &StateMessage {
+                mode,
+                truth: sample.truth.into(),
+                measured: sample.measured.into(),
+                alpha_v: sample.contact_point_x as f32,
+                beta: sample.truth.contact_point_z(&self.params) as f32,
+            },
+        )?;
+        let r = &tel.reference;
+        self.write(
+            1,
+            nanos,
+            &ReferenceMessage {
+                x: r.x as f32,
+                xdot: r.xdot as f32,
+                z: r.z as f32,
+                zdot: r.zdot as f32,
+                theta: r.theta as f32,
+                thetadot: r.thetadot as f32,
+                beta: tel.contact_reference.beta as f32,
+                betadot: tel.contact_reference.betadot as f32,
+                thrust: tel.reference_input.thrust as f32,
+                flap: tel.reference_input.flap as f32,
+                law: law(),
+            },
+        )?;
         self.write(
             2,
             nanos,
-            &json!({
-                "t": t, "thrust": tel.command.thrust, "flap": tel.command.flap,
-                "applied_thrust": sample.applied.thrust, "applied_flap": sample.applied.flap,
-                "safe": tel.safe_command,
-            }),
+            &CommandMessage {
+                thrust: tel.command.thrust as f32,
+                flap: tel.command.flap as f32,
+                applied_thrust: sample.applied.thrust as f32,
+                applied_flap: sample.applied.flap as f32,
+                safe: tel.safe_command,
+            },
         )?;
-        self.write(3, nanos, &json!({
-            "t": t, "mode": mode, "alpha_v": sample.contact_point_x, "f_x": sample.lateral_force,
-            "normal_force": sample.normal_force,
-        }))?;
-        let faults: Vec<&str> = tel
-            .faults
-            .iter()
-            .map(dfmav_control::FaultKind::name)
-            .collect();
-        let phase_name = self
-            .phase_names
-            .get(usize::from(tel.phase))
-            .cloned()
-            .unwrap_or_default();
-        self.write(4, nanos, &json!({
-            "t": t, "phase": tel.phase, "phase_name": phase_name,
-            "phase_entered": tel.phase_entered_nanos as f64 * 1e-9,
-            "law": Law { value: tel.law.value, rate: tel.law.rate, accel: tel.law.accel },
-            "faults": faults, "safe_command": tel.safe_command,
-            "error": Six::from(tel.error),
-            "contact_error": {"theta": tel.contact_error.theta, "thetadot": tel.contact_error.thetadot,
-                              "beta": tel.contact_error.beta, "betadot": tel.contact_error.betadot},
-        }))?;
-        let half = 0.5 * sample.truth.theta;
+        self.write(
+            3,
+            nanos,
+            &ContactMessage {
+                mode,
+                alpha_v: sample.contact_point_x as f32,
+                f_x: sample.lateral_force as f32,
+                normal_force: sample.normal_force.map(|n| n as f32),
+            },
+        )?;
+        let names = std::mem::take(&mut self.phase_names);
+        let phase_name = names.get(usize::from(tel.phase)).map_or("", String::as_str);
+        let supervisor = SupervisorMessage {
+            phase: tel.phase,
+            phase_name,
+            phase_entered: tel.phase_entered_nanos as f64 * 1e-9,
+            law: law(),
+            faults: Faults(tel.faults),
+            safe_command: tel.safe_command,
+            error: tel.error.into(),
+            contact_error: ContactError {
+                theta: tel.contact_error.theta as f32,
+                thetadot: tel.contact_error.thetadot as f32,
+                beta: tel.contact_error.beta as f32,
+                betadot: tel.contact_error.betadot as f32,
+            },
+        };
+        let written = self.write(4, nanos, &supervisor);
+        self.phase_names = names;
+        written?;
+        let (sin, cos) = (0.5 * sample.truth.theta).sin_cos();
         self.write(
             6,
             nanos,
-            &json!({
-                "timestamp": stamp(nanos), "parent_frame_id": "world", "child_frame_id": "body",
-                "translation": {"x": sample.truth.x, "y": 0.0, "z": sample.truth.z},
-                "rotation": {"x": 0.0, "y": half.sin(), "z": 0.0, "w": half.cos()},
-            }),
+            &FrameTransform {
+                timestamp: Stamp::of(nanos),
+                parent_frame_id: "world",
+                child_frame_id: "body",
+                translation: Vector3 {
+                    x: sample.truth.x as f32,
+                    y: 0.0,
+                    z: sample.truth.z as f32,
+                },
+                rotation: Quaternion {
+                    x: 0.0,
+                    y: sin as f32,
+                    z: 0.0,
+                    w: cos as f32,
+                },
+            },
         )?;
         Ok(())
     }
 
-    fn event(&mut self, event: &SimEvent) -> Result<(), SimError> {
+    fn event_message(&mut self, event: &SimEvent) -> Result<(), SimError> {
         let (t, kind, detail) = match *event {
             SimEvent::Impact(i) => (
                 i.t,
@@ -605,37 +817,168 @@ fn mode_name(mode: Mode) -> &'static str {
 
 impl<W: Write + Seek> McapLog<W> {
     fn vehicle(&mut self, nanos: u64, in_contact: bool) -> Result<(), SimError> {
-        let p = &self.params;
-        // P_V1 in the body frame: l_V at gamma_M below the body x axis (SPEC 1).
-        let arm = ArmAngle::at(p, 0.0);
-        let contact = json!({"x": p.arm_length * arm.cos, "y": 0.0, "z": -p.arm_length * arm.sin});
-        let identity = json!({"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0});
-        let duct_color = if in_contact {
-            json!({"r": 0.9, "g": 0.45, "b": 0.1, "a": 0.9})
+        // The scene only moves with /tf; only the timestamp and the mode colour change.
+        let [free, contact] = &self.vehicle_scene;
+        let (head, tail) = if in_contact { contact } else { free };
+        self.buffer.clear();
+        self.buffer.extend_from_slice(head);
+        serde_json::to_writer(&mut self.buffer, &Stamp::of(nanos))
+            .map_err(|e| SimError::Log(format!("cannot encode a message: {e}")))?;
+        self.buffer.extend_from_slice(tail);
+        self.write_buffer(7, nanos)
+    }
+}
+
+/// A tick copied out of the simulation loop for the logging thread.
+#[derive(Clone, Copy, Debug)]
+struct OwnedTick {
+    time_nanos: i64,
+    truth: dfmav_model::State<f64>,
+    measured: dfmav_model::State<f64>,
+    in_contact: bool,
+    impact_count: u32,
+    applied: dfmav_model::Input<f64>,
+    contact_point_x: f64,
+    lateral_force: f64,
+    normal_force: Option<f64>,
+    telemetry: dfmav_control::Telemetry<f64>,
+}
+
+enum Record {
+    Tick(u64, Box<OwnedTick>),
+    Event(SimEvent),
+}
+
+/// Records cross the queue in batches: one wake-up of the logging thread per batch.
+const BATCH: usize = 128;
+
+/// An [`McapLog`] on its own thread: the simulation loop only copies each tick into a bounded
+/// queue, and the JSON encoding and zstd compression run on the other core. Messages are
+/// written in the order they were sent, so the file is the same as with [`McapLog`] alone.
+pub struct BackgroundLog<W: Write + Seek + Send + 'static> {
+    sender: Option<std::sync::mpsc::SyncSender<Vec<Record>>>,
+    worker: Option<std::thread::JoinHandle<Result<McapLog<W>, SimError>>>,
+    batch: Vec<Record>,
+    contact: Option<bool>,
+    ticks: u64,
+    log_every: u64,
+    scene_every: u64,
+}
+
+impl<W: Write + Seek + Send + 'static> BackgroundLog<W> {
+    /// Starts the logging thread.
+    ///
+    /// # Errors
+    /// The thread cannot be started.
+    pub fn spawn(log: McapLog<W>) -> Result<Self, SimError> {
+        let (log_every, scene_every) = (u64::from(log.log_every), u64::from(log.scene_every));
+        let (sender, receiver) = std::sync::mpsc::sync_channel::<Vec<Record>>(16);
+        let worker = std::thread::Builder::new()
+            .name("dfmav-log".into())
+            .spawn(move || {
+                let mut log = log;
+                for record in receiver.into_iter().flatten() {
+                    match record {
+                        Record::Tick(index, t) => {
+                            log.tick_at(
+                                index,
+                                &TickSample {
+                                    time_nanos: t.time_nanos,
+                                    truth: t.truth,
+                                    measured: t.measured,
+                                    in_contact: t.in_contact,
+                                    impact_count: t.impact_count,
+                                    applied: t.applied,
+                                    contact_point_x: t.contact_point_x,
+                                    lateral_force: t.lateral_force,
+                                    normal_force: t.normal_force,
+                                    telemetry: &t.telemetry,
+                                },
+                            )?;
+                        }
+                        Record::Event(event) => log.event_message(&event)?,
+                    }
+                }
+                Ok(log)
+            })
+            .map_err(|e| SimError::Log(format!("cannot start the logging thread: {e}")))?;
+        Ok(Self {
+            sender: Some(sender),
+            worker: Some(worker),
+            batch: Vec::with_capacity(BATCH),
+            contact: None,
+            ticks: 0,
+            log_every,
+            scene_every,
+        })
+    }
+
+    fn send(&mut self, record: Record) -> Result<(), SimError> {
+        self.batch.push(record);
+        if self.batch.len() < BATCH {
+            return Ok(());
+        }
+        self.flush()
+    }
+
+    fn flush(&mut self) -> Result<(), SimError> {
+        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        let sent = self.sender.as_ref().is_some_and(|s| s.send(batch).is_ok());
+        if sent {
+            Ok(())
         } else {
-            json!({"r": 0.2, "g": 0.5, "b": 0.9, "a": 0.9})
-        };
-        let update = json!({
-            "deletions": [],
-            "entities": [{
-                "timestamp": stamp(nanos),
-                "frame_id": "body",
-                "id": "vehicle",
-                "lifetime": {"sec": 0, "nsec": 0},
-                "frame_locked": true,
-                "metadata": [{"key": "mode", "value": if in_contact { "VI" } else { "FF" }}],
-                "arrows": [],
-                "cubes": [],
-                "spheres": [{"pose": {"position": contact, "orientation": identity.clone()},
-                             "size": {"x": 0.06, "y": 0.06, "z": 0.06},
-                             "color": {"r": 1.0, "g": 0.1, "b": 0.1, "a": 1.0}}],
-                "cylinders": [{"pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": identity},
-                               "size": {"x": 2.0 * p.arm_length * arm.cos, "y": 2.0 * p.arm_length * arm.cos, "z": 2.0 * p.arm_length * arm.sin},
-                               "bottom_scale": 1.0, "top_scale": 1.0,
-                               "color": duct_color}],
-                "lines": [], "triangles": [], "texts": [], "models": []
-            }]
-        });
-        self.write(7, nanos, &update)
+            // The thread stopped on an error; `finish` reports it.
+            Err(SimError::Log("the logging thread stopped".into()))
+        }
+    }
+
+    /// Waits for the thread, then finishes the file ([`McapLog::finish`]).
+    ///
+    /// # Errors
+    /// The first error of the logging thread, or of finishing the file.
+    pub fn finish(mut self) -> Result<W, SimError> {
+        // A failed send means the thread stopped on an error, which the join below reports.
+        let _ = self.flush();
+        drop(self.sender.take());
+        let worker = self
+            .worker
+            .take()
+            .ok_or_else(|| SimError::Log("the logging thread is gone".into()))?;
+        let log = worker
+            .join()
+            .map_err(|_| SimError::Log("the logging thread panicked".into()))??;
+        log.finish()
+    }
+}
+
+impl<W: Write + Seek + Send + 'static> Recorder for BackgroundLog<W> {
+    fn tick(&mut self, s: &TickSample<'_>) -> Result<(), SimError> {
+        let index = self.ticks;
+        self.ticks += 1;
+        // Only the ticks the log keeps cross the queue (logged, scene, or mode change).
+        let mode_change = self.contact != Some(s.in_contact);
+        self.contact = Some(s.in_contact);
+        if index % self.log_every != 0 && index % self.scene_every != 0 && !mode_change {
+            return Ok(());
+        }
+        self.send(Record::Tick(
+            index,
+            Box::new(OwnedTick {
+                time_nanos: s.time_nanos,
+                truth: s.truth,
+                measured: s.measured,
+                in_contact: s.in_contact,
+                impact_count: s.impact_count,
+                applied: s.applied,
+                contact_point_x: s.contact_point_x,
+                lateral_force: s.lateral_force,
+                normal_force: s.normal_force,
+                telemetry: *s.telemetry,
+            }),
+        ))
+    }
+
+    fn event(&mut self, event: &SimEvent) -> Result<(), SimError> {
+        self.send(Record::Event(*event))
     }
 }

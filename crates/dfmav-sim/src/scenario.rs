@@ -64,9 +64,11 @@ pub struct RunSpec {
     /// Seed of the sensor noise and turbulence. Default 0.
     pub seed: u64,
     /// Log every this many ticks (state, reference, command, contact, supervisor, /tf).
-    /// Default 10 (100 Hz at a 1 ms tick). Events are always logged.
+    /// Default 20 (50 Hz at a 1 ms tick), which keeps logging within 2x the cost of the
+    /// simulation (BENCHMARKS.md); 10 gives 100 Hz. Events are always logged, exactly.
     pub log_every: u32,
-    /// Scene (3D) updates every this many ticks. Default 50 (20 Hz).
+    /// The vehicle's scene (3D) is re-sent every this many ticks, and at every mode change
+    /// (it follows `/tf` in between). Default 1000 (1 Hz).
     pub scene_every: u32,
 }
 
@@ -79,8 +81,8 @@ impl Default for RunSpec {
             fidelity: Fidelity::Paper,
             rebound: ReboundModel::Translational,
             seed: 0,
-            log_every: 10,
-            scene_every: 50,
+            log_every: 20,
+            scene_every: 1000,
         }
     }
 }
@@ -592,6 +594,10 @@ fn build(
             .unwrap_or(false)
     };
     let mut params = spec.vehicle;
+    if !vehicle_has("thrust_max") {
+        // The paper's limit is twice the weight: follow the mass and gravity the file sets.
+        params.thrust_max = 2.0 * params.mass * params.gravity;
+    }
     if !vehicle_has("flap_torque_gain") {
         params.flap_torque_gain = params.derived_flap_torque_gain();
     }
@@ -616,7 +622,9 @@ fn build(
     params.validate().map_err(|e| {
         // Point at the key the file sets: `thrust_min = 40` breaks the default `thrust_max`.
         let field = match e.kind {
-            ParamErrorKind::NotAbove(other) | ParamErrorKind::NotBelow(other)
+            ParamErrorKind::NotAbove(other)
+            | ParamErrorKind::NotBelow(other)
+            | ParamErrorKind::Exceeds(other)
                 if !vehicle_has(e.field) && vehicle_has(other) =>
             {
                 other
@@ -1026,6 +1034,16 @@ fn build_plan(
             .unwrap_or(0)
     };
     plan.start = special("start", &spec.start, 0)?;
+    if spec
+        .phase
+        .get(usize::from(plan.start))
+        .is_some_and(|p| p.shape != ShapeSpec::Lateral)
+    {
+        return Err(invalid(
+            &format!("plan.phase[{}].shape", plan.start),
+            "the start phase must be a free-flight (`lateral`) phase: every run starts in free flight".into(),
+        ));
+    }
     plan.recovery = special("recovery", &spec.recovery, first_of(false))?;
     plan.safe_free_flight = special("safe_free_flight", &spec.safe_free_flight, plan.recovery)?;
     plan.safe_contact = special("safe_contact", &spec.safe_contact, first_of(true))?;

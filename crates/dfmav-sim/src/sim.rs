@@ -422,7 +422,8 @@ impl Simulation {
                 );
             }
         }
-        let end = self.config.duration_nanos as f64 * 1e-9;
+        // A duration that is not a whole number of steps ends at the last whole step.
+        let end = (total_steps * step) as f64 * 1e-9;
         self.finish(end, Termination::Completed, input_box_ok, finite, recorder)
     }
 

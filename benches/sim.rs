@@ -1,0 +1,109 @@
+//! Criterion benchmarks of the simulator: `rk4_step` (one free-flight RK4 step of the plant),
+//! `impact_locate` (a step that crosses the wall: bisection on re-integrated sub-steps, reset),
+//! `paper_scenario_nolog` and `paper_scenario_log` (the whole 45 s scenario, without and with
+//! the MCAP log written to memory by the logging thread, as `dfmav run` does).
+
+use std::hint::black_box;
+use std::io::Cursor;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use dfmav::bench_frames::PAPER_SCENARIO;
+use dfmav_model::{Disturbance, Fidelity, Input, Params, ReboundModel, State};
+use dfmav_sim::integrator::rk4_free;
+use dfmav_sim::log::{BackgroundLog, McapLog};
+use dfmav_sim::plant::{Plant, ZenoSettings};
+use dfmav_sim::sim::{Both, NoRecorder};
+use dfmav_sim::{Simulation, SummaryBuilder};
+
+fn sim(c: &mut Criterion) {
+    let params = Params::<f64>::paper();
+    let input = Input {
+        thrust: 15.0,
+        flap: 0.01,
+    };
+    let state = State {
+        x: 1.0,
+        xdot: 0.5,
+        z: 3.0,
+        zdot: 0.01,
+        theta: 0.05,
+        thetadot: 0.1,
+    };
+    c.bench_function("rk4_step", |b| {
+        b.iter(|| {
+            rk4_free(
+                black_box(&params),
+                black_box(&state),
+                black_box(input),
+                Disturbance::default(),
+                black_box(1e-3),
+            )
+        });
+    });
+
+    // P_V1 0.5 mm from the wall at 1 m/s: the step crosses the wall half-way.
+    let mut before = State {
+        xdot: 1.0,
+        z: 3.0,
+        ..State::default()
+    };
+    before.x = params.wall_position - 5e-4 - before.contact_point_x(&params);
+    let hover = Input {
+        thrust: params.hover_thrust(),
+        flap: 0.0,
+    };
+    let plant = Plant::new(
+        params,
+        Fidelity::Paper,
+        ReboundModel::Translational,
+        ZenoSettings::default(),
+        before,
+    );
+    let mut events = Vec::with_capacity(4);
+    c.bench_function("impact_locate", |b| {
+        b.iter(|| {
+            let mut p = plant.clone();
+            events.clear();
+            let outcome = p.advance(0.0, 1e-3, hover, Disturbance::default(), &mut events);
+            black_box((outcome, events.len()))
+        });
+    });
+
+    let scenario = dfmav_sim::scenario::parse(PAPER_SCENARIO, "paper_dock_undock.toml".as_ref())
+        .expect("the paper scenario parses");
+    let mut group = c.benchmark_group("paper");
+    group.sample_size(20);
+    group.bench_function("paper_scenario_nolog", |b| {
+        b.iter(|| {
+            let mut simulation = Simulation::new(scenario.config.clone()).expect("configures");
+            black_box(simulation.run(&mut NoRecorder).expect("runs"))
+        });
+    });
+    group.bench_function("paper_scenario_log", |b| {
+        b.iter(|| {
+            let mut simulation = Simulation::new(scenario.config.clone()).expect("configures");
+            let mut summary = SummaryBuilder::new(scenario.phase_names.clone());
+            let mut log = BackgroundLog::spawn(
+                McapLog::new(
+                    Cursor::new(Vec::with_capacity(4 << 20)),
+                    scenario.config.params,
+                    scenario.phase_names.clone(),
+                    &scenario.text,
+                    scenario.log_every,
+                    scenario.scene_every,
+                )
+                .expect("log starts"),
+            )
+            .expect("logging thread starts");
+            let outcome = simulation
+                .run(&mut Both(&mut summary, &mut log))
+                .expect("runs");
+            let bytes = log.finish().expect("log finishes").into_inner();
+            black_box((outcome, summary.finish(&outcome), bytes.len()))
+        });
+    });
+    group.finish();
+}
+
+criterion_group!(benches, sim);
+criterion_main!(benches);
