@@ -1,10 +1,14 @@
 #!/usr/bin/env bash
 # The whole test suite: formatting, lints, Rust tests (unit, integration, doc), docs, the no_std
-# proof. One target directory for every step, so everything is built once.
+# proof, and the Python bindings' tests (pytest, in the project's .venv, set up by
+# scripts/setup-python.sh). One target directory for every step.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
+# Property tests use a fixed seed here so that CI is reproducible; run `cargo test` without it
+# to explore new cases.
+export PROPTEST_RNG_SEED="${PROPTEST_RNG_SEED:-20261214}"
 
 step() { printf '\n==> %s\n' "$*"; }
 
@@ -23,6 +27,10 @@ cargo test --workspace --exclude dfmav-py --locked
 
 step "cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --exclude dfmav-py --no-deps --locked
+
+step "Python bindings: build into .venv with maturin, run pytest"
+./scripts/setup-python.sh
+.venv/bin/python -m pytest crates/dfmav-py/tests -q
 
 echo
 echo "all checks passed"

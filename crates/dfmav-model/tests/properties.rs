@@ -387,7 +387,12 @@ proptest! {
         for fidelity in [Fidelity::Paper, Fidelity::Rigid] {
             let f64_flow = contact_plant(&p64, fidelity, &c64, in64, Disturbance::default());
             let f32_flow = contact_plant(&p32, fidelity, &c32, in32, Disturbance::default());
-            if let (Ok(a), Ok(b)) = (f32_flow, f64_flow) {
+            // Near Painleve's paradox (1 + k -> 0) the rigid plant's 1 / (1 + k) amplifies any
+            // rounding without bound; compare where the forces are physical.
+            let physical = |flow: &dfmav_model::ContactFlow<f64>| {
+                flow.normal_force.abs() < 1e3 && flow.rate.thetadot.abs() < 1e3
+            };
+            if let (Ok(a), Ok(b)) = (f32_flow, f64_flow.ok().filter(physical).ok_or(())) {
                 for (x, y) in [(a.rate.thetadot, b.rate.thetadot), (a.rate.betadot, b.rate.betadot), (a.normal_force, b.normal_force)] {
                     prop_assert!(close(f64::from(x), y, 1e-4), "{fidelity:?}: {x} vs {y}");
                 }

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Creates the project's virtualenv (.venv), installs maturin and pytest into it, and builds the
+# Python bindings into it with maturin, sharing the workspace's target directory.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
+python="${PYTHON:-python3}"
+if [ ! -x .venv/bin/python ]; then
+    "$python" -m venv .venv
+fi
+.venv/bin/python -m pip install --quiet --disable-pip-version-check "maturin>=1.5,<2" "pytest>=7"
+# maturin builds in the dev profile (dependencies optimised, see Cargo.toml) to keep the
+# build short; the bindings' tests run whole scenarios in well under a second each.
+VIRTUAL_ENV="$PWD/.venv" PATH="$PWD/.venv/bin:$PATH" \
+    .venv/bin/maturin develop --quiet --manifest-path crates/dfmav-py/Cargo.toml
