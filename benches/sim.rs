@@ -15,7 +15,7 @@ use dfmav_sim::plant::{Plant, ZenoSettings};
 use dfmav_sim::sim::{Both, NoRecorder};
 use dfmav_sim::{Simulation, SummaryBuilder};
 
-fn sim(c: &mut Criterion) {
+fn steps(c: &mut Criterion) {
     let params = Params::<f64>::paper();
     let input = Input {
         thrust: 15.0,
@@ -68,18 +68,18 @@ fn sim(c: &mut Criterion) {
             black_box((outcome, events.len()))
         });
     });
+}
 
+fn scenarios(c: &mut Criterion) {
     let scenario = dfmav_sim::scenario::parse(PAPER_SCENARIO, "paper_dock_undock.toml".as_ref())
         .expect("the paper scenario parses");
-    let mut group = c.benchmark_group("paper");
-    group.sample_size(20);
-    group.bench_function("paper_scenario_nolog", |b| {
+    c.bench_function("paper_scenario_nolog", |b| {
         b.iter(|| {
             let mut simulation = Simulation::new(scenario.config.clone()).expect("configures");
             black_box(simulation.run(&mut NoRecorder).expect("runs"))
         });
     });
-    group.bench_function("paper_scenario_log", |b| {
+    c.bench_function("paper_scenario_log", |b| {
         b.iter(|| {
             let mut simulation = Simulation::new(scenario.config.clone()).expect("configures");
             let mut summary = SummaryBuilder::new(scenario.phase_names.clone());
@@ -102,8 +102,12 @@ fn sim(c: &mut Criterion) {
             black_box((outcome, summary.finish(&outcome), bytes.len()))
         });
     });
-    group.finish();
 }
 
-criterion_group!(benches, sim);
-criterion_main!(benches);
+criterion_group!(benches, steps);
+criterion_group! {
+    name = whole_runs;
+    config = Criterion::default().sample_size(20);
+    targets = scenarios
+}
+criterion_main!(benches, whole_runs);

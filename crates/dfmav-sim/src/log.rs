@@ -17,6 +17,7 @@ use serde::Serialize;
 use serde_json::json;
 
 use crate::SimError;
+use crate::plant::PlantEvent;
 use crate::sim::{Recorder, SimEvent, TickSample};
 
 /// Topic names.
@@ -747,7 +748,7 @@ impl<W: Write + Seek> McapLog<W> {
 
     fn event_message(&mut self, event: &SimEvent) -> Result<(), SimError> {
         let (t, kind, detail) = match *event {
-            SimEvent::Impact(i) => (
+            SimEvent::Plant(PlantEvent::Impact(i)) => (
                 i.t,
                 "impact",
                 json!({"f_x": i.lateral_force, "contact_speed": i.contact_speed, "restitution": i.restitution,
@@ -755,21 +756,21 @@ impl<W: Write + Seek> McapLog<W> {
                        "map": i.map, "energy_before": i.energy_before, "energy_after": i.energy_after,
                        "before": Six::from(i.before), "after": Six::from(i.after)}),
             ),
-            SimEvent::Rest {
+            SimEvent::Plant(PlantEvent::Rest {
                 t,
                 cause,
                 lateral_force,
                 contact_speed,
-            } => (
+            }) => (
                 t,
                 "rest",
                 json!({"cause": cause, "f_x": lateral_force, "contact_speed": contact_speed}),
             ),
-            SimEvent::Release {
+            SimEvent::Plant(PlantEvent::Release {
                 t,
                 theta,
                 normal_force,
-            } => (
+            }) => (
                 t,
                 "release",
                 json!({"theta": theta, "normal_force": normal_force}),

@@ -9,9 +9,7 @@ use dfmav_model::{Fidelity, Input, Params, ReboundModel, State};
 use serde::Serialize;
 
 use crate::hil::{ActuatorSettings, Actuators, SensorSettings, Sensors, Wind, WindSettings};
-use crate::plant::{
-    Advance, Impact, MAX_EVENTS_PER_STEP, Plant, PlantEvent, PlantFailure, RestCause, ZenoSettings,
-};
+use crate::plant::{Advance, MAX_EVENTS_PER_STEP, Plant, PlantEvent, PlantFailure, ZenoSettings};
 
 /// Capacity of plans built from scenario files.
 pub const MAX_PHASES: usize = 32;
@@ -90,28 +88,8 @@ impl Termination {
 /// Something the run reports: plant events and what the controller did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum SimEvent {
-    /// An impact.
-    Impact(Impact),
-    /// A resting contact (no impact).
-    Rest {
-        /// Time, s.
-        t: f64,
-        /// Why.
-        cause: RestCause,
-        /// `F_X`, N.
-        lateral_force: f64,
-        /// Approach speed, m/s.
-        contact_speed: f64,
-    },
-    /// The contact was lost.
-    Release {
-        /// Time, s.
-        t: f64,
-        /// Pitch, rad.
-        theta: f64,
-        /// Contact force, N.
-        normal_force: f64,
-    },
+    /// An impact, a resting contact or a release.
+    Plant(PlantEvent),
     /// The plant changed mode.
     ModeSwitch {
         /// Time, s.
@@ -483,10 +461,10 @@ impl Simulation {
                 Mode::FreeFlight
             }
         };
+        recorder.event(&SimEvent::Plant(*event))?;
         let (t, contact_after) = match *event {
             PlantEvent::Impact(impact) => {
                 self.impact_count = self.impact_count.wrapping_add(1);
-                recorder.event(&SimEvent::Impact(impact))?;
                 if impact.energy_after > impact.energy_before * (1.0 + 1e-12) {
                     recorder.event(&SimEvent::EnergyGain {
                         t: impact.t,
@@ -496,32 +474,8 @@ impl Simulation {
                 }
                 (impact.t, impact.kind == dfmav_model::ImpactKind::Inelastic)
             }
-            PlantEvent::Rest {
-                t,
-                cause,
-                lateral_force,
-                contact_speed,
-            } => {
-                recorder.event(&SimEvent::Rest {
-                    t,
-                    cause,
-                    lateral_force,
-                    contact_speed,
-                })?;
-                (t, true)
-            }
-            PlantEvent::Release {
-                t,
-                theta,
-                normal_force,
-            } => {
-                recorder.event(&SimEvent::Release {
-                    t,
-                    theta,
-                    normal_force,
-                })?;
-                (t, false)
-            }
+            PlantEvent::Rest { t, .. } => (t, true),
+            PlantEvent::Release { t, .. } => (t, false),
         };
         if contact_after != was_contact {
             recorder.event(&SimEvent::ModeSwitch {

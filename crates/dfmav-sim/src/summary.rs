@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 use dfmav_model::{ImpactKind, State};
 use serde::Serialize;
 
+use crate::plant::PlantEvent;
 use crate::sim::{Outcome, Recorder, SimEvent, TickSample};
 
 /// One impact.
@@ -292,7 +293,7 @@ impl Recorder for SummaryBuilder {
 
     fn event(&mut self, event: &SimEvent) -> Result<(), crate::SimError> {
         match *event {
-            SimEvent::Impact(i) => self.impacts.push(ImpactRecord {
+            SimEvent::Plant(PlantEvent::Impact(i)) => self.impacts.push(ImpactRecord {
                 t: i.t,
                 f_x: i.lateral_force,
                 contact_speed: i.contact_speed,
@@ -304,17 +305,19 @@ impl Recorder for SummaryBuilder {
                 energy_before: i.energy_before,
                 energy_after: i.energy_after,
             }),
-            SimEvent::Rest {
+            SimEvent::Plant(PlantEvent::Rest {
                 t,
                 cause,
                 contact_speed,
                 ..
-            } => self.rests.push(RestRecord {
+            }) => self.rests.push(RestRecord {
                 t,
                 cause,
                 contact_speed,
             }),
-            SimEvent::Release { t, theta, .. } => self.releases.push(ReleaseRecord { t, theta }),
+            SimEvent::Plant(PlantEvent::Release { t, theta, .. }) => {
+                self.releases.push(ReleaseRecord { t, theta });
+            }
             SimEvent::ModeSwitch { t, from, to } => self.mode_switches.push(ModeSwitchRecord {
                 t,
                 from: from.name(),
