@@ -2,17 +2,16 @@
 //! linearised FF closed loop (the damping findings of SPEC 8).
 
 mod common;
+#[path = "common/linearise.rs"]
+mod linearise;
+
+use linearise::hover_eigenvalues;
 
 use common::{fly_contact, fly_free};
 use dfmav_control::{
     Config, FlightComputer, FreeFlightGains, Phase, Plan, Primitive, Shape, Source,
-    free_flight_control,
 };
-use dfmav_model::{
-    ContactState, Disturbance, Params, Real, State, TimeLawSample, free_flight_plant,
-    free_flight_reference, lateral_force,
-};
-use nalgebra::SMatrix;
+use dfmav_model::{ContactState, Params, Real, State, lateral_force};
 
 /// A plan whose first phase is `first`, with the safe phases every plan needs.
 fn plan_with<T: Real>(first: Phase<T>) -> Plan<T, 4> {
@@ -153,48 +152,6 @@ fn paper_gains_limit_cycle_in_hover() {
         - tail.iter().cloned().fold(f64::MAX, f64::min);
     assert!(span > 0.2, "x spans {span} m in the last 10 s");
     assert!(max_x > 0.1);
-}
-
-/// Eigenvalues of the closed loop (plant (1) + FF law) linearised about hover at (0, 3).
-fn hover_eigenvalues(gains: &FreeFlightGains<f64>) -> Vec<(f64, f64)> {
-    let params = Params::<f64>::paper();
-    let reference = free_flight_reference(
-        &params,
-        &TimeLawSample::constant(0.0),
-        &TimeLawSample::constant(3.0),
-    )
-    .unwrap();
-    let closed = |s: &[f64; 6]| {
-        let state = State {
-            x: s[0],
-            xdot: s[1],
-            z: s[2],
-            zdot: s[3],
-            theta: s[4],
-            thetadot: s[5],
-        };
-        let command = free_flight_control(&params, gains, &reference, &state).command;
-        let d = free_flight_plant(&params, &state, command, Disturbance::default());
-        [d.x, d.xdot, d.z, d.zdot, d.theta, d.thetadot]
-    };
-    let origin = [0.0, 0.0, 3.0, 0.0, 0.0, 0.0];
-    let h = 1e-6;
-    let mut jacobian = SMatrix::<f64, 6, 6>::zeros();
-    for j in 0..6 {
-        let mut plus = origin;
-        let mut minus = origin;
-        plus[j] += h;
-        minus[j] -= h;
-        let (fp, fm) = (closed(&plus), closed(&minus));
-        for i in 0..6 {
-            jacobian[(i, j)] = (fp[i] - fm[i]) / (2.0 * h);
-        }
-    }
-    jacobian
-        .complex_eigenvalues()
-        .iter()
-        .map(|c| (c.re, c.im))
-        .collect()
 }
 
 /// The smallest damping ratio `-re / |lambda|` among the oscillatory modes.
