@@ -146,3 +146,37 @@ fn a_slide_past_the_geometry_limit_ends_cleanly() {
         assert!(v.is_finite());
     }
 }
+
+#[test]
+fn a_slow_touch_pushed_away_is_an_elastic_impact_not_a_rest() {
+    // SPEC 5.5: rest needs F_X >= 0; with F_X < 0 the (slow) impact is elastic.
+    let params = Params::<f64>::paper();
+    let mut start = State {
+        xdot: 5e-4,
+        z: 3.0,
+        theta: -0.05, // thrust tilted away from the wall: F_X < 0
+        ..State::default()
+    };
+    start.x = params.wall_position - 1e-7 - start.contact_point_x(&params);
+    let mut plant = Plant::new(
+        params,
+        Fidelity::Paper,
+        ReboundModel::Translational,
+        ZenoSettings::default(),
+        start,
+    );
+    let input = Input {
+        thrust: params.hover_thrust(),
+        flap: 0.0,
+    };
+    let mut events = Vec::new();
+    plant.advance(0.0, 1e-3, input, Disturbance::default(), &mut events);
+    match events.as_slice() {
+        [PlantEvent::Impact(impact)] => {
+            assert!(impact.lateral_force < 0.0);
+            assert_eq!(impact.kind, dfmav_model::ImpactKind::Elastic);
+        }
+        other => panic!("expected one elastic impact, got {other:?}"),
+    }
+    assert!(!plant.in_contact());
+}

@@ -208,6 +208,8 @@ pub struct FlightComputer<T, const N: usize> {
     next_tick_nanos: Option<i64>,
     last_time_nanos: Option<i64>,
     ticks: u64,
+    /// The fault of the last evaluation whose laws could not be evaluated.
+    laws_failed: Option<FaultKind>,
     telemetry: Telemetry<T>,
 }
 
@@ -279,6 +281,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             next_tick_nanos: None,
             last_time_nanos: None,
             ticks: 0,
+            laws_failed: None,
             telemetry: Telemetry::default(),
         })
     }
@@ -363,9 +366,16 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
                 match self.laws(&sensors.state, mode, now) {
                     Ok(found) => {
                         evaluation = Some(found);
+                        self.laws_failed = None;
+                        break;
+                    }
+                    Err(kind) if self.laws_failed == Some(kind) => {
+                        // Still failing for the same reason: keep the safe command without
+                        // re-entering the safe phase at every tick.
                         break;
                     }
                     Err(kind) => {
+                        self.laws_failed = Some(kind);
                         let fault_events = self.supervisor.fault(
                             kind,
                             &self.params,

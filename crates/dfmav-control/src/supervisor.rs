@@ -46,6 +46,14 @@ pub struct Supervisor<T, const N: usize> {
     active_fault: Option<FaultKind>,
 }
 
+/// Which event a transition consumed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Cause {
+    Rebound,
+    Docked,
+    Other,
+}
+
 /// The measured quantities the supervisor reads, in the coordinates of each shape.
 #[derive(Clone, Copy, Debug)]
 struct Measured<T> {
@@ -187,11 +195,8 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         } else {
             0
         };
-        self.last_impact_count = impact_count;
         let contact_made = contact && !self.previous_contact && self.started;
         let contact_lost = !contact && self.previous_contact;
-        self.previous_contact = contact;
-        self.started = true;
         let mut events = Events {
             impacts,
             rebound: impacts > 0 && !contact,
@@ -202,10 +207,15 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         };
 
         let Some(state) = state else {
+            // The counter and the contact edge are left unread: the next valid measurement
+            // sees the impacts and the edge that arrived meanwhile.
             self.raise(FaultKind::InvalidMeasurement, contact, &mut events);
             self.pending_entry = true;
             return events;
         };
+        self.last_impact_count = impact_count;
+        self.previous_contact = contact;
+        self.started = true;
         let measured = Measured::of(params, state);
         if self.pending_entry {
             self.enter(self.phase, now_nanos, &measured);
@@ -214,21 +224,30 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         let mut rebound = events.rebound;
         let mut docked = contact_made;
         if rebound {
-            self.rebounds_in_a_row = self.rebounds_in_a_row.saturating_add(1);
+            let counted = u8::try_from(impacts).unwrap_or(u8::MAX);
+            self.rebounds_in_a_row = self.rebounds_in_a_row.saturating_add(counted);
         }
         if docked {
             self.rebounds_in_a_row = 0;
         }
         for _ in 0..MAX_TRANSITIONS_PER_TICK {
-            let Some(next) = self.decide(params, now_nanos, contact, docked, rebound) else {
+            let Some((next, cause)) = self.decide(params, now_nanos, contact, docked, rebound)
+            else {
                 break;
             };
-            // Events are consumed by the first transition they cause.
-            rebound = false;
-            docked = false;
+            // An event is consumed by the transition it causes, and only by that one: a
+            // docking edge that arrives with a timer still reaches the next phase.
+            match cause {
+                Cause::Rebound => rebound = false,
+                Cause::Docked => docked = false,
+                Cause::Other => {}
+            }
             events.transitions = events.transitions.saturating_add(1);
             match next {
-                Next::Phase(id) => self.enter(id, now_nanos, &measured),
+                Next::Phase(id) => {
+                    self.active_fault = None;
+                    self.enter(id, now_nanos, &measured);
+                }
                 Next::Fault(kind) => {
                     self.raise(kind, contact, &mut events);
                     self.enter(self.phase, now_nanos, &measured);
@@ -286,7 +305,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         contact: bool,
         docked: bool,
         rebound: bool,
-    ) -> Option<Next> {
+    ) -> Option<(Next, Cause)> {
         let phase = self.current()?;
         let listed = |wanted: Trigger<T>| {
             phase
@@ -297,10 +316,12 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
                 .map(|(_, next)| *next)
         };
         if rebound {
-            if self.rebounds_in_a_row >= self.plan.max_rebounds {
-                return Some(Next::Fault(FaultKind::RepeatedRebounds));
-            }
-            return Some(listed(Trigger::Rebound).unwrap_or(Next::Phase(self.plan.recovery)));
+            let next = if self.rebounds_in_a_row >= self.plan.max_rebounds {
+                Next::Fault(FaultKind::RepeatedRebounds)
+            } else {
+                listed(Trigger::Rebound).unwrap_or(Next::Phase(self.plan.recovery))
+            };
+            return Some((next, Cause::Rebound));
         }
         let in_phase = now_nanos.saturating_sub(self.entered_nanos);
         let sample = self.law.sample(now_nanos);
@@ -319,14 +340,20 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
                 Trigger::ValueAbove(value) => sample.value >= value,
             };
             if fires {
-                return Some(*next);
+                let cause = if matches!(trigger, Trigger::Docked) {
+                    Cause::Docked
+                } else {
+                    Cause::Other
+                };
+                return Some((*next, cause));
             }
         }
-        match (phase.shape.in_contact(), contact) {
+        let mismatch = match (phase.shape.in_contact(), contact) {
             (true, false) => Some(Next::Fault(FaultKind::ContactLost)),
             (false, true) => Some(Next::Fault(FaultKind::UnplannedContact)),
             _ => None,
-        }
+        };
+        mismatch.map(|next| (next, Cause::Other))
     }
 
     fn enter(&mut self, id: PhaseId, now_nanos: i64, measured: &Measured<T>) {

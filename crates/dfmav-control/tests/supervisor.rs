@@ -390,3 +390,61 @@ fn an_off_grid_tick_is_flagged_but_runs() {
         "timing is a flag, not a phase change"
     );
 }
+
+#[test]
+fn a_docking_on_the_tick_of_a_timer_still_docks() {
+    // The hover timer fires at 10 s; the vehicle docks on that very tick. The timer's transition
+    // must not use up the docking edge, which the dock phase then reads.
+    let mut stream = Stream::new();
+    stream.run_until(10 * SECOND);
+    stream.on_wall(0.05, 2.7);
+    stream.impacts += 1;
+    stream.tick();
+    assert_eq!(stream.phase(), phase::SLIDE);
+    assert_eq!(stream.telemetry().new_fault, None);
+    assert_eq!(stream.telemetry().transitions, 2);
+}
+
+#[test]
+fn a_persistent_geometry_fault_does_not_restart_the_safe_phase() {
+    // Below -gamma_M + margin: the emergency undock starts below -0.3 rad and hands over to the
+    // wall hold at once; after that the fault is not raised again at every tick.
+    let mut stream = docked();
+    stream.tick();
+    stream.on_wall(-0.76, 2.65);
+    stream.tick();
+    assert_eq!(stream.telemetry().new_fault, Some(FaultKind::GeometryLimit));
+    for _ in 0..5 {
+        let command = stream.tick();
+        assert!(command.is_inside_box(&stream.params));
+        assert!(stream.telemetry().safe_command);
+    }
+    let phase = stream.phase();
+    let entered = stream.computer.supervisor().entered_nanos();
+    for _ in 0..100 {
+        stream.tick();
+        assert_eq!(stream.telemetry().new_fault, None);
+        assert_eq!(stream.telemetry().transitions, 0);
+    }
+    assert_eq!(stream.phase(), phase);
+    assert_eq!(stream.computer.supervisor().entered_nanos(), entered);
+}
+
+#[test]
+fn impacts_during_an_invalid_measurement_are_seen_afterwards() {
+    let mut stream = at_first_dock();
+    stream.run_until(12 * SECOND);
+    let good = stream.state;
+    stream.state.x = f64::NAN;
+    stream.impacts += 1; // a rebound while the state estimate is invalid
+    stream.tick();
+    assert_eq!(
+        stream.telemetry().new_fault,
+        Some(FaultKind::InvalidMeasurement)
+    );
+    stream.state = good;
+    stream.tick();
+    assert!(stream.telemetry().rebound, "the rebound is not lost");
+    assert_eq!(stream.telemetry().impacts, 1);
+    assert_eq!(stream.computer.supervisor().rebounds_in_a_row(), 1);
+}

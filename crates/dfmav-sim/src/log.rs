@@ -761,10 +761,13 @@ impl<W: Write + Seek> McapLog<W> {
                 cause,
                 lateral_force,
                 contact_speed,
+                energy_before,
+                energy_after,
             }) => (
                 t,
                 "rest",
-                json!({"cause": cause, "f_x": lateral_force, "contact_speed": contact_speed}),
+                json!({"cause": cause, "f_x": lateral_force, "contact_speed": contact_speed,
+                       "energy_before": energy_before, "energy_after": energy_after}),
             ),
             SimEvent::Plant(PlantEvent::Release {
                 t,

@@ -157,6 +157,10 @@ pub enum PlantEvent {
         lateral_force: f64,
         /// Approach speed, m/s.
         contact_speed: f64,
+        /// Kinetic energy before, J.
+        energy_before: f64,
+        /// Kinetic energy after (never more than before), J.
+        energy_after: f64,
     },
     /// VI -> FF.
     Release {
@@ -354,17 +358,24 @@ impl Plant {
             self.recent_impacts.pop_front();
         }
         let zeno = self.recent_impacts.len() >= self.zeno.impacts;
-        if zeno || speed < self.zeno.rest_speed {
-            // Touching, not an impact (or after too many of them): rest on the wall.
+        // SPEC 5.5: rest after too many impacts, or for a slow approach with F_X >= 0. A touch
+        // without any approach speed cannot be an impact either.
+        if zeno || (speed < self.zeno.rest_speed && force >= 0.0) || speed <= 0.0 {
             let cause = if zeno {
                 self.recent_impacts.clear();
                 RestCause::Zeno
             } else {
                 RestCause::SlowApproach
             };
+            // A plastic contact: P_V1 stops against the wall (c_R = 0), through the same reset
+            // maps as a rebound, so the rest never adds energy.
+            let (after, _) = rebound_reset(params, &before, 0.0, self.rebound);
+            let contact = after.to_contact(params);
+            let normal = contact_plant(params, self.fidelity, &contact, input, disturbance)
+                .map_or(force, |flow| flow.normal_force);
             self.mode = Mode::Contact {
-                state: before.to_contact(params),
-                held: force < 0.0,
+                state: contact,
+                held: normal < 0.0,
             };
             return FreeOutcome::Event(
                 at,
@@ -373,6 +384,8 @@ impl Plant {
                     cause,
                     lateral_force: force,
                     contact_speed: speed,
+                    energy_before: before.kinetic_energy(params),
+                    energy_after: after.kinetic_energy(params),
                 },
             );
         }
@@ -422,10 +435,6 @@ impl Plant {
     ) -> Result<ContactOutcome, PlantFailure> {
         let params = &self.params;
         let fidelity = self.fidelity;
-        let (next, first) = rk4_contact(params, fidelity, state, input, disturbance, h)?;
-        if held {
-            return Ok(ContactOutcome::Flowed(next));
-        }
         let release = |at: f64, contact: &ContactState<f64>, normal: f64| {
             ContactOutcome::Released(
                 at,
@@ -437,20 +446,31 @@ impl Plant {
                 *contact,
             )
         };
-        if first.normal_force < 0.0 {
-            return Ok(release(t, state, first.normal_force));
-        }
         let normal_at = |s: &ContactState<f64>| {
             contact_plant(params, fidelity, s, input, disturbance).map(|flow| flow.normal_force)
         };
-        let normal_end = normal_at(&next)?;
-        if normal_end >= 0.0 {
-            return Ok(ContactOutcome::Flowed(next));
+        // The wall force now: a negative one (a new command at a tick) releases at once.
+        let normal_start = normal_at(state)?;
+        if !held && normal_start < 0.0 {
+            return Ok(release(t, state, normal_start));
         }
+        let full = rk4_contact(params, fidelity, state, input, disturbance, h);
+        if held {
+            return full
+                .map(|(next, _)| ContactOutcome::Flowed(next))
+                .map_err(Into::into);
+        }
+        if let Ok((next, _)) = full {
+            if normal_at(&next)? >= 0.0 {
+                return Ok(ContactOutcome::Flowed(next));
+            }
+        }
+        // The contact force turns negative, or the flow fails (geometry, Painleve), inside the
+        // step: locate whichever comes first.
         let guard = |tau: f64| {
             rk4_contact(params, fidelity, state, input, disturbance, tau)
                 .and_then(|(s, _)| normal_at(&s))
-                .map_or(-1.0, |n| -n)
+                .map_or(1.0, |n| -n)
         };
         let offset = bisect(h, guard);
         let before = if offset > 0.0 {
@@ -458,8 +478,14 @@ impl Plant {
         } else {
             *state
         };
-        let normal = normal_at(&before)?;
-        Ok(release(t + offset, &before, normal))
+        let right = (offset + TIME_TOLERANCE).min(h);
+        let released = rk4_contact(params, fidelity, state, input, disturbance, right)
+            .and_then(|(s, _)| normal_at(&s))
+            .is_ok_and(|n| n < 0.0);
+        match full {
+            Err(failure) if !released => Err(failure.into()),
+            _ => Ok(release(t + offset, &before, normal_at(&before)?)),
+        }
     }
 }
 

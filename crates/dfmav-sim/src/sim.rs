@@ -235,6 +235,16 @@ impl Simulation {
     /// # Errors
     /// [`crate::SimError::Config`] if the flight computer rejects the configuration.
     pub fn new(config: SimConfig) -> Result<Self, crate::SimError> {
+        if config.step_nanos <= 0
+            || config.tick_nanos <= 0
+            || config.tick_nanos % config.step_nanos != 0
+            || config.duration_nanos < 0
+        {
+            return Err(crate::SimError::Config(format!(
+                "the step ({} ns) and tick ({} ns) must be positive, the tick a multiple of the step, and the duration ({} ns) not negative",
+                config.step_nanos, config.tick_nanos, config.duration_nanos
+            )));
+        }
         let computer = FlightComputer::new(Config {
             params: config.params,
             free_flight: config.free_flight,
@@ -303,7 +313,9 @@ impl Simulation {
             let t = time_nanos as f64 * 1e-9;
             let end = (time_nanos + step) as f64 * 1e-9;
             let disturbance = self.wind.at(t, h);
-            if k % steps_per_tick == 0 {
+            let tick = k % steps_per_tick == 0;
+            let mut observed = None;
+            if tick {
                 self.plant.release_hold();
                 let truth = self.plant.state();
                 self.sensors.record_tick(&truth);
@@ -316,24 +328,24 @@ impl Simulation {
                 };
                 command = self.computer.tick(&frame);
                 self.controller_events(t, recorder)?;
-                let telemetry = *self.computer.telemetry();
-                let sample = TickSample {
-                    time_nanos,
-                    truth,
-                    measured,
-                    in_contact: frame.contact,
-                    impact_count: frame.impact_count,
-                    applied: command.clamped(&params),
-                    contact_point_x: truth.contact_point_x(&params),
-                    lateral_force: dfmav_model::lateral_force(&params, truth.theta, command),
-                    normal_force: self
-                        .plant
-                        .normal_force(command.clamped(&params), disturbance),
-                    telemetry: &telemetry,
-                };
-                recorder.tick(&sample)?;
+                observed = Some((truth, frame));
             }
             let mut applied = self.actuators.apply(&params, command, h);
+            if let Some((truth, frame)) = observed {
+                let telemetry = *self.computer.telemetry();
+                recorder.tick(&TickSample {
+                    time_nanos,
+                    truth,
+                    measured: frame.state,
+                    in_contact: frame.contact,
+                    impact_count: frame.impact_count,
+                    applied,
+                    contact_point_x: truth.contact_point_x(&params),
+                    lateral_force: dfmav_model::lateral_force(&params, truth.theta, applied),
+                    normal_force: self.plant.normal_force(applied, disturbance),
+                    telemetry: &telemetry,
+                })?;
+            }
             let mut segment_start = t;
             let mut done = false;
             for _ in 0..=MAX_EVENTS_PER_STEP {
@@ -365,7 +377,9 @@ impl Simulation {
                         };
                         command = self.computer.interrupt(&frame);
                         self.controller_events(at, recorder)?;
-                        applied = self.actuators.apply(&params, command, 0.0);
+                        // The new command drives the rest of the step (through the lag and rate
+                        // limit, if any, from where the actuators are).
+                        applied = self.actuators.apply(&params, command, end - at);
                         segment_start = at;
                     }
                     Advance::Failed(at, failure) => {
@@ -474,7 +488,21 @@ impl Simulation {
                 }
                 (impact.t, impact.kind == dfmav_model::ImpactKind::Inelastic)
             }
-            PlantEvent::Rest { t, .. } => (t, true),
+            PlantEvent::Rest {
+                t,
+                energy_before,
+                energy_after,
+                ..
+            } => {
+                if energy_after > energy_before * (1.0 + 1e-12) {
+                    recorder.event(&SimEvent::EnergyGain {
+                        t,
+                        before: energy_before,
+                        after: energy_after,
+                    })?;
+                }
+                (t, true)
+            }
             PlantEvent::Release { t, .. } => (t, false),
         };
         if contact_after != was_contact {
