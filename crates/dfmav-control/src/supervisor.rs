@@ -315,7 +315,9 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
                 .find(|(trigger, _)| *trigger == wanted)
                 .map(|(_, next)| *next)
         };
-        if rebound {
+        // A rebound in a wall-contact phase means the contact was lost (a release and a
+        // bounce between two ticks): that is the phase's contact-lost case, handled below.
+        if rebound && !phase.shape.in_contact() {
             let next = if self.rebounds_in_a_row >= self.plan.max_rebounds {
                 Next::Fault(FaultKind::RepeatedRebounds)
             } else {

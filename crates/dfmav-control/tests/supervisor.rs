@@ -448,3 +448,16 @@ fn impacts_during_an_invalid_measurement_are_seen_afterwards() {
     assert_eq!(stream.telemetry().impacts, 1);
     assert_eq!(stream.computer.supervisor().rebounds_in_a_row(), 1);
 }
+
+#[test]
+fn a_release_and_bounce_between_ticks_while_sliding_is_a_failed_docking() {
+    // Without the contact interrupt, a release followed by a bounce can fall between two
+    // ticks: counter up, no contact, in the slide. That is the slide's contact-lost case.
+    let mut stream = docked();
+    stream.run_until(stream.now + SECOND);
+    stream.contact = false;
+    stream.impacts += 1;
+    stream.tick();
+    assert_eq!(stream.telemetry().new_fault, Some(FaultKind::ContactLost));
+    assert_eq!(stream.phase(), phase::RETREAT);
+}
