@@ -6,7 +6,7 @@
 //! deterministic functions of their frames).
 
 use dfmav_control::{Config, FlightComputer, PAPER_PHASES, PaperPlan, SensorFrame};
-use dfmav_model::{Real, State};
+use dfmav_model::Real;
 use dfmav_sim::sim::{Recorder, SimEvent, TickSample};
 
 /// The paper scenario, embedded so the benchmarks run from any directory.
@@ -78,25 +78,12 @@ pub struct FrameSet<T> {
     pub frames: Vec<SensorFrame<T>>,
 }
 
-/// Converts a state to another precision.
-#[must_use]
-pub fn convert_state<T: Real>(s: &State<f64>) -> State<T> {
-    State {
-        x: T::lit(s.x),
-        xdot: T::lit(s.xdot),
-        z: T::lit(s.z),
-        zdot: T::lit(s.zdot),
-        theta: T::lit(s.theta),
-        thetadot: T::lit(s.thetadot),
-    }
-}
-
 fn convert<T: Real>(frames: &[SensorFrame<f64>]) -> Vec<SensorFrame<T>> {
     frames
         .iter()
         .map(|f| SensorFrame {
             time_nanos: f.time_nanos,
-            state: convert_state(&f.state),
+            state: f.state.cast(),
             contact: f.contact,
             impact_count: f.impact_count,
         })

@@ -12,7 +12,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use common::{STEP_NANOS, convert_state, step_free};
+use common::{STEP_NANOS, step_free};
 use dfmav_control::{Config, FlightComputer, SensorFrame};
 use dfmav_model::{Input, Params, Real, State};
 
@@ -58,7 +58,7 @@ fn fly<T: Real + dfmav_control::PaperPlan>() -> (usize, State<f64>) {
     for k in 0..100_000 {
         let frame = SensorFrame {
             time_nanos: k * STEP_NANOS,
-            state: convert_state::<T>(&state),
+            state: state.cast::<T>(),
             contact: false,
             impact_count: 0,
         };

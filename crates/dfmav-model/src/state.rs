@@ -96,6 +96,19 @@ impl<T: Real> Input<T> {
 }
 
 impl<T: Real> State<T> {
+    /// The same state in another precision (e.g. a simulator's f64 state for an f32 controller).
+    #[must_use]
+    pub fn cast<U: Real>(&self) -> State<U> {
+        State {
+            x: U::lit(self.x.to_f64()),
+            xdot: U::lit(self.xdot.to_f64()),
+            z: U::lit(self.z.to_f64()),
+            zdot: U::lit(self.zdot.to_f64()),
+            theta: U::lit(self.theta.to_f64()),
+            thetadot: U::lit(self.thetadot.to_f64()),
+        }
+    }
+
     /// `true` when every component is finite.
     #[must_use]
     pub fn is_finite(&self) -> bool {

@@ -87,17 +87,6 @@ pub fn step_contact(
     }
 }
 
-pub fn convert_state<T: Real>(s: &State<f64>) -> State<T> {
-    State {
-        x: T::lit(s.x),
-        xdot: T::lit(s.xdot),
-        z: T::lit(s.z),
-        zdot: T::lit(s.zdot),
-        theta: T::lit(s.theta),
-        thetadot: T::lit(s.thetadot),
-    }
-}
-
 /// Flies in free flight for `steps` ticks, calling `observe` after every tick.
 pub fn fly_free<T: Real, const N: usize>(
     computer: &mut FlightComputer<T, N>,
@@ -109,7 +98,7 @@ pub fn fly_free<T: Real, const N: usize>(
     for k in 0..steps {
         let frame = SensorFrame {
             time_nanos: k * STEP_NANOS,
-            state: convert_state(&state),
+            state: state.cast(),
             contact: false,
             impact_count: 0,
         };
