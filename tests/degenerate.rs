@@ -180,3 +180,20 @@ fn a_slow_touch_pushed_away_is_an_elastic_impact_not_a_rest() {
     }
     assert!(!plant.in_contact());
 }
+
+#[test]
+fn painleve_ends_a_rigid_run_with_its_cause() {
+    // SPEC 4: with strong Coulomb friction, sliding down makes 1 + k <= 0 in the rigid
+    // fidelity. The docking reset leaves P_V1 sliding down, so the run ends there.
+    let text = std::fs::read_to_string(common::repo("scenarios/dock_slide_undock.toml"))
+        .unwrap()
+        .replace("duration = 30.0", "duration = 30.0\nfidelity = \"rigid\"")
+        .replace("[plan]", "[vehicle]\ncoulomb_friction = 3.0\n\n[plan]");
+    let report = common::run(&common::parse(&text).unwrap());
+    let s = &report.summary;
+    assert_eq!(s.termination, "painleve");
+    assert_eq!(s.impacts.len(), 1);
+    assert!((report.outcome.end_time - s.impacts[0].t).abs() < 1e-3);
+    assert!(s.finite && s.input_box_ok);
+    assert!(!s.succeeded());
+}
