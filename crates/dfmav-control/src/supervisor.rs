@@ -216,9 +216,10 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         self.last_impact_count = impact_count;
         self.previous_contact = contact;
         self.started = true;
-        let measured = Measured::of(params, state);
+        // The measured shape coordinates cost a sin/cos: only a phase entry needs them.
+        let measured = || Measured::of(params, state);
         if self.pending_entry {
-            self.enter(self.phase, now_nanos, &measured);
+            self.enter(self.phase, now_nanos, &measured());
         }
 
         let mut rebound = events.rebound;
@@ -246,11 +247,11 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             match next {
                 Next::Phase(id) => {
                     self.active_fault = None;
-                    self.enter(id, now_nanos, &measured);
+                    self.enter(id, now_nanos, &measured());
                 }
                 Next::Fault(kind) => {
                     self.raise(kind, contact, &mut events);
-                    self.enter(self.phase, now_nanos, &measured);
+                    self.enter(self.phase, now_nanos, &measured());
                 }
             }
         }

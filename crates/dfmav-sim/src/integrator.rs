@@ -84,8 +84,26 @@ pub fn rk4_contact(
     disturbance: Disturbance<f64>,
     h: f64,
 ) -> Result<(ContactState<f64>, ContactFlow<f64>), ContactFault> {
+    let first = contact_plant(params, fidelity, state, input, disturbance)?;
+    let end = rk4_contact_from(params, fidelity, state, &first, input, disturbance, h)?;
+    Ok((end, first))
+}
+
+/// [`rk4_contact`] from a flow already evaluated at `state` (the first stage), so that a
+/// step and its located sub-steps share it.
+///
+/// # Errors
+/// As [`rk4_contact`].
+pub fn rk4_contact_from(
+    params: &Params<f64>,
+    fidelity: Fidelity,
+    state: &ContactState<f64>,
+    first: &ContactFlow<f64>,
+    input: Input<f64>,
+    disturbance: Disturbance<f64>,
+    h: f64,
+) -> Result<ContactState<f64>, ContactFault> {
     let f = |s: &ContactState<f64>| contact_plant(params, fidelity, s, input, disturbance);
-    let first = f(state)?;
     let k1 = first.rate;
     let k2 = f(&add_contact(state, &k1, 0.5 * h))?.rate;
     let k3 = f(&add_contact(state, &k2, 0.5 * h))?.rate;
@@ -110,7 +128,7 @@ pub fn rk4_contact(
             k4.betadot,
         ),
     };
-    Ok((end, first))
+    Ok(end)
 }
 
 #[cfg(test)]

@@ -23,7 +23,7 @@ use dfmav_model::{
 };
 use serde::Serialize;
 
-use crate::integrator::{rk4_contact, rk4_free};
+use crate::integrator::{rk4_contact_from, rk4_free};
 
 /// Width of the final bracket of a located event, s (SPEC 7).
 pub const TIME_TOLERANCE: f64 = 1e-9;
@@ -328,11 +328,11 @@ impl Plant {
     ) -> FreeOutcome {
         let params = &self.params;
         let next = rk4_free(params, state, input, disturbance, h);
-        let guard_start = impact_guard(params, state);
         let guard_end = impact_guard(params, &next);
         if guard_end <= 0.0 {
             return FreeOutcome::Flowed(next);
         }
+        let guard_start = impact_guard(params, state);
         // Crossed (or started on) the wall: locate the crossing.
         let (offset, before) = if guard_start >= 0.0 {
             (0.0, *state)
@@ -449,18 +449,19 @@ impl Plant {
         let normal_at = |s: &ContactState<f64>| {
             contact_plant(params, fidelity, s, input, disturbance).map(|flow| flow.normal_force)
         };
-        // The wall force now: a negative one (a new command at a tick) releases at once.
-        let normal_start = normal_at(state)?;
-        if !held && normal_start < 0.0 {
-            return Ok(release(t, state, normal_start));
+        // The wall force now: a negative one (a new command at a tick) releases at once. The
+        // flow evaluated here is also the first RK4 stage of the step and of every sub-step.
+        let first = contact_plant(params, fidelity, state, input, disturbance)?;
+        if !held && first.normal_force < 0.0 {
+            return Ok(release(t, state, first.normal_force));
         }
-        let full = rk4_contact(params, fidelity, state, input, disturbance, h);
+        let sub_step =
+            |tau: f64| rk4_contact_from(params, fidelity, state, &first, input, disturbance, tau);
+        let full = sub_step(h);
         if held {
-            return full
-                .map(|(next, _)| ContactOutcome::Flowed(next))
-                .map_err(Into::into);
+            return full.map(ContactOutcome::Flowed).map_err(Into::into);
         }
-        if let Ok((next, _)) = full {
+        if let Ok(next) = full {
             if normal_at(&next)? >= 0.0 {
                 return Ok(ContactOutcome::Flowed(next));
             }
@@ -468,19 +469,19 @@ impl Plant {
         // The contact force turns negative, or the flow fails (geometry, Painleve), inside the
         // step: locate whichever comes first.
         let guard = |tau: f64| {
-            rk4_contact(params, fidelity, state, input, disturbance, tau)
-                .and_then(|(s, _)| normal_at(&s))
+            sub_step(tau)
+                .and_then(|s| normal_at(&s))
                 .map_or(1.0, |n| -n)
         };
         let offset = bisect(h, guard);
         let before = if offset > 0.0 {
-            rk4_contact(params, fidelity, state, input, disturbance, offset)?.0
+            sub_step(offset)?
         } else {
             *state
         };
         let right = (offset + TIME_TOLERANCE).min(h);
-        let released = rk4_contact(params, fidelity, state, input, disturbance, right)
-            .and_then(|(s, _)| normal_at(&s))
+        let released = sub_step(right)
+            .and_then(|s| normal_at(&s))
             .is_ok_and(|n| n < 0.0);
         match full {
             Err(failure) if !released => Err(failure.into()),
