@@ -384,9 +384,6 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
                             sensors.contact,
                         );
                         merge(&mut events, fault_events);
-                        if fault_events.transitions == 0 {
-                            break;
-                        }
                     }
                 }
             }

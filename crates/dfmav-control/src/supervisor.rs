@@ -259,7 +259,8 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
     }
 
     /// Raises a fault from outside the plan (the control law could not be evaluated) and moves
-    /// to the safe phase, unless already in it.
+    /// to the safe phase. The flight computer calls it once per failure, not at every tick
+    /// while the failure persists.
     pub fn fault(
         &mut self,
         kind: FaultKind,
@@ -269,11 +270,6 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         contact: bool,
     ) -> Events {
         let mut events = Events::default();
-        let safe = self.safe_phase(contact);
-        self.faults.insert(kind);
-        if self.phase == safe && self.active_fault == Some(kind) {
-            return events;
-        }
         self.raise(kind, contact, &mut events);
         self.enter(self.phase, now_nanos, &Measured::of(params, state));
         events.transitions = 1;

@@ -391,10 +391,10 @@ pub fn settling_time<T: Real>(stiffness: T, damping: T, band: T) -> Option<T> {
     };
     let mut low = low;
     let mut high = high;
-    let sign_low = error(low, stiffness, decay, natural).sign();
+    let sign_low = error(low, stiffness, decay).sign();
     for _ in 0..80 {
         let middle = T::HALF * (low + high);
-        let outside = error(middle, stiffness, decay, natural) * sign_low > band;
+        let outside = error(middle, stiffness, decay) * sign_low > band;
         if outside {
             low = middle;
         } else {
@@ -404,8 +404,8 @@ pub fn settling_time<T: Real>(stiffness: T, damping: T, band: T) -> Option<T> {
     Some(T::HALF * (low + high))
 }
 
-/// `1 - y(t)` of the step response, as a function of `(t, k_e, k_d / 2, sqrt(k_e))`.
-type ErrorFn<T> = fn(T, T, T, T) -> T;
+/// `1 - y(t)` of the step response, as a function of `(t, k_e, k_d / 2)`.
+type ErrorFn<T> = fn(T, T, T) -> T;
 
 /// `floor(x)` for finite `x >= 0` without `std` (values here are small counts of periods).
 fn floor_nonnegative<T: Real>(x: T) -> T {
@@ -413,13 +413,13 @@ fn floor_nonnegative<T: Real>(x: T) -> T {
     T::lit(whole)
 }
 
-fn underdamped_error<T: Real>(t: T, stiffness: T, decay: T, _natural: T) -> T {
+fn underdamped_error<T: Real>(t: T, stiffness: T, decay: T) -> T {
     let damped = (stiffness - decay * decay).sqrt();
     let (sin, cos) = (damped * t).sin_cos();
     (-decay * t).exp() * (cos + decay / damped * sin)
 }
 
-fn monotone_error<T: Real>(t: T, stiffness: T, decay: T, _natural: T) -> T {
+fn monotone_error<T: Real>(t: T, stiffness: T, decay: T) -> T {
     let spread = (decay * decay - stiffness).max(T::ZERO).sqrt();
     if spread <= T::EPSILON * decay {
         // Critically damped: (1 + w t) exp(-w t).

@@ -9,7 +9,6 @@ use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 
-use dfmav_control::Mode;
 use dfmav_model::{ArmAngle, ImpactKind, Params};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{WriteOptions, Writer};
@@ -397,7 +396,7 @@ impl<W: Write + Seek> McapLog<W> {
         let update = json!({
             "deletions": [],
             "entities": [{
-                "timestamp": stamp(nanos),
+                "timestamp": Stamp::of(nanos),
                 "frame_id": "world",
                 "id": "wall",
                 "lifetime": {"sec": 0, "nsec": 0},
@@ -472,10 +471,6 @@ fn vehicle_scenes(p: &Params<f64>) -> [(Vec<u8>, Vec<u8>); 2] {
         (head.as_bytes().to_vec(), tail.as_bytes().to_vec())
     };
     [scene(false), scene(true)]
-}
-
-fn stamp(nanos: u64) -> serde_json::Value {
-    json!({"sec": nanos / 1_000_000_000, "nsec": nanos % 1_000_000_000})
 }
 
 #[derive(Serialize)]
@@ -781,7 +776,7 @@ impl<W: Write + Seek> McapLog<W> {
             SimEvent::ModeSwitch { t, from, to } => (
                 t,
                 "mode_switch",
-                json!({"from": mode_name(from), "to": mode_name(to)}),
+                json!({"from": from.name(), "to": to.name()}),
             ),
             SimEvent::PhaseChange { t, from, to } => {
                 let name = |p: u8| {
@@ -813,10 +808,6 @@ impl<W: Write + Seek> McapLog<W> {
         let nanos = (t * 1e9).round().max(0.0) as u64;
         self.write(5, nanos, &json!({"t": t, "kind": kind, "detail": detail}))
     }
-}
-
-fn mode_name(mode: Mode) -> &'static str {
-    mode.name()
 }
 
 impl<W: Write + Seek> McapLog<W> {

@@ -86,36 +86,6 @@ pub struct PhaseRecord {
     pub max_error_beta: f64,
 }
 
-/// The final state, named as the summary format asks.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct FinalState {
-    /// m.
-    pub x: f64,
-    /// m/s.
-    pub xdot: f64,
-    /// m.
-    pub z: f64,
-    /// m/s.
-    pub zdot: f64,
-    /// rad.
-    pub theta: f64,
-    /// rad/s.
-    pub thetadot: f64,
-}
-
-impl From<State<f64>> for FinalState {
-    fn from(s: State<f64>) -> Self {
-        Self {
-            x: s.x,
-            xdot: s.xdot,
-            z: s.z,
-            zdot: s.zdot,
-            theta: s.theta,
-            thetadot: s.thetadot,
-        }
-    }
-}
-
 /// The run summary.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Summary {
@@ -133,8 +103,8 @@ pub struct Summary {
     pub input_box_ok: bool,
     /// Every state and command was finite.
     pub finite: bool,
-    /// The final true state.
-    pub final_state: FinalState,
+    /// The final true state (`x, xdot, z, zdot, theta, thetadot`).
+    pub final_state: State<f64>,
     /// When the run ended, s.
     pub end_time: f64,
     /// Resting contacts (no impact).
@@ -266,7 +236,7 @@ impl SummaryBuilder {
             termination: outcome.termination.name(),
             input_box_ok: outcome.input_box_ok,
             finite: outcome.finite,
-            final_state: outcome.final_state.into(),
+            final_state: outcome.final_state,
             end_time: outcome.end_time,
             rests: self.rests,
             phases: self.phases,
