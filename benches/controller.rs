@@ -2,7 +2,7 @@
 //! f64 and (suffix `_f32`) single precision.
 //!
 //! The frames are those the flight computer saw in a simulation of the paper scenario
-//! (`dfmav::bench_frames`): `tick_ff` replays hover and the first approach, `tick_vi` the wall
+//! (`benches/common`): `tick_ff` replays hover and the first approach, `tick_vi` the wall
 //! contact (docking, slide, hold, rotation) from a computer in the state it had at the docking,
 //! `tick_supervisor` the whole 45 s with every phase change. Each replay restarts from a copy
 //! of the computer taken before its first frame.
@@ -10,7 +10,9 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use dfmav::bench_frames::{FrameSet, Recording, paper_recording};
+mod common;
+
+use common::{FrameSet, Recording, paper_recording};
 use dfmav_control::PaperPlan;
 use dfmav_model::Real;
 

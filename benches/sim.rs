@@ -1,19 +1,20 @@
 //! Criterion benchmarks of the simulator: `rk4_step` (one free-flight RK4 step of the plant),
 //! `impact_locate` (a step that crosses the wall: bisection on re-integrated sub-steps, reset),
-//! `paper_scenario_nolog` and `paper_scenario_log` (the whole 45 s scenario, without and with
-//! the MCAP log written to memory by the logging thread, as `dfmav run` does).
+//! `paper_scenario_nolog` and `paper_scenario_log` (the whole 45 s scenario as `dfmav run`
+//! runs it: with its summary, and with every tick logged to an MCAP file by the logging
+//! thread).
 
 use std::hint::black_box;
-use std::io::Cursor;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use dfmav::bench_frames::PAPER_SCENARIO;
+
+mod common;
+
+use common::PAPER_SCENARIO;
 use dfmav_model::{Disturbance, Fidelity, Input, Params, ReboundModel, State};
+use dfmav_sim::RunOptions;
 use dfmav_sim::integrator::rk4_free;
-use dfmav_sim::log::{BackgroundLog, McapLog};
 use dfmav_sim::plant::{Plant, ZenoSettings};
-use dfmav_sim::sim::{Both, NoRecorder};
-use dfmav_sim::{Simulation, SummaryBuilder};
 
 fn steps(c: &mut Criterion) {
     let params = Params::<f64>::paper();
@@ -73,33 +74,21 @@ fn steps(c: &mut Criterion) {
 fn scenarios(c: &mut Criterion) {
     let scenario = dfmav_sim::scenario::parse(PAPER_SCENARIO, "paper_dock_undock.toml".as_ref())
         .expect("the paper scenario parses");
+    // Both as `dfmav run` does them: with the summary, and with the log written to a file.
     c.bench_function("paper_scenario_nolog", |b| {
-        b.iter(|| {
-            let mut simulation = Simulation::new(scenario.config.clone()).expect("configures");
-            black_box(simulation.run(&mut NoRecorder).expect("runs"))
-        });
+        b.iter(|| black_box(dfmav_sim::run(&scenario, None).expect("runs")));
     });
+    let directory = tempfile::tempdir().expect("a temporary directory");
+    let path = directory.path().join("paper.mcap");
     c.bench_function("paper_scenario_log", |b| {
         b.iter(|| {
-            let mut simulation = Simulation::new(scenario.config.clone()).expect("configures");
-            let mut summary = SummaryBuilder::new(scenario.phase_names.clone());
-            let mut log = BackgroundLog::spawn(
-                McapLog::new(
-                    Cursor::new(Vec::with_capacity(4 << 20)),
-                    scenario.config.params,
-                    scenario.phase_names.clone(),
-                    &scenario.text,
-                    scenario.log_every,
-                    scenario.scene_every,
-                )
-                .expect("log starts"),
-            )
-            .expect("logging thread starts");
-            let outcome = simulation
-                .run(&mut Both(&mut summary, &mut log))
-                .expect("runs");
-            let bytes = log.finish().expect("log finishes").into_inner();
-            black_box((outcome, summary.finish(&outcome), bytes.len()))
+            // A fresh file each time, as a user's run writes one (`--force` adds an fsync).
+            let _ = std::fs::remove_file(&path);
+            let options = RunOptions {
+                log: Some(path.clone()),
+                ..RunOptions::default()
+            };
+            black_box(dfmav_sim::run_with(&scenario, options).expect("runs"))
         });
     });
 }

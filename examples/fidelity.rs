@@ -1,7 +1,10 @@
 //! Runs the paper scenario in both VI fidelities and prints what differs (docs/fidelity.md):
 //! `cargo run --release --example fidelity`.
 
-use dfmav::bench_frames::PAPER_SCENARIO;
+#[path = "../benches/common/mod.rs"]
+mod common;
+
+use common::PAPER_SCENARIO;
 use dfmav_model::Fidelity;
 use dfmav_sim::sim::{Both, Recorder, SimEvent, TickSample};
 use dfmav_sim::{Simulation, SummaryBuilder};

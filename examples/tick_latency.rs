@@ -6,7 +6,10 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use dfmav::bench_frames::{FrameSet, paper_recording};
+#[path = "../benches/common/mod.rs"]
+mod common;
+
+use common::{FrameSet, paper_recording};
 use dfmav_control::PaperPlan;
 use dfmav_model::Real;
 use hdrhistogram::Histogram;

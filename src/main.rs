@@ -1,7 +1,7 @@
-//! The `dfmav` command-line interface: run and check scenario files.
+//! The `dfmav` command-line interface: run and check scenario files, recover logs.
 //!
 //! Exit codes: 0 success, 1 a run that ended in a fault (controller fault or plant failure),
-//! 2 invalid input (scenario, arguments, files).
+//! 2 invalid input (scenario, arguments, files), 130 / 143 a run stopped by SIGINT / SIGTERM.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -34,11 +34,53 @@ enum Command {
         /// Write the machine-readable summary here.
         #[arg(long)]
         summary_json: Option<PathBuf>,
+        /// Replace existing output files (atomically). Without it an existing file is never
+        /// overwritten.
+        #[arg(long)]
+        force: bool,
+        /// Override a scenario key by its dotted path (repeatable), e.g.
+        /// `--set vehicle.wall_position=5.1 --set run.fidelity=rigid`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// No progress bar.
+        #[arg(short, long)]
+        quiet: bool,
+        /// Serve the run live to the Foxglove app (WebSocket, default 127.0.0.1:8765), paced
+        /// to real time.
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = dfmav_sim::log::DEFAULT_ADDRESS)]
+        live: Option<String>,
+        /// With `--live`: simulated seconds per wall-clock second.
+        #[arg(long, default_value_t = 1.0, requires = "live")]
+        speed: f64,
     },
     /// Check a scenario file without running it.
     Check {
         /// The scenario file (TOML).
         scenario: PathBuf,
+        /// Override a scenario key by its dotted path (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Work on MCAP logs.
+    Log {
+        #[command(subcommand)]
+        command: LogCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum LogCommand {
+    /// Rewrite every complete message of a log cut short (SIGKILL, power loss) into a valid,
+    /// indexed MCAP.
+    Recover {
+        /// The damaged log (or a run's leftover `.partial` file).
+        input: PathBuf,
+        /// The log to write (default: `<stem>.recovered.mcap` beside the input).
+        #[arg(short = 'o', long = "output")]
+        output: Option<PathBuf>,
+        /// Replace an existing output file (atomically).
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -52,29 +94,35 @@ fn main() -> ExitCode {
         }
     };
     match cli.command {
-        Command::Check { scenario } => match dfmav_sim::scenario::load(&scenario) {
-            Ok(s) => {
-                println!(
-                    "{}: ok ({} phases, {} s at h = {} s, tick {} s, {:?} fidelity)",
-                    scenario.display(),
-                    s.phase_names.len(),
-                    s.spec.run.duration,
-                    s.spec.run.step,
-                    s.spec.run.tick,
-                    s.spec.run.fidelity
-                );
-                ExitCode::SUCCESS
-            }
-            Err(error) => {
-                eprintln!("error: {error}");
-                ExitCode::from(2)
-            }
-        },
+        Command::Check { scenario, set } => dfmav::check_command(&scenario, &set),
         Command::Run {
             scenario,
             output,
             no_log,
             summary_json,
-        } => dfmav::run_command(&scenario, output, no_log, summary_json.as_deref()),
+            force,
+            set,
+            quiet,
+            live,
+            speed,
+        } => dfmav::run_command(&dfmav::RunArgs {
+            scenario,
+            output,
+            no_log,
+            summary_json,
+            force,
+            set,
+            quiet,
+            live,
+            speed,
+        }),
+        Command::Log {
+            command:
+                LogCommand::Recover {
+                    input,
+                    output,
+                    force,
+                },
+        } => dfmav::recover_command(&input, output, force),
     }
 }

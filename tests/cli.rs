@@ -85,12 +85,17 @@ fn wrong_type() {
 
 #[test]
 fn out_of_range_or_non_physical() {
-    rejects("[run]\nstep = 0.5\n", 2, "run.step", "expected a time in");
+    rejects(
+        "[run]\nstep = 0.5\n",
+        2,
+        "run.step",
+        "expected a value in [1e-6, 0.1] s, found 0.5",
+    );
     rejects(
         "[vehicle]\nmass = -1.5\n",
         2,
         "vehicle.mass",
-        "must be greater than 0",
+        "expected a value in [0.001, 1000] kg, found -1.5",
     );
     rejects(
         "\n[vehicle]\nthrust_min = 40.0\n",
@@ -102,14 +107,14 @@ fn out_of_range_or_non_physical() {
         "[vehicle]\nrestitution = 1.5\n",
         2,
         "vehicle.restitution",
-        "(0, 1]",
+        "expected a value in [1e-6, 1] -, found 1.5",
     );
     rejects("[initial]\nx = 4.8\n", 2, "initial.x", "beyond the wall");
     rejects(
         "[sensors.noise]\ntheta = -0.1\n",
         2,
         "sensors.noise.theta",
-        "non-negative",
+        "expected a value in [0, 1000] rad, found -0.1",
     );
 }
 

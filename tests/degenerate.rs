@@ -45,7 +45,7 @@ triggers = [{ on = "contact_lost", next = "retreat" }]
 fn a_slow_nudge_rests_on_the_wall_and_the_run_ends() {
     let report = common::run(&common::parse(NUDGE).unwrap());
     let s = &report.summary;
-    assert_eq!(s.termination, "completed");
+    assert_eq!(s.termination.name(), "completed");
     assert!(
         s.impacts.is_empty(),
         "touching is not an impact: {:?}",
@@ -127,7 +127,7 @@ fn a_slide_past_the_geometry_limit_ends_cleanly() {
         );
     let report = common::run(&common::parse(&text).unwrap());
     let s = &report.summary;
-    assert_eq!(s.termination, "geometry_failure");
+    assert_eq!(s.termination.name(), "geometry_failure");
     assert!(s.faults.iter().any(|f| f.kind == "geometry_limit"));
     assert!(s.finite, "no NaN");
     assert!(s.input_box_ok);
@@ -191,7 +191,7 @@ fn painleve_ends_a_rigid_run_with_its_cause() {
         .replace("[plan]", "[vehicle]\ncoulomb_friction = 3.0\n\n[plan]");
     let report = common::run(&common::parse(&text).unwrap());
     let s = &report.summary;
-    assert_eq!(s.termination, "painleve");
+    assert_eq!(s.termination.name(), "painleve");
     assert_eq!(s.impacts.len(), 1);
     assert!((report.outcome.end_time - s.impacts[0].t).abs() < 1e-3);
     assert!(s.finite && s.input_box_ok);

@@ -4,8 +4,8 @@ mod common;
 
 use std::collections::BTreeMap;
 
-use common::scenario;
-use dfmav_sim::log::TOPICS;
+use common::{field, protobuf_fields, scenario};
+use dfmav_sim::log::Channel;
 
 fn run_to(dir: &std::path::Path, name: &str, file: &str) -> (Vec<u8>, String) {
     let path = dir.join(file);
@@ -19,8 +19,8 @@ fn run_to(dir: &std::path::Path, name: &str, file: &str) -> (Vec<u8>, String) {
 fn two_runs_give_byte_identical_logs_and_summaries() {
     let dir = tempfile::tempdir().unwrap();
     for name in ["paper_dock_undock.toml", "gusty_dock.toml"] {
-        let (log_a, summary_a) = run_to(dir.path(), name, "a.mcap");
-        let (log_b, summary_b) = run_to(dir.path(), name, "b.mcap");
+        let (log_a, summary_a) = run_to(dir.path(), name, &format!("{name}.a.mcap"));
+        let (log_b, summary_b) = run_to(dir.path(), name, &format!("{name}.b.mcap"));
         assert!(log_a == log_b, "{name}: the MCAP files differ");
         assert_eq!(summary_a, summary_b, "{name}");
     }
@@ -44,12 +44,7 @@ fn the_log_reads_back_with_channels_schemas_counts_and_summary() {
         .expect("a summary section");
     let stats = summary.stats.as_ref().expect("statistics");
     assert!(!summary.chunk_indexes.is_empty(), "chunked");
-    assert!(
-        summary
-            .chunk_indexes
-            .iter()
-            .all(|c| c.compression == "zstd")
-    );
+    assert!(summary.chunk_indexes.iter().all(|c| c.compression == "lz4"));
     let topics: BTreeMap<&str, (&str, &str, &str)> = summary
         .channels
         .values()
@@ -65,19 +60,22 @@ fn the_log_reads_back_with_channels_schemas_counts_and_summary() {
             )
         })
         .collect();
-    for topic in TOPICS {
+    assert_eq!(topics.len(), Channel::ALL.len());
+    for channel in Channel::ALL {
+        let topic = channel.topic();
         let (encoding, _, schema_encoding) = topics
             .get(topic)
             .unwrap_or_else(|| panic!("{topic} missing"));
-        assert_eq!(*encoding, "json");
-        assert_eq!(*schema_encoding, "jsonschema");
+        assert_eq!(*encoding, "protobuf");
+        assert_eq!(*schema_encoding, "protobuf");
     }
     assert_eq!(topics["/tf"].1, "foxglove.FrameTransform");
     assert_eq!(topics["/scene/vehicle"].1, "foxglove.SceneUpdate");
     assert_eq!(topics["/scene/wall"].1, "foxglove.SceneUpdate");
 
-    // Message counts: 45 000 ticks logged every 20th; the vehicle scene every 1000th tick and
-    // at the two mode switches; one wall; and the events.
+    // Message counts: every one of the 45 001 ticks (0 to 45 s); /tf and the supervisor status
+    // every 20th tick; the supervisor also at the eight phase changes; the vehicle scene every
+    // 1000th tick and at the two mode switches; one wall; and the events.
     let count = |topic: &str| {
         let id = summary
             .channels
@@ -87,17 +85,11 @@ fn the_log_reads_back_with_channels_schemas_counts_and_summary() {
             .id;
         stats.channel_message_counts.get(&id).copied().unwrap_or(0)
     };
-    for topic in [
-        "/dfmav/state",
-        "/dfmav/reference",
-        "/dfmav/command",
-        "/dfmav/contact",
-        "/dfmav/supervisor",
-        "/tf",
-    ] {
-        assert_eq!(count(topic), 2250, "{topic}");
-    }
-    assert_eq!(count("/scene/vehicle"), 45 + 2);
+    assert_eq!(count("/dfmav/state"), 45_001);
+    assert_eq!(count("/tf"), 2251);
+    // Two of the phase changes (10 s, 17 s) fall on the status grid.
+    assert_eq!(count("/dfmav/supervisor"), 2251 + 8 - 2);
+    assert_eq!(count("/scene/vehicle"), 46 + 2);
     assert_eq!(count("/scene/wall"), 1);
     // Two impacts, one release, two mode switches, eight phase changes and the termination.
     assert_eq!(count("/dfmav/events"), 2 + 1 + 2 + 8 + 1);
@@ -105,21 +97,33 @@ fn the_log_reads_back_with_channels_schemas_counts_and_summary() {
     // The termination event is stamped at the end of the run.
     assert_eq!(stats.message_end_time, 45_000_000_000);
 
-    // Every message decodes as JSON; the last event is the termination.
+    // Every message decodes; the state carries the time and the last event is the termination.
     let mut last_event = None;
     let mut messages = 0;
+    let mut previous_t = -1e-3;
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         let message = message.unwrap();
-        let value: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
-        if message.channel.topic == "/dfmav/events" {
-            last_event = Some(value);
+        let fields = protobuf_fields(&message.data);
+        match message.channel.topic.as_str() {
+            "/dfmav/events" => last_event = Some(fields),
+            "/dfmav/state" => {
+                let t = field(&fields, 1).unwrap().f64();
+                assert!(
+                    (t - previous_t - 1e-3).abs() < 1e-9,
+                    "every tick: {previous_t} -> {t}"
+                );
+                assert_eq!((t * 1e9).round() as u64, message.log_time);
+                previous_t = t;
+            }
+            _ => {}
         }
         messages += 1;
     }
     assert_eq!(messages, stats.message_count);
     let last = last_event.unwrap();
-    assert_eq!(last["kind"], "termination");
-    assert_eq!(last["detail"]["cause"], "completed");
+    // Event: t = 1, kind = 2 (Termination = 7), name = 3.
+    assert_eq!(field(&last, 2), Some(&common::Field::Varint(7)));
+    assert_eq!(field(&last, 3).unwrap().text(), "completed");
 
     // The scenario and the version are in the metadata.
     let index = summary.metadata_indexes.first().expect("metadata index");
@@ -137,11 +141,19 @@ fn a_failed_run_keeps_a_finished_log_and_never_overwrites() {
     std::fs::write(dir.path().join("run.failed.mcap"), b"an older failure").unwrap();
     // The paper's rebound map makes the recovery re-hit the wall: a controller fault.
     let text = common::paper_with_run("duration = 16.0\nrebound = \"paper\"");
-    let report = dfmav_sim::run(&common::parse(&text).unwrap(), Some(&output)).unwrap();
+    let scenario = common::parse(&text).unwrap();
+    // An existing output is refused before anything runs.
+    let refused = dfmav_sim::run(&scenario, Some(&output)).unwrap_err();
+    assert!(
+        matches!(&refused, dfmav_sim::SimError::Output(_)),
+        "{refused}"
+    );
+    std::fs::remove_file(&output).unwrap();
+    let report = dfmav_sim::run(&scenario, Some(&output)).unwrap();
     assert!(!report.summary.succeeded());
     let failed = report.log.unwrap();
     assert_eq!(failed, dir.path().join("run.failed.1.mcap"));
-    assert_eq!(std::fs::read(&output).unwrap(), b"previous result");
+    assert!(!output.exists());
     assert_eq!(
         std::fs::read(dir.path().join("run.failed.mcap")).unwrap(),
         b"an older failure"
@@ -151,14 +163,26 @@ fn a_failed_run_keeps_a_finished_log_and_never_overwrites() {
         .unwrap()
         .expect("the failed log is finished");
     assert!(summary.stats.unwrap().message_count > 0);
-    let events: Vec<serde_json::Value> = mcap::MessageStream::new(&bytes)
+    // Event: kind = 2 (Fault = 5, Termination = 7), name = 3.
+    let events: Vec<(Option<common::Field>, String)> = mcap::MessageStream::new(&bytes)
         .unwrap()
         .map(|m| m.unwrap())
         .filter(|m| m.channel.topic == "/dfmav/events")
-        .map(|m| serde_json::from_slice(&m.data).unwrap())
+        .map(|m| {
+            let fields = protobuf_fields(&m.data);
+            (
+                field(&fields, 2).cloned(),
+                field(&fields, 3).unwrap().text(),
+            )
+        })
         .collect();
-    assert!(events.iter().any(|e| e["kind"] == "fault"));
-    assert_eq!(events.last().unwrap()["kind"], "termination");
+    assert!(
+        events
+            .iter()
+            .any(|(kind, _)| *kind == Some(common::Field::Varint(5))),
+        "{events:?}"
+    );
+    assert_eq!(events.last().unwrap().1, "completed");
     // No temporary file is left behind.
     let leftovers: Vec<_> = std::fs::read_dir(dir.path())
         .unwrap()

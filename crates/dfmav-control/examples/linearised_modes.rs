@@ -12,7 +12,11 @@ fn main() {
         ("paper (eps 0.5, K_P 3.5)", FreeFlightGains::paper()),
         (
             "eps 0.1, K_P 10",
-            FreeFlightGains::from_recipe(0.1, 10.0, 0.2, 5.0, 1.0, 10.0),
+            dfmav_control::FreeFlightRecipe {
+                eps: 0.1,
+                ..dfmav_control::FreeFlightRecipe::standard()
+            }
+            .gains(),
         ),
         ("default (eps 0.05, K_P 10)", FreeFlightGains::standard()),
     ];

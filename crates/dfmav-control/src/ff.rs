@@ -24,21 +24,76 @@ pub struct FreeFlightGains<T> {
     pub velocity_gain: T,
 }
 
-impl<T: Real> FreeFlightGains<T> {
-    /// The paper's tuning recipe (section 4.3, SPEC 8): `lambda_1 = lambda_1*`,
-    /// `lambda_2 = eps l^2 lambda_1* / 8`, `K_i = eps l^i`, with `k_1 = k_2 = k_vertical`.
+/// The tuning recipe of the free-flight controller (paper section 4.3, SPEC 8), by name: the
+/// one source of the FF gain defaults (the scenario layer builds its defaults from
+/// [`FreeFlightRecipe::standard`]).
+///
+/// `lambda_1 = lambda_1*`, `lambda_2 = eps l^2 lambda_1* / 8`, `K_i = eps l^i`,
+/// `k_1 = k_2 = vertical_gain`.
+///
+/// # Example
+/// ```
+/// use dfmav_control::{FreeFlightGains, FreeFlightRecipe};
+/// let gains: FreeFlightGains<f64> = FreeFlightRecipe { eps: 0.1, ..FreeFlightRecipe::standard() }.gains();
+/// assert!((gains.position_gain - 0.5).abs() < 1e-12);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FreeFlightRecipe<T> {
+    /// `eps`, the time-scale separation of the lateral cascade, > 0. SPEC 8: 0.05 (the paper's
+    /// 0.5 limit-cycles).
+    pub eps: T,
+    /// `K_P`, attitude loop gain, > 0. SPEC 8: 10 (the paper's 3.5 limit-cycles).
+    pub attitude_gain: T,
+    /// `K_D`, attitude rate weight, s, > 0. SPEC 8: 0.2.
+    pub attitude_rate_weight: T,
+    /// `l`, the recipe's base of `K_i* = l^i`, > 0. SPEC 8: 5.
+    pub l: T,
+    /// `lambda_1*`, saturation level of the position loop, m/s, > 0. SPEC 8: 1.
+    pub position_level: T,
+    /// `k_1 = k_2`, vertical gains, N/m and N s/m, > 0. SPEC 8: 10.
+    pub vertical_gain: T,
+}
+
+impl<T: Real> FreeFlightRecipe<T> {
+    /// The project's defaults: `eps = 0.05`, `K_P = 10`, `K_D = 0.2`, `l = 5`, `lambda_1* = 1`,
+    /// `k_1 = k_2 = 10` (SPEC 8: damping ratio 0.234 of the slowest lateral mode).
     #[must_use]
-    pub fn from_recipe(
-        eps: T,
-        attitude_gain: T,
-        attitude_rate_weight: T,
-        l: T,
-        position_level: T,
-        k_vertical: T,
-    ) -> Self {
+    pub fn standard() -> Self {
         Self {
-            height_gain: k_vertical,
-            height_rate_gain: k_vertical,
+            eps: T::lit(0.05),
+            attitude_gain: T::lit(10.0),
+            attitude_rate_weight: T::lit(0.2),
+            l: T::lit(5.0),
+            position_level: T::ONE,
+            vertical_gain: T::lit(10.0),
+        }
+    }
+
+    /// The paper's own gains, `eps = 0.5`, `K_P = 3.5` (section 4.3): kept to document that
+    /// they limit-cycle (SPEC 8).
+    #[must_use]
+    pub fn paper() -> Self {
+        Self {
+            eps: T::HALF,
+            attitude_gain: T::lit(3.5),
+            ..Self::standard()
+        }
+    }
+
+    /// The gains the recipe gives.
+    #[must_use]
+    pub fn gains(&self) -> FreeFlightGains<T> {
+        let Self {
+            eps,
+            attitude_gain,
+            attitude_rate_weight,
+            l,
+            position_level,
+            vertical_gain,
+        } = *self;
+        FreeFlightGains {
+            height_gain: vertical_gain,
+            height_rate_gain: vertical_gain,
             attitude_gain,
             attitude_rate_weight,
             position_level,
@@ -47,33 +102,25 @@ impl<T: Real> FreeFlightGains<T> {
             velocity_gain: eps * l * l,
         }
     }
+}
 
-    /// The project's defaults: `eps = 0.05`, `K_P = 10`, `K_D = 0.2`, `l = 5`, `lambda_1* = 1`,
-    /// `k_1 = k_2 = 10` (SPEC 8: damping ratio 0.234 of the slowest lateral mode).
+impl<T: Real> Default for FreeFlightRecipe<T> {
+    fn default() -> Self {
+        Self::standard()
+    }
+}
+
+impl<T: Real> FreeFlightGains<T> {
+    /// The gains of [`FreeFlightRecipe::standard`].
     #[must_use]
     pub fn standard() -> Self {
-        Self::from_recipe(
-            T::lit(0.05),
-            T::lit(10.0),
-            T::lit(0.2),
-            T::lit(5.0),
-            T::ONE,
-            T::lit(10.0),
-        )
+        FreeFlightRecipe::standard().gains()
     }
 
-    /// The paper's own gains, `eps = 0.5`, `K_P = 3.5` (section 4.3): kept to document that
-    /// they limit-cycle (SPEC 8).
+    /// The gains of [`FreeFlightRecipe::paper`].
     #[must_use]
     pub fn paper() -> Self {
-        Self::from_recipe(
-            T::HALF,
-            T::lit(3.5),
-            T::lit(0.2),
-            T::lit(5.0),
-            T::ONE,
-            T::lit(10.0),
-        )
+        FreeFlightRecipe::paper().gains()
     }
 
     /// `true` when every gain is finite and positive.

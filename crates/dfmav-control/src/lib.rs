@@ -25,7 +25,9 @@ pub use computer::{
     Telemetry,
 };
 pub use fault::{FaultFlags, FaultKind};
-pub use ff::{FreeFlightGains, FreeFlightOutput, free_flight_control, saturation};
+pub use ff::{
+    FreeFlightGains, FreeFlightOutput, FreeFlightRecipe, free_flight_control, saturation,
+};
 pub use paper_plan::{PAPER_PHASES, PAPER_PLAN_F32, PAPER_PLAN_F64, PaperPlan, phase};
 pub use plan::{
     MAX_TRIGGERS, Next, Phase, PhaseId, Plan, PlanError, PlanErrorKind, Shape, Source, Trigger,

@@ -181,7 +181,11 @@ fn linearised_hover_documents_the_gain_findings() {
     let worst = paper.iter().map(|(re, _)| *re).fold(f64::MIN, f64::max);
     assert!(worst > 0.0, "paper gains should be unstable: {paper:?}");
     // eps = 0.1, K_P = 10: stable but lightly damped (SPEC 8: 0.094).
-    let light = FreeFlightGains::from_recipe(0.1, 10.0, 0.2, 5.0, 1.0, 10.0);
+    let light = dfmav_control::FreeFlightRecipe {
+        eps: 0.1,
+        ..dfmav_control::FreeFlightRecipe::standard()
+    }
+    .gains();
     let eigenvalues = hover_eigenvalues(&light);
     assert!(eigenvalues.iter().all(|(re, _)| *re < 0.0));
     let zeta = min_damping(&eigenvalues);

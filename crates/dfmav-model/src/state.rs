@@ -96,6 +96,21 @@ impl<T: Real> Input<T> {
 }
 
 impl<T: Real> State<T> {
+    /// The initial state of the paper's docking scenario (section 4.4, SPEC 10):
+    /// `(x, xdot, z, zdot, theta, thetadot) = (0.1, 0, 2.8, 0, 0, 0)`, hovering 0.2 m below
+    /// the first phase's `z* = 3` m. The one definition: scenarios default to it.
+    #[must_use]
+    pub fn paper_initial() -> Self {
+        Self {
+            x: T::lit(0.1),
+            xdot: T::ZERO,
+            z: T::lit(2.8),
+            zdot: T::ZERO,
+            theta: T::ZERO,
+            thetadot: T::ZERO,
+        }
+    }
+
     /// The same state in another precision (e.g. a simulator's f64 state for an f32 controller).
     #[must_use]
     pub fn cast<U: Real>(&self) -> State<U> {

@@ -232,32 +232,48 @@ pub struct WindSettings {
 #[derive(Clone, Debug)]
 pub struct Wind {
     settings: WindSettings,
+    /// Start times of the steps, in time order.
+    step_times: Vec<f64>,
+    /// The constant force plus the steps up to each one, summed in time order.
+    step_sums: Vec<(f64, f64)>,
     rng: Rng,
     turbulence: [f64; 2],
 }
 
 impl Wind {
-    /// Wind with a seeded turbulence generator.
+    /// Wind with a seeded turbulence generator. The steps are put in time order (scenario
+    /// files must give them so).
     #[must_use]
-    pub fn new(settings: WindSettings, seed: u64) -> Self {
+    pub fn new(mut settings: WindSettings, seed: u64) -> Self {
+        settings.steps.sort_by(|a, b| a.t.total_cmp(&b.t));
+        let step_times = settings.steps.iter().map(|s| s.t).collect();
+        let mut sum = (settings.x, settings.z);
+        let step_sums = settings
+            .steps
+            .iter()
+            .map(|s| {
+                sum = (sum.0 + s.x, sum.1 + s.z);
+                sum
+            })
+            .collect();
         Self {
             settings,
+            step_times,
+            step_sums,
             rng: Rng::new(seed),
             turbulence: [0.0; 2],
         }
     }
 
-    /// The force at time `t`, advancing the turbulence filter by `h`.
+    /// The force at time `t`, advancing the turbulence filter by `h`. The active steps are
+    /// found by bisection: the cost does not grow with the length of the list.
     pub fn at(&mut self, t: f64, h: f64) -> Disturbance<f64> {
         let s = &self.settings;
-        let mut x = s.x;
-        let mut z = s.z;
-        for step in &s.steps {
-            if t >= step.t {
-                x += step.x;
-                z += step.z;
-            }
-        }
+        let active = self.step_times.partition_point(|start| *start <= t);
+        let (mut x, mut z) = match active.checked_sub(1) {
+            Some(last) => self.step_sums.get(last).copied().unwrap_or((s.x, s.z)),
+            None => (s.x, s.z),
+        };
         for gust in &s.gusts {
             let phase = (t - gust.start) / gust.duration;
             if (0.0..=1.0).contains(&phase) {
@@ -277,5 +293,44 @@ impl Wind {
             z += self.turbulence[1];
         }
         Disturbance { x, z }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wind_steps_sum_as_the_list_says() {
+        let steps = (0..1000)
+            .map(|k| WindStep {
+                t: f64::from(k) * 0.01,
+                x: 0.001 * f64::from(k % 7),
+                z: -0.002 * f64::from(k % 3),
+            })
+            .collect::<Vec<_>>();
+        let settings = WindSettings {
+            x: 0.3,
+            z: -0.1,
+            steps: steps.clone(),
+            ..WindSettings::default()
+        };
+        let mut wind = Wind::new(settings, 1);
+        for t in [-1.0, 0.0, 0.005, 0.01, 3.333, 9.99, 10.0, 50.0] {
+            // The definition: the constant plus every step that has started, in list order.
+            let (mut x, mut z) = (0.3, -0.1);
+            for step in &steps {
+                if t >= step.t {
+                    x += step.x;
+                    z += step.z;
+                }
+            }
+            let d = wind.at(t, 1e-3);
+            assert_eq!(
+                (d.x.to_bits(), d.z.to_bits()),
+                (x.to_bits(), z.to_bits()),
+                "t = {t}"
+            );
+        }
     }
 }

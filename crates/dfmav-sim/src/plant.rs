@@ -461,10 +461,10 @@ impl Plant {
         if held {
             return full.map(ContactOutcome::Flowed).map_err(Into::into);
         }
-        if let Ok(next) = full {
-            if normal_at(&next)? >= 0.0 {
-                return Ok(ContactOutcome::Flowed(next));
-            }
+        if let Ok(next) = full
+            && normal_at(&next)? >= 0.0
+        {
+            return Ok(ContactOutcome::Flowed(next));
         }
         // The contact force turns negative, or the flow fails (geometry, Painleve), inside the
         // step: locate whichever comes first.

@@ -1,6 +1,9 @@
 //! The HIL-style loop (SPEC 7): plant -> sensors -> flight computer -> actuators -> plant, at a
 //! fixed integration step with the controller ticked every `tick / step` steps.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 use dfmav_control::{
     Config, ContactGains, FaultKind, FlightComputer, FreeFlightGains, MeasurementLimits, Mode,
     Plan, SensorFrame, Telemetry,
@@ -52,18 +55,80 @@ pub struct SimConfig {
     pub wind: WindSettings,
 }
 
-/// Why a run ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
+/// A signal that stopped a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Signal {
+    /// SIGINT (Ctrl-C).
+    Interrupt,
+    /// SIGTERM.
+    Terminate,
+}
+
+impl Signal {
+    /// The signal's number: 2 or 15.
+    #[must_use]
+    pub const fn number(self) -> usize {
+        match self {
+            Self::Interrupt => 2,
+            Self::Terminate => 15,
+        }
+    }
+
+    /// The signal with this number, if it is one of these.
+    #[must_use]
+    pub const fn from_number(number: usize) -> Option<Self> {
+        match number {
+            2 => Some(Self::Interrupt),
+            15 => Some(Self::Terminate),
+            _ => None,
+        }
+    }
+
+    /// The exit code of a process stopped by it: 128 + the number (130, 143).
+    #[must_use]
+    pub const fn exit_code(self) -> u8 {
+        match self {
+            Self::Interrupt => 130,
+            Self::Terminate => 143,
+        }
+    }
+
+    /// `SIGINT` or `SIGTERM`.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Interrupt => "SIGINT",
+            Self::Terminate => "SIGTERM",
+        }
+    }
+}
+
+/// Why a run ended. Serialised as its [`name`](Termination::name).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Termination {
     /// The run reached its duration.
     Completed,
     /// The plant failed.
     Plant(PlantFailure),
+    /// A signal stopped the run at a step boundary.
+    Interrupted(Signal),
+}
+
+impl Serialize for Termination {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl core::fmt::Display for Termination {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 impl Termination {
-    /// A stable name: `completed`, `geometry_failure`, `painleve`, `non_finite`, `zeno`.
+    /// A stable name: `completed`, `geometry_failure`, `painleve`, `non_finite`, `zeno`,
+    /// `interrupted`.
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
@@ -72,6 +137,7 @@ impl Termination {
             Self::Plant(PlantFailure::Painleve) => "painleve",
             Self::Plant(PlantFailure::NonFinite) => "non_finite",
             Self::Plant(PlantFailure::Zeno) => "zeno",
+            Self::Interrupted(_) => "interrupted",
         }
     }
 
@@ -81,6 +147,8 @@ impl Termination {
         match self {
             Self::Completed => "run completed",
             Self::Plant(failure) => failure.describe(),
+            Self::Interrupted(Signal::Interrupt) => "interrupted by SIGINT",
+            Self::Interrupted(Signal::Terminate) => "interrupted by SIGTERM",
         }
     }
 }
@@ -227,7 +295,15 @@ pub struct Simulation {
     impact_count: u32,
     last_phase: u8,
     events: Vec<PlantEvent>,
+    stop: Option<Arc<AtomicUsize>>,
+    progress: Option<Progress>,
 }
+
+/// A progress callback: `(simulated ns so far, total ns)`.
+pub type Progress = Box<dyn FnMut(i64, i64) + Send>;
+
+/// Steps between two progress callbacks.
+const PROGRESS_EVERY: i64 = 1 << 14;
 
 impl Simulation {
     /// Builds the plant, the flight computer and the HIL models.
@@ -240,10 +316,11 @@ impl Simulation {
             || config.tick_nanos % config.step_nanos != 0
             || config.duration_nanos < 0
         {
-            return Err(crate::SimError::Config(format!(
-                "the step ({} ns) and tick ({} ns) must be positive, the tick a multiple of the step, and the duration ({} ns) not negative",
-                config.step_nanos, config.tick_nanos, config.duration_nanos
-            )));
+            return Err(crate::SimError::Timing {
+                step_nanos: config.step_nanos,
+                tick_nanos: config.tick_nanos,
+                duration_nanos: config.duration_nanos,
+            });
         }
         let computer = FlightComputer::new(Config {
             params: config.params,
@@ -253,7 +330,7 @@ impl Simulation {
             period_nanos: config.tick_nanos,
             limits: config.limits,
         })
-        .map_err(|e| crate::SimError::Config(e.to_string()))?;
+        .map_err(crate::SimError::Config)?;
         let plant = Plant::new(
             config.params,
             config.fidelity,
@@ -280,7 +357,25 @@ impl Simulation {
             impact_count: 0,
             last_phase,
             events: Vec::with_capacity(MAX_EVENTS_PER_STEP),
+            stop: None,
+            progress: None,
         })
+    }
+
+    /// Stops the run at the next step once `flag` holds a signal number (2 or 15, as
+    /// `signal_hook::flag::register_usize` stores it): the run then ends
+    /// [`Termination::Interrupted`], with its recorders finished as for any other end.
+    #[must_use]
+    pub fn with_stop(mut self, flag: Arc<AtomicUsize>) -> Self {
+        self.stop = Some(flag);
+        self
+    }
+
+    /// Calls `progress` every few thousand steps.
+    #[must_use]
+    pub fn with_progress(mut self, progress: Progress) -> Self {
+        self.progress = Some(progress);
+        self
     }
 
     /// The configuration.
@@ -308,12 +403,37 @@ impl Simulation {
         let mut command = self.actuators.output();
         let mut input_box_ok = true;
         let mut finite = true;
-        for k in 0..total_steps {
+        // The last pass (`k == total_steps`) only observes: the final tick is logged and
+        // summarised, and the run ends there.
+        for k in 0..=total_steps {
             let time_nanos = k * step;
+            let last = k == total_steps;
+            if let Some(signal) = self
+                .stop
+                .as_ref()
+                .and_then(|flag| Signal::from_number(flag.load(Ordering::Relaxed)))
+            {
+                let t = time_nanos as f64 * 1e-9;
+                return self.finish(
+                    t,
+                    Termination::Interrupted(signal),
+                    input_box_ok,
+                    finite,
+                    recorder,
+                );
+            }
+            if k % PROGRESS_EVERY == 0
+                && let Some(progress) = self.progress.as_mut()
+            {
+                progress(time_nanos, self.config.duration_nanos);
+            }
             let t = time_nanos as f64 * 1e-9;
             let end = (time_nanos + step) as f64 * 1e-9;
             let disturbance = self.wind.at(t, h);
             let tick = k % steps_per_tick == 0;
+            if last && !tick {
+                break;
+            }
             let mut observed = None;
             if tick {
                 self.plant.release_hold();
@@ -345,6 +465,9 @@ impl Simulation {
                     normal_force: self.plant.normal_force(applied, disturbance),
                     telemetry: &telemetry,
                 })?;
+            }
+            if last {
+                break;
             }
             let mut segment_start = t;
             let mut done = false;
@@ -413,6 +536,9 @@ impl Simulation {
                     recorder,
                 );
             }
+        }
+        if let Some(progress) = self.progress.as_mut() {
+            progress(self.config.duration_nanos, self.config.duration_nanos);
         }
         // A duration that is not a whole number of steps ends at the last whole step.
         let end = (total_steps * step) as f64 * 1e-9;

@@ -6,7 +6,7 @@ use dfmav_model::{ImpactKind, State};
 use serde::Serialize;
 
 use crate::plant::PlantEvent;
-use crate::sim::{Outcome, Recorder, SimEvent, TickSample};
+use crate::sim::{Outcome, Recorder, SimEvent, Termination, TickSample};
 
 /// One impact.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -47,13 +47,42 @@ pub struct ModeSwitchRecord {
     pub to: &'static str,
 }
 
-/// One controller fault.
+/// One kind of controller fault: raised `count` times, first at `t`, last at `last`.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FaultRecord {
-    /// Time, s.
+    /// First time, s.
     pub t: f64,
     /// The fault's name.
     pub kind: &'static str,
+    /// How many times it was raised.
+    pub count: u64,
+    /// Last time, s.
+    pub last: f64,
+}
+
+/// Records of one kind kept in a summary; the rest are counted ([`Counts`]). This bounds a
+/// run's memory whatever its length.
+pub const MAX_RECORDS: usize = 1000;
+
+/// Records of one kind the timeline prints; the rest are summed up in one line.
+pub const MAX_TIMELINE_RECORDS: usize = 50;
+
+/// How many records of each kind the run produced (the summary keeps the first
+/// [`MAX_RECORDS`]).
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Counts {
+    /// Impacts.
+    pub impacts: u64,
+    /// Releases.
+    pub releases: u64,
+    /// Mode switches.
+    pub mode_switches: u64,
+    /// Faults raised (every time, all kinds).
+    pub faults: u64,
+    /// Resting contacts.
+    pub rests: u64,
+    /// Phase visits.
+    pub phases: u64,
 }
 
 /// One resting contact.
@@ -95,14 +124,18 @@ pub struct Summary {
     pub releases: Vec<ReleaseRecord>,
     /// Plant mode switches.
     pub mode_switches: Vec<ModeSwitchRecord>,
-    /// Controller faults.
+    /// Controller faults, one record per kind.
     pub faults: Vec<FaultRecord>,
-    /// Why the run ended: `completed`, `geometry_failure`, `painleve`, `non_finite`, `zeno`.
-    pub termination: &'static str,
+    /// Why the run ended: `completed`, `geometry_failure`, `painleve`, `non_finite`, `zeno`,
+    /// `interrupted`.
+    pub termination: Termination,
     /// Every applied input was inside the box.
     pub input_box_ok: bool,
-    /// Every state and command was finite.
+    /// Every number the run logged and summarised was finite (a non-finite one is written as
+    /// `null` in this JSON).
     pub finite: bool,
+    /// How many records of each kind there were (the lists keep the first [`MAX_RECORDS`]).
+    pub counts: Counts,
     /// The final true state (`x, xdot, z, zdot, theta, thetadot`).
     pub final_state: State<f64>,
     /// When the run ended, s.
@@ -117,14 +150,30 @@ impl Summary {
     /// `true` when the run completed without a controller fault.
     #[must_use]
     pub fn succeeded(&self) -> bool {
-        self.termination == "completed" && self.faults.is_empty()
+        self.termination == Termination::Completed && self.faults.is_empty()
     }
 
     /// The human timeline.
     #[must_use]
     pub fn timeline(&self) -> String {
         let mut lines: Vec<(f64, String)> = Vec::new();
-        for i in &self.impacts {
+        let mut more = Vec::new();
+        let mut note = |what: &str, kept: usize, total: u64| {
+            let shown = kept.min(MAX_TIMELINE_RECORDS) as u64;
+            if total > shown {
+                more.push(format!("{} more {what}", total - shown));
+            }
+        };
+        note("impacts", self.impacts.len(), self.counts.impacts);
+        note("resting contacts", self.rests.len(), self.counts.rests);
+        note("releases", self.releases.len(), self.counts.releases);
+        note(
+            "mode switches",
+            self.mode_switches.len(),
+            self.counts.mode_switches,
+        );
+        note("phase visits", self.phases.len(), self.counts.phases);
+        for i in self.impacts.iter().take(MAX_TIMELINE_RECORDS) {
             lines.push((
                 i.t,
                 format!(
@@ -133,7 +182,7 @@ impl Summary {
                 ),
             ));
         }
-        for r in &self.rests {
+        for r in self.rests.iter().take(MAX_TIMELINE_RECORDS) {
             lines.push((
                 r.t,
                 format!(
@@ -142,19 +191,24 @@ impl Summary {
                 ),
             ));
         }
-        for r in &self.releases {
+        for r in self.releases.iter().take(MAX_TIMELINE_RECORDS) {
             lines.push((
                 r.t,
                 format!("release  theta = {:+.2} deg", r.theta.to_degrees()),
             ));
         }
-        for m in &self.mode_switches {
+        for m in self.mode_switches.iter().take(MAX_TIMELINE_RECORDS) {
             lines.push((m.t, format!("mode     {} -> {}", m.from, m.to)));
         }
         for f in &self.faults {
-            lines.push((f.t, format!("FAULT    {}", f.kind)));
+            let repeated = if f.count > 1 {
+                format!(" ({} times, last at {:.6} s)", f.count, f.last)
+            } else {
+                String::new()
+            };
+            lines.push((f.t, format!("FAULT    {}{repeated}", f.kind)));
         }
-        for p in &self.phases {
+        for p in self.phases.iter().take(MAX_TIMELINE_RECORDS) {
             lines.push((
                 p.start,
                 format!(
@@ -168,10 +222,20 @@ impl Summary {
         for (t, line) in lines {
             let _ = writeln!(out, "{t:10.6} s  {line}");
         }
+        if !more.is_empty() {
+            let _ = writeln!(
+                out,
+                "              ... {} (all counted in --summary-json)",
+                more.join(", ")
+            );
+        }
         let _ = writeln!(
             out,
             "{:10.6} s  end      {} (inputs inside the box: {}, finite: {})",
-            self.end_time, self.termination, self.input_box_ok, self.finite
+            self.end_time,
+            self.termination.name(),
+            self.input_box_ok,
+            self.finite
         );
         out
     }
@@ -187,6 +251,16 @@ pub struct SummaryBuilder {
     faults: Vec<FaultRecord>,
     rests: Vec<RestRecord>,
     phases: Vec<PhaseRecord>,
+    counts: Counts,
+    finite: bool,
+}
+
+/// Keeps the first [`MAX_RECORDS`] of a kind.
+fn keep<T>(list: &mut Vec<T>, count: &mut u64, record: T) {
+    *count += 1;
+    if list.len() < MAX_RECORDS {
+        list.push(record);
+    }
 }
 
 impl SummaryBuilder {
@@ -195,6 +269,7 @@ impl SummaryBuilder {
     pub fn new(phase_names: Vec<String>) -> Self {
         Self {
             phase_names,
+            finite: true,
             ..Self::default()
         }
     }
@@ -207,6 +282,10 @@ impl SummaryBuilder {
     }
 
     fn open_phase(&mut self, phase: u8, t: f64) {
+        self.counts.phases += 1;
+        if self.phases.len() >= MAX_RECORDS {
+            return;
+        }
         if let Some(last) = self.phases.last_mut() {
             last.end = t;
         }
@@ -225,17 +304,37 @@ impl SummaryBuilder {
     /// Finishes the summary.
     #[must_use]
     pub fn finish(mut self, outcome: &Outcome) -> Summary {
-        if let Some(last) = self.phases.last_mut() {
+        if self.counts.phases <= MAX_RECORDS as u64
+            && let Some(last) = self.phases.last_mut()
+        {
             last.end = outcome.end_time;
         }
+        let state = &outcome.final_state;
+        let finite = self.finite
+            && outcome.finite
+            && outcome.end_time.is_finite()
+            && state.is_finite()
+            && self.phases.iter().all(|p| {
+                [
+                    p.start,
+                    p.end,
+                    p.max_error_x,
+                    p.max_error_z,
+                    p.max_error_theta,
+                    p.max_error_beta,
+                ]
+                .iter()
+                .all(|v| v.is_finite())
+            });
         Summary {
             impacts: self.impacts,
             releases: self.releases,
             mode_switches: self.mode_switches,
             faults: self.faults,
-            termination: outcome.termination.name(),
+            termination: outcome.termination,
             input_box_ok: outcome.input_box_ok,
-            finite: outcome.finite,
+            finite,
+            counts: self.counts,
             final_state: outcome.final_state,
             end_time: outcome.end_time,
             rests: self.rests,
@@ -247,8 +346,12 @@ impl SummaryBuilder {
 impl Recorder for SummaryBuilder {
     fn tick(&mut self, sample: &TickSample<'_>) -> Result<(), crate::SimError> {
         let telemetry = sample.telemetry;
+        self.finite &= sample_is_finite(sample);
         if self.phases.is_empty() {
             self.open_phase(telemetry.phase, sample.time_nanos as f64 * 1e-9);
+        }
+        if self.counts.phases > MAX_RECORDS as u64 {
+            return Ok(());
         }
         if let Some(visit) = self.phases.last_mut() {
             let e = &telemetry.error;
@@ -263,43 +366,123 @@ impl Recorder for SummaryBuilder {
 
     fn event(&mut self, event: &SimEvent) -> Result<(), crate::SimError> {
         match *event {
-            SimEvent::Plant(PlantEvent::Impact(i)) => self.impacts.push(ImpactRecord {
-                t: i.t,
-                f_x: i.lateral_force,
-                contact_speed: i.contact_speed,
-                restitution: i.restitution,
-                kind: match i.kind {
-                    ImpactKind::Elastic => "elastic",
-                    ImpactKind::Inelastic => "inelastic",
-                },
-                energy_before: i.energy_before,
-                energy_after: i.energy_after,
-            }),
+            SimEvent::Plant(PlantEvent::Impact(i)) => {
+                self.finite &= [
+                    i.t,
+                    i.lateral_force,
+                    i.contact_speed,
+                    i.restitution,
+                    i.energy_before,
+                    i.energy_after,
+                ]
+                .iter()
+                .all(|v| v.is_finite())
+                    && i.before.is_finite()
+                    && i.after.is_finite();
+                let record = ImpactRecord {
+                    t: i.t,
+                    f_x: i.lateral_force,
+                    contact_speed: i.contact_speed,
+                    restitution: i.restitution,
+                    kind: match i.kind {
+                        ImpactKind::Elastic => "elastic",
+                        ImpactKind::Inelastic => "inelastic",
+                    },
+                    energy_before: i.energy_before,
+                    energy_after: i.energy_after,
+                };
+                keep(&mut self.impacts, &mut self.counts.impacts, record);
+            }
             SimEvent::Plant(PlantEvent::Rest {
                 t,
                 cause,
                 contact_speed,
-                ..
-            }) => self.rests.push(RestRecord {
-                t,
-                cause,
-                contact_speed,
-            }),
-            SimEvent::Plant(PlantEvent::Release { t, theta, .. }) => {
-                self.releases.push(ReleaseRecord { t, theta });
+                lateral_force,
+                energy_before,
+                energy_after,
+            }) => {
+                self.finite &= [t, contact_speed, lateral_force, energy_before, energy_after]
+                    .iter()
+                    .all(|v| v.is_finite());
+                let record = RestRecord {
+                    t,
+                    cause,
+                    contact_speed,
+                };
+                keep(&mut self.rests, &mut self.counts.rests, record);
             }
-            SimEvent::ModeSwitch { t, from, to } => self.mode_switches.push(ModeSwitchRecord {
+            SimEvent::Plant(PlantEvent::Release {
                 t,
-                from: from.name(),
-                to: to.name(),
-            }),
+                theta,
+                normal_force,
+            }) => {
+                self.finite &= t.is_finite() && theta.is_finite() && normal_force.is_finite();
+                let record = ReleaseRecord { t, theta };
+                keep(&mut self.releases, &mut self.counts.releases, record);
+            }
+            SimEvent::ModeSwitch { t, from, to } => {
+                let record = ModeSwitchRecord {
+                    t,
+                    from: from.name(),
+                    to: to.name(),
+                };
+                keep(
+                    &mut self.mode_switches,
+                    &mut self.counts.mode_switches,
+                    record,
+                );
+            }
             SimEvent::PhaseChange { t, to, .. } => self.open_phase(to, t),
-            SimEvent::Fault { t, kind } => self.faults.push(FaultRecord {
-                t,
-                kind: kind.name(),
-            }),
-            SimEvent::EnergyGain { .. } | SimEvent::Termination { .. } => {}
+            SimEvent::Fault { t, kind } => {
+                self.counts.faults += 1;
+                let name = kind.name();
+                match self.faults.iter_mut().find(|f| f.kind == name) {
+                    Some(record) => {
+                        record.count += 1;
+                        record.last = t;
+                    }
+                    None => self.faults.push(FaultRecord {
+                        t,
+                        kind: name,
+                        count: 1,
+                        last: t,
+                    }),
+                }
+            }
+            SimEvent::EnergyGain { before, after, .. } => {
+                self.finite &= before.is_finite() && after.is_finite();
+            }
+            SimEvent::Termination { .. } => {}
         }
         Ok(())
     }
+}
+
+/// Every number of a tick that the log or the summary keeps is finite.
+fn sample_is_finite(s: &TickSample<'_>) -> bool {
+    let t = s.telemetry;
+    s.truth.is_finite()
+        && s.measured.is_finite()
+        && t.reference.is_finite()
+        && t.error.is_finite()
+        && [
+            s.applied.thrust,
+            s.applied.flap,
+            s.contact_point_x,
+            s.lateral_force,
+            s.normal_force.unwrap_or(0.0),
+            t.command.thrust,
+            t.command.flap,
+            t.reference_input.thrust,
+            t.reference_input.flap,
+            t.law.value,
+            t.law.rate,
+            t.law.accel,
+            t.contact_reference.beta,
+            t.contact_reference.betadot,
+            t.contact_error.theta,
+            t.contact_error.beta,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
 }

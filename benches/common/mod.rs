@@ -5,22 +5,24 @@
 //! replayed into fresh computers, which reproduces the run (the supervisor and controllers are
 //! deterministic functions of their frames).
 
+#![allow(dead_code, reason = "each benchmark and example uses its own part")]
+
 use dfmav_control::{Config, FlightComputer, PAPER_PHASES, PaperPlan, SensorFrame};
 use dfmav_model::Real;
 use dfmav_sim::sim::{Recorder, SimEvent, TickSample};
 
 /// The paper scenario, embedded so the benchmarks run from any directory.
-pub const PAPER_SCENARIO: &str = include_str!("../scenarios/paper_dock_undock.toml");
+pub(crate) const PAPER_SCENARIO: &str = include_str!("../../scenarios/paper_dock_undock.toml");
 
 /// Frames of one run, with the indices where the modes change.
 #[derive(Clone, Debug)]
-pub struct Recording {
+pub(crate) struct Recording {
     /// Every periodic tick's frame.
-    pub frames: Vec<SensorFrame<f64>>,
+    pub(crate) frames: Vec<SensorFrame<f64>>,
     /// Index of the first frame in contact.
-    pub first_contact: usize,
+    pub(crate) first_contact: usize,
     /// Index of the first frame out of contact after `first_contact`.
-    pub release: usize,
+    pub(crate) release: usize,
 }
 
 #[derive(Default)]
@@ -46,7 +48,7 @@ impl Recorder for Frames {
 /// # Panics
 /// If the embedded scenario does not parse or run (a bug).
 #[must_use]
-pub fn paper_recording() -> Recording {
+pub(crate) fn paper_recording() -> Recording {
     let scenario = dfmav_sim::scenario::parse(PAPER_SCENARIO, "paper_dock_undock.toml".as_ref())
         .expect("the embedded paper scenario is valid");
     let mut simulation =
@@ -71,11 +73,11 @@ pub fn paper_recording() -> Recording {
 }
 
 /// A computer and the frames to feed it, in its precision.
-pub struct FrameSet<T> {
+pub(crate) struct FrameSet<T> {
     /// The computer before the first frame.
-    pub computer: FlightComputer<T, PAPER_PHASES>,
+    pub(crate) computer: FlightComputer<T, PAPER_PHASES>,
     /// The frames.
-    pub frames: Vec<SensorFrame<T>>,
+    pub(crate) frames: Vec<SensorFrame<T>>,
 }
 
 fn convert<T: Real>(frames: &[SensorFrame<f64>]) -> Vec<SensorFrame<T>> {
@@ -106,7 +108,7 @@ impl Recording {
     /// Free flight: hover and the first approach (frames before the first contact, less the
     /// last 50 so no impact is counted).
     #[must_use]
-    pub fn free_flight<T: Real + PaperPlan>(&self) -> FrameSet<T> {
+    pub(crate) fn free_flight<T: Real + PaperPlan>(&self) -> FrameSet<T> {
         let end = self.first_contact.saturating_sub(50);
         FrameSet {
             computer: fresh(self.period()),
@@ -117,7 +119,7 @@ impl Recording {
     /// Wall contact: the computer as it was at the first contact, then every frame in contact
     /// (docking, slide, hold, rotation).
     #[must_use]
-    pub fn contact<T: Real + PaperPlan>(&self) -> FrameSet<T> {
+    pub(crate) fn contact<T: Real + PaperPlan>(&self) -> FrameSet<T> {
         let mut computer = fresh(self.period());
         let before = convert::<T>(self.frames.get(..self.first_contact).unwrap_or_default());
         for frame in &before {
@@ -135,7 +137,7 @@ impl Recording {
 
     /// The whole scenario: every phase, both modes, every transition.
     #[must_use]
-    pub fn supervisor<T: Real + PaperPlan>(&self) -> FrameSet<T> {
+    pub(crate) fn supervisor<T: Real + PaperPlan>(&self) -> FrameSet<T> {
         FrameSet {
             computer: fresh(self.period()),
             frames: convert(&self.frames),

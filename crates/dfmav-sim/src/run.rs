@@ -1,0 +1,185 @@
+//! Running a scenario end to end: the simulation, its summary and its log, with outputs that
+//! never destroy data ([`crate::output`]).
+
+use std::fs::File;
+use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicUsize;
+
+use crate::error::SimError;
+use crate::log::{LiveServer, LogInfo, LogRecorder, McapLog};
+use crate::output::PartialFile;
+use crate::scenario::Scenario;
+use crate::sim::{Both, Outcome, Progress, Simulation};
+use crate::summary::{Summary, SummaryBuilder};
+
+/// How to run a scenario.
+#[derive(Default)]
+pub struct RunOptions {
+    /// The MCAP log to write, if any.
+    pub log: Option<PathBuf>,
+    /// Replace an existing log file (atomically) instead of refusing.
+    pub force: bool,
+    /// Stops the run at the next step once it holds a signal number ([`Simulation::with_stop`]).
+    pub stop: Option<Arc<AtomicUsize>>,
+    /// Called every few thousand steps with (simulated ns, total ns).
+    pub progress: Option<Progress>,
+    /// Serve the run live (the run is then paced to real time times the speed factor).
+    pub live: Option<(LiveServer, f64)>,
+}
+
+/// A finished run.
+#[derive(Clone, Debug)]
+pub struct RunReport {
+    /// The summary.
+    pub summary: Summary,
+    /// The run's outcome.
+    pub outcome: Outcome,
+    /// Where the log went (the requested file, or a `.failed.mcap` name), if logging.
+    pub log: Option<PathBuf>,
+}
+
+/// A writer that keeps nothing (a live view without a log file).
+#[derive(Debug, Default)]
+pub struct Discard {
+    position: u64,
+    end: u64,
+}
+
+impl Write for Discard {
+    fn write(&mut self, data: &[u8]) -> std::io::Result<usize> {
+        self.position += data.len() as u64;
+        self.end = self.end.max(self.position);
+        Ok(data.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl Seek for Discard {
+    fn seek(&mut self, to: SeekFrom) -> std::io::Result<u64> {
+        self.position = match to {
+            SeekFrom::Start(p) => p,
+            SeekFrom::End(d) => self.end.saturating_add_signed(d),
+            SeekFrom::Current(d) => self.position.saturating_add_signed(d),
+        };
+        Ok(self.position)
+    }
+}
+
+/// The `dfmav` metadata of a scenario's log.
+#[must_use]
+pub fn log_info(scenario: &Scenario) -> LogInfo {
+    let spec = &scenario.spec;
+    let stem = scenario.file.file_stem().map_or_else(
+        || "scenario".to_owned(),
+        |s| s.to_string_lossy().into_owned(),
+    );
+    LogInfo {
+        name: spec.name.clone().unwrap_or(stem),
+        file: scenario.file.display().to_string(),
+        scenario: scenario.text.clone(),
+        overrides: scenario
+            .overrides
+            .iter()
+            .map(|o| o.argument.as_str())
+            .collect::<Vec<_>>()
+            .join("\n"),
+        hash: scenario.hash(),
+        fidelity: format!("{:?}", spec.run.fidelity).to_lowercase(),
+        rebound: format!("{:?}", spec.run.rebound).to_lowercase(),
+        duration: format!("{}", spec.run.duration),
+    }
+}
+
+/// Runs a scenario, logging to `log` if given (refusing to replace an existing file).
+///
+/// # Errors
+/// As [`run_with`].
+pub fn run(scenario: &Scenario, log: Option<&Path>) -> Result<RunReport, SimError> {
+    run_with(
+        scenario,
+        RunOptions {
+            log: log.map(Path::to_path_buf),
+            ..RunOptions::default()
+        },
+    )
+}
+
+/// Runs a scenario with options.
+///
+/// The log is written to a temporary file beside `log` and claimed atomically when the run
+/// ends: under its own name when the run succeeds (completed, no controller fault), under
+/// `<stem>.failed[.n].mcap` when it fails or is interrupted. A failed run still finishes its
+/// MCAP (everything up to the failure and the termination event). Nothing is left behind when
+/// the log cannot be written.
+///
+/// # Errors
+/// Configuration, output and log errors. A plant failure, a controller fault or an interrupt
+/// is not an error: it is in the report.
+pub fn run_with(scenario: &Scenario, options: RunOptions) -> Result<RunReport, SimError> {
+    let mut simulation = Simulation::new(scenario.config.clone())?;
+    if let Some(stop) = options.stop {
+        simulation = simulation.with_stop(stop);
+    }
+    if let Some(progress) = options.progress {
+        simulation = simulation.with_progress(progress);
+    }
+    let mut summary = SummaryBuilder::new(scenario.phase_names.clone());
+    let params = scenario.config.params;
+    let info = log_info(scenario);
+    let Some(output) = options.log else {
+        let outcome = match options.live {
+            Some(live) => {
+                let mcap = McapLog::new(Discard::default(), &params, &info)?;
+                let mut log = LogRecorder::spawn(
+                    mcap,
+                    scenario.log,
+                    params,
+                    scenario.phase_names.clone(),
+                    Some(live),
+                )?;
+                let result = simulation.run(&mut Both(&mut summary, &mut log));
+                log.finish()?;
+                result?
+            }
+            None => simulation.run(&mut summary)?,
+        };
+        return Ok(RunReport {
+            summary: summary.finish(&outcome),
+            outcome,
+            log: None,
+        });
+    };
+    let (partial, file) = PartialFile::create(&output, options.force)?;
+    let mcap = McapLog::new(BufWriter::with_capacity(64 << 10, file), &params, &info)?;
+    let mut log = LogRecorder::spawn(
+        mcap,
+        scenario.log,
+        params,
+        scenario.phase_names.clone(),
+        options.live,
+    )?;
+    let result = simulation.run(&mut Both(&mut summary, &mut log));
+    // Any error below drops `partial`, which removes the temporary file.
+    let writer = log.finish()?;
+    let file: File = writer.into_inner().map_err(|e| SimError::Io {
+        context: format!("cannot write {}", partial.path().display()),
+        source: e.into_error(),
+    })?;
+    drop(file);
+    let outcome = result?;
+    let summary = summary.finish(&outcome);
+    let destination = if summary.succeeded() {
+        partial.commit()?
+    } else {
+        partial.commit_failed()?
+    };
+    Ok(RunReport {
+        summary,
+        outcome,
+        log: Some(destination),
+    })
+}

@@ -1,0 +1,251 @@
+//! Scenario files: TOML, parsed with serde into typed structs (`deny_unknown_fields`), then
+//! checked and converted table by table. Every error names the file, line, column and key path
+//! of the problem (or the `--set` argument that caused it). `docs/scenario.md` documents every
+//! key and its range.
+//!
+//! - [`spec`]: the serde types, whose defaults come from the crates that own them;
+//! - [`ranges`]: the range of every numeric key;
+//! - [`Override`]: `--set KEY=VALUE`, applied to the TOML before validation.
+//!
+//! ```
+//! use dfmav_sim::scenario::{self, Override};
+//! let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/hover.toml")).unwrap();
+//! let wall = Override::parse("vehicle.wall_position=5.1").unwrap();
+//! let s = scenario::parse_with(&text, "hover.toml".as_ref(), &[wall]).unwrap();
+//! assert_eq!(s.config.params.wall_position, 5.1);
+//! ```
+
+mod check;
+mod convert;
+mod locate;
+mod overrides;
+mod plan;
+pub mod ranges;
+pub mod spec;
+
+use std::io::Read as _;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize as _;
+use toml::de::DeTable;
+
+use self::check::Checker;
+pub use self::convert::{LogSettings, Timing};
+use self::locate::Locator;
+pub use self::overrides::{Override, OverrideError, PathPart};
+use self::ranges::MAX_FILE_BYTES;
+pub use self::spec::*;
+pub use crate::error::{Origin, ScenarioError};
+use crate::sim::SimConfig;
+
+/// A parsed, validated scenario.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    /// The file it came from.
+    pub file: PathBuf,
+    /// Its text, as in the file (stored in the log's metadata).
+    pub text: String,
+    /// The overrides applied on top of the text.
+    pub overrides: Vec<Override>,
+    /// The typed contents after defaults and overrides.
+    pub spec: ScenarioSpec,
+    /// The phase names, by index.
+    pub phase_names: Vec<String>,
+    /// The run configuration.
+    pub config: SimConfig,
+    /// What the log keeps.
+    pub log: LogSettings,
+}
+
+impl Scenario {
+    /// A stable 64-bit FNV-1a hash of the text and the overrides, as 16 hex digits: two runs
+    /// with the same hash ran the same scenario.
+    #[must_use]
+    pub fn hash(&self) -> String {
+        let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |bytes: &[u8]| {
+            for b in bytes {
+                hash ^= u64::from(*b);
+                hash = hash.wrapping_mul(0x0100_0000_01b3);
+            }
+        };
+        eat(self.text.as_bytes());
+        for o in &self.overrides {
+            eat(b"\n--set ");
+            eat(o.argument.as_bytes());
+        }
+        format!("{hash:016x}")
+    }
+
+    /// The same scenario with more overrides, validated again.
+    ///
+    /// # Errors
+    /// As [`parse_with`].
+    pub fn with_overrides(&self, more: &[Override]) -> Result<Self, ScenarioError> {
+        let mut all = self.overrides.clone();
+        all.extend_from_slice(more);
+        parse_with(&self.text, &self.file, &all)
+    }
+}
+
+/// Reads and parses a scenario file.
+///
+/// # Errors
+/// The file cannot be read, or the contents are invalid ([`parse`]).
+pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+    load_with(path, &[])
+}
+
+/// Reads a scenario file and applies overrides ([`parse_with`]).
+///
+/// # Errors
+/// The file cannot be read (or is larger than 16 MiB, or is not UTF-8: the message gives the
+/// byte offset), or the contents are invalid.
+pub fn load_with(path: &Path, overrides: &[Override]) -> Result<Scenario, ScenarioError> {
+    let fail = |line: usize, column: usize, message: String| {
+        ScenarioError::new(
+            path.to_path_buf(),
+            Origin::File { line, column },
+            "",
+            &message,
+        )
+    };
+    let file =
+        std::fs::File::open(path).map_err(|e| fail(0, 0, format!("cannot read the file: {e}")))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| fail(0, 0, format!("cannot read the file: {e}")))?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(fail(
+            0,
+            0,
+            format!(
+                "the file is larger than {} MiB: not a scenario",
+                MAX_FILE_BYTES >> 20
+            ),
+        ));
+    }
+    let text = match String::from_utf8(bytes) {
+        Ok(text) => text,
+        Err(e) => {
+            let offset = e.utf8_error().valid_up_to();
+            let valid = std::str::from_utf8(&e.as_bytes()[..offset]).unwrap_or("");
+            let (line, column) = locate::line_column(valid, offset);
+            return Err(fail(
+                line,
+                column,
+                format!("the file is not valid UTF-8: invalid byte at offset {offset}"),
+            ));
+        }
+    };
+    parse_with(&text, path, overrides)
+}
+
+/// Parses and validates scenario text; `file` is used in messages.
+///
+/// # Errors
+/// The first problem, with its line, column and key path.
+pub fn parse(text: &str, file: &Path) -> Result<Scenario, ScenarioError> {
+    parse_with(text, file, &[])
+}
+
+/// Parses scenario text, applies `overrides` in order (a later one wins), and validates the
+/// result. A problem in the file is reported at its line; a problem an override causes names
+/// the `--set` argument.
+///
+/// # Errors
+/// The first problem.
+pub fn parse_with(
+    text: &str,
+    file: &Path,
+    overrides: &[Override],
+) -> Result<Scenario, ScenarioError> {
+    let bare = Locator::bare(text, file);
+    let document = DeTable::parse(text).map_err(|e| bare.toml_error(&e))?;
+    let locate = Locator {
+        table: Some(document.get_ref()),
+        overrides,
+        ..bare
+    };
+    // The file alone must be a valid scenario document (its errors have places).
+    let mut spec: ScenarioSpec = toml::from_str(text).map_err(|e| locate.toml_error(&e))?;
+    if !overrides.is_empty() {
+        let mut merged: toml::Table = toml::from_str(text).map_err(|e| locate.toml_error(&e))?;
+        for o in overrides {
+            let blame = |message: String| {
+                ScenarioError::new(
+                    file.to_path_buf(),
+                    Origin::Override(o.argument.clone()),
+                    &o.key,
+                    &message,
+                )
+            };
+            o.apply(&mut merged).map_err(|e| blame(e.message))?;
+            // Deserialise after each override, so a bad one is named.
+            spec = ScenarioSpec::deserialize(merged.clone())
+                .map_err(|e| blame(e.message().trim().to_owned()))?;
+        }
+    }
+    let c = Checker { locate };
+    build(text, file, overrides, spec, &c)
+}
+
+fn build(
+    text: &str,
+    file: &Path,
+    overrides: &[Override],
+    spec: ScenarioSpec,
+    c: &Checker<'_>,
+) -> Result<Scenario, ScenarioError> {
+    let (timing, log) = spec.run.convert(c)?;
+    let params = convert::convert_vehicle(&spec.vehicle, c)?;
+    let initial = spec.initial.convert(&params, c)?;
+    let free_flight = spec.controller.free_flight.convert(c)?;
+    let contact = spec.controller.contact.convert(&params, c)?;
+    let limits = spec.controller.limits.convert(c)?;
+    convert::check_sensors(&spec.sensors, c)?;
+    convert::check_actuators(&spec.actuators, c)?;
+    convert::check_wind(&spec.wind, c)?;
+    let zeno = spec.impact.convert(c)?;
+    // A file without a `[plan]` table flies the paper's plan.
+    let plan_spec = if c.locate.in_file("plan") {
+        spec.plan.clone()
+    } else {
+        PlanSpec {
+            builtin: Some("paper".to_owned()),
+            ..spec.plan.clone()
+        }
+    };
+    let (plan, phase_names) = plan_spec.convert(c)?;
+    let config = SimConfig {
+        params,
+        fidelity: spec.run.fidelity,
+        rebound: spec.run.rebound,
+        zeno,
+        step_nanos: timing.step_nanos,
+        tick_nanos: timing.tick_nanos,
+        duration_nanos: timing.duration_nanos,
+        initial,
+        seed: spec.run.seed,
+        free_flight,
+        contact,
+        limits,
+        plan,
+        sensors: spec.sensors,
+        actuators: spec.actuators,
+        wind: spec.wind.clone(),
+    };
+    Ok(Scenario {
+        file: file.to_path_buf(),
+        text: text.to_owned(),
+        overrides: overrides.to_vec(),
+        spec,
+        phase_names,
+        config,
+        log,
+    })
+}
+
+#[cfg(test)]
+mod tests;

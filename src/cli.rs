@@ -1,0 +1,306 @@
+//! The commands of the `dfmav` CLI, as functions that return the process exit code.
+
+use std::io::IsTerminal as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::AtomicUsize;
+use std::time::{Duration, Instant};
+
+use dfmav_sim::error::shorten;
+use dfmav_sim::log::LiveServer;
+use dfmav_sim::output::{PartialFile, check_outputs};
+use dfmav_sim::scenario::{self, Override, Scenario};
+use dfmav_sim::{RunOptions, Signal, Termination};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+/// The longest message line the CLI prints, bytes.
+const MAX_LINE: usize = 2000;
+
+/// Exit code of invalid input.
+const INVALID: u8 = 2;
+
+fn error(message: impl std::fmt::Display) {
+    eprintln!("error: {}", shorten(&message.to_string(), MAX_LINE));
+}
+
+/// The arguments of `dfmav run`.
+#[derive(Clone, Debug, Default)]
+pub struct RunArgs {
+    /// The scenario file.
+    pub scenario: PathBuf,
+    /// `-o`.
+    pub output: Option<PathBuf>,
+    /// `--no-log`.
+    pub no_log: bool,
+    /// `--summary-json`.
+    pub summary_json: Option<PathBuf>,
+    /// `--force`.
+    pub force: bool,
+    /// `--set KEY=VALUE` arguments.
+    pub set: Vec<String>,
+    /// `--quiet`.
+    pub quiet: bool,
+    /// `--live [ADDR]`.
+    pub live: Option<String>,
+    /// `--speed`.
+    pub speed: f64,
+}
+
+/// Parses `--set` arguments.
+///
+/// # Errors
+/// The first that is not `KEY=VALUE` with a dotted key (a message for the user).
+pub fn parse_overrides(set: &[String]) -> Result<Vec<Override>, String> {
+    set.iter()
+        .map(|a| Override::parse(a).map_err(|e| e.to_string()))
+        .collect()
+}
+
+fn load(path: &Path, set: &[String]) -> Result<Scenario, ExitCode> {
+    let overrides = parse_overrides(set).map_err(|e| {
+        error(e);
+        ExitCode::from(INVALID)
+    })?;
+    scenario::load_with(path, &overrides).map_err(|e| {
+        error(e);
+        ExitCode::from(INVALID)
+    })
+}
+
+/// `dfmav check`.
+#[must_use]
+pub fn check_command(path: &Path, set: &[String]) -> ExitCode {
+    let s = match load(path, set) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    println!(
+        "{}: ok ({} phases, {} s at h = {} s, tick {} s, {:?} fidelity, hash {})",
+        path.display(),
+        s.phase_names.len(),
+        s.spec.run.duration,
+        s.spec.run.step,
+        s.spec.run.tick,
+        s.spec.run.fidelity,
+        s.hash()
+    );
+    ExitCode::SUCCESS
+}
+
+/// The default log of a scenario file: `out/<stem>.mcap`.
+#[must_use]
+pub fn default_log(scenario: &Path) -> PathBuf {
+    let stem = scenario
+        .file_stem()
+        .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from("out").join(format!("{stem}.mcap"))
+}
+
+/// A progress bar that appears only when stderr is a terminal and the run looks like it will
+/// take more than about 2 s of wall time.
+fn progress(quiet: bool) -> Option<dfmav_sim::sim::Progress> {
+    if quiet || !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let bar = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::hidden());
+    let style =
+        ProgressStyle::with_template("{spinner} [{bar:30}] {msg} ({elapsed} elapsed, ETA {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> ");
+    bar.set_style(style);
+    let start = Instant::now();
+    let mut shown = false;
+    Some(Box::new(move |done: i64, total: i64| {
+        let elapsed = start.elapsed();
+        let fraction = if total > 0 {
+            done as f64 / total as f64
+        } else {
+            1.0
+        };
+        if !shown && elapsed > Duration::from_millis(300) && fraction > 0.0 {
+            let expected = elapsed.as_secs_f64() / fraction;
+            if expected > 2.0 {
+                bar.set_draw_target(ProgressDrawTarget::stderr());
+                shown = true;
+            }
+        }
+        if shown {
+            let rate = done as f64 * 1e-9 / elapsed.as_secs_f64().max(1e-9);
+            bar.set_position((fraction * 1000.0) as u64);
+            bar.set_message(format!(
+                "t = {:.1} / {:.1} s, {rate:.0}x real time",
+                done as f64 * 1e-9,
+                total as f64 * 1e-9
+            ));
+            if done >= total {
+                bar.finish_and_clear();
+            }
+        }
+    }))
+}
+
+fn signals() -> Option<Arc<AtomicUsize>> {
+    let flag = Arc::new(AtomicUsize::new(0));
+    for signal in [Signal::Interrupt, Signal::Terminate] {
+        let number = signal.number();
+        let registered = i32::try_from(number)
+            .ok()
+            .and_then(|n| signal_hook::flag::register_usize(n, Arc::clone(&flag), number).ok());
+        registered?;
+    }
+    Some(flag)
+}
+
+/// Writes the summary JSON through a partial file, claimed atomically.
+fn write_summary(path: &Path, force: bool, text: &str) -> Result<PathBuf, String> {
+    use std::io::Write as _;
+    let (partial, mut file) = PartialFile::create(path, force).map_err(|e| e.to_string())?;
+    file.write_all(text.as_bytes())
+        .and_then(|()| file.write_all(b"\n"))
+        .and_then(|()| file.sync_all())
+        .map_err(|e| format!("cannot write {}: {e}", partial.path().display()))?;
+    drop(file);
+    partial.commit().map_err(|e| e.to_string())
+}
+
+/// `dfmav run`: returns the process exit code (0 success, 1 fault, 2 invalid input, 130 / 143
+/// interrupted).
+#[must_use]
+pub fn run_command(args: &RunArgs) -> ExitCode {
+    let scenario = match load(&args.scenario, &args.set) {
+        Ok(scenario) => scenario,
+        Err(code) => return code,
+    };
+    let log = (!args.no_log).then(|| {
+        args.output
+            .clone()
+            .unwrap_or_else(|| default_log(&args.scenario))
+    });
+    // Nothing runs and nothing is written unless every output is safe to write.
+    let outputs: Vec<&Path> = log
+        .iter()
+        .chain(&args.summary_json)
+        .map(PathBuf::as_path)
+        .collect();
+    if let Err(e) = check_outputs(&[&args.scenario], &outputs, args.force) {
+        error(e);
+        return ExitCode::from(INVALID);
+    }
+    if !(args.speed.is_finite() && args.speed > 0.0) {
+        error(format!(
+            "--speed {}: expected a positive factor",
+            args.speed
+        ));
+        return ExitCode::from(INVALID);
+    }
+    if let Some(parent) = log.as_deref().and_then(Path::parent)
+        && !parent.as_os_str().is_empty()
+        && let Err(e) = std::fs::create_dir_all(parent)
+    {
+        error(format!("cannot create {}: {e}", parent.display()));
+        return ExitCode::from(INVALID);
+    }
+    let name = scenario
+        .spec
+        .name
+        .clone()
+        .unwrap_or_else(|| "scenario".into());
+    let live = match &args.live {
+        Some(address) => match LiveServer::start(address, &name) {
+            Ok(server) => {
+                eprintln!(
+                    "live view: ws://{}:{} (Foxglove: open a connection to it)",
+                    address.rsplit_once(':').map_or("127.0.0.1", |(h, _)| h),
+                    server.port()
+                );
+                Some((server, args.speed))
+            }
+            Err(e) => {
+                error(e);
+                return ExitCode::from(INVALID);
+            }
+        },
+        None => None,
+    };
+    let options = RunOptions {
+        log,
+        force: args.force,
+        stop: signals(),
+        progress: if live.is_some() {
+            None
+        } else {
+            progress(args.quiet)
+        },
+        live,
+    };
+    let report = match dfmav_sim::run_with(&scenario, options) {
+        Ok(report) => report,
+        Err(e) => {
+            error(e);
+            return ExitCode::from(1);
+        }
+    };
+    println!(
+        "{} ({} s, {:?} fidelity)",
+        name, scenario.spec.run.duration, scenario.spec.run.fidelity
+    );
+    print!("{}", report.summary.timeline());
+    if let Some(path) = &report.log {
+        println!("log: {}", path.display());
+    }
+    if let Some(path) = &args.summary_json {
+        let text = match serde_json::to_string_pretty(&report.summary) {
+            Ok(text) => text,
+            Err(e) => {
+                error(format!("cannot encode the summary: {e}"));
+                return ExitCode::from(1);
+            }
+        };
+        if let Err(e) = write_summary(path, args.force, &text) {
+            error(e);
+            return ExitCode::from(INVALID);
+        }
+    }
+    let summary = &report.summary;
+    match summary.termination {
+        Termination::Interrupted(signal) => {
+            eprintln!(
+                "run interrupted by {} at {:.3} s",
+                signal.name(),
+                summary.end_time
+            );
+            ExitCode::from(signal.exit_code())
+        }
+        _ if summary.succeeded() => ExitCode::SUCCESS,
+        Termination::Completed => {
+            let faults: Vec<&str> = summary.faults.iter().map(|f| f.kind).collect();
+            eprintln!(
+                "run ended in a fault: controller faults {}",
+                faults.join(", ")
+            );
+            ExitCode::from(1)
+        }
+        termination => {
+            eprintln!("run ended in a fault: {}", termination.describe());
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// `dfmav log recover`.
+#[must_use]
+pub fn recover_command(input: &Path, output: Option<PathBuf>, force: bool) -> ExitCode {
+    let output = output.unwrap_or_else(|| dfmav_sim::recover::default_output(input));
+    let options = dfmav_sim::recover::RecoverOptions { force };
+    match dfmav_sim::recover::recover_with(input, &output, &options) {
+        Ok(report) => {
+            println!("{report}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            error(e);
+            ExitCode::from(INVALID)
+        }
+    }
+}
