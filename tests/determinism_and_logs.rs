@@ -24,6 +24,38 @@ fn two_runs_give_byte_identical_logs_and_summaries() {
         assert!(log_a == log_b, "{name}: the MCAP files differ");
         assert_eq!(summary_a, summary_b, "{name}");
     }
+    // Compressed logs are deterministic too, and hold the same messages.
+    let plain = run_to(dir.path(), "paper_dock_undock.toml", "plain.mcap").0;
+    let count = |bytes: &[u8]| mcap::MessageStream::new(bytes).unwrap().count();
+    for compression in ["lz4", "zstd"] {
+        let setting = format!("run.log_compression={compression}");
+        let overrides = [dfmav_sim::scenario::Override::parse(&setting).unwrap()];
+        let s = scenario("paper_dock_undock.toml")
+            .with_overrides(&overrides)
+            .unwrap();
+        let read = |file: &str| {
+            let path = dir.path().join(file);
+            dfmav_sim::run(&s, Some(&path)).unwrap();
+            std::fs::read(path).unwrap()
+        };
+        let a = read(&format!("{compression}.a.mcap"));
+        let b = read(&format!("{compression}.b.mcap"));
+        assert!(a == b, "{compression}: the MCAP files differ");
+        let summary = mcap::Summary::read(&a).unwrap().unwrap();
+        assert!(
+            summary
+                .chunk_indexes
+                .iter()
+                .all(|c| c.compression == compression)
+        );
+        assert!(
+            a.len() < plain.len() * 3 / 4,
+            "{compression}: {} vs {} bytes",
+            a.len(),
+            plain.len()
+        );
+        assert_eq!(count(&a), count(&plain));
+    }
     // A different seed changes a noisy run.
     let mut noisy = scenario("gusty_dock.toml");
     noisy.config.seed += 1;
@@ -44,7 +76,13 @@ fn the_log_reads_back_with_channels_schemas_counts_and_summary() {
         .expect("a summary section");
     let stats = summary.stats.as_ref().expect("statistics");
     assert!(!summary.chunk_indexes.is_empty(), "chunked");
-    assert!(summary.chunk_indexes.iter().all(|c| c.compression == "lz4"));
+    // Uncompressed by default (`run.log_compression`).
+    assert!(
+        summary
+            .chunk_indexes
+            .iter()
+            .all(|c| c.compression.is_empty())
+    );
     let topics: BTreeMap<&str, (&str, &str, &str)> = summary
         .channels
         .values()

@@ -133,7 +133,7 @@ pub fn run_with(scenario: &Scenario, options: RunOptions) -> Result<RunReport, S
     let Some(output) = options.log else {
         let outcome = match options.live {
             Some(live) => {
-                let mcap = McapLog::new(Discard::default(), &params, &info)?;
+                let mcap = McapLog::new(Discard::default(), &params, &info, None)?;
                 let mut log = LogRecorder::spawn(
                     mcap,
                     scenario.log,
@@ -154,7 +154,12 @@ pub fn run_with(scenario: &Scenario, options: RunOptions) -> Result<RunReport, S
         });
     };
     let (partial, file) = PartialFile::create(&output, options.force)?;
-    let mcap = McapLog::new(BufWriter::with_capacity(64 << 10, file), &params, &info)?;
+    let mcap = McapLog::new(
+        BufWriter::with_capacity(64 << 10, file),
+        &params,
+        &info,
+        scenario.log.compression.mcap(),
+    )?;
     let mut log = LogRecorder::spawn(
         mcap,
         scenario.log,

@@ -486,3 +486,100 @@ fn sample_is_finite(s: &TickSample<'_>) -> bool {
         .iter()
         .all(|v| v.is_finite())
 }
+
+#[cfg(test)]
+mod tests {
+    use dfmav_control::{FaultKind, Telemetry};
+    use dfmav_model::{Input, State};
+
+    use super::*;
+    use crate::sim::Termination;
+
+    fn sample(telemetry: &Telemetry<f64>, x: f64) -> TickSample<'_> {
+        TickSample {
+            time_nanos: 0,
+            truth: State {
+                x,
+                ..State::default()
+            },
+            measured: State::default(),
+            in_contact: false,
+            impact_count: 0,
+            applied: Input::default(),
+            contact_point_x: 0.0,
+            lateral_force: 0.0,
+            normal_force: None,
+            telemetry,
+        }
+    }
+
+    fn outcome() -> Outcome {
+        Outcome {
+            termination: Termination::Completed,
+            end_time: 1.0,
+            final_state: State::default(),
+            input_box_ok: true,
+            finite: true,
+            faults: dfmav_control::FaultFlags::NONE,
+        }
+    }
+
+    #[test]
+    fn one_non_finite_logged_number_makes_the_summary_not_finite() {
+        let telemetry = Telemetry::default();
+        let mut clean = SummaryBuilder::new(vec!["a".into()]);
+        clean.tick(&sample(&telemetry, 1.0)).unwrap();
+        assert!(clean.finish(&outcome()).finite);
+        let mut dirty = SummaryBuilder::new(vec!["a".into()]);
+        dirty.tick(&sample(&telemetry, 1.0)).unwrap();
+        dirty.tick(&sample(&telemetry, f64::NAN)).unwrap();
+        dirty.tick(&sample(&telemetry, 1.0)).unwrap();
+        assert!(!dirty.finish(&outcome()).finite);
+        let mut event = SummaryBuilder::new(vec!["a".into()]);
+        event
+            .event(&SimEvent::EnergyGain {
+                t: 0.5,
+                before: 1.0,
+                after: f64::INFINITY,
+            })
+            .unwrap();
+        assert!(!event.finish(&outcome()).finite);
+    }
+
+    #[test]
+    fn repeated_faults_are_one_record_and_records_are_bounded() {
+        let mut builder = SummaryBuilder::new(vec!["a".into()]);
+        for k in 0..100_000 {
+            let t = f64::from(k) * 1e-3;
+            builder
+                .event(&SimEvent::Fault {
+                    t,
+                    kind: FaultKind::InvalidMeasurement,
+                })
+                .unwrap();
+            builder
+                .event(&SimEvent::PhaseChange { t, from: 0, to: 0 })
+                .unwrap();
+        }
+        let summary = builder.finish(&outcome());
+        assert_eq!(summary.faults.len(), 1);
+        let record = &summary.faults[0];
+        assert_eq!(
+            (record.count, record.t, record.last),
+            (100_000, 0.0, 99.999)
+        );
+        assert_eq!(summary.counts.faults, 100_000);
+        assert_eq!(summary.phases.len(), MAX_RECORDS);
+        assert_eq!(summary.counts.phases, 100_000);
+        let timeline = summary.timeline();
+        assert!(
+            timeline.lines().count() < 2 * MAX_TIMELINE_RECORDS,
+            "{timeline}"
+        );
+        assert!(timeline.contains("99950 more phase visits"), "{timeline}");
+        assert!(
+            timeline.contains("(100000 times, last at 99.999000 s)"),
+            "{timeline}"
+        );
+    }
+}

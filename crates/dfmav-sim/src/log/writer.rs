@@ -171,11 +171,17 @@ impl<W: Write + Seek> McapLog<W> {
     ///
     /// # Errors
     /// MCAP errors.
-    pub fn new(w: W, params: &Params<f64>, info: &LogInfo) -> Result<Self, SimError> {
+    pub fn new(
+        w: W,
+        params: &Params<f64>,
+        info: &LogInfo,
+        compression: Option<mcap::Compression>,
+    ) -> Result<Self, SimError> {
         let options = WriteOptions::new()
             .profile("")
             .library(format!("dfmav {}", env!("CARGO_PKG_VERSION")))
-            .compression(Some(mcap::Compression::Lz4))
+            .compression(compression)
+            .compression_level(1)
             // One compression thread: the output is then a function of the input alone.
             .compression_threads(0)
             .chunk_size(Some(CHUNK_SIZE));

@@ -32,6 +32,8 @@ pub struct LogSettings {
     pub status_every: u32,
     /// The vehicle's scene every this many ticks (and at mode changes).
     pub scene_every: u32,
+    /// Chunk compression.
+    pub compression: super::spec::LogCompression,
 }
 
 impl Default for LogSettings {
@@ -42,6 +44,7 @@ impl Default for LogSettings {
             view_every: run.view_every,
             status_every: run.status_every,
             scene_every: run.scene_every,
+            compression: run.log_compression,
         }
     }
 }
@@ -93,6 +96,7 @@ impl RunSpec {
                 view_every: self.view_every,
                 status_every: self.status_every,
                 scene_every: self.scene_every,
+                compression: self.log_compression,
             },
         ))
     }

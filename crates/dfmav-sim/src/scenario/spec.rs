@@ -15,6 +15,32 @@ use serde::{Deserialize, Serialize};
 use crate::hil::{ActuatorSettings, SensorSettings, WindSettings};
 use crate::plant::ZenoSettings;
 
+/// The compression of the log's chunks.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LogCompression {
+    /// Uncompressed chunks (the default: the only choice that keeps a logged run within 2.2x
+    /// the unlogged one, `BENCHMARKS.md`). 12.8 MB for the paper run.
+    #[default]
+    None,
+    /// lz4 frames: 7.3 MB for the paper run, at about 2.8x the unlogged run's time.
+    Lz4,
+    /// zstd level 1: the smallest, and the slowest to write.
+    Zstd,
+}
+
+impl LogCompression {
+    /// The `mcap` crate's setting.
+    #[must_use]
+    pub fn mcap(self) -> Option<mcap::Compression> {
+        match self {
+            Self::None => None,
+            Self::Lz4 => Some(mcap::Compression::Lz4),
+            Self::Zstd => Some(mcap::Compression::Zstd),
+        }
+    }
+}
+
 /// The `[run]` table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -43,6 +69,8 @@ pub struct RunSpec {
     /// The vehicle's scene (3D) is re-sent every this many ticks, and at every mode change
     /// (it follows `/tf` in between). Default 1000 (1 Hz).
     pub scene_every: u32,
+    /// Compression of the log's chunks: `"none"` (default), `"lz4"` or `"zstd"`.
+    pub log_compression: LogCompression,
 }
 
 impl Default for RunSpec {
@@ -58,6 +86,7 @@ impl Default for RunSpec {
             view_every: 20,
             status_every: 20,
             scene_every: 1000,
+            log_compression: LogCompression::None,
         }
     }
 }
