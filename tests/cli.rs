@@ -208,12 +208,13 @@ fn exit_codes_of_runs() {
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(stdout.contains("phase    hover"), "{stdout}");
 
-    // The paper's rebound map ends in a controller fault: exit 1, log under a failed name.
-    let text = common::paper_with_run("duration = 16.0\nrebound = \"paper\"");
+    // A plan that tolerates no rebound ends in a controller fault at the first impact: exit 1,
+    // log under a failed name. (`[plan]` is the paper file's last table.)
+    let text = common::paper_with_run("duration = 16.0") + "max_rebounds = 1\n";
     std::fs::write(dir.path().join("fault.toml"), text).unwrap();
     let output = dfmav(&["run", "fault.toml", "-o", "fault.mcap"], dir.path());
     assert_eq!(output.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&output.stderr).contains("unplanned_contact"));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("repeated_rebounds"));
     assert!(dir.path().join("fault.failed.mcap").exists());
     assert!(!dir.path().join("fault.mcap").exists());
 }

@@ -135,8 +135,9 @@ fn a_failed_run_keeps_a_finished_log_and_never_overwrites() {
     let output = dir.path().join("run.mcap");
     std::fs::write(&output, b"previous result").unwrap();
     std::fs::write(dir.path().join("run.failed.mcap"), b"an older failure").unwrap();
-    // The paper's rebound map makes the recovery re-hit the wall: a controller fault.
-    let text = common::paper_with_run("duration = 16.0\nrebound = \"paper\"");
+    // A plan that tolerates no rebound: a controller fault at the first impact. (`[plan]` is
+    // the paper file's last table.)
+    let text = common::paper_with_run("duration = 16.0") + "max_rebounds = 1\n";
     let report = dfmav_sim::run(&common::parse(&text).unwrap(), Some(&output)).unwrap();
     assert!(!report.summary.succeeded());
     let failed = report.log.unwrap();

@@ -10,7 +10,8 @@ use dfmav_model::{
 
 use crate::{
     ContactGains, FaultFlags, FaultKind, FreeFlightGains, PhaseId, Plan, PlanError, Shape,
-    Supervisor, contact_control, free_flight_control, supervisor::Events,
+    Supervisor, contact_control, free_flight_control,
+    supervisor::{Events, MAX_TRANSITIONS_PER_TICK},
 };
 
 /// The actuator command `(u_M, u_F)`, always finite and inside the input box.
@@ -178,6 +179,8 @@ pub struct Telemetry<T> {
     pub rebound: bool,
     /// Phase changes in this evaluation.
     pub transitions: u8,
+    /// The phases entered in this evaluation, in order (the first `transitions`).
+    pub entered: [PhaseId; MAX_TRANSITIONS_PER_TICK],
 }
 
 /// The flight computer: supervisor, controllers and their state, with a fixed tick period.
@@ -431,6 +434,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             impacts: events.impacts,
             rebound: events.rebound,
             transitions: events.transitions,
+            entered: events.entered,
         };
         command
     }
@@ -495,7 +499,9 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
 }
 
 fn merge(events: &mut Events, more: Events) {
-    events.transitions = events.transitions.saturating_add(more.transitions);
+    for phase in more.entered() {
+        events.record(phase);
+    }
     if more.fault.is_some() {
         events.fault = more.fault;
     }

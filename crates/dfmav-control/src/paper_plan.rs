@@ -218,10 +218,12 @@ macro_rules! paper_plan {
                 .on(Trigger::ContactLost, Next::Phase(RETREAT)),
             )
             .with_special(HOVER, RECOVERY, RETREAT, EMERGENCY_UNDOCK)
+            .with_docked(SLIDE)
     }};
 }
 
-/// The paper's plan (SPEC 10) in double precision, with the safe phases of SPEC 9.
+/// The paper's plan (SPEC 10) in double precision, with the safe phases of SPEC 9. A docking
+/// in a phase that does not expect one (an inelastic re-hit during `recovery`) slides.
 pub const PAPER_PLAN_F64: Plan<f64, PAPER_PHASES> = paper_plan!(f64);
 /// The paper's plan (SPEC 10) in single precision, for firmware.
 pub const PAPER_PLAN_F32: Plan<f32, PAPER_PHASES> = paper_plan!(f32);

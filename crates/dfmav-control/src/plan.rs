@@ -173,6 +173,11 @@ pub struct Plan<T, const N: usize> {
     pub safe_free_flight: PhaseId,
     /// The safe phase for faults in contact: undock.
     pub safe_contact: PhaseId,
+    /// Where an inelastic docking goes when the current (free-flight) phase has no
+    /// [`Trigger::Docked`] of its own, typically an elastic impact followed by an inelastic
+    /// re-hit during `recovery` (SPEC 9). `None`: such a docking is an
+    /// [`FaultKind::UnplannedContact`]. Must be a wall-contact phase.
+    pub docked: Option<PhaseId>,
     /// A timed trigger ([`Trigger::AtTime`]) fires only after this long in the phase, ns
     /// (SPEC 9: 2 s).
     pub min_dwell_nanos: i64,
@@ -193,6 +198,7 @@ impl<T: Copy, const N: usize> Plan<T, N> {
             recovery: 0,
             safe_free_flight: 0,
             safe_contact: 0,
+            docked: None,
             min_dwell_nanos: 2_000_000_000,
             max_rebounds: 3,
         }
@@ -228,6 +234,13 @@ impl<T: Copy, const N: usize> Plan<T, N> {
         self.recovery = recovery;
         self.safe_free_flight = safe_free_flight;
         self.safe_contact = safe_contact;
+        self
+    }
+
+    /// Names the plan-level docking phase (for `const` plans); see [`Plan::docked`].
+    #[must_use]
+    pub const fn with_docked(mut self, docked: PhaseId) -> Self {
+        self.docked = Some(docked);
         self
     }
 
@@ -279,7 +292,7 @@ impl<T: Copy, const N: usize> Default for Plan<T, N> {
 
 impl<T: Real, const N: usize> Plan<T, N> {
     /// Checks that the plan can run: not empty, no overflow, every target and special phase
-    /// exists, every number finite, every time law feasible, special phases of the right shape,
+    /// (including an optional `docked`) exists, every number finite, every time law feasible, special phases of the right shape,
     /// and no `Keep` in the start phase (it has no previous phase).
     ///
     /// # Errors
@@ -303,6 +316,11 @@ impl<T: Real, const N: usize> Plan<T, N> {
                 return Err(PlanError::plan(K::UnknownSpecial(field)));
             }
         }
+        if let Some(docked) = self.docked {
+            if !exists(docked) {
+                return Err(PlanError::plan(K::UnknownSpecial("docked")));
+            }
+        }
         let shape_of = |id: PhaseId| self.phase(id).map(|p| p.shape.in_contact());
         if shape_of(self.recovery) != Some(false) || shape_of(self.safe_free_flight) != Some(false)
         {
@@ -313,6 +331,11 @@ impl<T: Real, const N: usize> Plan<T, N> {
         if shape_of(self.safe_contact) != Some(true) {
             return Err(PlanError::plan(K::SpecialShape(
                 "safe_contact must be a wall-contact phase",
+            )));
+        }
+        if self.docked.is_some_and(|id| shape_of(id) != Some(true)) {
+            return Err(PlanError::plan(K::SpecialShape(
+                "docked must be a wall-contact phase",
             )));
         }
         if self.min_dwell_nanos < 0 {

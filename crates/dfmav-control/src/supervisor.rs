@@ -14,7 +14,7 @@ pub const MAX_TRANSITIONS_PER_TICK: usize = 4;
 pub struct Events {
     /// Impacts counted since the previous evaluation.
     pub impacts: u32,
-    /// A rebound was detected (impacts counted, no contact).
+    /// A rebound was detected: impacts counted besides the one that docked, if any.
     pub rebound: bool,
     /// The contact sensor switched on.
     pub contact_made: bool,
@@ -22,8 +22,30 @@ pub struct Events {
     pub contact_lost: bool,
     /// Phase changes in this evaluation.
     pub transitions: u8,
+    /// The phases entered in this evaluation, in order; the first `transitions` are valid
+    /// (a fault's safe phase included). A rebound and a docking inside one tick enter
+    /// `recovery` and then the docking phase, as two ticks would.
+    pub entered: [PhaseId; MAX_TRANSITIONS_PER_TICK],
     /// A fault was raised in this evaluation.
     pub fault: Option<FaultKind>,
+}
+
+impl Events {
+    /// Records a phase change into `phase`.
+    pub fn record(&mut self, phase: PhaseId) {
+        if let Some(slot) = self.entered.get_mut(usize::from(self.transitions)) {
+            *slot = phase;
+        }
+        self.transitions = self.transitions.saturating_add(1);
+    }
+
+    /// The phases entered in this evaluation, in order.
+    pub fn entered(&self) -> impl Iterator<Item = PhaseId> + '_ {
+        self.entered
+            .iter()
+            .take(usize::from(self.transitions))
+            .copied()
+    }
 }
 
 /// The supervisor's state: the plan, the current phase and its time law.
@@ -197,12 +219,22 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         };
         let contact_made = contact && !self.previous_contact && self.started;
         let contact_lost = !contact && self.previous_contact;
+        // In contact now, the last impact counted is the one that put the vehicle there (an
+        // inelastic docking); every earlier one bounced. So an elastic impact and an inelastic
+        // re-hit inside one tick read as a rebound and a docking, exactly as they do when a
+        // tick falls between them (SPEC 9: the phase sequence does not depend on the ticks).
+        let rebounds = if contact {
+            impacts.saturating_sub(1)
+        } else {
+            impacts
+        };
         let mut events = Events {
             impacts,
-            rebound: impacts > 0 && !contact,
+            rebound: rebounds > 0,
             contact_made,
             contact_lost,
             transitions: 0,
+            entered: [0; MAX_TRANSITIONS_PER_TICK],
             fault: None,
         };
 
@@ -225,11 +257,8 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         let mut rebound = events.rebound;
         let mut docked = contact_made;
         if rebound {
-            let counted = u8::try_from(impacts).unwrap_or(u8::MAX);
+            let counted = u8::try_from(rebounds).unwrap_or(u8::MAX);
             self.rebounds_in_a_row = self.rebounds_in_a_row.saturating_add(counted);
-        }
-        if docked {
-            self.rebounds_in_a_row = 0;
         }
         for _ in 0..MAX_TRANSITIONS_PER_TICK {
             let Some((next, cause)) = self.decide(params, now_nanos, contact, docked, rebound)
@@ -243,7 +272,6 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
                 Cause::Docked => docked = false,
                 Cause::Other => {}
             }
-            events.transitions = events.transitions.saturating_add(1);
             match next {
                 Next::Phase(id) => {
                     self.active_fault = None;
@@ -254,6 +282,12 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
                     self.enter(self.phase, now_nanos, &measured());
                 }
             }
+            events.record(self.phase);
+        }
+        // The rebounds of this evaluation were judged above (they may have raised
+        // `RepeatedRebounds`) before the docking that follows them clears the count.
+        if contact_made {
+            self.rebounds_in_a_row = 0;
         }
         events
     }
@@ -272,7 +306,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         let mut events = Events::default();
         self.raise(kind, contact, &mut events);
         self.enter(self.phase, now_nanos, &Measured::of(params, state));
-        events.transitions = 1;
+        events.record(self.phase);
         events
     }
 
@@ -345,6 +379,14 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
                     Cause::Other
                 };
                 return Some((*next, cause));
+            }
+        }
+        // The docking the plan wants, in a free-flight phase that does not expect it itself
+        // (an inelastic re-hit during `recovery`): the plan's `docked` phase, not a fault. A
+        // phase with its own `Docked` trigger has used the edge above.
+        if docked && !phase.shape.in_contact() {
+            if let Some(id) = self.plan.docked {
+                return Some((Next::Phase(id), Cause::Docked));
             }
         }
         let mismatch = match (phase.shape.in_contact(), contact) {

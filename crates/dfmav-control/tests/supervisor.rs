@@ -461,3 +461,136 @@ fn a_release_and_bounce_between_ticks_while_sliding_is_a_failed_docking() {
     assert_eq!(stream.telemetry().new_fault, Some(FaultKind::ContactLost));
     assert_eq!(stream.phase(), phase::RETREAT);
 }
+
+/// The paper plan flown with a `period_ns` tick on synthetic frames: a rebound at 14 s, then
+/// ticks until the final push; there an elastic impact at `elastic_at` ns after a tick and an
+/// inelastic re-hit `gap` ns later. Returns every phase entered from the push on, the ticks that
+/// saw the two impacts, and the computer.
+fn rehit_during_push(
+    plan: dfmav_control::Plan<f64, PAPER_PHASES>,
+    period: i64,
+    elastic_at: i64,
+    gap: i64,
+) -> (Vec<u8>, (i64, i64), FlightComputer<f64, PAPER_PHASES>) {
+    let params = Params::<f64>::paper();
+    let mut computer = FlightComputer::new(Config::standard(plan, period)).unwrap();
+    let free = State {
+        x: 4.6,
+        z: 3.0,
+        ..State::default()
+    };
+    let wall = ContactState {
+        theta: 0.05,
+        thetadot: 0.0,
+        beta: 2.65,
+        betadot: 0.0,
+    }
+    .to_free_flight(&params, params.wall_nominal);
+    let frame = |now: i64, state: State<f64>, contact: bool, impacts: u32| SensorFrame {
+        time_nanos: now,
+        state,
+        contact,
+        impact_count: impacts,
+    };
+    let mut now = 0;
+    while computer.supervisor().phase() != phase::PUSH {
+        let impacts = u32::from(now >= 14 * SECOND);
+        computer.tick(&frame(now, free, false, impacts));
+        now += period;
+        assert!(now < 60 * SECOND, "never reached the push");
+    }
+    let (elastic, rehit) = (now + elastic_at, now + elastic_at + gap);
+    let mut seen = (0, 0);
+    let mut entered = Vec::new();
+    for _ in 0..(20 * MS / period) {
+        // A tick at `now` reports what happened before it.
+        let impacts = 1 + u32::from(elastic < now) + u32::from(rehit < now);
+        let contact = rehit < now;
+        let state = if contact { wall } else { free };
+        let command = computer.tick(&frame(now, state, contact, impacts));
+        assert!(command.is_inside_box(&params));
+        let telemetry = computer.telemetry();
+        entered.extend(
+            telemetry
+                .entered
+                .iter()
+                .take(usize::from(telemetry.transitions)),
+        );
+        if elastic < now && seen.0 == 0 {
+            seen.0 = now;
+        }
+        if rehit < now && seen.1 == 0 {
+            seen.1 = now;
+        }
+        now += period;
+    }
+    (entered, seen, computer)
+}
+
+#[test]
+fn a_rehit_docks_the_same_way_whether_or_not_a_tick_falls_between_the_impacts() {
+    let (mut same_tick, mut separate_ticks) = (0, 0);
+    for period_ms in [1, 2, 5] {
+        let period = period_ms * MS;
+        for gap in [1_500_000, 2_600_000, 4_300_000] {
+            for offset in [period / 10, period / 2, period * 9 / 10] {
+                let (entered, (elastic_tick, rehit_tick), computer) =
+                    rehit_during_push(PAPER_PLAN_F64, period, offset, gap);
+                let case = format!("tick {period_ms} ms, gap {gap} ns, offset {offset} ns");
+                if elastic_tick == rehit_tick {
+                    same_tick += 1;
+                } else {
+                    separate_ticks += 1;
+                }
+                assert_eq!(entered, [phase::RECOVERY, phase::SLIDE], "{case}");
+                let supervisor = computer.supervisor();
+                assert!(supervisor.faults().is_empty(), "{case}");
+                assert_eq!(supervisor.rebounds_in_a_row(), 0, "{case}");
+                // The slide started from the contact state.
+                assert!((supervisor.constant() - 0.05).abs() < 1e-12, "{case}");
+            }
+        }
+    }
+    assert!(
+        same_tick > 0 && separate_ticks > 0,
+        "{same_tick} / {separate_ticks}"
+    );
+}
+
+#[test]
+fn without_a_docked_phase_a_rehit_is_unplanned_whatever_the_ticks() {
+    let mut plan = PAPER_PLAN_F64;
+    plan.docked = None;
+    assert_eq!(plan.validate(), Ok(()));
+    for period_ms in [1, 5] {
+        let period = period_ms * MS;
+        let (entered, _, computer) = rehit_during_push(plan, period, period / 2, 3 * MS);
+        assert_eq!(
+            entered,
+            [phase::RECOVERY, phase::EMERGENCY_UNDOCK],
+            "tick {period_ms} ms"
+        );
+        assert!(
+            computer
+                .supervisor()
+                .faults()
+                .contains(FaultKind::UnplannedContact)
+        );
+    }
+}
+
+#[test]
+fn a_docked_phase_must_exist_and_be_on_the_wall() {
+    use dfmav_control::PlanErrorKind;
+    let mut plan = PAPER_PLAN_F64;
+    plan.docked = Some(40);
+    assert_eq!(
+        plan.validate().map_err(|e| e.kind),
+        Err(PlanErrorKind::UnknownSpecial("docked"))
+    );
+    plan.docked = Some(phase::APPROACH);
+    assert!(matches!(
+        plan.validate().map_err(|e| e.kind),
+        Err(PlanErrorKind::SpecialShape(_))
+    ));
+}

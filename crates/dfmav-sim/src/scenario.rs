@@ -907,6 +907,7 @@ fn widen<const N: usize>(plan: &Plan<f64, N>) -> Plan<f64, MAX_PHASES> {
     wide.recovery = plan.recovery;
     wide.safe_free_flight = plan.safe_free_flight;
     wide.safe_contact = plan.safe_contact;
+    wide.docked = plan.docked;
     wide.min_dwell_nanos = plan.min_dwell_nanos;
     wide.max_rebounds = plan.max_rebounds;
     wide

@@ -450,14 +450,26 @@ impl Simulation {
         if let Some(kind) = telemetry.new_fault {
             recorder.event(&SimEvent::Fault { t, kind })?;
         }
-        let phase = telemetry.phase;
-        if phase != self.last_phase || telemetry.transitions > 0 {
+        // Every phase entered, also those passed through inside one evaluation (a rebound and
+        // a docking in the same tick), so the log does not depend on where the ticks fall.
+        let entered = telemetry.entered;
+        let count = usize::from(telemetry.transitions).min(entered.len());
+        for &to in entered.iter().take(count) {
             recorder.event(&SimEvent::PhaseChange {
                 t,
                 from: self.last_phase,
-                to: phase,
+                to,
             })?;
-            self.last_phase = phase;
+            self.last_phase = to;
+        }
+        if telemetry.phase != self.last_phase {
+            // More changes than the record holds (a fault after a full chain).
+            recorder.event(&SimEvent::PhaseChange {
+                t,
+                from: self.last_phase,
+                to: telemetry.phase,
+            })?;
+            self.last_phase = telemetry.phase;
         }
         Ok(())
     }
