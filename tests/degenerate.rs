@@ -104,7 +104,9 @@ fn repeated_elastic_impacts_trip_the_zeno_guard() {
         .iter()
         .filter(|e| matches!(e, PlantEvent::Impact(_)))
         .count();
-    assert_eq!(impacts, zeno.impacts, "{events:#?}");
+    // The `zeno_n`-th impact inside the window is the one that rests (SPEC 5.5): the
+    // earlier ones bounce.
+    assert_eq!(impacts, zeno.impacts - 1, "{events:#?}");
     assert!(matches!(
         events.last(),
         Some(PlantEvent::Rest {

@@ -27,8 +27,9 @@ pub enum ContactFault {
     /// `theta` left `(-gamma_M, gamma_F)`, where `G(theta)` is invertible (5) and the contact
     /// geometry makes sense (SPEC 5.5).
     GeometryLimit,
-    /// Painleve's paradox in the rigid fidelity: the friction-normal-force coupling has no unique
-    /// solution (`1 + k <= 0`, SPEC 4).
+    /// Painleve's paradox in the rigid fidelity: the friction-normal-force coupling has no
+    /// consistent solution (`1 + k <= 0` with `N_0 > 0`, SPEC 4). With `N_0 <= 0` the separating
+    /// solution is taken instead (the contact is lost).
     Painleve,
     /// A state or input was not finite.
     NotFinite,
@@ -41,7 +42,7 @@ impl fmt::Display for ContactFault {
                 "pitch left (-gamma_M, gamma_F): the wall-contact geometry is singular"
             }
             Self::Painleve => {
-                "Painleve paradox: friction and normal force have no unique solution (1 + k <= 0)"
+                "Painleve paradox: friction and normal force have no consistent solution (1 + k <= 0, N_0 > 0)"
             }
             Self::NotFinite => "non-finite state or input in wall contact",
         })
@@ -200,7 +201,8 @@ pub struct ContactFlow<T> {
 ///
 /// # Errors
 /// [`ContactFault::GeometryLimit`] outside `(-gamma_M, gamma_F)`, [`ContactFault::Painleve`]
-/// when the rigid fidelity's friction coupling has no unique solution, and
+/// when the rigid fidelity's friction coupling has no consistent solution (`1 + k <= 0` with
+/// `N_0 > 0`; with `N_0 <= 0` the separating solution is returned, `normal_force = N_0`), and
 /// [`ContactFault::NotFinite`] for non-finite data.
 pub fn contact_plant<T: Real>(
     params: &Params<T>,
@@ -265,10 +267,17 @@ pub fn contact_plant<T: Real>(
             let coupling =
                 params.coulomb_friction * direction * m * l * l * arm.sin * arm.cos / reduced;
             let denominator = T::ONE + coupling;
-            if denominator <= T::ZERO {
+            let normal = if denominator > T::ZERO {
+                normal_free / denominator
+            } else if normal_free <= T::ZERO {
+                // Painleve's case with a separating solution (SPEC 4): N = 0 and no friction is
+                // consistent, the wall would have to pull (N_0 <= 0), so the contact is lost.
+                // `N_0` is reported so that the release guard (`N < 0`) fires.
+                normal_free
+            } else {
+                // N_0 > 0 and 1 + k <= 0: no consistent solution at all.
                 return Err(ContactFault::Painleve);
-            }
-            let normal = normal_free / denominator;
+            };
             let coulomb = params.coulomb_friction * normal.max(T::ZERO) * direction;
             // Friction (0, -F_C) through L^-1: thetaddot gains l c F_C / reduced.
             let accel = inertia
@@ -417,12 +426,12 @@ mod tests {
         }
     }
 
-    #[test]
-    fn painleve_is_reported_not_guessed() {
+    /// Sliding down (betadot < 0) at low pitch with a large friction coefficient:
+    /// `k = mu sg c / s < -1` (J = 0), Painleve's case.
+    fn painleve_case() -> (Params<f64>, ContactState<f64>, Input<f64>) {
         let mut params = Params::<f64>::paper();
         params.inertia = 0.0;
         params.coulomb_friction = 5.0;
-        // Sliding down (betadot < 0) at low pitch: k = mu sg c / s < -1.
         let state = ContactState {
             theta: -0.5,
             thetadot: 0.0,
@@ -433,6 +442,13 @@ mod tests {
             thrust: 14.7,
             flap: 0.0,
         };
+        (params, state, input)
+    }
+
+    #[test]
+    fn painleve_without_a_consistent_solution_is_reported_not_guessed() {
+        // Flap neutral: N_0 > 0 (about 24 N), no consistent solution.
+        let (params, state, input) = painleve_case();
         assert_eq!(
             contact_plant(
                 &params,
@@ -443,6 +459,28 @@ mod tests {
             ),
             Err(ContactFault::Painleve)
         );
+    }
+
+    #[test]
+    fn painleve_with_a_separating_solution_loses_the_contact() {
+        // The flap rotating the vehicle off the wall (as the undocking does) makes N_0 <= 0:
+        // N = 0 without friction is consistent; the plant reports N_0 < 0, so the release guard
+        // fires.
+        let (params, state, input) = painleve_case();
+        let input = Input {
+            flap: -0.5,
+            ..input
+        };
+        let pull = Disturbance::default();
+        let flow = contact_plant(&params, Fidelity::Rigid, &state, input, pull).unwrap();
+        assert!(flow.normal_force < 0.0, "{flow:?}");
+        assert_eq!(flow.coulomb_force, 0.0);
+        // No friction: the same accelerations as without Coulomb friction at all.
+        let mut frictionless = params;
+        frictionless.coulomb_friction = 0.0;
+        let free = contact_plant(&frictionless, Fidelity::Rigid, &state, input, pull).unwrap();
+        assert_eq!(flow.rate, free.rate);
+        assert_eq!(flow.normal_force, free.normal_force);
     }
 
     #[test]

@@ -73,7 +73,8 @@ pub enum Mode {
 pub struct Impact {
     /// Event time (left of the crossing), s.
     pub t: f64,
-    /// `F_X` at the impact, N.
+    /// The lateral force the wall feels at the impact, `F_X + d_x` (see [`wall_force`]), N:
+    /// what the restitution law classified.
     pub lateral_force: f64,
     /// `alpha_V_dot` just before, m/s.
     pub contact_speed: f64,
@@ -153,7 +154,7 @@ pub enum PlantEvent {
         t: f64,
         /// Why.
         cause: RestCause,
-        /// `F_X`, N.
+        /// The lateral force the wall feels, `F_X + d_x`, N.
         lateral_force: f64,
         /// Approach speed, m/s.
         contact_speed: f64,
@@ -349,7 +350,9 @@ impl Plant {
         };
         let at = t + offset;
         let speed = before.contact_point_x_rate(params);
-        let force = lateral_force(params, before.theta, input);
+        // The wall feels the whole lateral force, the actuators' F_X and the wind's d_x (SPEC
+        // 5.2): the restitution law, the rest rule, friction and the release guard all use it.
+        let force = wall_force(params, before.theta, input, disturbance);
         while self
             .recent_impacts
             .front()
@@ -357,7 +360,8 @@ impl Plant {
         {
             self.recent_impacts.pop_front();
         }
-        let zeno = self.recent_impacts.len() >= self.zeno.impacts;
+        // SPEC 5.5: the `zeno_n`-th impact inside the window is the one that rests.
+        let zeno = self.recent_impacts.len() + 1 >= self.zeno.impacts;
         // SPEC 5.5: rest after too many impacts, or for a slow approach with F_X >= 0. A touch
         // without any approach speed cannot be an impact either.
         if zeno || (speed < self.zeno.rest_speed && force >= 0.0) || speed <= 0.0 {
@@ -367,10 +371,7 @@ impl Plant {
             } else {
                 RestCause::SlowApproach
             };
-            // A plastic contact: P_V1 stops against the wall (c_R = 0), through the same reset
-            // maps as a rebound, so the rest never adds energy.
-            let (after, _) = rebound_reset(params, &before, 0.0, self.rebound);
-            let contact = after.to_contact(params);
+            let (after, contact) = rest_reset(params, &before);
             let normal = contact_plant(params, self.fidelity, &contact, input, disturbance)
                 .map_or(force, |flow| flow.normal_force);
             self.mode = Mode::Contact {
@@ -490,6 +491,40 @@ impl Plant {
     }
 }
 
+/// The lateral force the wall feels at an impact, `F_X + d_x`, N (SPEC 5.2). The controller
+/// knows only its own `F_X`; the plant classifies impacts with the total.
+#[must_use]
+pub fn wall_force(
+    params: &Params<f64>,
+    theta: f64,
+    input: Input<f64>,
+    disturbance: Disturbance<f64>,
+) -> f64 {
+    lateral_force(params, theta, input) + disturbance.x
+}
+
+/// The reset of a resting contact (SPEC 5.5): FF -> VI through the constraint, not through an
+/// impact or rebound map. The VI state keeps `theta`, `thetadot`, `z` and `zdot` (so
+/// `beta = z - l_V s`, `betadot = zdot - l_V c thetadot`), and the constraint gives
+/// `xdot+ = l_V s thetadot`: the contact point's remaining approach speed (below `v_rest`, or the
+/// last of a Zeno burst) is removed. If that would add kinetic energy (the contact point
+/// approached through the pitch rate while the centre of mass moved away), the plastic FF -> VI
+/// map of an inelastic impact is used instead, which never does.
+fn rest_reset(params: &Params<f64>, before: &State<f64>) -> (State<f64>, ContactState<f64>) {
+    let contact = before.to_contact(params);
+    let after = contact.to_free_flight(params, before.contact_point_x(params));
+    let after = State {
+        x: before.x,
+        z: before.z,
+        ..after
+    };
+    if after.kinetic_energy(params) <= before.kinetic_energy(params) {
+        return (after, contact);
+    }
+    let after = dock_reset(params, before);
+    (after, after.to_contact(params))
+}
+
 enum FreeOutcome {
     Flowed(State<f64>),
     Event(f64, PlantEvent),
@@ -520,4 +555,173 @@ fn bisect(h: f64, guard: impl Fn(f64) -> f64) -> f64 {
         }
     }
     low
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A plant in free flight with `P_V1` `gap` m before the wall, level, moving at `speed`.
+    fn approaching(gap: f64, speed: f64, rebound: ReboundModel) -> Plant {
+        let params = Params::<f64>::paper();
+        let mut state = State {
+            xdot: speed,
+            z: 3.0,
+            ..State::default()
+        };
+        state.x = params.wall_position - gap - state.contact_point_x(&params);
+        Plant::new(
+            params,
+            Fidelity::Paper,
+            rebound,
+            ZenoSettings::default(),
+            state,
+        )
+    }
+
+    fn hover(plant: &Plant) -> Input<f64> {
+        Input {
+            thrust: plant.params().hover_thrust(),
+            flap: 0.0,
+        }
+    }
+
+    fn first_event(plant: &mut Plant, disturbance: Disturbance<f64>) -> PlantEvent {
+        let input = hover(plant);
+        let mut events = Vec::new();
+        plant.advance(0.0, 0.005, input, disturbance, &mut events);
+        *events.first().expect("an event inside the step")
+    }
+
+    #[test]
+    fn the_restitution_law_sees_the_wind_as_the_wall_does() {
+        // Level, flap neutral: F_X = 0. Alone that is elastic (nu undershoots); with d_x = 1 N at
+        // 0.3 m/s the wall feels 3.3 N s/m, above the 2.2547 threshold: inelastic.
+        let mut plant = approaching(1e-3, 0.3, ReboundModel::Translational);
+        let calm = first_event(&mut plant, Disturbance::default());
+        let PlantEvent::Impact(calm) = calm else {
+            panic!("{calm:?}")
+        };
+        assert_eq!(calm.kind, ImpactKind::Elastic);
+        let wind = Disturbance { x: 1.0, z: 0.0 };
+        let mut plant = approaching(1e-3, 0.3, ReboundModel::Translational);
+        let PlantEvent::Impact(windy) = first_event(&mut plant, wind) else {
+            panic!("an impact")
+        };
+        assert_eq!(windy.kind, ImpactKind::Inelastic);
+        assert!((windy.lateral_force - 1.0).abs() < 1e-12, "{windy:?}");
+        assert!(plant.in_contact());
+    }
+
+    #[test]
+    fn the_fifth_impact_inside_the_window_rests() {
+        // Four impacts already inside the window: this one is the fifth (SPEC 5.5 zeno_n = 5).
+        let mut plant = approaching(1e-3, 0.3, ReboundModel::Translational);
+        plant.recent_impacts.extend([-0.4, -0.3, -0.2, -0.1]);
+        // A wind keeps the resting vehicle on the wall for the rest of the step.
+        let event = first_event(&mut plant, Disturbance { x: 1.0, z: 0.0 });
+        assert!(
+            matches!(
+                event,
+                PlantEvent::Rest {
+                    cause: RestCause::Zeno,
+                    ..
+                }
+            ),
+            "{event:?}"
+        );
+        assert!(plant.in_contact());
+        // Three before it: the fourth is still an impact.
+        let mut plant = approaching(1e-3, 0.3, ReboundModel::Translational);
+        plant.recent_impacts.extend([-0.3, -0.2, -0.1]);
+        let event = first_event(&mut plant, Disturbance::default());
+        assert!(matches!(event, PlantEvent::Impact(_)), "{event:?}");
+        // Four, but the oldest left the 0.5 s window: the fourth inside it, an impact.
+        let mut plant = approaching(1e-3, 0.3, ReboundModel::Translational);
+        plant.recent_impacts.extend([-0.6, -0.3, -0.2, -0.1]);
+        let event = first_event(&mut plant, Disturbance::default());
+        assert!(matches!(event, PlantEvent::Impact(_)), "{event:?}");
+    }
+
+    #[test]
+    fn a_touch_without_approach_speed_rests_and_keeps_the_pitch_rate() {
+        // P_V1 on the wall, not approaching (alpha_V_dot = 0: the centre of mass moves back as
+        // fast as the pitch rate swings P_V1 forward), pushed by a wind. Not an impact; the
+        // contact keeps thetadot (the paper's rebound map with c_R = 0 would flip it).
+        let params = Params::<f64>::paper();
+        let thetadot = -0.2;
+        let mut state = State {
+            z: 3.0,
+            thetadot,
+            ..State::default()
+        };
+        state.xdot = params.arm_length * (params.arm_angle).sin() * thetadot;
+        state.x = params.wall_position - state.contact_point_x(&params);
+        assert!(state.contact_point_x_rate(&params).abs() < 1e-15);
+        let mut plant = Plant::new(
+            params,
+            Fidelity::Paper,
+            ReboundModel::Paper,
+            ZenoSettings::default(),
+            state,
+        );
+        let event = first_event(&mut plant, Disturbance { x: 2.0, z: 0.0 });
+        let PlantEvent::Rest {
+            cause,
+            energy_before,
+            energy_after,
+            ..
+        } = event
+        else {
+            panic!("a rest, not an impact: {event:?}")
+        };
+        assert_eq!(cause, RestCause::SlowApproach);
+        assert!(energy_after <= energy_before);
+        let Mode::Contact { state: contact, .. } = plant.mode() else {
+            panic!("in contact")
+        };
+        assert!(contact.thetadot < 0.0, "{contact:?}");
+    }
+
+    #[test]
+    fn painleve_with_a_separating_solution_releases_instead_of_failing() {
+        // Rigid fidelity, J = 0, mu_c = 5, sliding down at -0.5 rad: 1 + k < 0. With the flap
+        // rotating the vehicle off the wall N_0 < 0: the contact is lost (SPEC 4); with the flap
+        // neutral N_0 > 0 and the run fails as Painleve.
+        let mut params = Params::<f64>::paper();
+        params.inertia = 0.0;
+        params.coulomb_friction = 5.0;
+        let contact = ContactState {
+            theta: -0.5,
+            thetadot: 0.0,
+            beta: 2.0,
+            betadot: -1.0,
+        };
+        let plant_at = || {
+            let mut plant = Plant::new(
+                params,
+                Fidelity::Rigid,
+                ReboundModel::Translational,
+                ZenoSettings::default(),
+                State::default(),
+            );
+            plant.mode = Mode::Contact {
+                state: contact,
+                held: false,
+            };
+            plant
+        };
+        let thrust = params.hover_thrust();
+        let mut events = Vec::new();
+        let away = Input { thrust, flap: -0.5 };
+        let mut plant = plant_at();
+        let advance = plant.advance(0.0, 1e-3, away, Disturbance::default(), &mut events);
+        assert_eq!(advance, Advance::Released(0.0));
+        assert!(!plant.in_contact());
+        assert!(matches!(events.as_slice(), [PlantEvent::Release { .. }]));
+        let neutral = Input { thrust, flap: 0.0 };
+        let mut plant = plant_at();
+        let advance = plant.advance(0.0, 1e-3, neutral, Disturbance::default(), &mut events);
+        assert_eq!(advance, Advance::Failed(0.0, PlantFailure::Painleve));
+    }
 }
