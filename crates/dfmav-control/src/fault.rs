@@ -23,11 +23,14 @@ pub enum FaultKind {
     UndockFailed,
     /// A tick arrived off the periodic grid or time went backwards (flag only, no phase change).
     Timing,
+    /// A docking approach went past the far end of the wall interval without a contact: the
+    /// wall is not where the plan was designed for.
+    WallNotFound,
 }
 
 impl FaultKind {
     /// Every kind, in bit order.
-    pub const ALL: [Self; 8] = [
+    pub const ALL: [Self; 9] = [
         Self::InvalidMeasurement,
         Self::GeometryLimit,
         Self::Singular,
@@ -36,6 +39,7 @@ impl FaultKind {
         Self::UnplannedContact,
         Self::UndockFailed,
         Self::Timing,
+        Self::WallNotFound,
     ];
 
     /// A stable `snake_case` name for logs.
@@ -50,6 +54,7 @@ impl FaultKind {
             Self::UnplannedContact => "unplanned_contact",
             Self::UndockFailed => "undock_failed",
             Self::Timing => "timing",
+            Self::WallNotFound => "wall_not_found",
         }
     }
 
@@ -69,6 +74,7 @@ impl fmt::Display for FaultKind {
             Self::UnplannedContact => "contact where the plan expected free flight",
             Self::UndockFailed => "undocking rotation reached its limit in contact",
             Self::Timing => "tick off the periodic grid",
+            Self::WallNotFound => "no wall within the designed approach's reach",
         })
     }
 }

@@ -11,6 +11,7 @@
     clippy::alloc_instead_of_core
 )]
 
+pub mod approach;
 mod computer;
 mod fault;
 mod ff;
@@ -20,6 +21,10 @@ pub mod supervisor;
 mod time_law;
 mod vi;
 
+pub use approach::{
+    ApproachDesign, ApproachSpec, DesignError, ROBUST_PHASES, design_approach, robust_phase,
+    robust_plan,
+};
 pub use computer::{
     ActuatorCommand, Config, ConfigError, FlightComputer, MeasurementLimits, Mode, SensorFrame,
     Telemetry,

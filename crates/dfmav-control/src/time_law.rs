@@ -21,6 +21,20 @@ pub enum Primitive<T> {
         /// The rate at which the acceleration stops, per second.
         until_rate: Option<T>,
     },
+    /// Exponential growth, `rho'' = gain rho'`, until `|rho'|` reaches `|until_rate|`, then a
+    /// coast at that rate: `rho' = rho'_0 exp(gain t)`, so the rate grows linearly with the
+    /// distance travelled, `rho' = rho'_0 + gain (rho - rho_0)`, and `rho'' / rho' = gain`
+    /// throughout. This is the shape of the designed docking approach ([`crate::approach`]):
+    /// the ratio `F_X / alpha_V_dot` at the impact does not depend on where the wall is.
+    ///
+    /// If `rho'_0` is zero, of the other sign than `until_rate`, or already at or past it, the
+    /// law coasts from the start (as [`Primitive::Accelerate`] does).
+    Exponential {
+        /// `rho'' / rho'`, 1/s, > 0.
+        gain: T,
+        /// The rate at which the growth stops, per second, non-zero.
+        until_rate: T,
+    },
     /// A trapezoidal rate profile: from the start rate to `peak_rate` at `|accel|`, coast, then
     /// back to zero rate at `|accel|`, ending `duration` seconds after the start; then a hold.
     ///
@@ -44,6 +58,9 @@ impl<T: Real> Primitive<T> {
             Self::Coast => true,
             Self::Accelerate { accel, until_rate } => {
                 accel.is_finite() && until_rate.is_none_or(Real::is_finite)
+            }
+            Self::Exponential { gain, until_rate } => {
+                gain.is_finite() && until_rate.is_finite() && gain > T::ZERO
             }
             Self::Trapezoid {
                 peak_rate,
@@ -80,11 +97,14 @@ impl<T: Real> Segment<T> {
     }
 }
 
-/// A running time law: at most four constant-acceleration segments, the last unbounded.
+/// A running time law: at most four constant-acceleration segments, the last unbounded. The
+/// first segment may instead grow exponentially ([`Primitive::Exponential`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TimeLaw<T> {
     origin_nanos: i64,
     segments: [Segment<T>; 4],
+    /// `rho'' / rho'` of an exponential first segment, 1/s; zero for a constant acceleration.
+    growth: T,
 }
 
 impl<T: Real> TimeLaw<T> {
@@ -105,6 +125,7 @@ impl<T: Real> TimeLaw<T> {
             accel: T::ZERO,
         };
         let mut segments = [first; 4];
+        let mut growth = T::ZERO;
         match primitive {
             Primitive::Coast => {}
             Primitive::Accelerate { accel, until_rate } => {
@@ -130,6 +151,22 @@ impl<T: Real> TimeLaw<T> {
                         };
                         segments = [ramp, coast, coast, coast];
                     }
+                }
+            }
+            Primitive::Exponential { gain, until_rate } => {
+                // The growth runs while rho' moves from `rate` towards `until_rate` (same sign,
+                // larger magnitude); its end time ln(until / rate) / gain is finite.
+                let ratio = until_rate / rate;
+                if rate != T::ZERO && ratio > T::ONE && ratio.is_finite() && gain > T::ZERO {
+                    let duration = ratio.ln() / gain;
+                    growth = gain;
+                    let coast = Segment {
+                        start: duration,
+                        value: value + (until_rate - rate) / gain,
+                        rate: until_rate,
+                        accel: T::ZERO,
+                    };
+                    segments = [first, coast, coast, coast];
                 }
             }
             Primitive::Trapezoid {
@@ -176,6 +213,7 @@ impl<T: Real> TimeLaw<T> {
         Self {
             origin_nanos,
             segments,
+            growth,
         }
     }
 
@@ -198,6 +236,17 @@ impl<T: Real> TimeLaw<T> {
             third
         } else if elapsed >= second.start {
             second
+        } else if self.growth > T::ZERO {
+            // Exponential growth; `elapsed` is below the growth's finite end time here.
+            let k = self.growth;
+            let rate = first.rate * (k * elapsed).exp();
+            return TimeLawSample {
+                value: first.value + (rate - first.rate) / k,
+                rate,
+                accel: k * rate,
+                jerk: k * k * rate,
+                snap: k * k * k * rate,
+            };
         } else {
             first
         };
@@ -298,5 +347,56 @@ mod tests {
         assert_eq!(end.rate, 0.0);
         // 0.5 * (3 + 2.5) / 2 = 1.375 m back.
         assert!((end.value - 2.625).abs() < 1e-5);
+    }
+
+    #[test]
+    fn exponential_rate_grows_with_distance_then_coasts() {
+        let law = TimeLaw::start(
+            0,
+            4.0_f64,
+            0.02,
+            Primitive::Exponential {
+                gain: 1.5,
+                until_rate: 0.4,
+            },
+        );
+        let end = (0.4_f64 / 0.02).ln() / 1.5;
+        for t in [0.0, 0.5, 1.0, 1.9] {
+            let q = law.sample((t * 1e9) as i64);
+            assert!(
+                (q.rate - 0.02 * (1.5 * t).exp()).abs() < 1e-12,
+                "{t}: {q:?}"
+            );
+            // rho'' / rho' = gain, and the rate is linear in the distance travelled.
+            assert!((q.accel / q.rate - 1.5).abs() < 1e-12);
+            assert!((q.jerk / q.accel - 1.5).abs() < 1e-12);
+            assert!((q.rate - (0.02 + 1.5 * (q.value - 4.0))).abs() < 1e-12);
+        }
+        let coast = law.sample(((end + 1.0) * 1e9) as i64);
+        assert_eq!(coast.accel, 0.0);
+        assert_eq!(coast.jerk, 0.0);
+        assert!((coast.rate - 0.4).abs() < 1e-12);
+        assert!((coast.value - (4.0 + 0.38 / 1.5 + 0.4)).abs() < 1e-9);
+        // Continuous at the switch.
+        let before = law.sample((end * 1e9) as i64 - 1);
+        assert!((before.value - (4.0 + 0.38 / 1.5)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn exponential_without_a_rate_to_grow_coasts() {
+        for start_rate in [0.0, -0.1, 0.5] {
+            let law = TimeLaw::start(
+                0,
+                1.0_f64,
+                start_rate,
+                Primitive::Exponential {
+                    gain: 2.0,
+                    until_rate: 0.4,
+                },
+            );
+            let q = law.sample(SECOND);
+            assert_eq!(q.accel, 0.0);
+            assert_eq!(q.rate, start_rate);
+        }
     }
 }

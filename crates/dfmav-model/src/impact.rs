@@ -74,6 +74,38 @@ pub fn restitution<T: Real>(
     }
 }
 
+/// The inelastic threshold of the restitution law: the smallest `F_X / alpha_V_dot` (N s/m) at
+/// which an impact is inelastic (SPEC 5.3: 2.2547 for the defaults).
+///
+/// `nu` of (12) is linear in `(F_X, alpha_V_dot)`, so for `alpha_V_dot > 0` the classification
+/// depends on the ratio only, and it is monotone in it (a larger force keeps the wall
+/// compressed). The threshold is found by a fixed 64 bisections of [`restitution`] at unit
+/// speed on `[0, 10^4]` N s/m: bounded work, no allocation. `None` if even `10^4` is elastic.
+///
+/// # Example
+/// ```
+/// use dfmav_model::{inelastic_threshold, Params};
+/// let threshold = inelastic_threshold(&Params::<f64>::paper()).unwrap();
+/// assert!((threshold - 2.2547).abs() < 1e-4);
+/// ```
+#[must_use]
+pub fn inelastic_threshold<T: Real>(params: &Params<T>) -> Option<T> {
+    let inelastic = |ratio: T| restitution(params, ratio, T::ONE).kind == ImpactKind::Inelastic;
+    let (mut low, mut high) = (T::ZERO, T::lit(1e4));
+    if !inelastic(high) {
+        return None;
+    }
+    for _ in 0..64 {
+        let middle = T::HALF * (low + high);
+        if inelastic(middle) {
+            high = middle;
+        } else {
+            low = middle;
+        }
+    }
+    Some(high)
+}
+
 /// `min(nu(t))` over `t` in `[0, dT_i]` for the compliant impact model (12), m (see
 /// [`restitution`]). `NaN` inputs give `NaN`.
 #[must_use]
@@ -238,25 +270,20 @@ mod tests {
         assert_eq!(restitution(&params, 1.0, 1.0).coefficient, 0.5);
     }
 
-    /// The ratio F_X / alpha_V_dot at which the classification flips, found by bisection on the
-    /// closed form (nu is linear in (F_X, alpha_V_dot), so the threshold is a ratio).
-    fn inelastic_threshold(params: &Params<f64>) -> f64 {
-        let (mut low, mut high) = (0.0, 100.0);
-        for _ in 0..100 {
-            let middle = 0.5 * (low + high);
-            if restitution(params, middle, 1.0).kind == ImpactKind::Inelastic {
-                high = middle;
-            } else {
-                low = middle;
-            }
-        }
-        high
-    }
-
     #[test]
     fn inelastic_threshold_matches_spec() {
         let params = Params::<f64>::paper();
-        let threshold = inelastic_threshold(&params);
+        let threshold = inelastic_threshold(&params).unwrap();
+        assert_eq!(
+            restitution(&params, threshold, 1.0).kind,
+            ImpactKind::Inelastic
+        );
+        assert_eq!(
+            restitution(&params, threshold * (1.0 - 1e-9), 1.0).kind,
+            ImpactKind::Elastic
+        );
+        let single = inelastic_threshold(&Params::<f32>::paper()).unwrap();
+        assert!((f64::from(single) - threshold).abs() < 1e-4);
         assert!((threshold - 2.255).abs() < 5e-4, "{threshold}");
         // Scale invariance: the same ratio at another speed.
         assert_eq!(

@@ -426,7 +426,8 @@ fn keep() -> SourceSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlanSpec {
-    /// `"paper"`: the plan of SPEC 10 (then no phases may be given).
+    /// `"paper"`: the plan of SPEC 10; `"robust"`: the plan with the approach designed for the
+    /// wall interval (`dfmav_control::robust_plan`). Then no phases may be given.
     pub builtin: Option<String>,
     /// Start phase name (default: the first phase).
     pub start: Option<String>,
@@ -819,7 +820,7 @@ fn build(
             ..PlanSpec::default()
         }
     };
-    let (plan, phase_names) = build_plan(&plan_spec, invalid)?;
+    let (plan, phase_names) = build_plan(&plan_spec, &params, invalid)?;
 
     let config = SimConfig {
         params,
@@ -915,6 +916,7 @@ fn widen<const N: usize>(plan: &Plan<f64, N>) -> Plan<f64, MAX_PHASES> {
 
 fn build_plan(
     spec: &PlanSpec,
+    params: &dfmav_model::Params<f64>,
     invalid: &dyn Fn(&str, String) -> ScenarioError,
 ) -> Result<(Plan<f64, MAX_PHASES>, Vec<String>), ScenarioError> {
     let dwell = spec.min_dwell;
@@ -928,19 +930,28 @@ fn build_plan(
         return Err(invalid("plan.max_rebounds", "expected at least 1".into()));
     }
     if let Some(builtin) = &spec.builtin {
-        if builtin != "paper" {
-            return Err(invalid(
-                "plan.builtin",
-                format!("unknown plan `{builtin}`, expected `paper`"),
-            ));
-        }
         if !spec.phase.is_empty() {
             return Err(invalid(
                 "plan.phase",
                 "give either `builtin` or phases, not both".into(),
             ));
         }
-        let mut plan = widen(&PAPER_PLAN_F64);
+        let mut plan = match builtin.as_str() {
+            "paper" => widen(&PAPER_PLAN_F64),
+            // The approach is designed for this file's vehicle and wall interval.
+            "robust" => {
+                let (robust, _) =
+                    dfmav_control::robust_plan(params, &dfmav_control::ApproachSpec::standard())
+                        .map_err(|e| invalid("plan.builtin", e.to_string()))?;
+                widen(&robust)
+            }
+            _ => {
+                return Err(invalid(
+                    "plan.builtin",
+                    format!("unknown plan `{builtin}`, expected `paper` or `robust`"),
+                ));
+            }
+        };
         plan.min_dwell_nanos = (dwell * 1e9).round() as i64;
         plan.max_rebounds = spec.max_rebounds;
         let names = plan.phases().map(|p| p.name.to_owned()).collect();

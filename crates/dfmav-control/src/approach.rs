@@ -1,0 +1,722 @@
+//! The docking approach designed from the impact model, and the `robust` plan built on it.
+//!
+//! # Why an exponential approach
+//! An impact docks when `F_X / alpha_V_dot` is above the restitution law's threshold
+//! ([`dfmav_model::inelastic_threshold`], 2.2547 N s/m for the defaults). In free flight the
+//! lateral force tracks the reference `F_X ~ M x*'' + lambda_x x*'`, so the ratio at contact is
+//! about `M a / v + lambda_x`. With a constant push acceleration the speed grows with the distance
+//! travelled and the ratio falls: a wall further away is hit elastically. The approach here keeps
+//! `a / v` constant instead: [`Primitive::Exponential`], `rho'' = k rho'`, whose rate grows
+//! linearly with distance, `rho' = k (rho - rho_inf)`. Then `F_X / v = M k + lambda` wherever the
+//! wall is, and the speed at the far end of the interval exceeds the one at the near end by only
+//! `k (alpha_U - alpha_L)`, the least any law with a ratio above the threshold can achieve
+//! (`a >= k v` everywhere forces `dv/dx >= k`).
+//!
+//! The closed loop inherits the shape: for a linear loop with unit static gain, the response to
+//! `rho_inf + A exp(k t)` is `rho_inf + H(k) A exp(k t)`, so the vehicle also moves with
+//! `xdot = k (x - rho_inf)`: the same speed at the same place as the reference, lag or not, and
+//! `xddot / xdot = k`. The drag mismatch only changes `H(k)`.
+//!
+//! # The prediction
+//! Only what the controller knows is used: `[alpha_L, alpha_U]`, `alpha_nom`, the nominal model
+//! (`M`, `lambda_x0`, the arm geometry) and the restitution law. For a wall at `w`, with the
+//! reference's own pitch `theta* = atan(n / (M g))`, `n = (M k + lambda_x0) v`:
+//!
+//! ```text
+//! x_c   = w - l_V cos(theta* + gamma_M)                 centre of mass at contact
+//! v     = k (x_c - rho_inf)                             contact speed of the centre of mass
+//! theta*' = k n M g / (n^2 + (M g)^2)                   (n' = k n)
+//! alpha_V_dot = v - l_V sin(theta* + gamma_M) theta*'   contact point speed
+//! ratio = n / alpha_V_dot
+//! ```
+//!
+//! solved by six fixed-point passes on `theta*` (the coupling is weak: `theta*` is a few
+//! degrees). The prediction is conservative in the drag: the plant's `lambda_x` (1.0) above the
+//! nominal 0.5 raises the real ratio.
+//!
+//! # The design
+//! [`design_approach`] picks the smallest gain `k` whose predicted ratio is at least
+//! `margin x threshold` at both ends of the interval (64 bisections), then places `rho_inf` so
+//! that the near end is hit at `near_contact_speed`, and checks the far end's speed against
+//! `max_contact_speed`. It fails with the best reachable values when both cannot hold. It runs
+//! once, when the plan is built; the tick only samples the resulting law.
+
+use core::fmt;
+
+use dfmav_model::{ArmAngle, Params, Real, inelastic_threshold};
+
+use crate::{FaultKind, Next, Phase, Plan, Primitive, Shape, Source, Trigger};
+
+/// What the designed approach must achieve, and the transit that brings the vehicle to it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ApproachSpec<T> {
+    /// Required `F_X / alpha_V_dot` at the first impact over the inelastic threshold, >= 1
+    /// (1.25: the issue's 25 % margin).
+    pub margin: T,
+    /// Largest predicted contact speed for a wall in `[alpha_L, alpha_U]`, m/s (0.45: the
+    /// paper plan's inelastic dockings at up to 0.53 m/s slide; 0.65 m/s and above did not).
+    pub max_contact_speed: T,
+    /// Predicted contact speed at the near end `alpha_L`, m/s, > `start_rate` (0.1).
+    pub near_contact_speed: T,
+    /// The rate the exponential growth starts from, m/s, > 0 (0.02). It is also the speed of
+    /// the coast before it and the re-approach's starting rate after a rebound.
+    pub start_rate: T,
+    /// The transit: cruise speed towards the wall, m/s (0.5).
+    pub cruise_rate: T,
+    /// The transit: acceleration and braking magnitude, m/s^2 (0.5).
+    pub cruise_accel: T,
+    /// Coast at `start_rate` between the braking and the growth, so that the braking's transient
+    /// has decayed, s (2.5; the hover mode's decay rate is 2.5 1/s).
+    pub settle_time: T,
+    /// Distance past the far end's contact point after which the growth stops and the law
+    /// coasts, m (0.05; covers the tracking lag).
+    pub overrun: T,
+    /// Distance past the far end's contact point at which the approach gives up: no wall, a
+    /// [`FaultKind::WallNotFound`], m (0.3).
+    pub give_up: T,
+    /// The slide's largest pitch, rad (0.035, the paper plan's docking pitch). A faster docking
+    /// arrives tilted further into the wall (up to 0.09 rad at `alpha_U`); in VI the wall force,
+    /// and with it the Coulomb friction, grows with the pitch, and a 0.1 m/s slide at 0.09 rad
+    /// runs away to the geometry limit with 30 % more friction. After docking the vehicle rotates
+    /// away from the wall down to this pitch first, which only presses `P_V1` harder meanwhile.
+    pub slide_pitch: T,
+}
+
+impl<T: Real> ApproachSpec<T> {
+    /// The defaults listed on each field.
+    #[must_use]
+    pub fn standard() -> Self {
+        Self {
+            margin: T::lit(1.25),
+            max_contact_speed: T::lit(0.45),
+            near_contact_speed: T::lit(0.1),
+            start_rate: T::lit(0.04),
+            cruise_rate: T::lit(0.5),
+            cruise_accel: T::lit(0.5),
+            settle_time: T::lit(2.5),
+            overrun: T::lit(0.15),
+            give_up: T::lit(0.3),
+            slide_pitch: T::lit(0.035),
+        }
+    }
+}
+
+impl<T: Real> Default for ApproachSpec<T> {
+    fn default() -> Self {
+        Self::standard()
+    }
+}
+
+/// The predicted first impact against a wall.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImpactPrediction<T> {
+    /// The wall position, m.
+    pub wall: T,
+    /// `F_X / alpha_V_dot`, N s/m.
+    pub ratio: T,
+    /// `alpha_V_dot`, the contact point's speed, m/s.
+    pub contact_speed: T,
+    /// `F_X`, N.
+    pub lateral_force: T,
+    /// The centre of mass's speed, m/s.
+    pub speed: T,
+}
+
+/// A designed approach: the exponential law and where it starts and ends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ApproachDesign<T> {
+    /// The restitution law's inelastic threshold, N s/m.
+    pub threshold: T,
+    /// `k = rho'' / rho'`, 1/s.
+    pub gain: T,
+    /// `rho_inf`, the law's asymptote in the past (where the rate would be zero), m.
+    pub origin: T,
+    /// Rate at the growth's start, m/s.
+    pub start_rate: T,
+    /// Rate at which the growth stops, m/s.
+    pub until_rate: T,
+    /// `alpha_nom - rho` at which the growth starts, m.
+    pub start_distance: T,
+    /// `alpha_nom - rho` at which the transit brakes from the cruise to `start_rate`, m.
+    pub brake_distance: T,
+    /// `alpha_nom - rho` (negative: past the nominal wall) at which the approach gives up, m.
+    pub give_up_distance: T,
+    /// The prediction at `alpha_L`.
+    pub near: ImpactPrediction<T>,
+    /// The prediction at `alpha_U`.
+    pub far: ImpactPrediction<T>,
+}
+
+/// Why [`design_approach`] failed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DesignError<T> {
+    /// A number of the spec or of the parameters is out of range (named).
+    Invalid(&'static str),
+    /// The margin and the speed bound cannot both hold; the best reachable values.
+    Unreachable {
+        /// The largest margin reachable with `max_contact_speed`.
+        best_margin: T,
+        /// The smallest far-end contact speed reachable with `margin`, m/s.
+        best_max_speed: T,
+    },
+}
+
+impl<T: Real> fmt::Display for DesignError<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Invalid(what) => write!(f, "approach design: {what}"),
+            Self::Unreachable {
+                best_margin,
+                best_max_speed,
+            } => write!(
+                f,
+                "approach design: the margin and the largest contact speed cannot both hold over \
+                 the wall interval; reachable: margin {:.3} at the given speed, or a largest \
+                 contact speed of {:.3} m/s at the given margin",
+                best_margin.to_f64(),
+                best_max_speed.to_f64()
+            ),
+        }
+    }
+}
+
+/// Fixed-point passes of the contact prediction (the pitch couples weakly into the contact
+/// point).
+const PREDICTION_PASSES: usize = 6;
+/// Bisections of the gain.
+const GAIN_BISECTIONS: usize = 64;
+
+/// The predicted first impact of an exponential approach with gain `gain` and asymptote
+/// `origin` against a wall at `wall` (see the module docs).
+#[must_use]
+pub fn predict<T: Real>(params: &Params<T>, gain: T, origin: T, wall: T) -> ImpactPrediction<T> {
+    let m = params.mass;
+    let weight = m * params.gravity;
+    let slope = m * gain + params.ram_drag_nominal;
+    let mut theta = T::ZERO;
+    let mut speed = T::ZERO;
+    for _ in 0..PREDICTION_PASSES {
+        let arm = ArmAngle::at(params, theta);
+        speed = gain * (wall - params.arm_length * arm.cos - origin);
+        theta = (slope * speed).atan2(weight);
+    }
+    let n = slope * speed;
+    let pitch_rate = gain * n * weight / (n * n + weight * weight);
+    let arm = ArmAngle::at(params, theta);
+    let contact_speed = speed - params.arm_length * arm.sin * pitch_rate;
+    ImpactPrediction {
+        wall,
+        ratio: n / contact_speed,
+        contact_speed,
+        lateral_force: n,
+        speed,
+    }
+}
+
+/// Designs the approach for the controller's wall interval `[wall_lower, wall_upper]`.
+///
+/// # Errors
+/// [`DesignError::Invalid`] for a spec or parameter out of range, [`DesignError::Unreachable`]
+/// (with the best reachable margin and speed) when the margin and the speed bound conflict.
+///
+/// # Example
+/// ```
+/// use dfmav_control::approach::{ApproachSpec, design_approach};
+/// use dfmav_model::Params;
+/// let params = Params::<f64>::paper();
+/// let design = design_approach(&params, &ApproachSpec::standard()).unwrap();
+/// assert!(design.near.ratio >= 1.25 * design.threshold);
+/// assert!(design.far.ratio >= 1.25 * design.threshold);
+/// assert!(design.far.speed <= 0.45);
+/// ```
+pub fn design_approach<T: Real>(
+    params: &Params<T>,
+    spec: &ApproachSpec<T>,
+) -> Result<ApproachDesign<T>, DesignError<T>> {
+    let positive = |v: T| v.is_finite() && v > T::ZERO;
+    let checks = [
+        (
+            spec.margin >= T::ONE && spec.margin.is_finite(),
+            "margin must be at least 1",
+        ),
+        (
+            positive(spec.max_contact_speed),
+            "max_contact_speed must be positive",
+        ),
+        (
+            positive(spec.start_rate) && spec.near_contact_speed > spec.start_rate,
+            "near_contact_speed must exceed start_rate > 0",
+        ),
+        (
+            spec.near_contact_speed.is_finite() && spec.near_contact_speed < spec.max_contact_speed,
+            "near_contact_speed must be below max_contact_speed",
+        ),
+        (
+            positive(spec.cruise_rate) && spec.cruise_rate > spec.start_rate,
+            "cruise_rate must exceed start_rate",
+        ),
+        (positive(spec.cruise_accel), "cruise_accel must be positive"),
+        (
+            spec.settle_time.is_finite() && spec.settle_time >= T::ZERO,
+            "settle_time must not be negative",
+        ),
+        (
+            spec.overrun.is_finite() && spec.overrun >= T::ZERO && spec.give_up > spec.overrun,
+            "give_up must exceed overrun >= 0",
+        ),
+        (
+            params.wall_lower.is_finite() && params.wall_upper >= params.wall_lower,
+            "the wall interval is empty",
+        ),
+        (
+            spec.slide_pitch.is_finite()
+                && spec.slide_pitch > -params.arm_angle
+                && spec.slide_pitch < params.flap_arm_angle,
+            "slide_pitch must be inside (-gamma_M, gamma_F)",
+        ),
+    ];
+    for (ok, what) in checks {
+        if !ok {
+            return Err(DesignError::Invalid(what));
+        }
+    }
+    let threshold =
+        inelastic_threshold(params).ok_or(DesignError::Invalid("no inelastic threshold"))?;
+    let target = spec.margin * threshold;
+    // For a gain, the asymptote that puts the near-end contact at `near_contact_speed`
+    // (`speed = k (x_c - origin)`); the contact point barely depends on the origin, through the
+    // pitch, so three passes pin it.
+    let origin_for = |gain: T| {
+        let mut origin = params.wall_lower
+            - params.arm_length * params.arm_angle.cos()
+            - spec.near_contact_speed / gain;
+        for _ in 0..3 {
+            let near = predict(params, gain, origin, params.wall_lower);
+            let contact_x = origin + near.speed / gain;
+            origin = contact_x - spec.near_contact_speed / gain;
+        }
+        origin
+    };
+    let at = |gain: T| {
+        let origin = origin_for(gain);
+        let near = predict(params, gain, origin, params.wall_lower);
+        let far = predict(params, gain, origin, params.wall_upper);
+        (origin, near, far)
+    };
+    let worst = |gain: T| {
+        let (_, near, far) = at(gain);
+        (near.ratio.min(far.ratio), far.speed)
+    };
+    // Smallest gain with the margin: the ratio grows with the gain (M k + lambda_x0).
+    let high_gain = T::lit(100.0);
+    if worst(high_gain).0 < target {
+        return Err(DesignError::Invalid(
+            "the margin is beyond any gain up to 100 1/s",
+        ));
+    }
+    let (mut low, mut high) = (T::ZERO, high_gain);
+    for _ in 0..GAIN_BISECTIONS {
+        let middle = T::HALF * (low + high);
+        if worst(middle).0 >= target {
+            high = middle;
+        } else {
+            low = middle;
+        }
+    }
+    let gain = high;
+    let (origin, near, far) = at(gain);
+    if far.speed > spec.max_contact_speed {
+        // The largest gain whose far-end speed meets the bound gives the best margin.
+        let (mut low, mut high) = (T::ZERO, gain);
+        for _ in 0..GAIN_BISECTIONS {
+            let middle = T::HALF * (low + high);
+            if worst(middle).1 <= spec.max_contact_speed {
+                low = middle;
+            } else {
+                high = middle;
+            }
+        }
+        return Err(DesignError::Unreachable {
+            best_margin: worst(low).0 / threshold,
+            best_max_speed: far.speed,
+        });
+    }
+    let far_contact_x = origin + far.speed / gain;
+    let until_rate = gain * (far_contact_x + spec.overrun - origin);
+    let start_x = origin + spec.start_rate / gain;
+    let settle_x = start_x - spec.start_rate * spec.settle_time;
+    let brake = (spec.cruise_rate * spec.cruise_rate - spec.start_rate * spec.start_rate)
+        / (T::TWO * spec.cruise_accel);
+    let nominal = params.wall_nominal;
+    let design = ApproachDesign {
+        threshold,
+        gain,
+        origin,
+        start_rate: spec.start_rate,
+        until_rate,
+        start_distance: nominal - start_x,
+        brake_distance: nominal - (settle_x - brake),
+        give_up_distance: nominal - (far_contact_x + spec.give_up),
+        near,
+        far,
+    };
+    let finite = [
+        design.gain,
+        design.origin,
+        design.until_rate,
+        design.start_distance,
+        design.brake_distance,
+        design.give_up_distance,
+    ]
+    .into_iter()
+    .all(Real::is_finite);
+    if finite {
+        Ok(design)
+    } else {
+        Err(DesignError::Invalid("the design is not finite"))
+    }
+}
+
+/// Capacity of [`robust_plan`].
+pub const ROBUST_PHASES: usize = 14;
+
+/// Phase ids of the `robust` plan.
+pub mod robust_phase {
+    use crate::PhaseId;
+    /// Hover at `(0, 3)` for 10 s.
+    pub const HOVER: PhaseId = 0;
+    /// Accelerate towards the wall to the cruise speed.
+    pub const TRANSIT: PhaseId = 1;
+    /// Brake to the approach's start rate, then coast (settling).
+    pub const BRAKE: PhaseId = 2;
+    /// The designed exponential approach.
+    pub const APPROACH: PhaseId = 3;
+    /// On the wall after docking: rotate away from it, slowly, down to the slide pitch (at once
+    /// if the pitch is already at or below it).
+    pub const LEVEL: PhaseId = 4;
+    /// Slide along the wall (trapezoid, 6 s).
+    pub const SLIDE: PhaseId = 5;
+    /// Hold on the wall for 2 s.
+    pub const HOLD: PhaseId = 6;
+    /// Undock: rotate at -10 rad/s^2 until the contact is lost.
+    pub const ROTATE: PhaseId = 7;
+    /// Depart: `rho'' = -2` until `rho' = -0.5`.
+    pub const DEPART: PhaseId = 8;
+    /// After a rebound: back off about 0.12 m and stop.
+    pub const RECOVERY: PhaseId = 9;
+    /// At rest before the re-approach.
+    pub const SETTLE: PhaseId = 10;
+    /// Safe phase in free flight: retreat and hover.
+    pub const RETREAT: PhaseId = 11;
+    /// Safe phase in contact: rotate away from the wall.
+    pub const EMERGENCY_UNDOCK: PhaseId = 12;
+    /// Last resort in contact: hold on the wall.
+    pub const WALL_HOLD: PhaseId = 13;
+}
+
+const SECOND: i64 = 1_000_000_000;
+
+/// The `robust` plan: hover, transit, designed approach, docking at the first contact, slide,
+/// hold, rotate-undock, depart; after a rebound (a wall outside the interval) it backs off,
+/// settles and approaches again with the same law. An inelastic docking in any free-flight phase
+/// slides ([`Plan::docked`]).
+///
+/// # Errors
+/// As [`design_approach`].
+pub fn robust_plan<T: Real>(
+    params: &Params<T>,
+    spec: &ApproachSpec<T>,
+) -> Result<(Plan<T, ROBUST_PHASES>, ApproachDesign<T>), DesignError<T>> {
+    use robust_phase::*;
+    let design = design_approach(params, spec)?;
+    let lit = T::lit;
+    let keep = Shape::Lateral {
+        height: Source::Keep,
+    };
+    let measured = Shape::Lateral {
+        height: Source::Measured,
+    };
+    let plan = Plan::<T, ROBUST_PHASES>::new()
+        .with(
+            Phase::new(
+                "hover",
+                Shape::Lateral {
+                    height: Source::Given(lit(3.0)),
+                },
+                Source::Given(T::ZERO),
+                Source::Given(T::ZERO),
+                Primitive::Coast,
+            )
+            .on(Trigger::Elapsed(10 * SECOND), Next::Phase(TRANSIT)),
+        )
+        .with(
+            Phase::new(
+                "transit",
+                keep,
+                Source::Keep,
+                Source::Keep,
+                Primitive::Accelerate {
+                    accel: spec.cruise_accel,
+                    until_rate: Some(spec.cruise_rate),
+                },
+            )
+            .on(
+                Trigger::WallDistanceBelow(design.brake_distance),
+                Next::Phase(BRAKE),
+            ),
+        )
+        .with(
+            Phase::new(
+                "brake",
+                keep,
+                Source::Keep,
+                Source::Keep,
+                Primitive::Accelerate {
+                    accel: -spec.cruise_accel,
+                    until_rate: Some(spec.start_rate),
+                },
+            )
+            .on(
+                Trigger::WallDistanceBelow(design.start_distance),
+                Next::Phase(APPROACH),
+            ),
+        )
+        .with(
+            Phase::new(
+                "approach",
+                keep,
+                Source::Keep,
+                Source::Given(design.start_rate),
+                Primitive::Exponential {
+                    gain: design.gain,
+                    until_rate: design.until_rate,
+                },
+            )
+            .on(Trigger::Docked, Next::Phase(LEVEL))
+            .on(
+                Trigger::WallDistanceBelow(design.give_up_distance),
+                Next::Fault(FaultKind::WallNotFound),
+            ),
+        )
+        .with(
+            Phase::new(
+                "level",
+                Shape::Rotate {
+                    height: Source::Measured,
+                },
+                Source::Measured,
+                Source::Given(T::ZERO),
+                Primitive::Accelerate {
+                    accel: lit(-0.5),
+                    until_rate: Some(lit(-0.05)),
+                },
+            )
+            .on(Trigger::ValueBelow(spec.slide_pitch), Next::Phase(SLIDE))
+            .on(Trigger::ContactLost, Next::Fault(FaultKind::ContactLost)),
+        )
+        .with(
+            Phase::new(
+                "slide",
+                Shape::Slide {
+                    pitch: Source::Measured,
+                },
+                Source::Measured,
+                Source::Measured,
+                Primitive::Trapezoid {
+                    peak_rate: lit(0.1),
+                    accel: lit(0.1),
+                    duration: lit(6.0),
+                },
+            )
+            .on(Trigger::Elapsed(6 * SECOND), Next::Phase(HOLD))
+            .on(Trigger::ContactLost, Next::Fault(FaultKind::ContactLost)),
+        )
+        .with(
+            Phase::new(
+                "hold",
+                Shape::Slide {
+                    pitch: Source::Keep,
+                },
+                Source::Keep,
+                Source::Given(T::ZERO),
+                Primitive::Coast,
+            )
+            .on(Trigger::Elapsed(2 * SECOND), Next::Phase(ROTATE))
+            .on(Trigger::ContactLost, Next::Fault(FaultKind::ContactLost)),
+        )
+        .with(
+            Phase::new(
+                "rotate",
+                Shape::Rotate {
+                    height: Source::Measured,
+                },
+                Source::Measured,
+                Source::Given(T::ZERO),
+                Primitive::Accelerate {
+                    accel: lit(-10.0),
+                    until_rate: None,
+                },
+            )
+            .on(Trigger::ContactLost, Next::Phase(DEPART))
+            .on(
+                Trigger::ValueBelow(lit(-0.3)),
+                Next::Fault(FaultKind::UndockFailed),
+            ),
+        )
+        .with(
+            Phase::new(
+                "depart",
+                measured,
+                Source::Measured,
+                Source::Measured,
+                Primitive::Accelerate {
+                    accel: lit(-2.0),
+                    until_rate: Some(lit(-0.5)),
+                },
+            )
+            .on(Trigger::Docked, Next::Phase(ROTATE))
+            .on(Trigger::Rebound, Next::Phase(DEPART)),
+        )
+        .with(
+            Phase::new(
+                "recovery",
+                keep,
+                Source::Measured,
+                Source::Measured,
+                Primitive::Trapezoid {
+                    peak_rate: lit(-0.1),
+                    accel: T::ONE,
+                    duration: lit(1.2),
+                },
+            )
+            .on(Trigger::Elapsed(1_200_000_000), Next::Phase(SETTLE)),
+        )
+        .with(
+            Phase::new(
+                "settle",
+                keep,
+                Source::Keep,
+                Source::Given(T::ZERO),
+                Primitive::Coast,
+            )
+            .on(Trigger::Elapsed(1_500_000_000), Next::Phase(APPROACH)),
+        )
+        .with(
+            Phase::new(
+                "retreat",
+                measured,
+                Source::Measured,
+                Source::Measured,
+                Primitive::Trapezoid {
+                    peak_rate: lit(-0.5),
+                    accel: lit(2.0),
+                    duration: lit(3.0),
+                },
+            )
+            .on(Trigger::Docked, Next::Phase(EMERGENCY_UNDOCK))
+            .on(Trigger::Rebound, Next::Phase(RETREAT)),
+        )
+        .with(
+            Phase::new(
+                "emergency_undock",
+                Shape::Rotate {
+                    height: Source::Measured,
+                },
+                Source::Measured,
+                Source::Given(T::ZERO),
+                Primitive::Accelerate {
+                    accel: lit(-10.0),
+                    until_rate: None,
+                },
+            )
+            .on(Trigger::ContactLost, Next::Phase(RETREAT))
+            .on(Trigger::ValueBelow(lit(-0.3)), Next::Phase(WALL_HOLD)),
+        )
+        .with(
+            Phase::new(
+                "wall_hold",
+                Shape::Slide {
+                    pitch: Source::Measured,
+                },
+                Source::Measured,
+                Source::Given(T::ZERO),
+                Primitive::Coast,
+            )
+            .on(Trigger::ContactLost, Next::Phase(RETREAT)),
+        )
+        .with_special(HOVER, RECOVERY, RETREAT, EMERGENCY_UNDOCK)
+        .with_docked(LEVEL);
+    Ok((plan, design))
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use std::string::ToString;
+
+    use super::*;
+
+    #[test]
+    fn the_standard_design_meets_its_spec_over_the_interval() {
+        let params = Params::<f64>::paper();
+        let spec = ApproachSpec::standard();
+        let design = design_approach(&params, &spec).unwrap();
+        assert!((design.threshold - 2.2547).abs() < 1e-4);
+        for k in 0..=20 {
+            let wall =
+                params.wall_lower + (params.wall_upper - params.wall_lower) * k as f64 / 20.0;
+            let p = predict(&params, design.gain, design.origin, wall);
+            assert!(p.ratio >= 1.25 * design.threshold - 1e-9, "{p:?}");
+            assert!(p.speed <= spec.max_contact_speed + 1e-9, "{p:?}");
+        }
+        assert!((design.near.speed - spec.near_contact_speed).abs() < 1e-3);
+        // The gain is the least that meets the margin: the near or far end sits on it.
+        let worst = design.near.ratio.min(design.far.ratio);
+        assert!((worst / design.threshold - 1.25).abs() < 1e-9);
+        // The order along the way: brake, growth, walls, give up.
+        assert!(design.brake_distance > design.start_distance);
+        let far_contact = design.origin + design.far.speed / design.gain;
+        let give_up = params.wall_nominal - design.give_up_distance;
+        assert!((give_up - far_contact - spec.give_up).abs() < 1e-12);
+        let (plan, _) = robust_plan(&params, &spec).unwrap();
+        assert_eq!(plan.validate(), Ok(()));
+        let (plan32, _) = robust_plan(&Params::<f32>::paper(), &ApproachSpec::standard()).unwrap();
+        assert_eq!(plan32.validate(), Ok(()));
+    }
+
+    #[test]
+    fn an_unreachable_spec_states_the_best_values() {
+        let params = Params::<f64>::paper();
+        let spec = ApproachSpec {
+            margin: 2.0,
+            max_contact_speed: 0.4,
+            ..ApproachSpec::standard()
+        };
+        let Err(DesignError::Unreachable {
+            best_margin,
+            best_max_speed,
+        }) = design_approach(&params, &spec)
+        else {
+            panic!("the spec conflicts")
+        };
+        assert!(best_margin > 1.0 && best_margin < 2.0, "{best_margin}");
+        assert!(best_max_speed > 0.4, "{best_max_speed}");
+        // Each best value is reachable on its own.
+        let at_margin = ApproachSpec {
+            max_contact_speed: best_max_speed * 1.001,
+            ..spec
+        };
+        assert!(design_approach(&params, &at_margin).is_ok());
+        let at_speed = ApproachSpec {
+            margin: best_margin * 0.999,
+            ..spec
+        };
+        assert!(design_approach(&params, &at_speed).is_ok());
+        let message = DesignError::Unreachable {
+            best_margin,
+            best_max_speed,
+        }
+        .to_string();
+        assert!(message.contains("reachable"), "{message}");
+    }
+}
