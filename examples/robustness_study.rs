@@ -1,7 +1,11 @@
 //! The robustness study of `docs/robustness.md`: a plan flown against walls across (and beyond)
 //! the controller's wall interval, at several tick periods and plant drag/friction values.
 //!
-//! `cargo run --release --example robustness_study -- [scenario] [tick_ms] [from] [to]`
+//! `cargo run --release --example robustness_study -- [scenario] [tick_ms] [from] [to] [drag]
+//! [friction]`: drag and friction scale the plant's `lambda_x` and `mu_c`. Each line gives the
+//! wall, the outcome, the docking time, the designed approach's predicted ratio and contact-point
+//! speed at that wall (meaningful for the `robust` plan), and every impact (time, elastic or
+//! inelastic, `F_X`, `alpha_V_dot`, ratio).
 
 use dfmav_sim::Scenario;
 
@@ -18,6 +22,15 @@ fn main() {
         .next()
         .map_or(1.0, |a| a.parse().expect("friction scale"));
     let scenario = dfmav_sim::scenario::load(file.as_ref()).expect("scenario");
+    let design = dfmav_control::design_approach(
+        &scenario.config.params,
+        &dfmav_control::ApproachSpec::standard(),
+    )
+    .expect("design");
+    println!(
+        "design: threshold {:.4} N s/m, gain {:.4} 1/s, origin {:.4} m",
+        design.threshold, design.gain, design.origin
+    );
     let steps = ((to - from) * 100.0).round() as i64;
     let mut ok = 0;
     for k in 0..=steps {
@@ -46,10 +59,19 @@ fn main() {
             })
             .collect();
         let faults: Vec<&str> = summary.faults.iter().map(|f| f.kind).collect();
+        let predicted =
+            dfmav_control::approach::predict(&s.config.params, design.gain, design.origin, wall);
+        let docked_at = summary
+            .impacts
+            .iter()
+            .find(|i| i.kind == "inelastic")
+            .map_or(f64::NAN, |i| i.t);
         println!(
-            "{wall:.2} {:<16} rel={} faults={faults:?} {}",
+            "{wall:.2} {:<16} rel={} faults={faults:?} dock={docked_at:.3}s pred r={:.3} v={:.3} | {}",
             summary.termination,
             summary.releases.len(),
+            predicted.ratio,
+            predicted.contact_speed,
             impacts.join(" | ")
         );
     }

@@ -325,22 +325,26 @@ pub enum LawKind {
     Accelerate,
     /// Trapezoidal rate profile.
     Trapezoid,
+    /// `rho'' = gain rho'` until `rho' = until_rate` (the designed approach's law).
+    Exponential,
 }
 
 /// A phase's time law.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LawSpec {
-    /// `coast`, `accelerate` or `trapezoid`.
+    /// `coast`, `accelerate`, `trapezoid` or `exponential`.
     pub kind: LawKind,
     /// `accelerate`: `rho''`; `trapezoid`: the ramp acceleration magnitude.
     pub accel: Option<f64>,
-    /// `accelerate`: the rate at which the acceleration stops.
+    /// `accelerate`, `exponential`: the rate at which the acceleration stops.
     pub until_rate: Option<f64>,
     /// `trapezoid`: the coasting rate.
     pub peak_rate: Option<f64>,
     /// `trapezoid`: total duration, s.
     pub duration: Option<f64>,
+    /// `exponential`: `rho'' / rho'`, 1/s.
+    pub gain: Option<f64>,
 }
 
 /// A contact event a trigger can wait for.
@@ -437,6 +441,11 @@ pub struct PlanSpec {
     pub safe_free_flight: Option<String>,
     /// Safe phase in contact.
     pub safe_contact: Option<String>,
+    /// Where an inelastic docking goes in a free-flight phase without its own `docked` trigger
+    /// (a `slide` or `rotate` phase). Default: none, such a docking is `unplanned_contact`.
+    pub docked: Option<String>,
+    /// `builtin = "robust"` only: the designed approach's requirements.
+    pub approach: Option<ApproachKeys>,
     /// Minimum dwell before an `at` trigger, s. Default 2.
     pub min_dwell: f64,
     /// Rebounds in a row that raise a fault. Default 3.
@@ -453,11 +462,26 @@ impl Default for PlanSpec {
             recovery: None,
             safe_free_flight: None,
             safe_contact: None,
+            docked: None,
+            approach: None,
             min_dwell: 2.0,
             max_rebounds: 3,
             phase: Vec::new(),
         }
     }
+}
+
+/// `[plan.approach]`: the requirements of the `robust` plan's designed approach
+/// (`dfmav_control::ApproachSpec`); a missing key keeps its default.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ApproachKeys {
+    /// Ratio over the inelastic threshold at the first impact, >= 1. Default 1.25.
+    pub margin: Option<f64>,
+    /// Largest predicted contact speed in the wall interval, m/s. Default 0.45.
+    pub max_contact_speed: Option<f64>,
+    /// Predicted contact speed at `wall_lower`, m/s. Default 0.1.
+    pub near_contact_speed: Option<f64>,
 }
 
 /// A whole scenario file.
@@ -936,13 +960,33 @@ fn build_plan(
                 "give either `builtin` or phases, not both".into(),
             ));
         }
+        if spec.approach.is_some() && builtin != "robust" {
+            return Err(invalid(
+                "plan.approach",
+                "only `builtin = \"robust\"` has a designed approach".into(),
+            ));
+        }
         let mut plan = match builtin.as_str() {
             "paper" => widen(&PAPER_PLAN_F64),
             // The approach is designed for this file's vehicle and wall interval.
             "robust" => {
-                let (robust, _) =
-                    dfmav_control::robust_plan(params, &dfmav_control::ApproachSpec::standard())
-                        .map_err(|e| invalid("plan.builtin", e.to_string()))?;
+                let keys = spec.approach.clone().unwrap_or_default();
+                let standard = dfmav_control::ApproachSpec::standard();
+                let approach = dfmav_control::ApproachSpec {
+                    margin: keys.margin.unwrap_or(standard.margin),
+                    max_contact_speed: keys.max_contact_speed.unwrap_or(standard.max_contact_speed),
+                    near_contact_speed: keys
+                        .near_contact_speed
+                        .unwrap_or(standard.near_contact_speed),
+                    ..standard
+                };
+                let key = if spec.approach.is_some() {
+                    "plan.approach"
+                } else {
+                    "plan.builtin"
+                };
+                let (robust, _) = dfmav_control::robust_plan(params, &approach)
+                    .map_err(|e| invalid(key, e.to_string()))?;
                 widen(&robust)
             }
             _ => {
@@ -961,6 +1005,12 @@ fn build_plan(
         return Err(invalid(
             "plan",
             "the plan is empty: give `builtin = \"paper\"` or at least one `[[plan.phase]]`".into(),
+        ));
+    }
+    if spec.approach.is_some() {
+        return Err(invalid(
+            "plan.approach",
+            "only `builtin = \"robust\"` has a designed approach".into(),
         ));
     }
     if spec.phase.len() > MAX_PHASES {
@@ -1059,6 +1109,10 @@ fn build_plan(
     plan.recovery = special("recovery", &spec.recovery, first_of(false))?;
     plan.safe_free_flight = special("safe_free_flight", &spec.safe_free_flight, plan.recovery)?;
     plan.safe_contact = special("safe_contact", &spec.safe_contact, first_of(true))?;
+    plan.docked = match &spec.docked {
+        Some(name) => Some(find("plan.docked", name)?),
+        None => None,
+    };
     plan.min_dwell_nanos = (dwell * 1e9).round() as i64;
     plan.max_rebounds = spec.max_rebounds;
     plan.validate().map_err(|e| {
@@ -1069,7 +1123,7 @@ fn build_plan(
         let mut message = e.to_string();
         if let dfmav_control::PlanErrorKind::SpecialShape(_) = e.kind {
             message.push_str(
-                " (set `plan.recovery`, `plan.safe_free_flight` and `plan.safe_contact`)",
+                " (set `plan.recovery`, `plan.safe_free_flight`, `plan.safe_contact` and `plan.docked`)",
             );
         }
         invalid(&key, message)
@@ -1102,6 +1156,7 @@ fn build_law(
     };
     let primitive = match law.kind {
         LawKind::Coast => {
+            unexpected("gain", law.gain)?;
             unexpected("accel", law.accel)?;
             unexpected("until_rate", law.until_rate)?;
             unexpected("peak_rate", law.peak_rate)?;
@@ -1109,6 +1164,7 @@ fn build_law(
             Primitive::Coast
         }
         LawKind::Accelerate => {
+            unexpected("gain", law.gain)?;
             unexpected("peak_rate", law.peak_rate)?;
             unexpected("duration", law.duration)?;
             let accel = need("accel", law.accel)?;
@@ -1122,6 +1178,7 @@ fn build_law(
             }
         }
         LawKind::Trapezoid => {
+            unexpected("gain", law.gain)?;
             unexpected("until_rate", law.until_rate)?;
             let peak_rate = need("peak_rate", law.peak_rate)?;
             let accel = need("accel", law.accel)?;
@@ -1143,6 +1200,21 @@ fn build_law(
                 accel,
                 duration,
             }
+        }
+        LawKind::Exponential => {
+            unexpected("accel", law.accel)?;
+            unexpected("peak_rate", law.peak_rate)?;
+            unexpected("duration", law.duration)?;
+            let gain = need("gain", law.gain)?;
+            let until_rate = need("until_rate", law.until_rate)?;
+            positive(invalid, &format!("{key}.gain"), gain)?;
+            if !until_rate.is_finite() || until_rate == 0.0 {
+                return Err(invalid(
+                    &format!("{key}.until_rate"),
+                    format!("expected a finite, non-zero rate, found {until_rate}"),
+                ));
+            }
+            Primitive::Exponential { gain, until_rate }
         }
     };
     Ok(primitive)

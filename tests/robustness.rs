@@ -1,0 +1,255 @@
+//! Docking that survives an uncertain wall (docs/robustness.md): the `robust` plan across the
+//! controller's wall interval `[4.9, 5.1]` m at 1, 2 and 5 ms ticks, with the plant's drag and
+//! Coulomb friction off by +-30 %, walls outside the interval, and the paper plan across the
+//! interval. About 400 runs of ~40 s each, spread over two threads.
+
+mod common;
+
+use dfmav_sim::Scenario;
+
+/// What a run's summary says, read in one place (the summary's shape may change).
+#[derive(Debug)]
+struct Outcome {
+    wall: f64,
+    tick_ms: i64,
+    completed: bool,
+    faults: Vec<&'static str>,
+    releases: usize,
+    /// `(inelastic, F_X / alpha_V_dot, contact speed)` of every impact, in order.
+    impacts: Vec<(bool, f64, f64)>,
+}
+
+fn outcome(scenario: &Scenario, wall: f64, tick_ms: i64) -> Outcome {
+    let report = common::run(scenario);
+    let s = &report.summary;
+    Outcome {
+        wall,
+        tick_ms,
+        completed: s.termination == "completed",
+        faults: s.faults.iter().map(|f| f.kind).collect(),
+        releases: s.releases.len(),
+        impacts: s
+            .impacts
+            .iter()
+            .map(|i| {
+                (
+                    i.kind == "inelastic",
+                    i.f_x / i.contact_speed,
+                    i.contact_speed,
+                )
+            })
+            .collect(),
+    }
+}
+
+/// The plant's drag and Coulomb friction as multiples of their defaults (the controller's
+/// nominal values are not touched).
+#[derive(Clone, Copy)]
+struct Plant {
+    drag: f64,
+    friction: f64,
+}
+
+const NOMINAL: Plant = Plant {
+    drag: 1.0,
+    friction: 1.0,
+};
+
+/// Flies `file` against every wall in `walls` (cm) at every tick in `ticks` (ms).
+fn sweep(file: &str, walls: &[i64], ticks: &[i64], plant: Plant) -> Vec<Outcome> {
+    let base = common::scenario(file);
+    let cases: Vec<(f64, i64)> = ticks
+        .iter()
+        .flat_map(|&tick| walls.iter().map(move |&cm| (cm as f64 / 100.0, tick)))
+        .collect();
+    let run = |&(wall, tick_ms): &(f64, i64)| {
+        let mut scenario = base.clone();
+        let config = &mut scenario.config;
+        config.params.wall_position = wall;
+        config.params.ram_drag *= plant.drag;
+        config.params.coulomb_friction *= plant.friction;
+        config.tick_nanos = tick_ms * 1_000_000;
+        outcome(&scenario, wall, tick_ms)
+    };
+    let (first, second) = cases.split_at(cases.len() / 2);
+    std::thread::scope(|scope| {
+        let other = scope.spawn(|| second.iter().map(run).collect::<Vec<_>>());
+        let mut outcomes: Vec<_> = first.iter().map(run).collect();
+        outcomes.extend(other.join().expect("the second half ran"));
+        outcomes
+    })
+}
+
+fn threshold() -> f64 {
+    dfmav_model::inelastic_threshold(&dfmav_model::Params::<f64>::paper()).unwrap()
+}
+
+const INTERVAL: std::ops::RangeInclusive<i64> = 490..=510;
+const TICKS: [i64; 3] = [1, 2, 5];
+
+/// Inside the interval: the first contact docks with the margin, the slide and release follow,
+/// the run completes without a fault. Returns the smallest ratio.
+fn assert_docks_at_first_contact(outcomes: &[Outcome]) -> f64 {
+    let margin = 1.25 * threshold();
+    let mut smallest = f64::INFINITY;
+    for o in outcomes {
+        let first = o.impacts.first();
+        assert!(
+            first.is_some_and(|i| i.0),
+            "not inelastic at first contact: {o:?}"
+        );
+        assert_eq!(o.impacts.len(), 1, "{o:?}");
+        assert!(o.completed && o.faults.is_empty(), "{o:?}");
+        assert_eq!(o.releases, 1, "{o:?}");
+        let ratio = first.map_or(0.0, |i| i.1);
+        assert!(ratio >= margin, "ratio {ratio} below {margin}: {o:?}");
+        smallest = smallest.min(ratio);
+    }
+    smallest
+}
+
+#[test]
+fn robust_plan_docks_at_the_first_contact_for_every_wall_in_the_interval() {
+    let walls: Vec<i64> = INTERVAL.collect();
+    let outcomes = sweep("robust_dock.toml", &walls, &TICKS, NOMINAL);
+    assert_eq!(outcomes.len(), 63);
+    let smallest = assert_docks_at_first_contact(&outcomes);
+    // The prediction is conservative: the plant's drag (1.0) is above the nominal 0.5.
+    assert!(smallest >= 1.4 * threshold(), "smallest ratio {smallest}");
+    // The contact speed stays below the design bound of 0.45 m/s.
+    let fastest = outcomes
+        .iter()
+        .filter_map(|o| o.impacts.first().map(|i| i.2))
+        .fold(0.0, f64::max);
+    assert!(fastest <= 0.45, "fastest contact {fastest} m/s");
+}
+
+#[test]
+fn robust_plan_survives_drag_and_friction_off_by_30_percent() {
+    let walls: Vec<i64> = INTERVAL.collect();
+    for (drag, friction) in [(0.7, 1.0), (1.3, 1.0), (1.0, 0.7), (1.0, 1.3)] {
+        let outcomes = sweep("robust_dock.toml", &walls, &TICKS, Plant { drag, friction });
+        let smallest = assert_docks_at_first_contact(&outcomes);
+        assert!(smallest.is_finite(), "drag x{drag}, friction x{friction}");
+    }
+}
+
+#[test]
+fn robust_plan_completes_for_walls_outside_the_interval() {
+    // A rebound and a redock are allowed; no fault. At a 5 ms tick the 4.80 m wall is not
+    // covered: see docs/robustness.md.
+    let walls: Vec<i64> = (480..490).chain(511..=520).collect();
+    for o in sweep("robust_dock.toml", &walls, &[1, 2], NOMINAL) {
+        assert!(o.completed && o.faults.is_empty(), "{o:?}");
+        assert_eq!(o.releases, 1, "{o:?}");
+        assert!(o.impacts.last().is_some_and(|i| i.0), "{o:?}");
+        assert!(o.impacts.len() <= 3, "{o:?}");
+    }
+}
+
+#[test]
+fn paper_plan_completes_for_every_wall_in_the_interval_whatever_the_tick() {
+    // 12 of these 21 walls used to end in `unplanned_contact`: an elastic impact, then an
+    // inelastic re-hit milliseconds later during `recovery`. The plan's `docked` phase takes it.
+    let walls: Vec<i64> = INTERVAL.collect();
+    let outcomes = sweep("paper_dock_undock.toml", &walls, &TICKS, NOMINAL);
+    let mut rehits = 0;
+    for o in &outcomes {
+        assert!(o.completed && o.faults.is_empty(), "{o:?}");
+        assert_eq!(o.releases, 1, "{o:?}");
+        assert!(o.impacts.last().is_some_and(|i| i.0), "{o:?}");
+        rehits += usize::from(o.impacts.len() == 3);
+    }
+    // The re-hit case is exercised at every tick.
+    for tick in TICKS {
+        let at_tick = outcomes
+            .iter()
+            .filter(|o| o.tick_ms == tick && o.impacts.len() == 3)
+            .count();
+        assert!(at_tick > 0, "no re-hit at a {tick} ms tick");
+    }
+    // At 1 ms these are the walls that failed before (4.94-4.98 and 5.04-5.10 m).
+    let rehit_walls: Vec<f64> = outcomes
+        .iter()
+        .filter(|o| o.tick_ms == 1 && o.impacts.len() == 3)
+        .map(|o| o.wall)
+        .collect();
+    assert_eq!(
+        rehit_walls.len(),
+        12,
+        "{rehit_walls:?} ({rehits} re-hits at all ticks)"
+    );
+}
+
+/// The robust scenario's text with `extra` appended to its `[plan]` table (the last table).
+fn robust_with(extra: &str) -> String {
+    let text = std::fs::read_to_string(common::repo("scenarios/robust_dock.toml")).unwrap();
+    format!("{text}{extra}\n")
+}
+
+#[test]
+fn robust_plan_requirements_come_from_the_scenario_and_unreachable_ones_are_errors() {
+    let scenario = common::parse(&robust_with("")).unwrap();
+    assert_eq!(scenario.phase_names[3], "approach");
+    assert!(scenario.config.plan.docked.is_some());
+    // Both requirements cannot hold: the error names the key and the best reachable values.
+    let error = common::parse(&robust_with(
+        "[plan.approach]\nmargin = 2.0\nmax_contact_speed = 0.4",
+    ))
+    .unwrap_err();
+    assert_eq!(error.key, "plan.approach");
+    assert!(error.message.contains("reachable: margin 1.238"), "{error}");
+    assert!(error.message.contains("0.625 m/s"), "{error}");
+    let error = common::parse(
+        &(common::paper_with_run("duration = 1.0") + "[plan.approach]\nmargin = 1.3\n"),
+    )
+    .unwrap_err();
+    assert_eq!(error.key, "plan.approach");
+    // A custom plan names its docking phase; an exponential law is a law kind.
+    let custom = r#"
+[run]
+duration = 1.0
+[plan]
+docked = "on_wall"
+[[plan.phase]]
+name = "go"
+shape = "lateral"
+constant = 3.0
+value = 0.0
+rate = 0.02
+law = { kind = "exponential", gain = 1.4, until_rate = 0.4 }
+[[plan.phase]]
+name = "on_wall"
+shape = "slide"
+"#;
+    let scenario = common::parse(custom).unwrap();
+    assert_eq!(scenario.config.plan.docked, Some(1));
+    let error = common::parse(&custom.replace("gain = 1.4", "gain = -1.4")).unwrap_err();
+    assert_eq!(error.key, "plan.phase[0].law.gain");
+    let error =
+        common::parse(&custom.replace("docked = \"on_wall\"", "docked = \"go\"")).unwrap_err();
+    assert!(
+        error
+            .message
+            .contains("docked must be a wall-contact phase"),
+        "{error}"
+    );
+}
+
+#[test]
+fn robust_plan_without_a_wall_gives_up_with_a_fault() {
+    // No wall within 0.3 m past the far end's contact point: `wall_not_found`, retreat, no contact.
+    let mut scenario = common::scenario("robust_dock.toml");
+    scenario.config.params.wall_position = 6.0;
+    let o = outcome(&scenario, 6.0, 1);
+    assert!(o.completed, "{o:?}");
+    assert_eq!(o.faults, ["wall_not_found"], "{o:?}");
+    assert!(o.impacts.is_empty(), "{o:?}");
+    let report = common::run(&scenario);
+    assert!(report.summary.phases.iter().any(|p| p.phase == "retreat"));
+    assert!(
+        report.summary.final_state.x < 5.0,
+        "{:?}",
+        report.summary.final_state
+    );
+}
