@@ -116,12 +116,12 @@ fn robust_plan_docks_at_the_first_contact_for_every_wall_in_the_interval() {
     let smallest = assert_docks_at_first_contact(&outcomes);
     // The prediction is conservative: the plant's drag (1.0) is above the nominal 0.5.
     assert!(smallest >= 1.4 * threshold(), "smallest ratio {smallest}");
-    // The contact speed stays below the design bound of 0.45 m/s.
+    // The contact speed stays below the design bound of 0.47 m/s.
     let fastest = outcomes
         .iter()
         .filter_map(|o| o.impacts.first().map(|i| i.2))
         .fold(0.0, f64::max);
-    assert!(fastest <= 0.45, "fastest contact {fastest} m/s");
+    assert!(fastest <= 0.47, "fastest contact {fastest} m/s");
 }
 
 #[test]
@@ -136,10 +136,9 @@ fn robust_plan_survives_drag_and_friction_off_by_30_percent() {
 
 #[test]
 fn robust_plan_completes_for_walls_outside_the_interval() {
-    // A rebound and a redock are allowed; no fault. At a 5 ms tick the 4.80 m wall is not
-    // covered: see docs/robustness.md.
+    // A rebound and a redock are allowed; no fault.
     let walls: Vec<i64> = (480..490).chain(511..=520).collect();
-    for o in sweep("robust_dock.toml", &walls, &[1, 2], NOMINAL) {
+    for o in sweep("robust_dock.toml", &walls, &TICKS, NOMINAL) {
         assert!(o.completed && o.faults.is_empty(), "{o:?}");
         assert_eq!(o.releases, 1, "{o:?}");
         assert!(o.impacts.last().is_some_and(|i| i.0), "{o:?}");
@@ -198,8 +197,8 @@ fn robust_plan_requirements_come_from_the_scenario_and_unreachable_ones_are_erro
     ))
     .unwrap_err();
     assert_eq!(error.key, "plan.approach");
-    assert!(error.message.contains("reachable: margin 1.238"), "{error}");
-    assert!(error.message.contains("0.625 m/s"), "{error}");
+    assert!(error.message.contains("reachable: margin 1.034"), "{error}");
+    assert!(error.message.contains("0.684 m/s"), "{error}");
     let error = common::parse(
         &(common::paper_with_run("duration = 1.0") + "[plan.approach]\nmargin = 1.3\n"),
     )

@@ -53,10 +53,13 @@ pub struct ApproachSpec<T> {
     /// Required `F_X / alpha_V_dot` at the first impact over the inelastic threshold, >= 1
     /// (1.25: the issue's 25 % margin).
     pub margin: T,
-    /// Largest predicted contact speed for a wall in `[alpha_L, alpha_U]`, m/s (0.45: the
-    /// paper plan's inelastic dockings at up to 0.53 m/s slide; 0.65 m/s and above did not).
+    /// Largest predicted speed of the centre of mass at contact (at least the contact point's
+    /// `alpha_V_dot`) for a wall in `[alpha_L, alpha_U]`, m/s (0.47: the paper plan's inelastic
+    /// dockings at up to 0.53 m/s slide; 0.65 m/s and above did not).
     pub max_contact_speed: T,
-    /// Predicted contact speed at the near end `alpha_L`, m/s, > `start_rate` (0.1).
+    /// Predicted speed of the centre of mass at contact at the near end `alpha_L`, m/s, above
+    /// `start_rate` (0.16: the growth then starts `(0.16 - 0.02) / k` = 0.1 m before the near
+    /// end, so that walls down to `alpha_L - 0.1` are met by the growth too).
     pub near_contact_speed: T,
     /// The rate the exponential growth starts from, m/s, > 0 (0.02). It is also the speed of
     /// the coast before it and the re-approach's starting rate after a rebound.
@@ -69,13 +72,14 @@ pub struct ApproachSpec<T> {
     /// has decayed, s (2.5; the hover mode's decay rate is 2.5 1/s).
     pub settle_time: T,
     /// Distance past the far end's contact point after which the growth stops and the law
-    /// coasts, m (0.05; covers the tracking lag).
+    /// coasts, m (0.15: walls up to 0.15 m beyond `alpha_U` still meet the growth, at a contact
+    /// speed above `max_contact_speed`; past it the lagging vehicle overshoots the capped rate).
     pub overrun: T,
     /// Distance past the far end's contact point at which the approach gives up: no wall, a
     /// [`FaultKind::WallNotFound`], m (0.3).
     pub give_up: T,
     /// The slide's largest pitch, rad (0.035, the paper plan's docking pitch). A faster docking
-    /// arrives tilted further into the wall (up to 0.09 rad at `alpha_U`); in VI the wall force,
+    /// arrives tilted further into the wall (about 0.1 rad at `alpha_U`); in VI the wall force,
     /// and with it the Coulomb friction, grows with the pitch, and a 0.1 m/s slide at 0.09 rad
     /// runs away to the geometry limit with 30 % more friction. After docking the vehicle rotates
     /// away from the wall down to this pitch first, which only presses `P_V1` harder meanwhile.
@@ -88,9 +92,9 @@ impl<T: Real> ApproachSpec<T> {
     pub fn standard() -> Self {
         Self {
             margin: T::lit(1.25),
-            max_contact_speed: T::lit(0.45),
-            near_contact_speed: T::lit(0.1),
-            start_rate: T::lit(0.04),
+            max_contact_speed: T::lit(0.47),
+            near_contact_speed: T::lit(0.16),
+            start_rate: T::lit(0.02),
             cruise_rate: T::lit(0.5),
             cruise_accel: T::lit(0.5),
             settle_time: T::lit(2.5),
@@ -227,7 +231,7 @@ pub fn predict<T: Real>(params: &Params<T>, gain: T, origin: T, wall: T) -> Impa
 /// let design = design_approach(&params, &ApproachSpec::standard()).unwrap();
 /// assert!(design.near.ratio >= 1.25 * design.threshold);
 /// assert!(design.far.ratio >= 1.25 * design.threshold);
-/// assert!(design.far.speed <= 0.45);
+/// assert!(design.far.speed <= 0.47);
 /// ```
 pub fn design_approach<T: Real>(
     params: &Params<T>,

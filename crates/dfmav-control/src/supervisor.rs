@@ -32,7 +32,7 @@ pub struct Events {
 
 impl Events {
     /// Records a phase change into `phase`.
-    pub fn record(&mut self, phase: PhaseId) {
+    pub(crate) fn record(&mut self, phase: PhaseId) {
         if let Some(slot) = self.entered.get_mut(usize::from(self.transitions)) {
             *slot = phase;
         }

@@ -478,9 +478,9 @@ impl Default for PlanSpec {
 pub struct ApproachKeys {
     /// Ratio over the inelastic threshold at the first impact, >= 1. Default 1.25.
     pub margin: Option<f64>,
-    /// Largest predicted contact speed in the wall interval, m/s. Default 0.45.
+    /// Largest predicted speed at contact in the wall interval, m/s. Default 0.47.
     pub max_contact_speed: Option<f64>,
-    /// Predicted contact speed at `wall_lower`, m/s. Default 0.1.
+    /// Predicted speed at contact at `wall_lower`, m/s. Default 0.16.
     pub near_contact_speed: Option<f64>,
 }
 
