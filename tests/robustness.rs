@@ -17,6 +17,10 @@ struct Outcome {
     releases: usize,
     /// `(inelastic, F_X / alpha_V_dot, contact speed)` of every impact, in order.
     impacts: Vec<(bool, f64, f64)>,
+    /// The phases visited, in order.
+    phases: Vec<String>,
+    /// The impact times, s.
+    impact_times: Vec<f64>,
 }
 
 fn outcome(scenario: &Scenario, wall: f64, tick_ms: i64) -> Outcome {
@@ -39,6 +43,8 @@ fn outcome(scenario: &Scenario, wall: f64, tick_ms: i64) -> Outcome {
                 )
             })
             .collect(),
+        phases: s.phases.iter().map(|p| p.phase.clone()).collect(),
+        impact_times: s.impacts.iter().map(|i| i.t).collect(),
     }
 }
 
@@ -178,6 +184,22 @@ fn paper_plan_completes_for_every_wall_in_the_interval_whatever_the_tick() {
         12,
         "{rehit_walls:?} ({rehits} re-hits at all ticks)"
     );
+    // Whether the two impacts fall in one tick or in two, a re-hit gives one phase sequence.
+    let expected = [
+        "hover", "dock", "recovery", "approach", "push", "recovery", "slide", "hold", "rotate",
+        "depart",
+    ];
+    // In the simulator the re-hit always comes after a tick: it is caused by `recovery`'s first
+    // command, whose flap force (the pitch-away moment) pushes towards the wall. The case of both
+    // impacts inside one tick is covered on synthetic frames (crates/dfmav-control/tests).
+    for o in outcomes.iter().filter(|o| o.impacts.len() == 3) {
+        assert_eq!(o.phases, expected, "{o:?}");
+        let tick = o.tick_ms as f64 * 1e-3;
+        let [_, elastic, rehit] = o.impact_times[..] else {
+            unreachable!("three impacts")
+        };
+        assert!((rehit / tick).floor() > (elastic / tick).floor(), "{o:?}");
+    }
 }
 
 /// The robust scenario's text with `extra` appended to its `[plan]` table (the last table).
