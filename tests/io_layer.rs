@@ -153,8 +153,9 @@ fn outputs_that_would_destroy_data_are_refused_before_the_run() {
 fn parallel_failing_runs_keep_every_log() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    // The paper's rebound map ends in a controller fault: every run fails.
-    let text = common::paper_with_run("duration = 16.0\nrebound = \"paper\"");
+    // A plan that tolerates no rebound faults at the first impact: every run fails. (`[plan]`
+    // is the paper file's last table.)
+    let text = common::paper_with_run("duration = 16.0") + "max_rebounds = 1\n";
     std::fs::write(d.join("fault.toml"), text).unwrap();
     let runs: Vec<Child> = (0..8)
         .map(|_| spawn(&["run", "fault.toml", "-o", "fault.mcap", "-q"], d))

@@ -217,7 +217,7 @@ fn build(
             ..spec.plan.clone()
         }
     };
-    let (plan, phase_names) = plan_spec.convert(c)?;
+    let (plan, phase_names) = plan_spec.convert(&params, c)?;
     let config = SimConfig {
         params,
         fidelity: spec.run.fidelity,

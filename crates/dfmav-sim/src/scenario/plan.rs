@@ -1,9 +1,10 @@
 //! `[plan]`: a built-in plan or phases, checked and converted into a [`Plan`].
 
 use dfmav_control::{
-    FaultKind, MAX_TRIGGERS, Next, PAPER_PLAN_F64, Phase, Plan, PlanErrorKind, Primitive, Shape,
-    Source, Trigger,
+    ApproachSpec, FaultKind, MAX_TRIGGERS, Next, PAPER_PLAN_F64, Phase, Plan, PlanErrorKind,
+    Primitive, ROBUST_PHASES, Shape, Source, Trigger, robust_plan,
 };
+use dfmav_model::Params;
 
 use super::check::Checker;
 use super::spec::{
@@ -33,6 +34,7 @@ fn widen<const N: usize>(plan: &Plan<f64, N>) -> Plan<f64, MAX_PHASES> {
     wide.recovery = plan.recovery;
     wide.safe_free_flight = plan.safe_free_flight;
     wide.safe_contact = plan.safe_contact;
+    wide.docked = plan.docked;
     wide.min_dwell_nanos = plan.min_dwell_nanos;
     wide.max_rebounds = plan.max_rebounds;
     wide
@@ -42,21 +44,32 @@ impl PlanSpec {
     /// The plan and its phase names, by index.
     pub(crate) fn convert(
         &self,
+        params: &Params<f64>,
         c: &Checker<'_>,
     ) -> Result<(Plan<f64, MAX_PHASES>, Vec<String>), ScenarioError> {
         let dwell_nanos = c.nanos("plan.min_dwell", self.min_dwell)?;
         c.count("plan.max_rebounds", u64::from(self.max_rebounds))?;
         if let Some(builtin) = &self.builtin {
-            if builtin != "paper" {
-                return Err(c.error(
-                    "plan.builtin",
-                    format!("unknown plan `{builtin}`, expected `paper`"),
-                ));
-            }
             if !self.phase.is_empty() {
                 return Err(c.error("plan.phase", "give either `builtin` or phases, not both"));
             }
-            let mut plan = widen(&PAPER_PLAN_F64);
+            if self.approach.is_some() && builtin != "robust" {
+                return Err(c.error(
+                    "plan.approach",
+                    "only `builtin = \"robust\"` has a designed approach",
+                ));
+            }
+            let mut plan = match builtin.as_str() {
+                "paper" => widen(&PAPER_PLAN_F64),
+                // The approach is designed for this file's vehicle and wall interval.
+                "robust" => widen(&self.robust(params, c)?),
+                _ => {
+                    return Err(c.error(
+                        "plan.builtin",
+                        format!("unknown plan `{builtin}`, expected `paper` or `robust`"),
+                    ));
+                }
+            };
             plan.min_dwell_nanos = dwell_nanos;
             plan.max_rebounds = self.max_rebounds;
             let names = plan.phases().map(|p| p.name.to_owned()).collect();
@@ -66,6 +79,12 @@ impl PlanSpec {
             return Err(c.error(
                 "plan",
                 "the plan is empty: give `builtin = \"paper\"` or at least one `[[plan.phase]]`",
+            ));
+        }
+        if self.approach.is_some() {
+            return Err(c.error(
+                "plan.approach",
+                "only `builtin = \"robust\"` has a designed approach",
             ));
         }
         c.length("plan.phase", self.phase.len())?;
@@ -156,6 +175,10 @@ impl PlanSpec {
         plan.recovery = special("recovery", &self.recovery, first_of(false))?;
         plan.safe_free_flight = special("safe_free_flight", &self.safe_free_flight, plan.recovery)?;
         plan.safe_contact = special("safe_contact", &self.safe_contact, first_of(true))?;
+        plan.docked = match &self.docked {
+            Some(name) => Some(find("plan.docked", name)?),
+            None => None,
+        };
         plan.min_dwell_nanos = dwell_nanos;
         plan.max_rebounds = self.max_rebounds;
         plan.validate().map_err(|e| {
@@ -166,12 +189,44 @@ impl PlanSpec {
             let mut message = e.to_string();
             if let PlanErrorKind::SpecialShape(_) = e.kind {
                 message.push_str(
-                    " (set `plan.recovery`, `plan.safe_free_flight` and `plan.safe_contact`)",
+                    " (set `plan.recovery`, `plan.safe_free_flight`, `plan.safe_contact` and `plan.docked`)",
                 );
             }
             c.error(&key, message)
         })?;
         Ok((plan, names))
+    }
+}
+
+impl PlanSpec {
+    /// The `robust` plan, its approach designed for `params`' vehicle and wall interval.
+    fn robust(
+        &self,
+        params: &Params<f64>,
+        c: &Checker<'_>,
+    ) -> Result<Plan<f64, ROBUST_PHASES>, ScenarioError> {
+        let keys = self.approach.clone().unwrap_or_default();
+        let standard = ApproachSpec::standard();
+        let approach = ApproachSpec {
+            margin: c
+                .optional("plan.approach.margin", keys.margin)?
+                .unwrap_or(standard.margin),
+            max_contact_speed: c
+                .optional("plan.approach.max_contact_speed", keys.max_contact_speed)?
+                .unwrap_or(standard.max_contact_speed),
+            near_contact_speed: c
+                .optional("plan.approach.near_contact_speed", keys.near_contact_speed)?
+                .unwrap_or(standard.near_contact_speed),
+            ..standard
+        };
+        let key = if self.approach.is_some() {
+            "plan.approach"
+        } else {
+            "plan.builtin"
+        };
+        let (robust, _) =
+            robust_plan(params, &approach).map_err(|e| c.error(key, e.to_string()))?;
+        Ok(robust)
     }
 }
 
@@ -189,6 +244,7 @@ impl LawSpec {
         };
         Ok(match self.kind {
             LawKind::Coast => {
+                unexpected("gain", self.gain)?;
                 unexpected("accel", self.accel)?;
                 unexpected("until_rate", self.until_rate)?;
                 unexpected("peak_rate", self.peak_rate)?;
@@ -196,6 +252,7 @@ impl LawSpec {
                 Primitive::Coast
             }
             LawKind::Accelerate => {
+                unexpected("gain", self.gain)?;
                 unexpected("peak_rate", self.peak_rate)?;
                 unexpected("duration", self.duration)?;
                 Primitive::Accelerate {
@@ -204,6 +261,7 @@ impl LawSpec {
                 }
             }
             LawKind::Trapezoid => {
+                unexpected("gain", self.gain)?;
                 unexpected("until_rate", self.until_rate)?;
                 let peak_rate = need("peak_rate", self.peak_rate)?;
                 let accel = need("accel", self.accel)?;
@@ -230,6 +288,26 @@ impl LawSpec {
                     accel,
                     duration,
                 }
+            }
+            LawKind::Exponential => {
+                unexpected("accel", self.accel)?;
+                unexpected("peak_rate", self.peak_rate)?;
+                unexpected("duration", self.duration)?;
+                let gain = need("gain", self.gain)?;
+                let until_rate = need("until_rate", self.until_rate)?;
+                if gain <= 0.0 {
+                    return Err(c.error(
+                        &field("gain"),
+                        format!("an exponential law needs a gain greater than 0, found {gain}"),
+                    ));
+                }
+                if until_rate == 0.0 {
+                    return Err(c.error(
+                        &field("until_rate"),
+                        "expected a finite, non-zero rate, found 0",
+                    ));
+                }
+                Primitive::Exponential { gain, until_rate }
             }
         })
     }

@@ -378,6 +378,8 @@ pub enum LawKind {
     Accelerate,
     /// Trapezoidal rate profile.
     Trapezoid,
+    /// `rho'' = gain rho'` until `rho' = until_rate` (the designed approach's law).
+    Exponential,
 }
 
 impl LawKind {
@@ -388,6 +390,7 @@ impl LawKind {
             Self::Coast => "coast",
             Self::Accelerate => "accelerate",
             Self::Trapezoid => "trapezoid",
+            Self::Exponential => "exponential",
         }
     }
 }
@@ -396,16 +399,18 @@ impl LawKind {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LawSpec {
-    /// `coast`, `accelerate` or `trapezoid`.
+    /// `coast`, `accelerate`, `trapezoid` or `exponential`.
     pub kind: LawKind,
     /// `accelerate`: `rho''`; `trapezoid`: the ramp acceleration magnitude.
     pub accel: Option<f64>,
-    /// `accelerate`: the rate at which the acceleration stops.
+    /// `accelerate`, `exponential`: the rate at which the acceleration stops.
     pub until_rate: Option<f64>,
     /// `trapezoid`: the coasting rate.
     pub peak_rate: Option<f64>,
     /// `trapezoid`: total duration, s.
     pub duration: Option<f64>,
+    /// `exponential`: `rho'' / rho'`, 1/s.
+    pub gain: Option<f64>,
 }
 
 /// A contact event a trigger can wait for.
@@ -491,7 +496,8 @@ fn keep() -> SourceSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlanSpec {
-    /// `"paper"`: the plan of SPEC 10 (then no phases may be given).
+    /// `"paper"`: the plan of SPEC 10; `"robust"`: the plan with the approach designed for the
+    /// wall interval (`dfmav_control::robust_plan`). Then no phases may be given.
     pub builtin: Option<String>,
     /// Start phase name (default: the first phase).
     pub start: Option<String>,
@@ -501,6 +507,11 @@ pub struct PlanSpec {
     pub safe_free_flight: Option<String>,
     /// Safe phase in contact.
     pub safe_contact: Option<String>,
+    /// Where an inelastic docking goes in a free-flight phase without its own `docked` trigger
+    /// (a `slide` or `rotate` phase). Default: none, such a docking is `unplanned_contact`.
+    pub docked: Option<String>,
+    /// `builtin = "robust"` only: the designed approach's requirements.
+    pub approach: Option<ApproachKeys>,
     /// Minimum dwell before an `at` trigger, s. Default 2 (SPEC 9).
     pub min_dwell: f64,
     /// Rebounds in a row that raise a fault. Default 3.
@@ -517,11 +528,26 @@ impl Default for PlanSpec {
             recovery: None,
             safe_free_flight: None,
             safe_contact: None,
+            docked: None,
+            approach: None,
             min_dwell: 2.0,
             max_rebounds: 3,
             phase: Vec::new(),
         }
     }
+}
+
+/// `[plan.approach]`: the requirements of the `robust` plan's designed approach
+/// (`dfmav_control::ApproachSpec`); a missing key keeps its default.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ApproachKeys {
+    /// Ratio over the inelastic threshold at the first impact, >= 1. Default 1.25.
+    pub margin: Option<f64>,
+    /// Largest predicted speed at contact in the wall interval, m/s. Default 0.47.
+    pub max_contact_speed: Option<f64>,
+    /// Predicted speed at contact at `wall_lower`, m/s. Default 0.16.
+    pub near_contact_speed: Option<f64>,
 }
 
 /// A whole scenario file.

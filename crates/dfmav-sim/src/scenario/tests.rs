@@ -59,6 +59,11 @@ fn every_numeric_key_has_a_range() {
     spec.controller.free_flight.velocity_gain = Some(0.1);
     spec.wind.steps.push(WindStep::default());
     spec.wind.gusts.push(Gust::default());
+    spec.plan.approach = Some(ApproachKeys {
+        margin: Some(1.25),
+        max_contact_speed: Some(0.5),
+        near_contact_speed: Some(0.2),
+    });
     let trigger = |f: fn(&mut TriggerSpec)| {
         let mut t = TriggerSpec::default();
         f(&mut t);
@@ -76,6 +81,7 @@ fn every_numeric_key_has_a_range() {
             until_rate: Some(1.0),
             peak_rate: Some(1.0),
             duration: Some(1.0),
+            gain: Some(1.0),
         },
         triggers: vec![
             trigger(|t| t.elapsed = Some(1.0)),
