@@ -104,10 +104,9 @@ fn progress(quiet: bool) -> Option<dfmav_sim::sim::Progress> {
         return None;
     }
     let bar = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::hidden());
-    let style =
-        ProgressStyle::with_template("{spinner} [{bar:30}] {msg} ({elapsed} elapsed, ETA {eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> ");
+    let style = ProgressStyle::with_template("[{bar:24}] {msg}, ETA {eta}")
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> ");
     bar.set_style(style);
     let start = Instant::now();
     let mut shown = false;
@@ -129,7 +128,7 @@ fn progress(quiet: bool) -> Option<dfmav_sim::sim::Progress> {
             let rate = done as f64 * 1e-9 / elapsed.as_secs_f64().max(1e-9);
             bar.set_position((fraction * 1000.0) as u64);
             bar.set_message(format!(
-                "t = {:.1} / {:.1} s, {rate:.0}x real time",
+                "{:.0} / {:.0} s simulated, {rate:.0}x real time",
                 done as f64 * 1e-9,
                 total as f64 * 1e-9
             ));
@@ -177,6 +176,12 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
             .clone()
             .unwrap_or_else(|| default_log(&args.scenario))
     });
+    if log.is_some()
+        && let Err(e) = dfmav_sim::run::check_log_size(&scenario)
+    {
+        error(e);
+        return ExitCode::from(INVALID);
+    }
     // Nothing runs and nothing is written unless every output is safe to write.
     let outputs: Vec<&Path> = log
         .iter()

@@ -204,7 +204,8 @@ fn signal(child: &Child, name: &str) {
     assert!(status.success());
 }
 
-/// A run long enough to be stopped: hover for 20 000 s (a few seconds of wall time).
+/// A run long enough to be stopped: hover for 20 000 s (a few seconds of wall time), every
+/// 10th tick logged (the whole run would exceed the log's limit).
 fn long_run(dir: &Path, output: &str) -> Child {
     let hover = hover();
     let child = spawn(
@@ -215,6 +216,8 @@ fn long_run(dir: &Path, output: &str) -> Child {
             output,
             "--set",
             "run.duration=20000",
+            "--set",
+            "run.log_every=10",
             "-q",
         ],
         dir,
@@ -356,6 +359,23 @@ fn long_runs_keep_bounded_summaries_and_short_lines() {
             .as_array()
             .map(|f| f.iter().map(|r| r["count"].as_u64().unwrap()).sum())
     );
+}
+
+#[test]
+fn a_log_too_large_is_refused_before_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let args = [
+        "run",
+        &hover(),
+        "-o",
+        "big.mcap",
+        "--set",
+        "run.duration=20000",
+    ]
+    .map(str::to_owned);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    refused(&args, d, "set `run.log_every` to 6 or more");
 }
 
 #[test]

@@ -97,7 +97,7 @@ def wait_for_partial(directory, size=1 << 20, timeout=60):
 
 def test_a_killed_runs_log_recovers_into_a_file_the_official_reader_reads(tmp_path):
     run = subprocess.Popen(
-        [cli(), "run", str(SCENARIOS / "hover.toml"), "-o", "killed.mcap", "--set", "run.duration=20000", "-q"],
+        [cli(), "run", str(SCENARIOS / "hover.toml"), "-o", "killed.mcap", "--set", "run.duration=20000", "--set", "run.log_every=10", "-q"],
         cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )
     try:

@@ -121,6 +121,20 @@ pub enum SimError {
         /// Run length, ns.
         duration_nanos: i64,
     },
+    /// The log would be larger than a log may be.
+    #[error(
+        "the log would hold {messages} `/dfmav/state` messages (about {megabytes} MB), more than the {limit} a log may hold: set `run.log_every` to {every} or more, shorten the run, or run without a log (--no-log)"
+    )]
+    LogTooLarge {
+        /// State messages the run would log.
+        messages: u64,
+        /// The estimated size, MB.
+        megabytes: u64,
+        /// The limit.
+        limit: u64,
+        /// The smallest `run.log_every` that fits.
+        every: u64,
+    },
     /// Writing the log failed.
     #[error("log: {0}")]
     Log(String),

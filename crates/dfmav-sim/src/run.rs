@@ -94,6 +94,33 @@ pub fn log_info(scenario: &Scenario) -> LogInfo {
     }
 }
 
+/// Most `/dfmav/state` messages one log may hold: 4 million (4 000 s at a 1 kHz tick, about
+/// 1.1 GB uncompressed). A longer run logs with `run.log_every` > 1, or without a log.
+pub const MAX_LOGGED_TICKS: u64 = 4_000_000;
+
+/// Bytes a logged tick takes in an uncompressed log (the state message and its record).
+const BYTES_PER_LOGGED_TICK: u64 = 284;
+
+/// Checks that the scenario's log stays within [`MAX_LOGGED_TICKS`].
+///
+/// # Errors
+/// [`SimError::LogTooLarge`], saying which `run.log_every` would fit.
+pub fn check_log_size(scenario: &Scenario) -> Result<(), SimError> {
+    let config = &scenario.config;
+    let ticks = u64::try_from(config.duration_nanos / config.tick_nanos.max(1)).unwrap_or(0) + 1;
+    let every = u64::from(scenario.log.every.max(1));
+    let messages = ticks.div_ceil(every);
+    if messages <= MAX_LOGGED_TICKS {
+        return Ok(());
+    }
+    Err(SimError::LogTooLarge {
+        messages,
+        megabytes: messages * BYTES_PER_LOGGED_TICK / 1_000_000,
+        limit: MAX_LOGGED_TICKS,
+        every: ticks.div_ceil(MAX_LOGGED_TICKS),
+    })
+}
+
 /// Runs a scenario, logging to `log` if given (refusing to replace an existing file).
 ///
 /// # Errors
@@ -117,7 +144,7 @@ pub fn run(scenario: &Scenario, log: Option<&Path>) -> Result<RunReport, SimErro
 /// the log cannot be written.
 ///
 /// # Errors
-/// Configuration, output and log errors. A plant failure, a controller fault or an interrupt
+/// Configuration, output and log errors ([`check_log_size`] among them). A plant failure, a controller fault or an interrupt
 /// is not an error: it is in the report.
 pub fn run_with(scenario: &Scenario, options: RunOptions) -> Result<RunReport, SimError> {
     let mut simulation = Simulation::new(scenario.config.clone())?;
@@ -153,6 +180,7 @@ pub fn run_with(scenario: &Scenario, options: RunOptions) -> Result<RunReport, S
             log: None,
         });
     };
+    check_log_size(scenario)?;
     let (partial, file) = PartialFile::create(&output, options.force)?;
     let mcap = McapLog::new(
         BufWriter::with_capacity(64 << 10, file),
