@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 
 #[derive(Parser)]
 #[command(
@@ -17,6 +17,15 @@ use clap::{Parser, Subcommand};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+}
+
+/// `--set KEY=VALUE`, shared by the commands that read a scenario.
+#[derive(Args)]
+struct Overrides {
+    /// Override a scenario key by its dotted path (repeatable), e.g.
+    /// `--set vehicle.wall_position=5.1 --set run.fidelity=rigid`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
 }
 
 #[derive(Subcommand)]
@@ -38,10 +47,8 @@ enum Command {
         /// overwritten.
         #[arg(long)]
         force: bool,
-        /// Override a scenario key by its dotted path (repeatable), e.g.
-        /// `--set vehicle.wall_position=5.1 --set run.fidelity=rigid`.
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
+        #[command(flatten)]
+        overrides: Overrides,
         /// No progress bar.
         #[arg(short, long)]
         quiet: bool,
@@ -57,9 +64,8 @@ enum Command {
     Check {
         /// The scenario file (TOML).
         scenario: PathBuf,
-        /// Override a scenario key by its dotted path (repeatable).
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
+        #[command(flatten)]
+        overrides: Overrides,
     },
     /// Work on MCAP logs.
     Log {
@@ -94,14 +100,17 @@ fn main() -> ExitCode {
         }
     };
     match cli.command {
-        Command::Check { scenario, set } => dfmav::check_command(&scenario, &set),
+        Command::Check {
+            scenario,
+            overrides,
+        } => dfmav::check_command(&scenario, &overrides.set),
         Command::Run {
             scenario,
             output,
             no_log,
             summary_json,
             force,
-            set,
+            overrides,
             quiet,
             live,
             speed,
@@ -111,7 +120,7 @@ fn main() -> ExitCode {
             no_log,
             summary_json,
             force,
-            set,
+            set: overrides.set,
             quiet,
             live,
             speed,
