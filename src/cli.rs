@@ -11,7 +11,7 @@ use dfmav_sim::error::shorten;
 use dfmav_sim::log::LiveServer;
 use dfmav_sim::output::{PartialFile, check_outputs};
 use dfmav_sim::scenario::{self, Override, Scenario};
-use dfmav_sim::{RunOptions, Signal, Termination};
+use dfmav_sim::{RunOptions, Signal, SimError, Termination};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// The longest message line the CLI prints, bytes.
@@ -19,6 +19,35 @@ const MAX_LINE: usize = 2000;
 
 /// Exit code of invalid input.
 const INVALID: u8 = 2;
+
+/// The range of `--speed`: slower than a thousandth of real time would take hours a second.
+const MIN_SPEED: f64 = 1e-3;
+/// Faster than a million times real time is no longer a live view.
+const MAX_SPEED: f64 = 1e6;
+
+/// `true` when `candidate` is one of the names a failed run of `log` keeps its log under
+/// (`<stem>.failed.<ext>`, `<stem>.failed.<n>.<ext>`), in the same directory.
+fn is_failed_name_of(candidate: &Path, log: &Path) -> bool {
+    let directory = |p: &Path| {
+        let parent = p.parent().filter(|d| !d.as_os_str().is_empty());
+        let parent = parent.unwrap_or_else(|| Path::new("."));
+        std::fs::canonicalize(parent).unwrap_or_else(|_| parent.to_path_buf())
+    };
+    let (Some(name), Some(stem)) = (
+        candidate.file_name().and_then(|n| n.to_str()),
+        log.file_stem().and_then(|s| s.to_str()),
+    ) else {
+        return false;
+    };
+    let extension = log.extension().and_then(|e| e.to_str()).unwrap_or("");
+    let Some(rest) = name.strip_prefix(&format!("{stem}.failed.")) else {
+        return false;
+    };
+    let numbered = rest
+        .strip_suffix(&format!(".{extension}"))
+        .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()));
+    (rest == extension || numbered) && directory(candidate) == directory(log)
+}
 
 fn error(message: impl std::fmt::Display) {
     eprintln!("error: {}", shorten(&message.to_string(), MAX_LINE));
@@ -108,6 +137,7 @@ fn progress(quiet: bool) -> Option<dfmav_sim::sim::Progress> {
         .unwrap_or_else(|_| ProgressStyle::default_bar())
         .progress_chars("=> ");
     bar.set_style(style);
+    bar.set_message("starting");
     let start = Instant::now();
     let mut shown = false;
     Some(Box::new(move |done: i64, total: i64| {
@@ -141,7 +171,7 @@ fn progress(quiet: bool) -> Option<dfmav_sim::sim::Progress> {
 
 fn signals() -> Option<Arc<AtomicUsize>> {
     let flag = Arc::new(AtomicUsize::new(0));
-    for signal in [Signal::Interrupt, Signal::Terminate] {
+    for signal in Signal::ALL {
         let number = signal.number();
         let registered = i32::try_from(number)
             .ok()
@@ -151,10 +181,13 @@ fn signals() -> Option<Arc<AtomicUsize>> {
     Some(flag)
 }
 
-/// Writes the summary JSON through a partial file, claimed atomically.
-fn write_summary(path: &Path, force: bool, text: &str) -> Result<PathBuf, String> {
+/// Writes the summary JSON into its partial file and claims it atomically.
+fn write_summary(
+    partial: PartialFile,
+    mut file: std::fs::File,
+    text: &str,
+) -> Result<PathBuf, String> {
     use std::io::Write as _;
-    let (partial, mut file) = PartialFile::create(path, force).map_err(|e| e.to_string())?;
     file.write_all(text.as_bytes())
         .and_then(|()| file.write_all(b"\n"))
         .and_then(|()| file.sync_all())
@@ -192,25 +225,24 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
         error(e);
         return ExitCode::from(INVALID);
     }
-    if !(args.speed.is_finite() && args.speed > 0.0) {
+    if let (Some(log), Some(summary)) = (&log, &args.summary_json)
+        && is_failed_name_of(summary, log)
+    {
         error(format!(
-            "--speed {}: expected a positive factor",
+            "--summary-json {}: a failed run keeps its log under that name; choose another",
+            summary.display()
+        ));
+        return ExitCode::from(INVALID);
+    }
+    if !(args.speed.is_finite() && (MIN_SPEED..=MAX_SPEED).contains(&args.speed)) {
+        error(format!(
+            "--speed {}: expected a factor in [{MIN_SPEED}, {MAX_SPEED}]",
             args.speed
         ));
         return ExitCode::from(INVALID);
     }
-    if let Some(parent) = log.as_deref().and_then(Path::parent)
-        && !parent.as_os_str().is_empty()
-        && let Err(e) = std::fs::create_dir_all(parent)
-    {
-        error(format!("cannot create {}: {e}", parent.display()));
-        return ExitCode::from(INVALID);
-    }
-    let name = scenario
-        .spec
-        .name
-        .clone()
-        .unwrap_or_else(|| "scenario".into());
+    let name = shorten(scenario.spec.name.as_deref().unwrap_or("scenario"), 200);
+    // The live server binds before anything is created, so a bad address leaves nothing.
     let live = match &args.live {
         Some(address) => match LiveServer::start(address, &name) {
             Ok(server) => {
@@ -221,6 +253,26 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
                 );
                 Some((server, args.speed))
             }
+            Err(e) => {
+                error(e);
+                return ExitCode::from(INVALID);
+            }
+        },
+        None => None,
+    };
+    for parent in outputs.iter().filter_map(|p| p.parent()) {
+        if !parent.as_os_str().is_empty()
+            && let Err(e) = std::fs::create_dir_all(parent)
+        {
+            error(format!("cannot create {}: {e}", parent.display()));
+            return ExitCode::from(INVALID);
+        }
+    }
+    // The summary's file is claimed before the run, so a summary that cannot be written stops
+    // the run before it starts; it is filled in and committed at the end.
+    let summary_file = match &args.summary_json {
+        Some(path) => match PartialFile::create(path, args.force) {
+            Ok(created) => Some(created),
             Err(e) => {
                 error(e);
                 return ExitCode::from(INVALID);
@@ -242,8 +294,13 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
     let report = match dfmav_sim::run_with(&scenario, options) {
         Ok(report) => report,
         Err(e) => {
+            let code = if matches!(e, SimError::Output(_)) {
+                INVALID
+            } else {
+                1
+            };
             error(e);
-            return ExitCode::from(1);
+            return ExitCode::from(code);
         }
     };
     println!(
@@ -254,7 +311,7 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
     if let Some(path) = &report.log {
         println!("log: {}", path.display());
     }
-    if let Some(path) = &args.summary_json {
+    if let Some((partial, file)) = summary_file {
         let text = match serde_json::to_string_pretty(&report.summary) {
             Ok(text) => text,
             Err(e) => {
@@ -262,7 +319,7 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
                 return ExitCode::from(1);
             }
         };
-        if let Err(e) = write_summary(path, args.force, &text) {
+        if let Err(e) = write_summary(partial, file, &text) {
             error(e);
             return ExitCode::from(INVALID);
         }
@@ -293,9 +350,40 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
     }
 }
 
+/// Removes this process's partial files and exits 128 + N at the first stopping signal: for
+/// commands that have no step loop to stop at (`dfmav log recover`).
+fn exit_on_signal() {
+    let Some(flag) = signals() else {
+        return;
+    };
+    let watcher = std::thread::Builder::new()
+        .name("dfmav-signals".into())
+        .spawn(move || {
+            loop {
+                if let Some(signal) =
+                    Signal::from_number(flag.load(std::sync::atomic::Ordering::Relaxed))
+                {
+                    dfmav_sim::output::remove_partials_of_this_process();
+                    eprintln!("stopped by {}", signal.name());
+                    std::process::exit(i32::from(signal.exit_code()));
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        });
+    drop(watcher);
+}
+
 /// `dfmav log recover`.
 #[must_use]
 pub fn recover_command(input: &Path, output: Option<PathBuf>, force: bool) -> ExitCode {
+    if !std::fs::metadata(input).is_ok_and(|m| m.is_file()) {
+        error(format!(
+            "{}: not a regular file (missing, a directory, FIFO or device)",
+            input.display()
+        ));
+        return ExitCode::from(INVALID);
+    }
+    exit_on_signal();
     let output = output.unwrap_or_else(|| dfmav_sim::recover::default_output(input));
     let options = dfmav_sim::recover::RecoverOptions { force };
     match dfmav_sim::recover::recover_with(input, &output, &options) {

@@ -544,3 +544,131 @@ fn messages_name_the_key_the_user_wrote() {
     assert!(output.stderr.len() < 2_000, "{} bytes", output.stderr.len());
     assert!(stderr(&output).contains("unknown field"));
 }
+
+#[test]
+fn review_cases_are_refused_before_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let hover = hover();
+    // A summary under a name the failed run's log would take.
+    refused(
+        &[
+            "run",
+            &hover,
+            "-o",
+            "x.mcap",
+            "--summary-json",
+            "x.failed.mcap",
+        ],
+        d,
+        "a failed run keeps its log under that name",
+    );
+    refused(
+        &[
+            "run",
+            &hover,
+            "-o",
+            "x.mcap",
+            "--summary-json",
+            "x.failed.3.mcap",
+        ],
+        d,
+        "a failed run keeps its log under that name",
+    );
+    // A summary that cannot be written stops the run before it starts (nothing written).
+    std::fs::write(d.join("plain"), b"a file").unwrap();
+    refused(
+        &[
+            "run",
+            &hover,
+            "-o",
+            "x.mcap",
+            "--summary-json",
+            "plain/s.json",
+        ],
+        d,
+        "plain",
+    );
+    // --speed has a range.
+    refused(
+        &[
+            "run",
+            &hover,
+            "--no-log",
+            "--live",
+            "127.0.0.1:0",
+            "--speed",
+            "1e-300",
+        ],
+        d,
+        "expected a factor in [0.001, 1000000]",
+    );
+    // Names are bounded.
+    let long = format!("name = \"{}\"\n", "n".repeat(1000));
+    std::fs::write(d.join("long.toml"), long).unwrap();
+    refused(&["check", "long.toml"], d, "expected at most 200 bytes");
+    // A FIFO is not read (it would block).
+    let fifo = d.join("fifo.toml");
+    assert!(
+        Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success()
+    );
+    refused(&["check", "fifo.toml"], d, "not a regular file");
+    refused(&["log", "recover", "fifo.toml"], d, "not a regular file");
+}
+
+#[test]
+fn plan_overrides_act_on_a_file_without_a_plan_and_name_the_argument() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("noplan.toml"), "[run]\nduration = 45.0\n").unwrap();
+    let phases = |args: &[&str]| {
+        let output = dfmav(args, d);
+        assert_eq!(output.status.code(), Some(0), "{}", stderr(&output));
+        String::from_utf8_lossy(&output.stdout).into_owned()
+    };
+    let paper = phases(&["check", "noplan.toml"]);
+    let robust = phases(&["check", "noplan.toml", "--set", "plan.builtin=robust"]);
+    assert!(paper.contains("12 phases"), "{paper}");
+    assert!(
+        !robust.contains("12 phases"),
+        "the override chose the robust plan: {robust}"
+    );
+    refused(
+        &["check", "noplan.toml", "--set", "plan.builtin=nosuch"],
+        d,
+        "--set plan.builtin=nosuch",
+    );
+    // A conflict an override causes names the override, not the file's line.
+    let dock = common::repo("scenarios/dock_slide_undock.toml")
+        .display()
+        .to_string();
+    for (argument, expect) in [
+        ("plan.builtin=paper", "give either `builtin` or phases"),
+        ("plan.phase[1].law.kind=trapezoid", "a `trapezoid` law"),
+    ] {
+        let output = dfmav(&["check", &dock, "--set", argument], d);
+        let message = stderr(&output);
+        assert_eq!(output.status.code(), Some(2), "{message}");
+        assert!(
+            message.contains(&format!("--set {argument}")),
+            "{argument}: {message}"
+        );
+        assert!(message.contains(expect), "{argument}: {message}");
+    }
+}
+
+#[test]
+fn sighup_stops_the_run_like_sigint() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let child = long_run(d, "hup.mcap");
+    signal(&child, "HUP");
+    let output = child.wait_with_output().unwrap();
+    assert_eq!(output.status.code(), Some(129), "{}", stderr(&output));
+    assert!(d.join("hup.failed.mcap").exists());
+    no_partials(d);
+}

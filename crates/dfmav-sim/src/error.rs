@@ -88,6 +88,7 @@ impl fmt::Display for ScenarioError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match &self.argument {
             Some(argument) => write!(f, "{}: --set {argument}: ", self.file.display())?,
+            None if self.line == 0 => write!(f, "{}: ", self.file.display())?,
             None => write!(f, "{}:{}:{}: ", self.file.display(), self.line, self.column)?,
         }
         if !self.key.is_empty() {

@@ -95,11 +95,12 @@ pub fn log_info(scenario: &Scenario) -> LogInfo {
 }
 
 /// Most `/dfmav/state` messages one log may hold: 4 million (4 000 s at a 1 kHz tick, about
-/// 1.1 GB uncompressed). A longer run logs with `run.log_every` > 1, or without a log.
+/// 1.4 GB uncompressed). A longer run logs with `run.log_every` > 1, or without a log.
 pub const MAX_LOGGED_TICKS: u64 = 4_000_000;
 
-/// Bytes a logged tick takes in an uncompressed log (the state message and its record).
-const BYTES_PER_LOGGED_TICK: u64 = 284;
+/// Bytes a logged tick takes in an uncompressed log: the state message and its record, its
+/// share of the decimated channels and of the indexes (a 3.9-million-tick run wrote 1.38 GB).
+const BYTES_PER_LOGGED_TICK: u64 = 354;
 
 /// Checks that the scenario's log stays within [`MAX_LOGGED_TICKS`].
 ///
@@ -148,8 +149,18 @@ pub fn run(scenario: &Scenario, log: Option<&Path>) -> Result<RunReport, SimErro
 /// is not an error: it is in the report.
 pub fn run_with(scenario: &Scenario, options: RunOptions) -> Result<RunReport, SimError> {
     let mut simulation = Simulation::new(scenario.config.clone())?;
+    let stop = options.stop.clone();
     if let Some(stop) = options.stop {
         simulation = simulation.with_stop(stop);
+    }
+    fn with_stop<W: Write + Seek + Send + 'static>(
+        stop: Option<&Arc<AtomicUsize>>,
+        log: LogRecorder<W>,
+    ) -> LogRecorder<W> {
+        match stop {
+            Some(flag) => log.with_stop(Arc::clone(flag)),
+            None => log,
+        }
     }
     if let Some(progress) = options.progress {
         simulation = simulation.with_progress(progress);
@@ -161,13 +172,16 @@ pub fn run_with(scenario: &Scenario, options: RunOptions) -> Result<RunReport, S
         let outcome = match options.live {
             Some(live) => {
                 let mcap = McapLog::new(Discard::default(), &params, &info, None)?;
-                let mut log = LogRecorder::spawn(
-                    mcap,
-                    scenario.log,
-                    params,
-                    scenario.phase_names.clone(),
-                    Some(live),
-                )?;
+                let mut log = with_stop(
+                    stop.as_ref(),
+                    LogRecorder::spawn(
+                        mcap,
+                        scenario.log,
+                        params,
+                        scenario.phase_names.clone(),
+                        Some(live),
+                    )?,
+                );
                 let result = simulation.run(&mut Both(&mut summary, &mut log));
                 log.finish()?;
                 result?
@@ -188,13 +202,16 @@ pub fn run_with(scenario: &Scenario, options: RunOptions) -> Result<RunReport, S
         &info,
         scenario.log.compression.mcap(),
     )?;
-    let mut log = LogRecorder::spawn(
-        mcap,
-        scenario.log,
-        params,
-        scenario.phase_names.clone(),
-        options.live,
-    )?;
+    let mut log = with_stop(
+        stop.as_ref(),
+        LogRecorder::spawn(
+            mcap,
+            scenario.log,
+            params,
+            scenario.phase_names.clone(),
+            options.live,
+        )?,
+    );
     let result = simulation.run(&mut Both(&mut summary, &mut log));
     // Any error below drops `partial`, which removes the temporary file.
     let writer = log.finish()?;

@@ -58,18 +58,27 @@ pub struct SimConfig {
 /// A signal that stopped a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Signal {
+    /// SIGHUP (the terminal closed).
+    Hangup,
     /// SIGINT (Ctrl-C).
     Interrupt,
+    /// SIGQUIT (Ctrl-\\).
+    Quit,
     /// SIGTERM.
     Terminate,
 }
 
 impl Signal {
-    /// The signal's number: 2 or 15.
+    /// Every signal that stops a run cleanly.
+    pub const ALL: [Self; 4] = [Self::Hangup, Self::Interrupt, Self::Quit, Self::Terminate];
+
+    /// The signal's number: 1, 2, 3 or 15.
     #[must_use]
     pub const fn number(self) -> usize {
         match self {
+            Self::Hangup => 1,
             Self::Interrupt => 2,
+            Self::Quit => 3,
             Self::Terminate => 15,
         }
     }
@@ -78,26 +87,32 @@ impl Signal {
     #[must_use]
     pub const fn from_number(number: usize) -> Option<Self> {
         match number {
+            1 => Some(Self::Hangup),
             2 => Some(Self::Interrupt),
+            3 => Some(Self::Quit),
             15 => Some(Self::Terminate),
             _ => None,
         }
     }
 
-    /// The exit code of a process stopped by it: 128 + the number (130, 143).
+    /// The exit code of a process stopped by it: 128 + the number (129, 130, 131, 143).
     #[must_use]
     pub const fn exit_code(self) -> u8 {
         match self {
+            Self::Hangup => 129,
             Self::Interrupt => 130,
+            Self::Quit => 131,
             Self::Terminate => 143,
         }
     }
 
-    /// `SIGINT` or `SIGTERM`.
+    /// `SIGHUP`, `SIGINT`, `SIGQUIT` or `SIGTERM`.
     #[must_use]
     pub const fn name(self) -> &'static str {
         match self {
+            Self::Hangup => "SIGHUP",
             Self::Interrupt => "SIGINT",
+            Self::Quit => "SIGQUIT",
             Self::Terminate => "SIGTERM",
         }
     }
@@ -147,7 +162,9 @@ impl Termination {
         match self {
             Self::Completed => "run completed",
             Self::Plant(failure) => failure.describe(),
+            Self::Interrupted(Signal::Hangup) => "interrupted by SIGHUP",
             Self::Interrupted(Signal::Interrupt) => "interrupted by SIGINT",
+            Self::Interrupted(Signal::Quit) => "interrupted by SIGQUIT",
             Self::Interrupted(Signal::Terminate) => "interrupted by SIGTERM",
         }
     }

@@ -5,6 +5,8 @@
 //! were recorded, so the file is a function of the run alone.
 
 use std::io::{Seek, Write};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -62,6 +64,7 @@ pub struct LogRecorder<W: Write + Seek + Send + 'static> {
     phase: Option<u8>,
     pacing: Option<Pacing>,
     flushed_nanos: i64,
+    stop: Option<Arc<AtomicUsize>>,
 }
 
 impl<W: Write + Seek + Send + 'static> LogRecorder<W> {
@@ -122,7 +125,16 @@ impl<W: Write + Seek + Send + 'static> LogRecorder<W> {
             phase: None,
             pacing,
             flushed_nanos: 0,
+            stop: None,
         })
+    }
+
+    /// Ends a live run's real-time wait as soon as `flag` holds a signal number (the flag the
+    /// simulation stops on, [`crate::Simulation::with_stop`]).
+    #[must_use]
+    pub fn with_stop(mut self, flag: Arc<AtomicUsize>) -> Self {
+        self.stop = Some(flag);
+        self
     }
 
     fn push<M: Encode>(&mut self, to: Typed<M>, nanos: u64, message: &M) -> Result<(), SimError> {
@@ -190,10 +202,19 @@ impl<W: Write + Seek + Send + 'static> LogRecorder<W> {
             self.flush()?;
             self.flushed_nanos = time_nanos;
         }
-        let due = Duration::from_secs_f64((time_nanos as f64 * 1e-9 / pacing.speed).max(0.0));
-        let elapsed = pacing.start.elapsed();
-        if due > elapsed {
-            std::thread::sleep(due - elapsed);
+        let due = Duration::try_from_secs_f64((time_nanos as f64 * 1e-9 / pacing.speed).max(0.0))
+            .unwrap_or(Duration::MAX);
+        // In slices of at most 50 ms, so that a stop request ends the wait.
+        loop {
+            let elapsed = pacing.start.elapsed();
+            let stopped = self
+                .stop
+                .as_ref()
+                .is_some_and(|flag| flag.load(Ordering::Relaxed) != 0);
+            if due <= elapsed || stopped {
+                break;
+            }
+            std::thread::sleep((due - elapsed).min(Duration::from_millis(50)));
         }
         Ok(())
     }

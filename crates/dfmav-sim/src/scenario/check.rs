@@ -50,15 +50,20 @@ impl Checker<'_> {
             return Err(self.error(
                 key,
                 format!(
-                    "expected a finite number in {}, found {value}",
-                    describe(range)
+                    "expected a finite number in {}, found {}",
+                    describe(range),
+                    number(value)
                 ),
             ));
         }
         if value < range.min || value > range.max {
             return Err(self.error(
                 key,
-                format!("expected a value in {}, found {value}", describe(range)),
+                format!(
+                    "expected a value in {}, found {}",
+                    describe(range),
+                    number(value)
+                ),
             ));
         }
         Ok(value)

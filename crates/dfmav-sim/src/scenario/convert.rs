@@ -219,7 +219,26 @@ pub(crate) fn convert_vehicle(
             keys.push(format!("vehicle.{other}"));
         }
         let keys: Vec<&str> = keys.iter().map(String::as_str).collect();
-        c.blame(&keys, e.to_string())
+        let mut message = e.to_string();
+        let field = format!("vehicle.{}", e.field);
+        if let Some((_, sources)) = DERIVED.iter().find(|(f, _)| *f == e.field)
+            && !c.written(&field)
+        {
+            let value = vehicle_fields(&params)
+                .iter()
+                .find(|(f, _)| *f == e.field)
+                .map_or(f64::NAN, |(_, v)| *v);
+            message.push_str(&format!(
+                " (`{}` = {value:.4} is derived from {}: set it, or change them)",
+                e.field,
+                sources
+                    .iter()
+                    .map(|s| format!("`{s}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+        c.blame(&keys, message)
     })?;
     Ok(params)
 }

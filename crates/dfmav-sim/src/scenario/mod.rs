@@ -110,6 +110,16 @@ pub fn load_with(path: &Path, overrides: &[Override]) -> Result<Scenario, Scenar
             &message,
         )
     };
+    // A FIFO or a device would block or never end: only regular files are read.
+    let metadata =
+        std::fs::metadata(path).map_err(|e| fail(0, 0, format!("cannot read the file: {e}")))?;
+    if !metadata.is_file() {
+        return Err(fail(
+            0,
+            0,
+            "not a regular file (a directory, FIFO or device): a scenario is a TOML file".into(),
+        ));
+    }
     let file =
         std::fs::File::open(path).map_err(|e| fail(0, 0, format!("cannot read the file: {e}")))?;
     let mut bytes = Vec::new();
@@ -191,6 +201,13 @@ pub fn parse_with(
     build(text, file, overrides, spec, &c)
 }
 
+/// Longest `name`, bytes (it is printed and stored in the log).
+pub const MAX_NAME_LEN: usize = 200;
+/// Longest `description`, bytes.
+pub const MAX_DESCRIPTION_LEN: usize = 10_000;
+/// Longest phase name, bytes (the supervisor status carries it).
+pub const MAX_PHASE_NAME_LEN: usize = 64;
+
 fn build(
     text: &str,
     file: &Path,
@@ -198,6 +215,19 @@ fn build(
     spec: ScenarioSpec,
     c: &Checker<'_>,
 ) -> Result<Scenario, ScenarioError> {
+    for (key, value, max) in [
+        ("name", &spec.name, MAX_NAME_LEN),
+        ("description", &spec.description, MAX_DESCRIPTION_LEN),
+    ] {
+        if let Some(text) = value
+            && text.len() > max
+        {
+            return Err(c.error(
+                key,
+                format!("expected at most {max} bytes, found {}", text.len()),
+            ));
+        }
+    }
     let (timing, log) = spec.run.convert(c)?;
     let params = convert::convert_vehicle(&spec.vehicle, c)?;
     let initial = spec.initial.convert(&params, c)?;
@@ -208,15 +238,17 @@ fn build(
     convert::check_actuators(&spec.actuators, c)?;
     convert::check_wind(&spec.wind, c)?;
     let zeno = spec.impact.convert(c)?;
-    // A file without a `[plan]` table flies the paper's plan.
-    let plan_spec = if c.locate.in_file("plan") {
-        spec.plan.clone()
-    } else {
-        PlanSpec {
-            builtin: Some("paper".to_owned()),
-            ..spec.plan.clone()
-        }
-    };
+    // A file without a `[plan]` table flies the paper's plan, unless an override gives a
+    // plan (a built-in one or phases).
+    let plan_spec =
+        if spec.plan.builtin.is_none() && spec.plan.phase.is_empty() && !c.locate.in_file("plan") {
+            PlanSpec {
+                builtin: Some("paper".to_owned()),
+                ..spec.plan.clone()
+            }
+        } else {
+            spec.plan.clone()
+        };
     let (plan, phase_names) = plan_spec.convert(&params, c)?;
     let config = SimConfig {
         params,

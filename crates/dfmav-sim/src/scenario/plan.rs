@@ -51,7 +51,10 @@ impl PlanSpec {
         c.count("plan.max_rebounds", u64::from(self.max_rebounds))?;
         if let Some(builtin) = &self.builtin {
             if !self.phase.is_empty() {
-                return Err(c.error("plan.phase", "give either `builtin` or phases, not both"));
+                return Err(c.blame(
+                    &["plan.builtin", "plan.phase"],
+                    "give either `builtin` or phases, not both",
+                ));
             }
             if self.approach.is_some() && builtin != "robust" {
                 return Err(c.error(
@@ -94,6 +97,16 @@ impl PlanSpec {
                 return Err(c.error(
                     &format!("plan.phase[{k}].name"),
                     "expected a non-empty name",
+                ));
+            }
+            if name.len() > super::MAX_PHASE_NAME_LEN {
+                return Err(c.error(
+                    &format!("plan.phase[{k}].name"),
+                    format!(
+                        "expected at most {} bytes, found {}",
+                        super::MAX_PHASE_NAME_LEN,
+                        name.len()
+                    ),
                 ));
             }
             if names[..k].contains(name) {
@@ -233,13 +246,25 @@ impl PlanSpec {
 impl LawSpec {
     fn convert(&self, c: &Checker<'_>, key: &str) -> Result<Primitive<f64>, ScenarioError> {
         let kind = self.kind.name();
+        let article = if kind.starts_with(['a', 'e', 'i', 'o', 'u']) {
+            "an"
+        } else {
+            "a"
+        };
         let field = |name: &str| format!("{key}.{name}");
+        let kind_key = field("kind");
         let need = |name: &str, value: Option<f64>| match value {
             Some(v) => c.number(&field(name), v),
-            None => Err(c.error(key, format!("a `{kind}` law needs `{name}`"))),
+            None => Err(c.blame(
+                &[&kind_key, key],
+                format!("{article} `{kind}` law needs `{name}`"),
+            )),
         };
         let unexpected = |name: &str, value: Option<f64>| match value {
-            Some(_) => Err(c.error(&field(name), format!("not used by a `{kind}` law"))),
+            Some(_) => Err(c.blame(
+                &[&field(name), &kind_key],
+                format!("not used by {article} `{kind}` law"),
+            )),
             None => Ok(()),
         };
         Ok(match self.kind {

@@ -44,7 +44,7 @@ pub const KEY_RANGES: &[KeyRange] = &[
     r("run.duration", 1e-3, 1e5, "s"),
     r("run.step", 1e-6, 0.1, "s"),
     r("run.tick", 1e-6, 1.0, "s"),
-    r("run.seed", 0.0, u64::MAX as f64, "integer"),
+    r("run.seed", 0.0, i64::MAX as f64, "integer"),
     r("run.log_every", 1.0, 1e6, "ticks"),
     r("run.view_every", 1.0, 1e6, "ticks"),
     r("run.status_every", 1.0, 1e6, "ticks"),
@@ -198,8 +198,8 @@ pub fn range_of(key: &str) -> Option<&'static KeyRange> {
 
 /// A range bound as people write it: `1e-6`, `0.5`, `1e5`.
 pub(crate) fn number(v: f64) -> String {
-    if v == u64::MAX as f64 {
-        "2^64 - 1".to_owned()
+    if v == i64::MAX as f64 {
+        "2^63 - 1".to_owned()
     } else if v.to_bits() == PITCH.to_bits() {
         "pi/2 - 0.001".to_owned()
     } else if v.to_bits() == (-PITCH).to_bits() {
