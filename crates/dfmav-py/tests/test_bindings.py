@@ -1,62 +1,181 @@
-"""The Python bindings: run scenarios, read summaries, get errors that name the problem."""
+"""Scenarios and whole runs from Python: loading, overrides, lookups, pickling, errors that say
+where the problem is, and runs that agree with the CLI to the bit."""
 
-import pathlib
+import json
+import pickle
+import subprocess
 
+import numpy as np
 import pytest
+from conftest import SCENARIOS, cli
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
 
 import dfmav
 
-ROOT = pathlib.Path(__file__).resolve().parents[3]
-SCENARIOS = ROOT / "scenarios"
+PAPER = SCENARIOS / "paper_dock_undock.toml"
 
 
 def test_version_matches_the_crates():
     assert dfmav.version() == "0.1.0"
 
 
-def test_paper_scenario_summary():
-    summary = dfmav.run_scenario(SCENARIOS / "paper_dock_undock.toml")
-    assert summary["termination"] == "completed"
-    assert summary["input_box_ok"] and summary["finite"]
-    kinds = [impact["kind"] for impact in summary["impacts"]]
+def test_the_paper_scenario_gives_the_clis_summary_events_and_final_state(tmp_path):
+    out = subprocess.run(
+        [cli(), "run", str(PAPER), "-o", "cli.mcap", "--summary-json", "cli.json", "-q"],
+        cwd=tmp_path, capture_output=True, text=True,
+    )
+    assert out.returncode == 0, out.stderr
+    cli_summary = json.loads((tmp_path / "cli.json").read_text())
+    run = dfmav.run(dfmav.Scenario.load(PAPER))
+    assert run.summary == cli_summary
+    final = cli_summary["final_state"]
+    # Bit-identical: JSON floats round-trip exactly.
+    assert list(run.state[-1]) == [final[k] for k in ("x", "xdot", "z", "zdot", "theta", "thetadot")]
+    with open(tmp_path / "cli.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        cli_events = [(p.t, p.name, p.description) for _s, c, _m, p in reader.iter_decoded_messages(topics=["/dfmav/events"])]
+    assert [(e["t"], e["name"], e["description"]) for e in run.events] == cli_events
+    kinds = [e["name"] for e in run.events if e["kind"] == "impact"]
     assert kinds == ["elastic", "inelastic"]
-    assert abs(summary["impacts"][0]["t"] - 14.9) < 0.3
-    assert len(summary["releases"]) == 1
-    assert -15.0 < summary["releases"][0]["theta"] * 180 / 3.141592653589793 < -7.0
-    assert [(m["from"], m["to"]) for m in summary["mode_switches"]] == [("FF", "VI"), ("VI", "FF")]
-    assert set(summary["final_state"]) == {"x", "xdot", "z", "zdot", "theta", "thetadot"}
 
 
-def test_runs_are_deterministic_and_logs_are_written(tmp_path):
-    log = tmp_path / "hover.mcap"
-    first = dfmav.run_scenario(SCENARIOS / "hover.toml", log=log)
-    second = dfmav.run_scenario(SCENARIOS / "hover.toml")
-    assert first.pop("log") == str(log)
-    assert first == second
-    assert log.read_bytes()[:8] == b"\x89MCAP0\r\n"
+def test_the_trajectory_arrays(tmp_path):
+    sc = dfmav.Scenario.load(PAPER)
+    run = dfmav.run(sc)
+    n = 45_001
+    assert len(run) == n
+    assert run.t.shape == (n,) and run.t[0] == 0.0 and run.t[-1] == pytest.approx(45.0)
+    for name, shape in [("state", (n, 6)), ("measured", (n, 6)), ("reference", (n, 6)), ("command", (n, 2)), ("applied", (n, 2)), ("contact", (n, 3))]:
+        assert getattr(run, name).shape == shape, name
+        assert getattr(run, name).dtype == np.float64
+    assert run.mode.shape == (n,) and set(np.unique(run.mode)) == {0, 1}
+    assert run.phase_names == sc.phase_names
+    assert run.phase_names[run.phase[0]] == "hover" and run.phase_names[run.phase[-1]] != "hover"
+    # The paper's initial state and the first reference.
+    assert run.state[0, 0] == pytest.approx(0.1) and run.state[0, 2] == pytest.approx(2.8)
+    assert run.reference[0, 2] == pytest.approx(3.0)
+    # The normal force exists exactly in contact; alpha_V is the wall's position there.
+    in_contact = run.mode == 1
+    assert np.all(np.isfinite(run.contact[in_contact, 1])) and np.all(np.isnan(run.contact[~in_contact, 1]))
+    assert 8000 < in_contact.sum() < 8300
+    assert np.allclose(run.contact[in_contact, 2], 5.0, atol=1e-6)
+    assert np.all((run.applied[:, 0] >= 1.0) & (run.applied[:, 0] <= 29.43) & (np.abs(run.applied[:, 1]) <= 0.5))
+    assert run.impact_count[-1] == 2
+    assert run.log is None
 
 
-def test_scenarios_from_text_and_a_parameter_study():
-    base = (SCENARIOS / "dock_slide_undock.toml").read_text()
-    speeds = []
-    for push in (0.1, 0.2, 0.3):
-        text = base.replace('law = { kind = "accelerate", accel = 0.2 }', f'law = {{ kind = "accelerate", accel = {push} }}')
-        summary = dfmav.run_scenario(text=text)
-        speeds.append(summary["impacts"][0]["contact_speed"])
+def test_overrides_use_the_clis_paths_and_give_new_validated_scenarios():
+    sc = dfmav.Scenario.load(PAPER)
+    moved = sc.with_overrides({"vehicle.wall_position": 5.1, "run.fidelity": "rigid", "run.seed": 3, "sensors.noise": {"x": 0.001}})
+    assert sc.get("vehicle.wall_position") == 5.0, "the original is unchanged"
+    assert moved.get("vehicle.wall_position") == 5.1 and moved.get("run.fidelity") == "rigid"
+    assert moved.get("sensors.noise")["x"] == 0.001 and moved.get("run.seed") == 3
+    assert moved.overrides == ["vehicle.wall_position=5.1", 'run.fidelity="rigid"', "run.seed=3", "sensors.noise={ x = 0.001 }"]
+    # Derived keys give the value the run uses.
+    heavy = sc.with_overrides({"vehicle.mass": 2.0})
+    assert heavy.get("vehicle.thrust_max") == pytest.approx(2 * 2.0 * 9.81)
+    assert moved.get("vehicle.flap_torque_gain") == pytest.approx(0.7071067811865476)
+    # Overrides stack, a later one wins, and NumPy scalars are numbers.
+    again = moved.with_overrides({"vehicle.wall_position": np.float64(5.2), "run.seed": np.int64(4)})
+    assert again.get("vehicle.wall_position") == 5.2 and again.get("run.seed") == 4
+    # The moved wall changes the run; the same override gives the same run.
+    a, b = dfmav.run(moved), dfmav.run(sc.with_overrides({"vehicle.wall_position": 5.1, "run.fidelity": "rigid", "run.seed": 3, "sensors.noise": {"x": 0.001}}))
+    assert np.array_equal(a.state, b.state)
+    assert a.summary["impacts"][0]["t"] != dfmav.run(sc).summary["impacts"][0]["t"]
+    with pytest.raises(KeyError, match="vehicle.masss"):
+        sc.get("vehicle.masss")
+    assert sc.get("plan.builtin") == "paper"
+
+
+def test_to_toml_is_the_effective_document_and_pickling_keeps_the_scenario():
+    sc = dfmav.Scenario.load(SCENARIOS / "dock_slide_undock.toml")
+    assert sc.to_toml() == (SCENARIOS / "dock_slide_undock.toml").read_text()
+    varied = sc.with_overrides({"plan.phase[2].law.accel": 0.3, "vehicle.wall_position": 5.02})
+    text = varied.to_toml()
+    reread = dfmav.Scenario.from_toml(text)
+    assert reread.get("plan.phase[2].law.accel") == 0.3 and reread.get("vehicle.wall_position") == 5.02
+    assert np.array_equal(dfmav.run(reread).state, dfmav.run(varied).state)
+    restored = pickle.loads(pickle.dumps(varied))
+    assert restored.hash == varied.hash and restored.overrides == varied.overrides and restored.path == varied.path
+    assert np.array_equal(dfmav.run(restored).state, dfmav.run(varied).state)
+
+
+def test_a_parameter_study_from_overrides():
+    sc = dfmav.Scenario.load(SCENARIOS / "dock_slide_undock.toml")
+    speeds = [dfmav.run(sc.with_overrides({"plan.phase[2].law.accel": push})).summary["impacts"][0]["contact_speed"] for push in (0.1, 0.2, 0.3)]
     assert speeds == sorted(speeds), "a harder push docks faster"
 
 
-def test_invalid_scenarios_raise_value_error_naming_key_and_line():
-    with pytest.raises(ValueError, match=r"<text>:3:1: `vehicle.masss`: unknown field"):
-        dfmav.check_scenario(text="[vehicle]\nmass = 1.5\nmasss = 1.5\n")
-    with pytest.raises(ValueError, match=r"`run.tick`"):
-        dfmav.run_scenario(text="[run]\nstep = 0.001\ntick = 0.0015\n")
-    with pytest.raises(ValueError, match="cannot read the file"):
-        dfmav.run_scenario(SCENARIOS / "missing.toml")
-    with pytest.raises(ValueError, match="exactly one"):
-        dfmav.run_scenario()
+def test_bad_scenario_text_raises_scenario_error_with_line_and_key():
+    with pytest.raises(dfmav.ScenarioError) as caught:
+        dfmav.Scenario.from_toml("[vehicle]\nmass = 1.5\nmasss = 1.5\n")
+    e = caught.value
+    assert isinstance(e, ValueError)
+    assert (e.path, e.line, e.column, e.key, e.argument) == ("<text>", 3, 1, "vehicle.masss", None)
+    assert str(e).startswith("<text>:3:1: `vehicle.masss`: unknown field")
+    assert e.message.startswith("unknown field")
+    with pytest.raises(dfmav.ScenarioError, match=r"`run.tick`") as caught:
+        dfmav.Scenario.from_toml("[run]\nstep = 0.001\ntick = 0.0015\n", name="bad.toml")
+    assert caught.value.path == "bad.toml" and caught.value.key == "run.tick" and caught.value.line == 3
+    with pytest.raises(dfmav.ScenarioError) as caught:
+        dfmav.Scenario.from_toml("[run\n")
+    assert caught.value.line == 1 and caught.value.key is None
+    with pytest.raises(dfmav.ScenarioError, match="cannot read the file"):
+        dfmav.Scenario.load(SCENARIOS / "missing.toml")
 
 
-def test_check_lists_the_phases():
-    names = dfmav.check_scenario(SCENARIOS / "paper_dock_undock.toml")
-    assert names[:3] == ["hover", "dock", "recovery"]
+def test_bad_overrides_raise_clear_exceptions():
+    sc = dfmav.Scenario.load(PAPER)
+    with pytest.raises(dfmav.ScenarioError) as caught:
+        sc.with_overrides({"vehicle.mass": -1.0})
+    e = caught.value
+    assert e.key == "vehicle.mass" and e.argument == "vehicle.mass=-1" and e.line is None
+    assert str(e) == f"{PAPER}: --set vehicle.mass=-1: `vehicle.mass`: expected a value in [0.001, 1000] kg, found -1"
+    with pytest.raises(dfmav.ScenarioError, match="unknown field"):
+        sc.with_overrides({"vehicle.masss": 1.0})
+    with pytest.raises(dfmav.ScenarioError, match="run.fidelity"):
+        sc.with_overrides({"run.fidelity": "stiff"})
+    with pytest.raises(ValueError, match="not a key"):
+        sc.with_overrides({"vehicle..mass": 1.0})
+    with pytest.raises(TypeError, match="vehicle.mass"):
+        sc.with_overrides({"vehicle.mass": object()})
+    with pytest.raises(TypeError, match="keys must be str"):
+        sc.with_overrides({1: 2.0})
+    with pytest.raises(TypeError):
+        sc.with_overrides([("vehicle.mass", 2.0)])
+    with pytest.raises(ValueError, match="64-bit"):
+        sc.with_overrides({"run.seed": 2**70})
+    with pytest.raises(ValueError, match="nested"):
+        deep = 1.0
+        for _ in range(40):
+            deep = [deep]
+        sc.with_overrides({"wind.x": deep})
+    with pytest.raises(TypeError):
+        dfmav.run("scenarios/hover.toml")
+
+
+def test_a_log_written_from_python_holds_the_runs_state(tmp_path):
+    log = tmp_path / "paper.mcap"
+    run = dfmav.run(dfmav.Scenario.load(PAPER), log=log)
+    assert run.log == str(log)
+    with pytest.raises(OSError, match="exists"):
+        dfmav.run(dfmav.Scenario.load(PAPER), log=log)
+    with open(log, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        states = [p for _s, c, _m, p in reader.iter_decoded_messages(topics=["/dfmav/state"])]
+    assert len(states) == len(run)
+    columns = lambda *names: np.array([[getattr(s, n) for n in names] for s in states])
+    assert np.array_equal(np.array([s.t for s in states]), run.t)
+    # Single precision in the log: the run's values rounded to f32, exactly.
+    assert np.array_equal(columns("x", "xdot", "z", "zdot", "theta", "thetadot"), run.state.astype(np.float32))
+    assert np.array_equal(columns("x_meas", "xdot_meas", "z_meas", "zdot_meas", "theta_meas", "thetadot_meas"), run.measured.astype(np.float32))
+    assert np.array_equal(columns("x_ref", "xdot_ref", "z_ref", "zdot_ref", "theta_ref", "thetadot_ref"), run.reference.astype(np.float32))
+    assert np.array_equal(columns("thrust_cmd", "flap_cmd"), run.command.astype(np.float32))
+    assert np.array_equal(columns("thrust", "flap"), run.applied.astype(np.float32))
+    assert np.array_equal(columns("f_x", "alpha_v"), run.contact[:, [0, 2]].astype(np.float32))
+    normal = np.array([s.normal_force if s.HasField("normal_force") else np.nan for s in states])
+    assert np.array_equal(normal, run.contact[:, 1].astype(np.float32), equal_nan=True)
+    assert np.array_equal(np.array([s.mode for s in states]), run.mode)
+    assert np.array_equal(np.array([s.phase for s in states]), run.phase)
+    assert np.array_equal(np.array([s.impact_count for s in states]), run.impact_count)

@@ -39,7 +39,7 @@ def decoded(path):
 
 def test_every_message_of_a_log_decodes_with_the_official_reader(tmp_path):
     log = tmp_path / "paper.mcap"
-    summary = dfmav.run_scenario(SCENARIOS / "paper_dock_undock.toml", log=log)
+    summary = dfmav.run(dfmav.Scenario.load(SCENARIOS / "paper_dock_undock.toml"), log=log).summary
     assert summary["termination"] == "completed"
     messages = decoded(log)
     counts = {}
@@ -73,7 +73,7 @@ def test_every_message_of_a_log_decodes_with_the_official_reader(tmp_path):
 
 def test_metadata_names_the_run(tmp_path):
     log = tmp_path / "hover.mcap"
-    dfmav.run_scenario(SCENARIOS / "hover.toml", log=log)
+    dfmav.run(dfmav.Scenario.load(SCENARIOS / "hover.toml"), log=log)
     with open(log, "rb") as f:
         reader = make_reader(f)
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}

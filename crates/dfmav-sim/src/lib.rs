@@ -23,7 +23,9 @@ pub mod sim;
 pub mod summary;
 
 pub use error::{ScenarioError, SimError};
-pub use run::{RunOptions, RunReport, run, run_with};
+pub use run::{RunOptions, RunReport, run, run_recorded, run_with};
 pub use scenario::Scenario;
-pub use sim::{Outcome, Recorder, Signal, SimConfig, SimEvent, Simulation, Termination};
+pub use sim::{
+    Controller, Outcome, Recorder, Signal, SimConfig, SimEvent, Simulation, Termination,
+};
 pub use summary::{Summary, SummaryBuilder};

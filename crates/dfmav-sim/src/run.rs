@@ -11,7 +11,7 @@ use crate::error::SimError;
 use crate::log::{LiveServer, LogInfo, LogRecorder, McapLog};
 use crate::output::PartialFile;
 use crate::scenario::Scenario;
-use crate::sim::{Both, Outcome, Progress, Simulation};
+use crate::sim::{Both, NoRecorder, Outcome, Progress, Recorder, Simulation};
 use crate::summary::{Summary, SummaryBuilder};
 
 /// How to run a scenario.
@@ -147,6 +147,19 @@ pub fn run(scenario: &Scenario, log: Option<&Path>) -> Result<RunReport, SimErro
 /// Configuration, output and log errors ([`check_log_size`] among them). A plant failure, a controller fault or an interrupt
 /// is not an error: it is in the report.
 pub fn run_with(scenario: &Scenario, options: RunOptions) -> Result<RunReport, SimError> {
+    run_recorded(scenario, options, &mut NoRecorder)
+}
+
+/// [`run_with`], feeding `recorder` as well (every tick and event, in order, beside the summary
+/// and the log): how the Python bindings collect a trajectory.
+///
+/// # Errors
+/// As [`run_with`], and `recorder`'s errors.
+pub fn run_recorded(
+    scenario: &Scenario,
+    options: RunOptions,
+    recorder: &mut dyn Recorder,
+) -> Result<RunReport, SimError> {
     let mut simulation = Simulation::new(scenario.config.clone())?;
     if let Some(stop) = options.stop {
         simulation = simulation.with_stop(stop);
@@ -168,11 +181,11 @@ pub fn run_with(scenario: &Scenario, options: RunOptions) -> Result<RunReport, S
                     scenario.phase_names.clone(),
                     Some(live),
                 )?;
-                let result = simulation.run(&mut Both(&mut summary, &mut log));
+                let result = simulation.run(&mut Both(&mut Both(&mut summary, &mut log), recorder));
                 log.finish()?;
                 result?
             }
-            None => simulation.run(&mut summary)?,
+            None => simulation.run(&mut Both(&mut summary, recorder))?,
         };
         return Ok(RunReport {
             summary: summary.finish(&outcome),
@@ -195,7 +208,7 @@ pub fn run_with(scenario: &Scenario, options: RunOptions) -> Result<RunReport, S
         scenario.phase_names.clone(),
         options.live,
     )?;
-    let result = simulation.run(&mut Both(&mut summary, &mut log));
+    let result = simulation.run(&mut Both(&mut Both(&mut summary, &mut log), recorder));
     // Any error below drops `partial`, which removes the temporary file.
     let writer = log.finish()?;
     let file: File = writer.into_inner().map_err(|e| SimError::Io {

@@ -297,6 +297,40 @@ pub struct Simulation {
     events: Vec<PlantEvent>,
     stop: Option<Arc<AtomicUsize>>,
     progress: Option<Progress>,
+    /// The next integration step (a tick boundary between two [`Simulation::step`] calls).
+    next_step: i64,
+    /// The command held since the last evaluation.
+    command: Input<f64>,
+    input_box_ok: bool,
+    finite: bool,
+    /// The true state and the frame sensed for the next tick ([`Simulation::sense`]).
+    sensed: Option<(State<f64>, SensorFrame<f64>)>,
+    outcome: Option<Outcome>,
+}
+
+/// Where the command of a controller tick comes from ([`Simulation::step`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Controller {
+    /// The built-in flight computer (`dfmav-control`), with its contact-sensor interrupt.
+    Builtin,
+    /// A command computed elsewhere (a controller written in Python), `(u_M, u_F)` in N and
+    /// rad, before the actuators' saturation.
+    External(Input<f64>),
+}
+
+/// The telemetry recorded for a tick whose command came from outside: the time, the mode the
+/// contact sensor reported and the command; everything else default.
+fn external_telemetry(frame: &SensorFrame<f64>, command: Input<f64>) -> Telemetry<f64> {
+    Telemetry {
+        time_nanos: frame.time_nanos,
+        mode: if frame.contact {
+            Mode::Contact
+        } else {
+            Mode::FreeFlight
+        },
+        command,
+        ..Telemetry::default()
+    }
 }
 
 /// A progress callback: `(simulated ns so far, total ns)`.
@@ -346,6 +380,7 @@ impl Simulation {
             flap: 0.0,
         };
         let actuators = Actuators::new(config.actuators, hover);
+        let command = actuators.output();
         let last_phase = config.plan.start;
         Ok(Self {
             config,
@@ -359,6 +394,12 @@ impl Simulation {
             events: Vec::with_capacity(MAX_EVENTS_PER_STEP),
             stop: None,
             progress: None,
+            next_step: 0,
+            command,
+            input_box_ok: true,
+            finite: true,
+            sensed: None,
+            outcome: None,
         })
     }
 
@@ -390,106 +431,206 @@ impl Simulation {
         &self.computer
     }
 
-    /// Runs to the end (or to a plant failure), feeding `recorder`.
+    /// Runs to the end (or to a plant failure), feeding `recorder`: [`Simulation::step`] with
+    /// the built-in controller until the run ends.
     ///
     /// # Errors
     /// Only a recorder's error; the simulation itself always ends with an [`Outcome`].
     pub fn run(&mut self, recorder: &mut dyn Recorder) -> Result<Outcome, crate::SimError> {
+        loop {
+            if let Some(outcome) = self.step(Controller::Builtin, recorder)? {
+                return Ok(outcome);
+            }
+        }
+    }
+
+    /// The run's outcome once it has ended ([`Simulation::step`] returned it).
+    #[must_use]
+    pub fn outcome(&self) -> Option<Outcome> {
+        self.outcome
+    }
+
+    /// Simulation time of the next controller tick, ns (the end time once the run has ended).
+    #[must_use]
+    pub fn time_nanos(&self) -> i64 {
+        match self.outcome {
+            Some(outcome) => (outcome.end_time * 1e9).round() as i64,
+            None => self.next_step * self.config.step_nanos,
+        }
+    }
+
+    /// What the sensors report at the next controller tick: the frame the flight computer sees
+    /// (and an external controller should use). Sensing draws the tick's sensor noise once: a
+    /// second call before [`Simulation::step`] returns the same frame, and the step uses it.
+    /// `None` once the run has ended.
+    pub fn sense(&mut self) -> Option<SensorFrame<f64>> {
+        if self.outcome.is_some() {
+            return None;
+        }
+        let sensed = match self.sensed {
+            Some(sensed) => sensed,
+            None => self.measure_tick(),
+        };
+        self.sensed = Some(sensed);
+        Some(sensed.1)
+    }
+
+    /// The frame of the tick at the next step, sensed now unless [`Simulation::sense`] already
+    /// did.
+    fn take_sensed(&mut self) -> (State<f64>, SensorFrame<f64>) {
+        match self.sensed.take() {
+            Some(sensed) => sensed,
+            None => self.measure_tick(),
+        }
+    }
+
+    fn measure_tick(&mut self) -> (State<f64>, SensorFrame<f64>) {
+        self.plant.release_hold();
+        let truth = self.plant.state();
+        self.sensors.record_tick(&truth);
+        let measured = self.sensors.measure(&truth);
+        let frame = SensorFrame {
+            time_nanos: self.next_step * self.config.step_nanos,
+            state: measured,
+            contact: self.plant.in_contact(),
+            impact_count: self.impact_count,
+        };
+        (truth, frame)
+    }
+
+    /// Advances one controller period: the tick at the current time (sensing, the command of
+    /// `controller`, the actuators, the recorder), then every integration step up to the next
+    /// tick, with impacts, releases and resets located inside them. Returns the outcome when
+    /// the run ends in this period (the last tick, at the end time, is observed and recorded,
+    /// but its command is never applied), and the same outcome again on every later call,
+    /// without recording anything.
+    ///
+    /// With [`Controller::External`] the flight computer is not evaluated: the given command
+    /// goes through the actuators (saturation, lag, rate limit) and is held over the period,
+    /// also across a release (there is no contact-sensor interrupt); the recorder sees a
+    /// telemetry that holds only the command, the mode and the tick time.
+    ///
+    /// # Errors
+    /// Only a recorder's error.
+    pub fn step(
+        &mut self,
+        controller: Controller,
+        recorder: &mut dyn Recorder,
+    ) -> Result<Option<Outcome>, crate::SimError> {
+        if let Some(outcome) = self.outcome {
+            return Ok(Some(outcome));
+        }
+        let steps_per_tick = self.config.tick_nanos / self.config.step_nanos;
+        loop {
+            let k = self.next_step;
+            let ended = self.integration_step(k, controller, recorder)?;
+            self.next_step += 1;
+            if let Some(outcome) = ended {
+                self.outcome = Some(outcome);
+                return Ok(Some(outcome));
+            }
+            if self.next_step % steps_per_tick == 0 {
+                return Ok(None);
+            }
+        }
+    }
+
+    /// Integration step `k`, with the controller tick at its start when it falls on the tick
+    /// grid. Returns the outcome when the run ends.
+    fn integration_step(
+        &mut self,
+        k: i64,
+        controller: Controller,
+        recorder: &mut dyn Recorder,
+    ) -> Result<Option<Outcome>, crate::SimError> {
         let params = self.config.params;
         let step = self.config.step_nanos;
         let steps_per_tick = self.config.tick_nanos / step;
         let total_steps = self.config.duration_nanos / step;
         let h = step as f64 * 1e-9;
-        let mut command = self.actuators.output();
-        let mut input_box_ok = true;
-        let mut finite = true;
+        let time_nanos = k * step;
         // The last pass (`k == total_steps`) only observes: the final tick is logged and
         // summarised, and the run ends there.
-        for k in 0..=total_steps {
-            let time_nanos = k * step;
-            let last = k == total_steps;
-            if let Some(signal) = self
-                .stop
-                .as_ref()
-                .and_then(|flag| Signal::from_number(flag.load(Ordering::Relaxed)))
-            {
-                let t = time_nanos as f64 * 1e-9;
-                return self.finish(
-                    t,
-                    Termination::Interrupted(signal),
-                    input_box_ok,
-                    finite,
-                    recorder,
-                );
-            }
-            if k % PROGRESS_EVERY == 0
-                && let Some(progress) = self.progress.as_mut()
-            {
-                progress(time_nanos, self.config.duration_nanos);
-            }
+        let last = k == total_steps;
+        if let Some(signal) = self
+            .stop
+            .as_ref()
+            .and_then(|flag| Signal::from_number(flag.load(Ordering::Relaxed)))
+        {
             let t = time_nanos as f64 * 1e-9;
-            let end = (time_nanos + step) as f64 * 1e-9;
-            let disturbance = self.wind.at(t, h);
-            let tick = k % steps_per_tick == 0;
-            if last && !tick {
-                break;
-            }
-            let mut observed = None;
-            if tick {
-                self.plant.release_hold();
-                let truth = self.plant.state();
-                self.sensors.record_tick(&truth);
-                let measured = self.sensors.measure(&truth);
-                let frame = SensorFrame {
-                    time_nanos,
-                    state: measured,
-                    contact: self.plant.in_contact(),
-                    impact_count: self.impact_count,
-                };
-                command = self.computer.tick(&frame);
-                self.controller_events(t, recorder)?;
-                observed = Some((truth, frame));
-            }
-            let mut applied = self.actuators.apply(&params, command, h);
-            if let Some((truth, frame)) = observed {
-                let telemetry = *self.computer.telemetry();
-                recorder.tick(&TickSample {
-                    time_nanos,
-                    truth,
-                    measured: frame.state,
-                    in_contact: frame.contact,
-                    impact_count: frame.impact_count,
-                    applied,
-                    contact_point_x: truth.contact_point_x(&params),
-                    lateral_force: dfmav_model::lateral_force(&params, truth.theta, applied),
-                    normal_force: self.plant.normal_force(applied, disturbance),
-                    telemetry: &telemetry,
-                })?;
-            }
-            if last {
-                break;
-            }
-            let mut segment_start = t;
-            let mut done = false;
-            for _ in 0..=MAX_EVENTS_PER_STEP {
-                input_box_ok &= applied.is_inside_box(&params);
-                let was_contact = self.plant.in_contact();
-                self.events.clear();
-                let advance =
-                    self.plant
-                        .advance(segment_start, end, applied, disturbance, &mut self.events);
-                let events = std::mem::take(&mut self.events);
-                let mut contact = was_contact;
-                for event in &events {
-                    contact = self.plant_event(event, contact, recorder)?;
+            return self
+                .finish(t, Termination::Interrupted(signal), recorder)
+                .map(Some);
+        }
+        if k % PROGRESS_EVERY == 0
+            && let Some(progress) = self.progress.as_mut()
+        {
+            progress(time_nanos, self.config.duration_nanos);
+        }
+        let t = time_nanos as f64 * 1e-9;
+        let end = (time_nanos + step) as f64 * 1e-9;
+        let disturbance = self.wind.at(t, h);
+        let tick = k % steps_per_tick == 0;
+        if last && !tick {
+            return self.complete(recorder).map(Some);
+        }
+        let mut observed = None;
+        if tick {
+            let (truth, frame) = self.take_sensed();
+            let telemetry = match controller {
+                Controller::Builtin => {
+                    self.command = self.computer.tick(&frame);
+                    self.controller_events(t, recorder)?;
+                    *self.computer.telemetry()
                 }
-                self.events = events;
-                match advance {
-                    Advance::Reached => {
-                        done = true;
-                        break;
-                    }
-                    Advance::Released(at) => {
+                Controller::External(command) => {
+                    self.command = command;
+                    external_telemetry(&frame, command)
+                }
+            };
+            observed = Some((truth, frame, telemetry));
+        }
+        let mut command = self.command;
+        let mut applied = self.actuators.apply(&params, command, h);
+        if let Some((truth, frame, telemetry)) = observed {
+            recorder.tick(&TickSample {
+                time_nanos,
+                truth,
+                measured: frame.state,
+                in_contact: frame.contact,
+                impact_count: frame.impact_count,
+                applied,
+                contact_point_x: truth.contact_point_x(&params),
+                lateral_force: dfmav_model::lateral_force(&params, truth.theta, applied),
+                normal_force: self.plant.normal_force(applied, disturbance),
+                telemetry: &telemetry,
+            })?;
+        }
+        if last {
+            return self.complete(recorder).map(Some);
+        }
+        let mut segment_start = t;
+        let mut done = false;
+        for _ in 0..=MAX_EVENTS_PER_STEP {
+            self.input_box_ok &= applied.is_inside_box(&params);
+            let was_contact = self.plant.in_contact();
+            self.events.clear();
+            let advance =
+                self.plant
+                    .advance(segment_start, end, applied, disturbance, &mut self.events);
+            let events = std::mem::take(&mut self.events);
+            let mut contact = was_contact;
+            for event in &events {
+                contact = self.plant_event(event, contact, recorder)?;
+            }
+            self.events = events;
+            match advance {
+                Advance::Reached => {
+                    done = true;
+                    break;
+                }
+                Advance::Released(at) => {
+                    if let Controller::Builtin = controller {
                         // Contact-sensor interrupt: evaluate the controller at the release.
                         let truth = self.plant.state();
                         let frame = SensorFrame {
@@ -499,58 +640,51 @@ impl Simulation {
                             impact_count: self.impact_count,
                         };
                         command = self.computer.interrupt(&frame);
+                        self.command = command;
                         self.controller_events(at, recorder)?;
-                        // The new command drives the rest of the step (through the lag and rate
-                        // limit, if any, from where the actuators are).
-                        applied = self.actuators.apply(&params, command, end - at);
-                        segment_start = at;
                     }
-                    Advance::Failed(at, failure) => {
-                        return self.finish(
-                            at,
-                            Termination::Plant(failure),
-                            input_box_ok,
-                            finite,
-                            recorder,
-                        );
-                    }
+                    // The new command drives the rest of the step (through the lag and rate
+                    // limit, if any, from where the actuators are).
+                    applied = self.actuators.apply(&params, command, end - at);
+                    segment_start = at;
+                }
+                Advance::Failed(at, failure) => {
+                    return self
+                        .finish(at, Termination::Plant(failure), recorder)
+                        .map(Some);
                 }
             }
-            if !done {
-                return self.finish(
-                    end,
-                    Termination::Plant(PlantFailure::Zeno),
-                    input_box_ok,
-                    finite,
-                    recorder,
-                );
-            }
-            let state = self.plant.state();
-            finite &= state.is_finite() && command.thrust.is_finite() && command.flap.is_finite();
-            if !state.is_finite() {
-                return self.finish(
-                    end,
-                    Termination::Plant(PlantFailure::NonFinite),
-                    input_box_ok,
-                    false,
-                    recorder,
-                );
-            }
         }
+        if !done {
+            return self
+                .finish(end, Termination::Plant(PlantFailure::Zeno), recorder)
+                .map(Some);
+        }
+        let state = self.plant.state();
+        self.finite &= state.is_finite() && command.thrust.is_finite() && command.flap.is_finite();
+        if !state.is_finite() {
+            return self
+                .finish(end, Termination::Plant(PlantFailure::NonFinite), recorder)
+                .map(Some);
+        }
+        Ok(None)
+    }
+
+    /// The run reached its duration.
+    fn complete(&mut self, recorder: &mut dyn Recorder) -> Result<Outcome, crate::SimError> {
         if let Some(progress) = self.progress.as_mut() {
             progress(self.config.duration_nanos, self.config.duration_nanos);
         }
         // A duration that is not a whole number of steps ends at the last whole step.
-        let end = (total_steps * step) as f64 * 1e-9;
-        self.finish(end, Termination::Completed, input_box_ok, finite, recorder)
+        let step = self.config.step_nanos;
+        let end = ((self.config.duration_nanos / step) * step) as f64 * 1e-9;
+        self.finish(end, Termination::Completed, recorder)
     }
 
     fn finish(
         &mut self,
         t: f64,
         termination: Termination,
-        input_box_ok: bool,
-        finite: bool,
         recorder: &mut dyn Recorder,
     ) -> Result<Outcome, crate::SimError> {
         recorder.event(&SimEvent::Termination {
@@ -561,8 +695,8 @@ impl Simulation {
             termination,
             end_time: t,
             final_state: self.plant.state(),
-            input_box_ok,
-            finite,
+            input_box_ok: self.input_box_ok,
+            finite: self.finite,
             faults: self.computer.supervisor().faults(),
         })
     }
@@ -651,5 +785,114 @@ impl Simulation {
             })?;
         }
         Ok(contact_after)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::log::messages::State as StateMessage;
+
+    /// Every tick's message and every event, as recorded.
+    #[derive(Default)]
+    struct Tape {
+        params: Option<Params<f64>>,
+        ticks: Vec<StateMessage>,
+        events: Vec<SimEvent>,
+    }
+
+    impl Recorder for Tape {
+        fn tick(&mut self, sample: &TickSample<'_>) -> Result<(), crate::SimError> {
+            let params = self.params.unwrap_or_else(Params::paper);
+            self.ticks.push(StateMessage::of(sample, &params));
+            Ok(())
+        }
+        fn event(&mut self, event: &SimEvent) -> Result<(), crate::SimError> {
+            self.events.push(*event);
+            Ok(())
+        }
+    }
+
+    fn scenario(name: &str) -> crate::Scenario {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../scenarios")
+            .join(name);
+        crate::scenario::load(&path).unwrap()
+    }
+
+    #[test]
+    fn stepping_reproduces_run_exactly() {
+        for name in ["paper_dock_undock.toml", "gusty_dock.toml"] {
+            let scenario = scenario(name);
+            let params = Some(scenario.config.params);
+            let mut whole = Tape {
+                params,
+                ..Tape::default()
+            };
+            let outcome = Simulation::new(scenario.config.clone())
+                .unwrap()
+                .run(&mut whole)
+                .unwrap();
+            let mut stepped = Tape {
+                params,
+                ..Tape::default()
+            };
+            let mut simulation = Simulation::new(scenario.config.clone()).unwrap();
+            let mut periods = 0_i64;
+            let stepped_outcome = loop {
+                let before = simulation.time_nanos();
+                // Sensing first (as a Python controller does) must not change the run.
+                let frame = simulation.sense().unwrap();
+                assert_eq!(frame.time_nanos, before);
+                assert_eq!(
+                    simulation.sense(),
+                    Some(frame),
+                    "sensing twice draws no noise"
+                );
+                periods += 1;
+                if let Some(outcome) = simulation.step(Controller::Builtin, &mut stepped).unwrap() {
+                    break outcome;
+                }
+                assert_eq!(simulation.time_nanos(), before + scenario.config.tick_nanos);
+            };
+            assert_eq!(outcome, stepped_outcome, "{name}");
+            assert_eq!(whole.ticks, stepped.ticks, "{name}");
+            assert_eq!(whole.events, stepped.events, "{name}");
+            assert_eq!(periods as usize, whole.ticks.len());
+            // A finished simulation reports the same outcome and records nothing more.
+            let recorded = stepped.ticks.len();
+            assert_eq!(
+                simulation.step(Controller::Builtin, &mut stepped).unwrap(),
+                Some(outcome)
+            );
+            assert_eq!(simulation.sense(), None);
+            assert_eq!(stepped.ticks.len(), recorded);
+        }
+    }
+
+    #[test]
+    fn an_external_controller_drives_the_actuators() {
+        let scenario = scenario("hover.toml");
+        let mut simulation = Simulation::new(scenario.config.clone()).unwrap();
+        let mut tape = Tape::default();
+        let command = Input {
+            thrust: 100.0,
+            flap: 0.0,
+        };
+        simulation
+            .step(Controller::External(command), &mut tape)
+            .unwrap();
+        let first = tape.ticks.first().unwrap();
+        assert_eq!(first.thrust_cmd, 100.0);
+        // Saturated to the box by the actuators.
+        assert_eq!(
+            f64::from(first.thrust),
+            scenario.config.params.thrust_max as f32 as f64
+        );
+        simulation
+            .step(Controller::External(command), &mut tape)
+            .unwrap();
+        let second = tape.ticks.get(1).unwrap();
+        assert!(second.zdot > 0.0, "full thrust climbs");
     }
 }

@@ -1,5 +1,14 @@
-"""dfmav: simulate a ducted-fan MAV that docks with a wall (Rust core, PyO3 bindings)."""
+"""dfmav: simulate a ducted-fan MAV that docks with a wall (Rust core, PyO3 bindings).
 
-from .dfmav import check_scenario, run_scenario, version
+- ``Scenario``: load, override (the CLI's ``--set`` paths), inspect, pickle;
+- ``run(scenario, log=None) -> Run``: a whole run, every tick as NumPy arrays;
+- ``Simulator``: step a run one controller period at a time, with a controller in Python;
+- ``FlightComputer``: the Rust controller against a plant in Python;
+- ``ScenarioError``: a ``ValueError`` that says where the problem is.
 
-__all__ = ["check_scenario", "run_scenario", "version"]
+See ``docs/python.md``.
+"""
+
+from .dfmav import FlightComputer, Run, Scenario, ScenarioError, Simulator, run, version
+
+__all__ = ["FlightComputer", "Run", "Scenario", "ScenarioError", "Simulator", "run", "version"]
