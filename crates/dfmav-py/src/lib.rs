@@ -12,6 +12,7 @@
 mod computer;
 mod convert;
 mod errors;
+mod log_reader;
 mod run;
 mod scenario;
 mod simulator;
@@ -33,6 +34,8 @@ fn dfmav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<computer::FlightComputer>()?;
     m.add_class::<simulator::Simulator>()?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
+    m.add_function(wrap_pyfunction!(log_reader::read_log, m)?)?;
+    m.add_function(wrap_pyfunction!(log_reader::_schema_fields, m)?)?;
     m.add_function(wrap_pyfunction!(version, m)?)?;
     Ok(())
 }

@@ -179,3 +179,56 @@ def test_a_log_written_from_python_holds_the_runs_state(tmp_path):
     assert np.array_equal(np.array([s.mode for s in states]), run.mode)
     assert np.array_equal(np.array([s.phase for s in states]), run.phase)
     assert np.array_equal(np.array([s.impact_count for s in states]), run.impact_count)
+
+
+def test_read_log_gives_the_run_to_the_logs_precision(tmp_path):
+    log = tmp_path / "gusty.mcap"
+    sc = dfmav.Scenario.load(SCENARIOS / "gusty_dock.toml")
+    run = dfmav.run(sc, log=log)
+    read = dfmav.read_log(log)
+    assert read.summary is None and read.log == str(log) and read.phase_names == sc.phase_names
+    assert np.array_equal(read.t, run.t)
+    for column in ("state", "measured", "reference", "command", "applied"):
+        assert np.array_equal(getattr(read, column), getattr(run, column).astype(np.float32)), column
+    assert np.array_equal(read.contact, run.contact.astype(np.float32), equal_nan=True)
+    for column in ("mode", "phase", "impact_count"):
+        assert np.array_equal(getattr(read, column), getattr(run, column)), column
+    # Events are logged in double precision: exactly the run's.
+    assert read.events == run.events
+
+
+def test_read_log_reads_a_cli_log_with_decimation(tmp_path):
+    out = subprocess.run([cli(), "run", str(SCENARIOS / "hover.toml"), "-o", "hover.mcap", "--set", "run.log_every=10", "-q"], cwd=tmp_path, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    read = dfmav.read_log(tmp_path / "hover.mcap")
+    run = dfmav.run(dfmav.Scenario.load(SCENARIOS / "hover.toml"))
+    assert np.array_equal(read.state, run.state[::10].astype(np.float32))
+    assert [e["name"] for e in read.events] == [e["name"] for e in run.events]
+    with pytest.raises(OSError):
+        dfmav.read_log(tmp_path / "missing.mcap")
+    (tmp_path / "junk.mcap").write_bytes(b"not an mcap file")
+    with pytest.raises(ValueError, match="not a readable MCAP"):
+        dfmav.read_log(tmp_path / "junk.mcap")
+
+
+def test_the_log_readers_field_numbers_are_the_schemas(tmp_path):
+    """read_log looks field numbers up by name in the log's own schema; the official protobuf
+    runtime reads the same numbers from that schema."""
+    from google.protobuf import descriptor_pb2
+
+    log = tmp_path / "hover.mcap"
+    dfmav.run(dfmav.Scenario.load(SCENARIOS / "hover.toml"), log=log)
+    with open(log, "rb") as f:
+        reader = make_reader(f)
+        schemas = {c.topic: reader.get_summary().schemas[c.schema_id] for c in reader.get_summary().channels.values()}
+    for topic, message, expected_fields in [("/dfmav/state", "State", 43), ("/dfmav/events", "Event", 15), ("/dfmav/events", "Six", 6)]:
+        data = schemas[topic].data
+        descriptors = descriptor_pb2.FileDescriptorSet.FromString(data)
+        def walk(types):
+            for m in types:
+                yield m
+                yield from walk(m.nested_type)
+
+        official = {f.name: f.number for file in descriptors.file for m in walk(file.message_type) if m.name == message for f in m.field}
+        assert len(official) == expected_fields, (message, official)
+        assert dfmav._schema_fields(data, message) == official
