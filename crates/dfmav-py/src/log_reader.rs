@@ -76,8 +76,9 @@ fn fields(data: &[u8]) -> PyResult<Vec<(u32, Wire<'_>)>> {
         let key = varint(data, &mut at)?;
         let number = u32::try_from(key >> 3).map_err(|_| malformed())?;
         let take = |at: &mut usize, n: usize| -> PyResult<&[u8]> {
-            let bytes = data.get(*at..*at + n).ok_or_else(malformed)?;
-            *at += n;
+            let end = at.checked_add(n).ok_or_else(malformed)?;
+            let bytes = data.get(*at..end).ok_or_else(malformed)?;
+            *at = end;
             Ok(bytes)
         };
         let value = match key & 7 {
@@ -389,12 +390,40 @@ fn phase_names(metadata: &std::collections::BTreeMap<String, String>) -> Vec<Str
 /// Reads a log written by the CLI or by `dfmav.run(..., log=...)` into a `Run`: every
 /// `/dfmav/state` message (single precision, as logged; with `run.log_every` > 1 only the
 /// logged ticks) and every event. `summary` is `None` (the log does not hold it); the phase
-/// names come from the scenario in the log's metadata.
+/// names come from the scenario in the log's metadata. The file is read and decoded without
+/// holding the GIL.
 ///
 /// Raises `OSError` if the file cannot be read, `ValueError` if it is not a dfmav log.
 #[pyfunction]
 pub(crate) fn read_log(py: Python<'_>, path: PathBuf) -> PyResult<Run> {
-    let size = std::fs::metadata(&path)
+    let decoded = py.detach(|| decode(&path))?;
+    let events = PyList::empty(py);
+    for (channel, data) in &decoded.events {
+        if let Some((descriptors, _)) = decoded.schemas.get(channel) {
+            events.append(event(py, descriptors, data)?)?;
+        }
+    }
+    Run::from_parts(
+        py,
+        decoded.columns,
+        events.into_any().unbind(),
+        &decoded.names,
+        None,
+        Some(path),
+    )
+}
+
+/// A log decoded without the GIL: the state columns, the phase names, and the event messages
+/// with the schemas to decode them (as dicts, with the GIL).
+struct Decoded {
+    columns: Columns,
+    names: Vec<String>,
+    events: Vec<(u16, Vec<u8>)>,
+    schemas: HashMap<u16, (Descriptors, HashMap<u32, Slot>)>,
+}
+
+fn decode(path: &std::path::Path) -> PyResult<Decoded> {
+    let size = std::fs::metadata(path)
         .map_err(|e| PyOSError::new_err(format!("{}: {e}", path.display())))?
         .len();
     if size > MAX_LOG_BYTES {
@@ -405,7 +434,7 @@ pub(crate) fn read_log(py: Python<'_>, path: PathBuf) -> PyResult<Run> {
         )));
     }
     let bytes =
-        std::fs::read(&path).map_err(|e| PyOSError::new_err(format!("{}: {e}", path.display())))?;
+        std::fs::read(path).map_err(|e| PyOSError::new_err(format!("{}: {e}", path.display())))?;
     let invalid = |e: mcap::McapError| {
         PyValueError::new_err(format!("{}: not a readable MCAP log: {e}", path.display()))
     };
@@ -430,7 +459,7 @@ pub(crate) fn read_log(py: Python<'_>, path: PathBuf) -> PyResult<Run> {
         .map_or(0, |s| s.message_count)
         .min(MAX_TICKS);
     let mut columns = Columns::with_capacity(usize::try_from(ticks).unwrap_or(0));
-    let events = PyList::empty(py);
+    let mut events = Vec::new();
     let mut schemas: HashMap<u16, (Descriptors, HashMap<u32, Slot>)> = HashMap::new();
     let topic_state = dfmav_sim::log::Channel::State.topic();
     let topic_events = dfmav_sim::log::Channel::Events.topic();
@@ -470,15 +499,14 @@ pub(crate) fn read_log(py: Python<'_>, path: PathBuf) -> PyResult<Run> {
             }
             push_state(&mut columns, slots, &message.data)?;
         } else {
-            events.append(event(py, descriptors, &message.data)?)?;
+            descriptors.message_fields("Event")?;
+            events.push((channel.id, message.data.into_owned()));
         }
     }
-    Run::from_parts(
-        py,
+    Ok(Decoded {
         columns,
-        events.into_any().unbind(),
-        &names,
-        None,
-        Some(path),
-    )
+        names,
+        events,
+        schemas,
+    })
 }

@@ -232,3 +232,41 @@ def test_the_log_readers_field_numbers_are_the_schemas(tmp_path):
         official = {f.name: f.number for file in descriptors.file for m in walk(file.message_type) if m.name == message for f in m.field}
         assert len(official) == expected_fields, (message, official)
         assert dfmav._schema_fields(data, message) == official
+
+
+def spin_rate(work):
+    """How fast this thread runs Python (loop turns per second) while `work` runs in another."""
+    import threading
+    import time
+
+    worker = threading.Thread(target=work)
+    start = time.perf_counter()
+    worker.start()
+    spins = 0
+    while worker.is_alive():
+        spins += 1
+    return spins / (time.perf_counter() - start)
+
+
+def test_run_and_read_log_release_the_gil(tmp_path):
+    """While a run computes (or a log is decoded) in another thread, this thread keeps running
+    Python at a good part of the speed it has while the other thread sleeps (about half on two
+    busy cores; a call that held the GIL would leave it under 2 %)."""
+    import time
+
+    sc = dfmav.Scenario.load(PAPER).with_overrides({"run.duration": 90.0})
+    result = {}
+    idle = spin_rate(lambda: time.sleep(0.4))
+    busy = spin_rate(lambda: result.setdefault("run", dfmav.run(sc, log=tmp_path / "long.mcap")))
+    assert len(result["run"]) == 90_001
+    assert busy > 0.1 * idle, (busy, idle)
+    reading = spin_rate(lambda: result.setdefault("read", dfmav.read_log(tmp_path / "long.mcap")))
+    assert len(result["read"]) == 90_001
+    assert reading > 0.1 * idle, (reading, idle)
+
+
+def test_malformed_protobuf_in_a_log_is_a_value_error():
+    # A length-delimited field that claims more bytes than there are, and an overlong varint.
+    for data in (b"\x0a\xff\xff\xff\xff\xff\xff\xff\xff\x7f", b"\x08" + b"\xff" * 11, b"\x0f"):
+        with pytest.raises(ValueError, match="malformed"):
+            dfmav._schema_fields(data, "State")
