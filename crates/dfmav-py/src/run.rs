@@ -160,7 +160,7 @@ pub(crate) fn event_dict<'py>(py: Python<'py>, event: &Event) -> PyResult<Bound<
 }
 
 /// A finished run: the trajectory at every controller tick as NumPy arrays (`n` ticks, 0 to
-/// the end time), the events and the summary.
+/// the end time), the events and the summary. Pickles as plain data.
 #[pyclass(frozen, module = "dfmav")]
 pub struct Run {
     /// Time of each tick, s, shape `(n,)`.
@@ -220,6 +220,25 @@ fn column<T: numpy::Element>(py: Python<'_>, values: Vec<T>) -> Py<PyAny> {
 }
 
 impl Run {
+    /// Every attribute but `log`, by name.
+    fn parts(&self) -> [(&'static str, &Py<PyAny>); 13] {
+        [
+            ("t", &self.t),
+            ("state", &self.state),
+            ("measured", &self.measured),
+            ("mode", &self.mode),
+            ("phase", &self.phase),
+            ("phase_names", &self.phase_names),
+            ("command", &self.command),
+            ("applied", &self.applied),
+            ("reference", &self.reference),
+            ("contact", &self.contact),
+            ("impact_count", &self.impact_count),
+            ("events", &self.events),
+            ("summary", &self.summary),
+        ]
+    }
+
     /// The `Run` of recorded columns, events converted, and a summary if there is one.
     pub(crate) fn build(
         py: Python<'_>,
@@ -278,6 +297,50 @@ impl Run {
 impl Run {
     fn __len__(&self, py: Python<'_>) -> PyResult<usize> {
         self.t.bind(py).len()
+    }
+
+    /// Pickling: the arrays, events, summary and names as they are (plain data).
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyDict>,))> {
+        let parts = PyDict::new(py);
+        for (name, value) in self.parts() {
+            parts.set_item(name, value.bind(py))?;
+        }
+        parts.set_item("log", &self.log)?;
+        Ok((py.get_type::<Self>().getattr("_restore")?, (parts,)))
+    }
+
+    /// Rebuilds a pickled run.
+    #[staticmethod]
+    fn _restore(parts: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let get = |name: &str| -> PyResult<Py<PyAny>> {
+            parts
+                .get_item(name)?
+                .map(Bound::unbind)
+                .ok_or_else(|| PyValueError::new_err(format!("a pickled Run without `{name}`")))
+        };
+        let log: Option<String> = match parts.get_item("log")? {
+            Some(log) => log.extract()?,
+            None => None,
+        };
+        Ok(Self {
+            t: get("t")?,
+            state: get("state")?,
+            measured: get("measured")?,
+            mode: get("mode")?,
+            phase: get("phase")?,
+            phase_names: get("phase_names")?,
+            command: get("command")?,
+            applied: get("applied")?,
+            reference: get("reference")?,
+            contact: get("contact")?,
+            impact_count: get("impact_count")?,
+            events: get("events")?,
+            summary: get("summary")?,
+            log,
+        })
     }
 
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {

@@ -270,3 +270,12 @@ def test_malformed_protobuf_in_a_log_is_a_value_error():
     for data in (b"\x0a\xff\xff\xff\xff\xff\xff\xff\xff\x7f", b"\x08" + b"\xff" * 11, b"\x0f"):
         with pytest.raises(ValueError, match="malformed"):
             dfmav._schema_fields(data, "State")
+
+
+def test_a_run_pickles_as_plain_data():
+    run = dfmav.run(dfmav.Scenario.load(SCENARIOS / "hover.toml"))
+    back = pickle.loads(pickle.dumps(run))
+    for column in ("t", "state", "measured", "mode", "phase", "command", "applied", "reference", "impact_count"):
+        assert np.array_equal(getattr(back, column), getattr(run, column)), column
+    assert np.array_equal(back.contact, run.contact, equal_nan=True)
+    assert back.events == run.events and back.summary == run.summary and back.phase_names == run.phase_names and back.log is None

@@ -319,10 +319,12 @@ pub enum Controller {
 }
 
 /// The telemetry recorded for a tick whose command came from outside: the time, the mode the
-/// contact sensor reported and the command; everything else default.
-fn external_telemetry(frame: &SensorFrame<f64>, command: Input<f64>) -> Telemetry<f64> {
+/// contact sensor reported, the plan's start phase (the flight computer never leaves it) and
+/// the command; everything else default.
+fn external_telemetry(frame: &SensorFrame<f64>, phase: u8, command: Input<f64>) -> Telemetry<f64> {
     Telemetry {
         time_nanos: frame.time_nanos,
+        phase,
         mode: if frame.contact {
             Mode::Contact
         } else {
@@ -508,7 +510,8 @@ impl Simulation {
     /// With [`Controller::External`] the flight computer is not evaluated: the given command
     /// goes through the actuators (saturation, lag, rate limit) and is held over the period,
     /// also across a release (there is no contact-sensor interrupt); the recorder sees a
-    /// telemetry that holds only the command, the mode and the tick time.
+    /// telemetry that holds only the command, the mode, the plan's start phase and the tick
+    /// time.
     ///
     /// # Errors
     /// Only a recorder's error.
@@ -585,7 +588,7 @@ impl Simulation {
                 }
                 Controller::External(command) => {
                     self.command = command;
-                    external_telemetry(&frame, command)
+                    external_telemetry(&frame, self.config.plan.start, command)
                 }
             };
             observed = Some((truth, frame, telemetry));
