@@ -62,8 +62,12 @@ fn toml_value_at(key: &str, value: &Bound<'_, PyAny>, depth: usize) -> PyResult<
         }
         return Ok(toml::Value::Table(table));
     }
-    // NumPy scalars: integers have `__index__`, floats `__float__`.
+    // NumPy scalars: booleans have dtype kind `b`, integers `__index__`, floats `__float__`.
     if value.hasattr("dtype")? {
+        let kind: Option<String> = value.getattr("dtype")?.getattr("kind")?.extract().ok();
+        if kind.as_deref() == Some("b") {
+            return Ok(toml::Value::Boolean(value.is_truthy()?));
+        }
         if let Ok(i) = value.call_method0("__index__") {
             return toml_value_at(key, &i, depth);
         }

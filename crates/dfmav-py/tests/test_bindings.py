@@ -79,6 +79,9 @@ def test_overrides_use_the_clis_paths_and_give_new_validated_scenarios():
     # Overrides stack, a later one wins, and NumPy scalars are numbers.
     again = moved.with_overrides({"vehicle.wall_position": np.float64(5.2), "run.seed": np.int64(4)})
     assert again.get("vehicle.wall_position") == 5.2 and again.get("run.seed") == 4
+    assert isinstance(again.get("run.seed"), int)
+    with pytest.raises(dfmav.ScenarioError, match="run.seed"):
+        sc.with_overrides({"run.seed": np.True_})
     # The moved wall changes the run; the same override gives the same run.
     a, b = dfmav.run(moved), dfmav.run(sc.with_overrides({"vehicle.wall_position": 5.1, "run.fidelity": "rigid", "run.seed": 3, "sensors.noise": {"x": 0.001}}))
     assert np.array_equal(a.state, b.state)
