@@ -316,6 +316,10 @@ pub struct Simulation {
     progress: Option<Progress>,
     /// The next integration step (a tick boundary between two [`Simulation::step`] calls).
     next_step: i64,
+    /// Integration steps per controller tick (computed once: a division per step costs).
+    steps_per_tick: i64,
+    /// Integration steps of the whole run.
+    total_steps: i64,
     /// The command held since the last evaluation.
     command: Input<f64>,
     input_box_ok: bool,
@@ -401,6 +405,8 @@ impl Simulation {
         let actuators = Actuators::new(config.actuators, hover);
         let command = actuators.output();
         let last_phase = config.plan.start;
+        let steps_per_tick = config.tick_nanos / config.step_nanos;
+        let total_steps = config.duration_nanos / config.step_nanos;
         Ok(Self {
             config,
             plant,
@@ -414,6 +420,8 @@ impl Simulation {
             stop: None,
             progress: None,
             next_step: 0,
+            steps_per_tick,
+            total_steps,
             command,
             input_box_ok: true,
             finite: true,
@@ -540,7 +548,7 @@ impl Simulation {
         if let Some(outcome) = self.outcome {
             return Ok(Some(outcome));
         }
-        let steps_per_tick = self.config.tick_nanos / self.config.step_nanos;
+        let steps_per_tick = self.steps_per_tick;
         loop {
             let k = self.next_step;
             let ended = self.integration_step(k, controller, recorder)?;
@@ -565,8 +573,8 @@ impl Simulation {
     ) -> Result<Option<Outcome>, crate::SimError> {
         let params = self.config.params;
         let step = self.config.step_nanos;
-        let steps_per_tick = self.config.tick_nanos / step;
-        let total_steps = self.config.duration_nanos / step;
+        let steps_per_tick = self.steps_per_tick;
+        let total_steps = self.total_steps;
         let h = step as f64 * 1e-9;
         let time_nanos = k * step;
         // The last pass (`k == total_steps`) only observes: the final tick is logged and
