@@ -18,9 +18,9 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 const MAX_LINE: usize = 2000;
 
 /// Exit code of invalid input.
-const INVALID: u8 = 2;
+pub(crate) const INVALID: u8 = 2;
 
-fn error(message: impl std::fmt::Display) {
+pub(crate) fn error(message: impl std::fmt::Display) {
     eprintln!("error: {}", shorten(&message.to_string(), MAX_LINE));
 }
 
@@ -140,7 +140,7 @@ fn progress(quiet: bool) -> Option<dfmav_sim::sim::Progress> {
     }))
 }
 
-fn signals() -> Option<Arc<AtomicUsize>> {
+pub(crate) fn signals() -> Option<Arc<AtomicUsize>> {
     let flag = Arc::new(AtomicUsize::new(0));
     for signal in [Signal::Interrupt, Signal::Terminate] {
         let number = signal.number();

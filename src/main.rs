@@ -61,6 +61,30 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Run a sweep: many runs of a scenario with keys varied by dotted path, one CSV row per
+    /// run, success rates with 95 % intervals (`docs/sweeps.md`).
+    #[command(args_conflicts_with_subcommands = true)]
+    Sweep {
+        #[command(subcommand)]
+        command: Option<SweepCommand>,
+        /// The sweep file (TOML).
+        sweep: Option<PathBuf>,
+        /// Worker threads (default: one per core).
+        #[arg(short = 'j', long = "jobs", default_value_t = 0)]
+        jobs: usize,
+        /// The results CSV (default: `out/<sweep name>.csv`).
+        #[arg(short = 'o', long = "output")]
+        output: Option<PathBuf>,
+        /// Run only the K-th of N disjoint slices (runs i with i mod N = K - 1).
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
+        /// Replace an existing results file (atomically).
+        #[arg(long)]
+        force: bool,
+        /// No progress bar.
+        #[arg(short, long)]
+        quiet: bool,
+    },
     /// Work on MCAP logs.
     Log {
         #[command(subcommand)]
@@ -78,6 +102,22 @@ enum LogCommand {
         /// The log to write (default: `<stem>.recovered.mcap` beside the input).
         #[arg(short = 'o', long = "output")]
         output: Option<PathBuf>,
+        /// Replace an existing output file (atomically).
+        #[arg(long)]
+        force: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Join the CSVs of the shards of one sweep (rows in run order: the unsharded CSV).
+    Merge {
+        /// The shards' CSVs.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// The merged CSV.
+        #[arg(short = 'o', long = "output", required = true)]
+        output: PathBuf,
         /// Replace an existing output file (atomically).
         #[arg(long)]
         force: bool,
@@ -116,6 +156,39 @@ fn main() -> ExitCode {
             live,
             speed,
         }),
+        Command::Sweep {
+            command:
+                Some(SweepCommand::Merge {
+                    inputs,
+                    output,
+                    force,
+                }),
+            ..
+        } => dfmav::merge_command(&inputs, &output, force),
+        Command::Sweep {
+            command: None,
+            sweep,
+            jobs,
+            output,
+            shard,
+            force,
+            quiet,
+        } => {
+            let Some(sweep) = sweep else {
+                eprintln!(
+                    "error: name a sweep file: dfmav sweep SWEEP.toml (or dfmav sweep merge)"
+                );
+                return ExitCode::from(2);
+            };
+            dfmav::sweep_command(&dfmav::SweepArgs {
+                sweep,
+                jobs,
+                output,
+                shard,
+                force,
+                quiet,
+            })
+        }
         Command::Log {
             command:
                 LogCommand::Recover {

@@ -21,6 +21,7 @@ pub mod run;
 pub mod scenario;
 pub mod sim;
 pub mod summary;
+pub mod sweep;
 
 pub use error::{ScenarioError, SimError};
 pub use run::{RunOptions, RunReport, run, run_with};

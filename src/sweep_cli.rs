@@ -1,0 +1,239 @@
+//! `dfmav sweep` and `dfmav sweep merge`.
+
+use std::io::{IsTerminal as _, Write as _};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+use dfmav_sim::Signal;
+use dfmav_sim::output::{PartialFile, check_outputs};
+use dfmav_sim::sweep::{self, Shard, Sweep, SweepOptions};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use crate::cli::{INVALID, error, signals};
+
+/// The arguments of `dfmav sweep`.
+#[derive(Clone, Debug, Default)]
+pub struct SweepArgs {
+    /// The sweep file.
+    pub sweep: PathBuf,
+    /// `-j`: worker threads (0 = one per core).
+    pub jobs: usize,
+    /// `-o`: the results CSV (default `out/<stem>.csv`).
+    pub output: Option<PathBuf>,
+    /// `--shard K/N`.
+    pub shard: Option<String>,
+    /// `--force`.
+    pub force: bool,
+    /// `--quiet`.
+    pub quiet: bool,
+}
+
+/// The default results file of a sweep: `out/<stem>.csv`, or `out/<stem>.shard-K-of-N.csv`.
+#[must_use]
+pub fn default_results(sweep: &Path, shard: Shard) -> PathBuf {
+    let stem = sweep
+        .file_stem()
+        .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned());
+    let name = if shard.count > 1 {
+        format!("{stem}.shard-{}-of-{}.csv", shard.index + 1, shard.count)
+    } else {
+        format!("{stem}.csv")
+    };
+    PathBuf::from("out").join(name)
+}
+
+fn progress_bar(quiet: bool) -> Option<Box<dyn Fn(u64, u64) + Send>> {
+    if quiet || !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
+    let style = ProgressStyle::with_template(
+        "[{bar:30}] {pos}/{len} runs, {per_sec}, {elapsed} elapsed, ETA {eta}",
+    )
+    .unwrap_or_else(|_| ProgressStyle::default_bar())
+    .progress_chars("=> ");
+    bar.set_style(style);
+    Some(Box::new(move |done: u64, total: u64| {
+        bar.set_length(total);
+        bar.set_position(done);
+        if done >= total {
+            bar.finish_and_clear();
+        }
+    }))
+}
+
+fn create_parent(path: &Path) -> Result<(), String> {
+    match path.parent() {
+        Some(parent) if !parent.as_os_str().is_empty() => std::fs::create_dir_all(parent)
+            .map_err(|e| format!("cannot create {}: {e}", parent.display())),
+        _ => Ok(()),
+    }
+}
+
+/// `dfmav sweep`: 0 when every run of the slice finished (whatever their outcomes), 2 invalid
+/// input, 130 / 143 interrupted (the finished rows are kept).
+#[must_use]
+pub fn sweep_command(args: &SweepArgs) -> ExitCode {
+    let shard = match args.shard.as_deref().map(Shard::parse).transpose() {
+        Ok(shard) => shard.unwrap_or_default(),
+        Err(e) => {
+            error(e);
+            return ExitCode::from(INVALID);
+        }
+    };
+    let sweep = match Sweep::load(&args.sweep) {
+        Ok(sweep) => sweep,
+        Err(e) => {
+            error(e);
+            return ExitCode::from(INVALID);
+        }
+    };
+    let output = args
+        .output
+        .clone()
+        .unwrap_or_else(|| default_results(&args.sweep, shard));
+    let inputs = [args.sweep.as_path(), sweep.base.file.as_path()];
+    if let Err(e) = check_outputs(&inputs, &[&output], args.force)
+        .map_err(|e| e.to_string())
+        .and_then(|()| create_parent(&output))
+    {
+        error(e);
+        return ExitCode::from(INVALID);
+    }
+    let (partial, file) = match PartialFile::create(&output, args.force) {
+        Ok(created) => created,
+        Err(e) => {
+            error(e);
+            return ExitCode::from(INVALID);
+        }
+    };
+    let stop = signals();
+    let options = SweepOptions {
+        jobs: args.jobs,
+        shard,
+        stop: stop.clone(),
+        progress: progress_bar(args.quiet),
+    };
+    let start = Instant::now();
+    let mut buffered = std::io::BufWriter::new(file);
+    let result = sweep::run_sweep(&sweep, options, &mut buffered, partial.path());
+    let elapsed = start.elapsed().as_secs_f64();
+    let report = match result.and_then(|report| {
+        let file = buffered
+            .into_inner()
+            .map_err(|e| sweep::SweepError::Write {
+                file: partial.path().to_path_buf(),
+                message: e.error().to_string(),
+            })?;
+        file.sync_all().map_err(|e| sweep::SweepError::Write {
+            file: partial.path().to_path_buf(),
+            message: e.to_string(),
+        })?;
+        Ok(report)
+    }) {
+        Ok(report) => report,
+        Err(e) => {
+            error(e);
+            return ExitCode::from(1);
+        }
+    };
+    // The rows are kept on every ending, an interrupted sweep's too.
+    let written = match partial.commit() {
+        Ok(path) => path,
+        Err(e) => {
+            error(e);
+            return ExitCode::from(1);
+        }
+    };
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(
+        out,
+        "{}: {} of {} runs{} in {elapsed:.1} s ({:.0} runs/s)",
+        sweep.name,
+        report.finished,
+        report.planned,
+        if shard.count > 1 {
+            format!(
+                " (shard {}/{} of {})",
+                shard.index + 1,
+                shard.count,
+                sweep.len()
+            )
+        } else {
+            String::new()
+        },
+        report.finished as f64 / elapsed.max(1e-9)
+    );
+    let _ = writeln!(
+        out,
+        "{:<40} {:<40} docked on first contact",
+        "", "succeeded (completed, no fault)"
+    );
+    for (label, ok, docked) in sweep::rates(&sweep, &report.rows, 10) {
+        let _ = writeln!(out, "{label:<40} {:<40} {docked}", ok.to_string());
+    }
+    let _ = writeln!(out, "results: {}", written.display());
+    if report.interrupted {
+        let signal = stop
+            .as_ref()
+            .and_then(|s| Signal::from_number(s.load(Ordering::Relaxed)))
+            .unwrap_or(Signal::Interrupt);
+        eprintln!(
+            "sweep interrupted by {}: {} of {} rows kept",
+            signal.name(),
+            report.finished,
+            report.planned
+        );
+        return ExitCode::from(signal.exit_code());
+    }
+    ExitCode::SUCCESS
+}
+
+/// `dfmav sweep merge`.
+#[must_use]
+pub fn merge_command(inputs: &[PathBuf], output: &Path, force: bool) -> ExitCode {
+    let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+    if let Err(e) = check_outputs(&inputs, &[output], force)
+        .map_err(|e| e.to_string())
+        .and_then(|()| create_parent(output))
+    {
+        error(e);
+        return ExitCode::from(INVALID);
+    }
+    let (partial, file) = match PartialFile::create(output, force) {
+        Ok(created) => created,
+        Err(e) => {
+            error(e);
+            return ExitCode::from(INVALID);
+        }
+    };
+    let mut buffered = std::io::BufWriter::new(file);
+    let rows = match sweep::merge(&inputs, &mut buffered, partial.path()) {
+        Ok(rows) => rows,
+        Err(e) => {
+            error(e);
+            return ExitCode::from(INVALID);
+        }
+    };
+    if let Err(e) = buffered.flush() {
+        error(format!("cannot write {}: {e}", partial.path().display()));
+        return ExitCode::from(1);
+    }
+    drop(buffered);
+    match partial.commit() {
+        Ok(path) => {
+            println!(
+                "{rows} rows from {} files: {}",
+                inputs.len(),
+                path.display()
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            error(e);
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,379 @@
+//! Sweeps: determinism across job counts and shards, the CSV schema of `docs/sweeps.md`, failing
+//! runs recorded as rows, interruption, and the docking envelope against SPEC 5.2.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use dfmav_sim::sweep::{self, OUTCOME_COLUMNS, Shard, Sweep, SweepError, SweepOptions};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Writes a sweep file into `dir` whose scenario is a file of the repository.
+fn sweep_file(dir: &Path, name: &str, scenario: &str, body: &str) -> PathBuf {
+    let path = dir.join(name);
+    let scenario = root().join("scenarios").join(scenario);
+    let text = format!("scenario = {:?}\n{body}", scenario.display().to_string());
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn run_to_bytes(sweep: &Sweep, options: SweepOptions) -> (Vec<u8>, sweep::SweepReport) {
+    let mut out = Vec::new();
+    let report = sweep::run_sweep(sweep, options, &mut out, "mem.csv".as_ref()).unwrap();
+    (out, report)
+}
+
+fn dfmav(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_dfmav"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap()
+}
+
+/// A small random sweep: short envelope approaches with noisy sensors, drawn walls and winds.
+const NOISY: &str = r#"
+seed = 7
+draws = 5
+set = ["run.duration=9.0", "wind.turbulence_time=0.3"]
+[[vary]]
+key = "plan.phase[1].law.until_rate"
+grid = [0.3, 0.45]
+[[vary]]
+key = "vehicle.wall_position"
+uniform = [4.95, 5.05]
+[[vary]]
+key = "wind.turbulence"
+uniform = [0.0, 0.1]
+[[vary]]
+key = "sensors.noise.x"
+normal = [0.002, 0.0005]
+[[vary]]
+key = "run.rebound"
+choice = ["paper", "translational"]
+"#;
+
+#[test]
+fn same_csv_whatever_the_job_count_and_shards_merge_to_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = sweep_file(dir.path(), "noisy.toml", "envelope_approach.toml", NOISY);
+    let sweep = Sweep::load(&file).unwrap();
+    assert_eq!(sweep.len(), 10);
+    let jobs = |jobs| SweepOptions {
+        jobs,
+        ..SweepOptions::default()
+    };
+    let (one, report) = run_to_bytes(&sweep, jobs(1));
+    assert_eq!(report.finished, 10);
+    for n in [2, 3] {
+        assert_eq!(run_to_bytes(&sweep, jobs(n)).0, one, "{n} jobs");
+    }
+    // The draws really vary, and each run's seed is its run.seed.
+    let text = String::from_utf8(one.clone()).unwrap();
+    let walls: std::collections::BTreeSet<&str> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(3).unwrap())
+        .collect();
+    assert_eq!(
+        walls.len(),
+        5,
+        "five draws, shared by both grid points:\n{text}"
+    );
+    let point = sweep.point(3);
+    assert_eq!(sweep.scenario(&point).unwrap().spec.run.seed, point.seed);
+    // Shards through the CLI, merged: the unsharded CSV byte for byte.
+    let path = file.to_str().unwrap();
+    let whole = dfmav(&["sweep", path, "-j", "2", "-o", "whole.csv"], dir.path());
+    assert!(
+        whole.status.success(),
+        "{}",
+        String::from_utf8_lossy(&whole.stderr)
+    );
+    assert_eq!(std::fs::read(dir.path().join("whole.csv")).unwrap(), one);
+    let mut parts = Vec::new();
+    for k in 1..=3 {
+        let name = format!("part{k}.csv");
+        let shard = format!("{k}/3");
+        let out = dfmav(&["sweep", path, "--shard", &shard, "-o", &name], dir.path());
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        parts.push(name);
+    }
+    let mut args = vec!["sweep", "merge"];
+    args.extend(parts.iter().rev().map(String::as_str));
+    args.extend(["-o", "merged.csv"]);
+    let merged = dfmav(&args, dir.path());
+    assert!(
+        merged.status.success(),
+        "{}",
+        String::from_utf8_lossy(&merged.stderr)
+    );
+    assert_eq!(std::fs::read(dir.path().join("merged.csv")).unwrap(), one);
+    // Overlapping shards and an existing output are refused, and nothing is overwritten.
+    let overlap = dfmav(
+        &["sweep", "merge", "part1.csv", "part1.csv", "-o", "x.csv"],
+        dir.path(),
+    );
+    assert_eq!(overlap.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&overlap.stderr).contains("the shards overlap"));
+    let again = dfmav(&["sweep", path, "-o", "whole.csv"], dir.path());
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("already exists"));
+    let over_input = dfmav(&["sweep", path, "-o", path, "--force"], dir.path());
+    assert_eq!(over_input.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&over_input.stderr).contains("is the input file"));
+    assert!(
+        std::fs::read_to_string(&file)
+            .unwrap()
+            .contains("draws = 5")
+    );
+}
+
+#[test]
+fn the_csv_header_is_the_documented_schema() {
+    let docs = std::fs::read_to_string(root().join("docs/sweeps.md")).unwrap();
+    let section = docs.split("## The results CSV").nth(1).unwrap();
+    let documented: Vec<&str> = section
+        .lines()
+        .filter_map(|l| l.strip_prefix("| `"))
+        .filter_map(|l| l.split('`').next())
+        .collect();
+    let mut expected = vec!["run", "seed"];
+    expected.extend(OUTCOME_COLUMNS);
+    assert_eq!(
+        documented, expected,
+        "docs/sweeps.md and OUTCOME_COLUMNS differ"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let file = sweep_file(dir.path(), "s.toml", "envelope_approach.toml", NOISY);
+    let sweep = Sweep::load(&file).unwrap();
+    let header = sweep::header(&sweep);
+    let keys: Vec<&str> = sweep.variations.iter().map(|v| v.key.as_str()).collect();
+    assert_eq!(&header[2..2 + keys.len()], keys.as_slice());
+    let (bytes, _) = run_to_bytes(&sweep, SweepOptions::default());
+    let mut reader = csv::Reader::from_reader(bytes.as_slice());
+    assert_eq!(reader.headers().unwrap().iter().collect::<Vec<_>>(), header);
+    let column = |name: &str| header.iter().position(|h| h == name).unwrap();
+    for (n, record) in reader.records().enumerate() {
+        let record = record.unwrap();
+        assert_eq!(record.len(), header.len());
+        assert_eq!(record[0].parse::<usize>().unwrap(), n);
+        assert!(["ok", "failed", "invalid", "error"].contains(&&record[column("status")]));
+        assert!(["true", "false"].contains(&&record[column("docked_first_contact")]));
+        assert!(
+            ["inelastic", "elastic", "rest", "none"].contains(&&record[column("first_contact")])
+        );
+        assert!(["true", "false"].contains(&&record[column("released")]));
+        for name in ["impacts", "rebounds", "rests"] {
+            record[column(name)].parse::<u64>().unwrap();
+        }
+        for name in [
+            "max_error_x",
+            "max_error_z",
+            "max_error_theta",
+            "max_error_beta",
+            "end_time",
+        ] {
+            assert!(record[column(name)].parse::<f64>().unwrap().is_finite());
+        }
+        let ratio = &record[column("min_fx_over_speed")];
+        assert_eq!(ratio.is_empty(), record[column("impacts")] == *"0");
+    }
+}
+
+#[test]
+fn a_faulting_run_and_an_invalid_draw_are_rows() {
+    let dir = tempfile::tempdir().unwrap();
+    // The second grid value trips the speed limit: a controller fault. A normal draw of the
+    // mass with a large deviation lands below zero in some runs: invalid scenarios.
+    let body = r#"
+seed = 3
+draws = 4
+set = ["run.duration=9.0"]
+[[vary]]
+key = "controller.limits.speed"
+grid = [50.0, 0.05]
+[[vary]]
+key = "vehicle.mass"
+normal = [1.5, 2.0]
+"#;
+    let file = sweep_file(dir.path(), "f.toml", "envelope_approach.toml", body);
+    let sweep = Sweep::load(&file).unwrap();
+    let (bytes, report) = run_to_bytes(&sweep, SweepOptions::default());
+    assert_eq!(report.finished, 8);
+    let text = String::from_utf8(bytes).unwrap();
+    let statuses: Vec<_> = report.rows.iter().map(|r| r.outcome.status).collect();
+    assert!(statuses.contains(&sweep::Status::Invalid), "{text}");
+    assert!(statuses.contains(&sweep::Status::Failed), "{text}");
+    for row in &report.rows {
+        let mass = row.point.values[1].as_float().unwrap();
+        let limited = row.point.values[0].as_float().unwrap() < 1.0;
+        match row.outcome.status {
+            sweep::Status::Invalid => {
+                assert!(mass <= 0.0, "{mass}");
+                assert!(
+                    row.outcome.error.contains("vehicle.mass"),
+                    "{}",
+                    row.outcome.error
+                );
+            }
+            sweep::Status::Failed => {
+                let summary = row.outcome.summary.as_ref().unwrap();
+                assert!(!summary.faults.is_empty() || summary.termination.name() != "completed");
+                if limited {
+                    assert!(
+                        summary
+                            .faults
+                            .iter()
+                            .any(|f| f.kind == "invalid_measurement")
+                    );
+                }
+            }
+            sweep::Status::Ok => assert!(!limited && mass > 0.0, "{mass}"),
+            status => panic!(
+                "run {}: {status:?} ({mass}, limited {limited})",
+                row.point.index
+            ),
+        }
+    }
+    assert!(
+        text.lines()
+            .any(|l| l.contains(",failed,") && l.contains("invalid_measurement")),
+        "{text}"
+    );
+    assert!(
+        text.lines()
+            .any(|l| l.contains(",invalid,") && l.contains("vehicle.mass")),
+        "{text}"
+    );
+}
+
+#[test]
+fn bad_sweep_files_name_the_problem_and_where() {
+    let dir = tempfile::tempdir().unwrap();
+    let check = |body: &str, expect: &str| {
+        let file = sweep_file(dir.path(), "bad.toml", "envelope_approach.toml", body);
+        let message = Sweep::load(&file).unwrap_err().to_string();
+        assert!(
+            message.contains("bad.toml") && message.contains(expect),
+            "{message}"
+        );
+    };
+    check(
+        "[[vary]]\nkey = \"vehicle.wall_positon\"\ngrid = [5.0]\n",
+        "vary[0] (vehicle.wall_positon)",
+    );
+    check(
+        "[[vary]]\nkey = \"vehicle.mass\"\ngrid = [1.0, -1.0]\n",
+        "vary[0] (vehicle.mass)",
+    );
+    check(
+        "[[vary]]\nkey = \"vehicle.mass\"\nuniform = [1.0, 2.0]\ngrid = [1.0]\n",
+        "exactly one of",
+    );
+    check(
+        "[[vary]]\nkey = \"vehicle.mass\"\nuniform = [2.0, 1.0]\n",
+        "low <= high",
+    );
+    check("draw = 3\n", "2:1");
+    check("draws = 0\n", "draws");
+    assert!(matches!(Shard::parse("0/3"), Err(SweepError::Shard(_))));
+    assert!(matches!(Shard::parse("3"), Err(SweepError::Shard(_))));
+}
+
+#[test]
+fn an_interrupted_sweep_keeps_its_finished_rows_in_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = sweep_file(dir.path(), "i.toml", "envelope_approach.toml", NOISY);
+    let sweep = Sweep::load(&file).unwrap();
+    let (full, _) = run_to_bytes(&sweep, SweepOptions::default());
+    let stop = Arc::new(AtomicUsize::new(0));
+    let flag = Arc::clone(&stop);
+    let options = SweepOptions {
+        jobs: 1,
+        stop: Some(Arc::clone(&stop)),
+        progress: Some(Box::new(move |done, _| {
+            if done == 3 {
+                flag.store(2, Ordering::Relaxed);
+            }
+        })),
+        ..SweepOptions::default()
+    };
+    let (bytes, report) = run_to_bytes(&sweep, options);
+    assert!(report.interrupted);
+    assert!(
+        report.finished >= 3 && report.finished < 10,
+        "{}",
+        report.finished
+    );
+    // The kept rows are exactly those of the full sweep.
+    let full = String::from_utf8(full).unwrap();
+    let kept = String::from_utf8(bytes).unwrap();
+    for line in kept.lines() {
+        assert!(full.lines().any(|l| l == line), "{line}");
+    }
+    assert_eq!(kept.lines().count() as u64, report.finished + 1);
+}
+
+#[test]
+fn the_envelope_boundary_is_within_one_grid_cell_of_spec_5_2() {
+    // A coarse grid of the shipped envelope sweep.
+    let dir = tempfile::tempdir().unwrap();
+    let body = r#"
+[[vary]]
+key = "plan.phase[1].law.until_rate"
+grid = [0.2, 0.3, 0.4, 0.5]
+[[vary]]
+key = "plan.phase[2].law.accel"
+grid = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+"#;
+    let file = sweep_file(dir.path(), "e.toml", "envelope_approach.toml", body);
+    let sweep = Sweep::load(&file).unwrap();
+    let params = sweep.base.config.params;
+    let threshold = dfmav_model::inelastic_threshold(&params).unwrap();
+    assert!((threshold - 2.2547).abs() < 1e-4);
+    let cell = 0.1;
+    let (_, report) = run_to_bytes(&sweep, SweepOptions::default());
+    for speed in [0.2, 0.3, 0.4, 0.5] {
+        // F_X = M a + lambda_x v at contact speed v: inelastic above this push acceleration.
+        let predicted = (threshold - params.ram_drag) * speed / params.mass;
+        let column: Vec<_> = report
+            .rows
+            .iter()
+            .filter(|r| r.point.values[0].as_float() == Some(speed))
+            .map(|r| {
+                (
+                    r.point.values[1].as_float().unwrap(),
+                    r.outcome.docked_first_contact(),
+                )
+            })
+            .collect();
+        assert_eq!(column.len(), 7);
+        assert!(
+            column.iter().any(|c| c.1) && column.iter().any(|c| !c.1),
+            "{speed}: {column:?}"
+        );
+        for (accel, docked) in column {
+            if accel <= predicted - cell {
+                assert!(
+                    !docked,
+                    "v {speed}, a {accel}: docked, predicted elastic below {predicted}"
+                );
+            }
+            if accel >= predicted + cell {
+                assert!(
+                    docked,
+                    "v {speed}, a {accel}: rebounded, predicted inelastic above {predicted}"
+                );
+            }
+        }
+    }
+}
