@@ -1,7 +1,9 @@
 //! The `dfmav` umbrella package: the CLI's commands ([`cli`]).
 
 pub mod cli;
+pub mod info_cli;
 pub mod sweep_cli;
 
 pub use cli::{RunArgs, check_command, recover_command, run_command};
+pub use info_cli::info_command;
 pub use sweep_cli::{SweepArgs, merge_command, sweep_command};

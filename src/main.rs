@@ -85,6 +85,14 @@ enum Command {
         #[arg(short, long)]
         quiet: bool,
     },
+    /// Review a run's log: scenario, channels, events, termination, tracking errors, inputs.
+    Info {
+        /// The MCAP log (finished, failed, interrupted or recovered).
+        log: PathBuf,
+        /// Print the same facts as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Work on MCAP logs.
     Log {
         #[command(subcommand)]
@@ -189,6 +197,7 @@ fn main() -> ExitCode {
                 quiet,
             })
         }
+        Command::Info { log, json } => dfmav::info_command(&log, json),
         Command::Log {
             command:
                 LogCommand::Recover {

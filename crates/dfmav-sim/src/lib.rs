@@ -16,6 +16,7 @@ pub mod log;
 pub mod output;
 pub mod plant;
 pub mod recover;
+pub mod review;
 pub mod rng;
 pub mod run;
 pub mod scenario;

@@ -1,0 +1,125 @@
+//! `dfmav info RUN.mcap [--json]`.
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::Path;
+use std::process::ExitCode;
+
+use dfmav_sim::review::{LogReview, review};
+
+use crate::cli::{INVALID, error};
+
+/// The events the text report lists in full; the rest are counted.
+const MAX_EVENTS: usize = 200;
+
+fn text_report(path: &Path, r: &LogReview) -> String {
+    let mut out = String::new();
+    let get = |key: &str| r.metadata.get(key).map_or("?", String::as_str);
+    let _ = writeln!(out, "log       {}", path.display());
+    let _ = writeln!(
+        out,
+        "scenario  {} (hash {}), written by dfmav {}",
+        get("name"),
+        get("hash"),
+        get("version")
+    );
+    let _ = writeln!(
+        out,
+        "run       {} s, {} fidelity, {} rebound{}",
+        get("duration"),
+        get("fidelity"),
+        get("rebound"),
+        r.last_state_time
+            .map(|t| format!(", last state at {t:.3} s"))
+            .unwrap_or_default()
+    );
+    if let Some(o) = r.metadata.get("overrides").filter(|o| !o.is_empty()) {
+        let _ = writeln!(out, "overrides {}", o.replace('\n', ", "));
+    }
+    if let Some(damage) = &r.damage {
+        let _ = writeln!(out, "DAMAGED   {damage} (try `dfmav log recover`)");
+    }
+    let _ = writeln!(out, "\nchannels");
+    for c in &r.channels {
+        let _ = writeln!(
+            out,
+            "  {:<20} {:<36} {:>8} messages {:>9.2} Hz",
+            c.topic, c.schema, c.messages, c.rate_hz
+        );
+    }
+    let _ = writeln!(out, "\nevents");
+    for e in r.events.iter().take(MAX_EVENTS) {
+        let _ = writeln!(out, "  {:10.6} s  {:<12} {}", e.t, e.kind, e.description);
+    }
+    if r.events.len() > MAX_EVENTS {
+        let _ = writeln!(
+            out,
+            "  ... {} more events (all in --json)",
+            r.events.len() - MAX_EVENTS
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\ntermination  {}",
+        r.termination
+            .as_deref()
+            .unwrap_or("none logged (the run was cut short)")
+    );
+    let _ = writeln!(
+        out,
+        "\nlargest tracking errors per phase visit (from /dfmav/state)\n  {:<18} {:>9} {:>9} {:>10} {:>10} {:>12} {:>10}",
+        "phase", "from s", "to s", "|x~| m", "|z~| m", "|theta~| rad", "|beta~| m"
+    );
+    for p in &r.phases {
+        let _ = writeln!(
+            out,
+            "  {:<18} {:>9.3} {:>9.3} {:>10.4} {:>10.4} {:>12.4} {:>10.4}",
+            p.name,
+            p.start,
+            p.end,
+            p.max_error_x,
+            p.max_error_z,
+            p.max_error_theta,
+            p.max_error_beta
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\ninputs inside the box  {}",
+        match r.inputs_in_box {
+            Some(true) => "yes",
+            Some(false) => "NO",
+            None => "unknown (the scenario in the metadata cannot be rebuilt)",
+        }
+    );
+    out
+}
+
+/// `dfmav info`: 0 for a readable log (damaged or not), 2 when the file is not a log.
+#[must_use]
+pub fn info_command(path: &Path, json: bool) -> ExitCode {
+    let r = match review(path) {
+        Ok(r) => r,
+        Err(e) => {
+            error(e);
+            return ExitCode::from(INVALID);
+        }
+    };
+    if json {
+        match serde_json::to_string_pretty(&r) {
+            // A closed pipe (`| head`) ends the output quietly.
+            Ok(text) => drop(writeln!(std::io::stdout().lock(), "{text}")),
+            Err(e) => {
+                error(format!("cannot encode the review: {e}"));
+                return ExitCode::from(1);
+            }
+        }
+    } else {
+        drop(write!(
+            std::io::stdout().lock(),
+            "{}",
+            text_report(path, &r)
+        ));
+    }
+    ExitCode::SUCCESS
+}
