@@ -2,6 +2,7 @@
 
 pub mod cli;
 pub mod info_cli;
+pub mod plot;
 pub mod sweep_cli;
 
 pub use cli::{RunArgs, check_command, recover_command, run_command};

@@ -93,6 +93,33 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Draw figures: the outcome map of a sweep's results CSV over two columns (PNG and SVG).
+    Plot {
+        /// The results CSV of `dfmav sweep`.
+        input: PathBuf,
+        /// The column on the horizontal axis.
+        #[arg(long)]
+        x: Option<String>,
+        /// The column on the vertical axis.
+        #[arg(long)]
+        y: Option<String>,
+        /// The horizontal axis's title, with its unit (default: the column name).
+        #[arg(long)]
+        x_label: Option<String>,
+        /// The vertical axis's title, with its unit (default: the column name).
+        #[arg(long)]
+        y_label: Option<String>,
+        /// Draw the SPEC 5.2 docking boundary of this scenario's vehicle (x: contact speed,
+        /// y: push acceleration).
+        #[arg(long, value_name = "SCENARIO")]
+        envelope: Option<PathBuf>,
+        /// The folder to write the figures into.
+        #[arg(short = 'o', long = "output", required = true)]
+        output: PathBuf,
+        /// Replace existing figures (atomically).
+        #[arg(long)]
+        force: bool,
+    },
     /// Work on MCAP logs.
     Log {
         #[command(subcommand)]
@@ -197,6 +224,23 @@ fn main() -> ExitCode {
                 quiet,
             })
         }
+        Command::Plot {
+            input,
+            x,
+            y,
+            x_label,
+            y_label,
+            envelope,
+            output,
+            force,
+        } => dfmav::plot::plot_command(
+            &input,
+            (x, y),
+            (x_label, y_label),
+            envelope.as_deref(),
+            &output,
+            force,
+        ),
         Command::Info { log, json } => dfmav::info_command(&log, json),
         Command::Log {
             command:
