@@ -109,6 +109,9 @@ enum Command {
         /// The vertical axis's title, with its unit (default: the column name).
         #[arg(long)]
         y_label: Option<String>,
+        /// Only the rows whose column KEY holds VALUE (e.g. `plan.builtin=robust`).
+        #[arg(long = "where", value_name = "KEY=VALUE")]
+        filter: Option<String>,
         /// Draw the SPEC 5.2 docking boundary of this scenario's vehicle (x: contact speed,
         /// y: push acceleration).
         #[arg(long, value_name = "SCENARIO")]
@@ -230,6 +233,7 @@ fn main() -> ExitCode {
             y,
             x_label,
             y_label,
+            filter,
             envelope,
             output,
             force,
@@ -237,6 +241,7 @@ fn main() -> ExitCode {
             &input,
             (x, y),
             (x_label, y_label),
+            filter.as_deref(),
             envelope.as_deref(),
             &output,
             force,

@@ -74,6 +74,8 @@ pub struct OutcomeMap {
     pub x: String,
     /// The column on the vertical axis.
     pub y: String,
+    /// Only the rows whose column `.0` holds `.1` (`plan.builtin=robust`).
+    pub filter: Option<(String, String)>,
     /// The horizontal axis's title with its unit (default: the column's name).
     pub x_label: Option<String>,
     /// The vertical axis's title with its unit (default: the column's name).
@@ -99,6 +101,10 @@ fn read_points(map: &OutcomeMap) -> Result<Vec<Point>, String> {
         })
     };
     let (x, y) = (column(&map.x)?, column(&map.y)?);
+    let filter = match &map.filter {
+        Some((key, value)) => Some((column(key)?, value.as_str())),
+        None => None,
+    };
     let (status, docked, first) = (
         column("status")?,
         column("docked_first_contact")?,
@@ -107,6 +113,11 @@ fn read_points(map: &OutcomeMap) -> Result<Vec<Point>, String> {
     let mut points = Vec::new();
     for (n, record) in reader.records().enumerate() {
         let record = record.map_err(|e| format!("{file}: {e}"))?;
+        if let Some((column, wanted)) = filter
+            && record.get(column) != Some(wanted)
+        {
+            continue;
+        }
         let value = |i: usize, name: &str| {
             record
                 .get(i)
@@ -128,7 +139,7 @@ fn read_points(map: &OutcomeMap) -> Result<Vec<Point>, String> {
         });
     }
     if points.is_empty() {
-        return Err(format!("{file}: no rows to plot"));
+        return Err(format!("{file}: no rows to plot (check --where)"));
     }
     Ok(points)
 }
@@ -154,7 +165,13 @@ where
     let (y_low, y_high) = padded(points.iter().map(|p| p.y));
     // Headroom above the data for the legend, so it covers no marker.
     let y_high = y_high + 0.28 * (y_high - y_low);
-    let title = format!("Outcome of the first contact ({} runs)", points.len());
+    let title = match &map.filter {
+        Some((k, v)) => format!(
+            "Outcome of the first contact, {k} = {v} ({} runs)",
+            points.len()
+        ),
+        None => format!("Outcome of the first contact ({} runs)", points.len()),
+    };
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 24))
         .margin(20)
@@ -180,7 +197,7 @@ where
     };
     let (nx, ny) = (count(&|p| p.x), count(&|p| p.y));
     let (w, h) = FIGURE_SIZE;
-    let radius = ((w - 150) / nx).min((h - 180) / ny).clamp(3, 40) * 2 / 5;
+    let radius = ((w - 150) / nx).min((h - 180) / ny).clamp(10, 40) * 2 / 5;
     for outcome in Outcome::ALL {
         let colour = outcome.colour();
         let series: Vec<(f64, f64)> = points
@@ -235,7 +252,12 @@ pub fn outcome_map(
 ) -> Result<Vec<PathBuf>, String> {
     register_font()?;
     let points = read_points(map)?;
-    let stem: String = format!("outcome_{}_{}", map.x, map.y)
+    let selected = map
+        .filter
+        .as_ref()
+        .map(|(k, v)| format!("_where_{k}_{v}"))
+        .unwrap_or_default();
+    let stem: String = format!("outcome_{}_{}{selected}", map.x, map.y)
         .chars()
         .map(|c| {
             if c.is_ascii_alphanumeric() || c == '_' {
@@ -302,6 +324,7 @@ pub fn plot_command(
     input: &Path,
     (x, y): (Option<String>, Option<String>),
     (x_label, y_label): (Option<String>, Option<String>),
+    filter: Option<&str>,
     envelope: Option<&Path>,
     directory: &Path,
     force: bool,
@@ -319,6 +342,13 @@ pub fn plot_command(
     }
     let (Some(x), Some(y)) = (x, y) else {
         return invalid("an outcome map needs --x KEY and --y KEY (two columns of the CSV)".into());
+    };
+    let filter = match filter.map(|f| f.split_once('=')) {
+        None => None,
+        Some(Some((k, v))) => Some((k.to_owned(), v.to_owned())),
+        Some(None) => {
+            return invalid("--where: expected KEY=VALUE, e.g. plan.builtin=robust".into());
+        }
     };
     let envelope = match envelope {
         None => None,
@@ -346,6 +376,7 @@ pub fn plot_command(
         y,
         x_label,
         y_label,
+        filter,
         envelope,
     };
     match outcome_map(&map, directory, force) {

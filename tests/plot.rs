@@ -77,6 +77,18 @@ fn the_outcome_map_of_a_small_sweep_is_an_image_of_the_documented_size() {
             && svg.contains(&format!("height=\"{height}\""))
     );
     assert!(svg.contains("approach speed, m/s") && svg.contains("SPEC 5.2"));
+    // One slice of the rows: the file name says which.
+    let mut slice = args.to_vec();
+    slice.extend(["--where", "plan.phase[1].law.until_rate=0.2"]);
+    let sliced = dfmav(&slice, dir.path());
+    assert!(
+        sliced.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sliced.stderr)
+    );
+    let name = "outcome_plan_phase_1__law_until_rate_plan_phase_2__law_accel_where_plan_phase_1__law_until_rate_0_2.svg";
+    let svg = std::fs::read_to_string(dir.path().join("figures").join(name)).unwrap();
+    assert!(svg.contains("(2 runs)"), "{svg}");
     // Existing figures are not replaced without --force; a missing column is named.
     let again = dfmav(&args, dir.path());
     assert_eq!(again.status.code(), Some(2));

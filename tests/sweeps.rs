@@ -141,6 +141,7 @@ fn same_csv_whatever_the_job_count_and_shards_merge_to_it() {
 fn the_csv_header_is_the_documented_schema() {
     let docs = std::fs::read_to_string(root().join("docs/sweeps.md")).unwrap();
     let section = docs.split("## The results CSV").nth(1).unwrap();
+    let section = section.split("\n## ").next().unwrap();
     let documented: Vec<&str> = section
         .lines()
         .filter_map(|l| l.strip_prefix("| `"))
