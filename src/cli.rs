@@ -18,7 +18,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 const MAX_LINE: usize = 2000;
 
 /// Exit code of invalid input.
-const INVALID: u8 = 2;
+pub(crate) const INVALID: u8 = 2;
 
 /// The range of `--speed`: slower than a thousandth of real time would take hours a second.
 const MIN_SPEED: f64 = 1e-3;
@@ -49,7 +49,7 @@ fn is_failed_name_of(candidate: &Path, log: &Path) -> bool {
     (rest == extension || numbered) && directory(candidate) == directory(log)
 }
 
-fn error(message: impl std::fmt::Display) {
+pub(crate) fn error(message: impl std::fmt::Display) {
     eprintln!("error: {}", shorten(&message.to_string(), MAX_LINE));
 }
 
@@ -169,7 +169,7 @@ fn progress(quiet: bool) -> Option<dfmav_sim::sim::Progress> {
     }))
 }
 
-fn signals() -> Option<Arc<AtomicUsize>> {
+pub(crate) fn signals() -> Option<Arc<AtomicUsize>> {
     let flag = Arc::new(AtomicUsize::new(0));
     for signal in Signal::ALL {
         let number = signal.number();

@@ -67,6 +67,68 @@ enum Command {
         #[command(flatten)]
         overrides: Overrides,
     },
+    /// Run a sweep: many runs of a scenario with keys varied by dotted path, one CSV row per
+    /// run, success rates with 95 % intervals (`docs/sweeps.md`).
+    #[command(args_conflicts_with_subcommands = true)]
+    Sweep {
+        #[command(subcommand)]
+        command: Option<SweepCommand>,
+        /// The sweep file (TOML).
+        sweep: Option<PathBuf>,
+        /// Worker threads (default: one per core).
+        #[arg(short = 'j', long = "jobs", default_value_t = 0)]
+        jobs: usize,
+        /// The results CSV (default: `out/<sweep name>.csv`).
+        #[arg(short = 'o', long = "output")]
+        output: Option<PathBuf>,
+        /// Run only the K-th of N disjoint slices (runs i with i mod N = K - 1).
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
+        /// Replace an existing results file (atomically).
+        #[arg(long)]
+        force: bool,
+        /// No progress bar.
+        #[arg(short, long)]
+        quiet: bool,
+    },
+    /// Review a run's log: scenario, channels, events, termination, tracking errors, inputs.
+    Info {
+        /// The MCAP log (finished, failed, interrupted or recovered).
+        log: PathBuf,
+        /// Print the same facts as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Draw figures: the outcome map of a sweep's results CSV over two columns (PNG and SVG).
+    Plot {
+        /// The results CSV of `dfmav sweep`.
+        input: PathBuf,
+        /// The column on the horizontal axis.
+        #[arg(long)]
+        x: Option<String>,
+        /// The column on the vertical axis.
+        #[arg(long)]
+        y: Option<String>,
+        /// The horizontal axis's title, with its unit (default: the column name).
+        #[arg(long)]
+        x_label: Option<String>,
+        /// The vertical axis's title, with its unit (default: the column name).
+        #[arg(long)]
+        y_label: Option<String>,
+        /// Only the rows whose column KEY holds VALUE (e.g. `plan.builtin=robust`).
+        #[arg(long = "where", value_name = "KEY=VALUE")]
+        filter: Option<String>,
+        /// Draw the SPEC 5.2 docking boundary of this scenario's vehicle (x: contact speed,
+        /// y: push acceleration).
+        #[arg(long, value_name = "SCENARIO")]
+        envelope: Option<PathBuf>,
+        /// The folder to write the figures into.
+        #[arg(short = 'o', long = "output", required = true)]
+        output: PathBuf,
+        /// Replace existing figures (atomically).
+        #[arg(long)]
+        force: bool,
+    },
     /// Work on MCAP logs.
     Log {
         #[command(subcommand)]
@@ -84,6 +146,22 @@ enum LogCommand {
         /// The log to write (default: `<stem>.recovered.mcap` beside the input).
         #[arg(short = 'o', long = "output")]
         output: Option<PathBuf>,
+        /// Replace an existing output file (atomically).
+        #[arg(long)]
+        force: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Join the CSVs of the shards of one sweep (rows in run order: the unsharded CSV).
+    Merge {
+        /// The shards' CSVs.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// The merged CSV.
+        #[arg(short = 'o', long = "output", required = true)]
+        output: PathBuf,
         /// Replace an existing output file (atomically).
         #[arg(long)]
         force: bool,
@@ -125,6 +203,59 @@ fn main() -> ExitCode {
             live,
             speed,
         }),
+        Command::Sweep {
+            command:
+                Some(SweepCommand::Merge {
+                    inputs,
+                    output,
+                    force,
+                }),
+            ..
+        } => dfmav::merge_command(&inputs, &output, force),
+        Command::Sweep {
+            command: None,
+            sweep,
+            jobs,
+            output,
+            shard,
+            force,
+            quiet,
+        } => {
+            let Some(sweep) = sweep else {
+                eprintln!(
+                    "error: name a sweep file: dfmav sweep SWEEP.toml (or dfmav sweep merge)"
+                );
+                return ExitCode::from(2);
+            };
+            dfmav::sweep_command(&dfmav::SweepArgs {
+                sweep,
+                jobs,
+                output,
+                shard,
+                force,
+                quiet,
+            })
+        }
+        Command::Plot {
+            input,
+            x,
+            y,
+            x_label,
+            y_label,
+            filter,
+            envelope,
+            output,
+            force,
+        } => dfmav::plot::plot_command(
+            &input,
+            (x, y),
+            (x_label, y_label),
+            filter.as_deref(),
+            envelope.as_deref(),
+            &output,
+            force,
+        ),
+        Command::Info { log, json } => dfmav::info_command(&log, json),
         Command::Log {
             command:
                 LogCommand::Recover {

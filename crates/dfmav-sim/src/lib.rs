@@ -16,11 +16,13 @@ pub mod log;
 pub mod output;
 pub mod plant;
 pub mod recover;
+pub mod review;
 pub mod rng;
 pub mod run;
 pub mod scenario;
 pub mod sim;
 pub mod summary;
+pub mod sweep;
 
 pub use error::{ScenarioError, SimError};
 pub use run::{RunOptions, RunReport, run, run_recorded, run_with};
