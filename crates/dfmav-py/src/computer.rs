@@ -1,7 +1,7 @@
 //! `dfmav.FlightComputer`: the Rust flight computer on its own, against a plant written in
 //! Python.
 
-use dfmav_control::{Config, SensorFrame, Telemetry};
+use dfmav_control::{SensorFrame, Telemetry};
 use dfmav_sim::sim::MAX_PHASES;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -19,7 +19,10 @@ pub struct FlightComputer {
 }
 
 /// `(x, xdot, z, zdot, theta, thetadot)` of a state as a dict.
-fn state_dict<'py>(py: Python<'py>, s: &dfmav_model::State<f64>) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn state_dict<'py>(
+    py: Python<'py>,
+    s: &dfmav_model::State<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     for (name, value) in [
         ("x", s.x),
@@ -119,16 +122,8 @@ impl FlightComputer {
     #[new]
     fn new(scenario: &Bound<'_, Scenario>) -> PyResult<Self> {
         let scenario = &scenario.get().inner;
-        let config = &scenario.config;
-        let inner = dfmav_control::FlightComputer::new(Config {
-            params: config.params,
-            free_flight: config.free_flight,
-            contact: config.contact,
-            plan: config.plan,
-            period_nanos: config.tick_nanos,
-            limits: config.limits,
-        })
-        .map_err(|e| PyValueError::new_err(format!("the flight computer rejects it: {e}")))?;
+        let inner = dfmav_control::FlightComputer::new(scenario.config.controller_config())
+            .map_err(|e| PyValueError::new_err(format!("the flight computer rejects it: {e}")))?;
         Ok(Self {
             inner,
             phase_names: scenario.phase_names.clone(),

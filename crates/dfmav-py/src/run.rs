@@ -111,18 +111,7 @@ fn kind_name(kind: EventKind) -> &'static str {
 }
 
 fn six_dict<'py>(py: Python<'py>, s: &Six) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    for (name, value) in [
-        ("x", s.x),
-        ("xdot", s.xdot),
-        ("z", s.z),
-        ("zdot", s.zdot),
-        ("theta", s.theta),
-        ("thetadot", s.thetadot),
-    ] {
-        d.set_item(name, value)?;
-    }
-    Ok(d)
+    crate::computer::state_dict(py, &(*s).into())
 }
 
 /// An event as the dict `Run.events` holds: the fields of the log's `/dfmav/events` message

@@ -94,6 +94,27 @@ pub fn log_info(scenario: &Scenario) -> LogInfo {
     }
 }
 
+/// The logging thread of `scenario`'s run over `mcap`, serving `live` if given, its real-time
+/// wait ended by `stop`.
+fn spawn_log<W: Write + Seek + Send + 'static>(
+    mcap: McapLog<W>,
+    scenario: &Scenario,
+    live: Option<(LiveServer, f64)>,
+    stop: Option<&Arc<AtomicUsize>>,
+) -> Result<LogRecorder<W>, SimError> {
+    let log = LogRecorder::spawn(
+        mcap,
+        scenario.log,
+        scenario.config.params,
+        scenario.phase_names.clone(),
+        live,
+    )?;
+    Ok(match stop {
+        Some(flag) => log.with_stop(Arc::clone(flag)),
+        None => log,
+    })
+}
+
 /// Most `/dfmav/state` messages one log may hold: 4 million (4 000 s at a 1 kHz tick, about
 /// 1.4 GB uncompressed). A longer run logs with `run.log_every` > 1, or without a log.
 pub const MAX_LOGGED_TICKS: u64 = 4_000_000;
@@ -166,15 +187,6 @@ pub fn run_recorded(
     if let Some(stop) = options.stop {
         simulation = simulation.with_stop(stop);
     }
-    fn with_stop<W: Write + Seek + Send + 'static>(
-        stop: Option<&Arc<AtomicUsize>>,
-        log: LogRecorder<W>,
-    ) -> LogRecorder<W> {
-        match stop {
-            Some(flag) => log.with_stop(Arc::clone(flag)),
-            None => log,
-        }
-    }
     if let Some(progress) = options.progress {
         simulation = simulation.with_progress(progress);
     }
@@ -185,16 +197,7 @@ pub fn run_recorded(
         let outcome = match options.live {
             Some(live) => {
                 let mcap = McapLog::new(Discard::default(), &params, &info, None)?;
-                let mut log = with_stop(
-                    stop.as_ref(),
-                    LogRecorder::spawn(
-                        mcap,
-                        scenario.log,
-                        params,
-                        scenario.phase_names.clone(),
-                        Some(live),
-                    )?,
-                );
+                let mut log = spawn_log(mcap, scenario, Some(live), stop.as_ref())?;
                 let result = simulation.run(&mut Both(&mut Both(&mut summary, &mut log), recorder));
                 log.finish()?;
                 result?
@@ -215,16 +218,7 @@ pub fn run_recorded(
         &info,
         scenario.log.compression.mcap(),
     )?;
-    let mut log = with_stop(
-        stop.as_ref(),
-        LogRecorder::spawn(
-            mcap,
-            scenario.log,
-            params,
-            scenario.phase_names.clone(),
-            options.live,
-        )?,
-    );
+    let mut log = spawn_log(mcap, scenario, options.live, stop.as_ref())?;
     let result = simulation.run(&mut Both(&mut Both(&mut summary, &mut log), recorder));
     // Any error below drops `partial`, which removes the temporary file.
     let writer = log.finish()?;

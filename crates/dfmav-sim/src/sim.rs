@@ -55,6 +55,22 @@ pub struct SimConfig {
     pub wind: WindSettings,
 }
 
+impl SimConfig {
+    /// The flight computer's configuration: what the controller is allowed to know of this
+    /// run (the nominal parameters, the gains, the plan, the tick period, the limits).
+    #[must_use]
+    pub fn controller_config(&self) -> Config<f64, MAX_PHASES> {
+        Config {
+            params: self.params,
+            free_flight: self.free_flight,
+            contact: self.contact,
+            plan: self.plan,
+            period_nanos: self.tick_nanos,
+            limits: self.limits,
+        }
+    }
+}
+
 /// A signal that stopped a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Signal {
@@ -379,15 +395,8 @@ impl Simulation {
                 duration_nanos: config.duration_nanos,
             });
         }
-        let computer = FlightComputer::new(Config {
-            params: config.params,
-            free_flight: config.free_flight,
-            contact: config.contact,
-            plan: config.plan,
-            period_nanos: config.tick_nanos,
-            limits: config.limits,
-        })
-        .map_err(crate::SimError::Config)?;
+        let computer =
+            FlightComputer::new(config.controller_config()).map_err(crate::SimError::Config)?;
         let plant = Plant::new(
             config.params,
             config.fidelity,

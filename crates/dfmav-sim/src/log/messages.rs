@@ -185,53 +185,6 @@ impl State {
             faults: u32::from(tel.faults.bits()),
         }
     }
-
-    /// Every number in the message is finite (the normal force counts only when present).
-    #[must_use]
-    pub fn is_finite(&self) -> bool {
-        [
-            self.x,
-            self.xdot,
-            self.z,
-            self.zdot,
-            self.theta,
-            self.thetadot,
-            self.x_meas,
-            self.xdot_meas,
-            self.z_meas,
-            self.zdot_meas,
-            self.theta_meas,
-            self.thetadot_meas,
-            self.alpha_v,
-            self.beta,
-            self.x_ref,
-            self.xdot_ref,
-            self.z_ref,
-            self.zdot_ref,
-            self.theta_ref,
-            self.thetadot_ref,
-            self.beta_ref,
-            self.betadot_ref,
-            self.thrust_ref,
-            self.flap_ref,
-            self.rho,
-            self.rho_rate,
-            self.rho_accel,
-            self.x_err,
-            self.z_err,
-            self.theta_err,
-            self.beta_err,
-            self.thrust_cmd,
-            self.flap_cmd,
-            self.thrust,
-            self.flap,
-            self.f_x,
-            self.normal_force.unwrap_or(0.0),
-        ]
-        .iter()
-        .all(|v| v.is_finite())
-            && self.t.is_finite()
-    }
 }
 
 /// `/dfmav/supervisor`: the supervisor's status (decimated for display, and at every phase
@@ -289,6 +242,19 @@ pub struct Six {
     pub theta: f64,
     /// rad/s.
     pub thetadot: f64,
+}
+
+impl From<Six> for ModelState<f64> {
+    fn from(s: Six) -> Self {
+        Self {
+            x: s.x,
+            xdot: s.xdot,
+            z: s.z,
+            zdot: s.zdot,
+            theta: s.theta,
+            thetadot: s.thetadot,
+        }
+    }
 }
 
 impl From<ModelState<f64>> for Six {
