@@ -99,14 +99,15 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Draw figures: the outcome map of a sweep's results CSV over two columns (PNG and SVG).
+    /// Draw figures (PNG and SVG): the outcome map of a sweep's results CSV over two columns, or
+    /// the figures of a run's MCAP log (path, tracking, inputs, impact windows).
     Plot {
-        /// The results CSV of `dfmav sweep`.
+        /// The results CSV of `dfmav sweep` (`.csv`) or the log of `dfmav run` (`.mcap`).
         input: PathBuf,
-        /// The column on the horizontal axis.
+        /// The column on the horizontal axis (results CSV).
         #[arg(long)]
         x: Option<String>,
-        /// The column on the vertical axis.
+        /// The column on the vertical axis (results CSV).
         #[arg(long)]
         y: Option<String>,
         /// The horizontal axis's title, with its unit (default: the column name).
@@ -246,15 +247,17 @@ fn main() -> ExitCode {
             envelope,
             output,
             force,
-        } => dfmav::plot::plot_command(
-            &input,
-            (x, y),
-            (x_label, y_label),
-            filter.as_deref(),
-            envelope.as_deref(),
-            &output,
+        } => dfmav::plot::plot_command(&dfmav::plot::PlotArgs {
+            input,
+            x,
+            y,
+            x_label,
+            y_label,
+            filter,
+            envelope,
+            output,
             force,
-        ),
+        }),
         Command::Info { log, json } => dfmav::info_command(&log, json),
         Command::Log {
             command:

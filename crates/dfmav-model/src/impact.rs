@@ -143,6 +143,48 @@ pub fn min_deformation<T: Real>(params: &Params<T>, lateral_force: T, approach_s
     nu.min(T::ZERO)
 }
 
+/// The deformation `nu(t)` of the compliant impact model (12) `t` seconds after the contact, m:
+/// `nu'' + k_d nu' + k_e nu = F_X / M`, `nu(0) = 0`, `nu'(0) = alpha_V_dot`, `F_X` frozen, in
+/// closed form for under-, critically and over-damped parameters. [`restitution`] judges an
+/// impact by the smallest of these over `[0, dT_i]` ([`min_deformation`]); this is the curve
+/// itself, for figures and checks.
+///
+/// # Example
+/// ```
+/// use dfmav_model::{deformation, min_deformation, Params};
+/// let params = Params::<f64>::paper();
+/// assert_eq!(deformation(&params, 1.0, 1.0, 0.0), 0.0);
+/// // The elastic first impact of the paper: nu dips below zero inside the window.
+/// let lowest = (0..=1000)
+///     .map(|i| deformation(&params, 1.0, 1.0, params.impact_window * f64::from(i) / 1000.0))
+///     .fold(0.0_f64, f64::min);
+/// assert!((lowest - min_deformation(&params, 1.0, 1.0)).abs() < 1e-6);
+/// ```
+#[must_use]
+pub fn deformation<T: Real>(params: &Params<T>, lateral_force: T, approach_speed: T, t: T) -> T {
+    let stiffness = params.impact_stiffness;
+    let decay = T::HALF * params.impact_damping;
+    let static_deflection = lateral_force / params.mass / stiffness;
+    let speed = approach_speed;
+    let a = -static_deflection;
+    let discriminant = stiffness - decay * decay;
+    if discriminant > T::ZERO {
+        let damped = discriminant.sqrt();
+        let b = (speed + decay * a) / damped;
+        let (sin, cos) = (damped * t).sin_cos();
+        static_deflection + (-decay * t).exp() * (a * cos + b * sin)
+    } else if discriminant == T::ZERO {
+        static_deflection + (a + (speed + decay * a) * t) * (-decay * t).exp()
+    } else {
+        let spread = (-discriminant).sqrt();
+        let (fast, slow) = (-decay - spread, -decay + spread);
+        // spread > 0 here, so the division is safe.
+        let c_slow = (speed - fast * a) / (slow - fast);
+        let c_fast = a - c_slow;
+        static_deflection + c_slow * (slow * t).exp() + c_fast * (fast * t).exp()
+    }
+}
+
 /// The rebound reset model (SPEC 5.4).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -326,6 +368,39 @@ mod tests {
                 (closed - scanned).abs() < 1e-9,
                 "({force}, {speed}): {closed} vs {scanned}"
             );
+        }
+    }
+
+    #[test]
+    fn deformation_solves_the_impact_model_in_every_damping_regime() {
+        let paper = Params::<f64>::paper();
+        let critical = Params {
+            impact_damping: 80.0,
+            ..paper
+        };
+        let over = Params {
+            impact_damping: 200.0,
+            ..paper
+        };
+        for params in [paper, critical, over] {
+            let (force, speed) = (0.8, 0.4);
+            let nu = |t: f64| deformation(&params, force, speed, t);
+            assert_eq!(nu(0.0), 0.0);
+            // Residual of nu'' + k_d nu' + k_e nu = F/M by central differences, and nu'(0).
+            let h = 1e-5;
+            assert!(((nu(h) - nu(0.0)) / h - speed).abs() < 1e-3);
+            for k in 1..50 {
+                let t = 0.005 * f64::from(k);
+                let d1 = (nu(t + h) - nu(t - h)) / (2.0 * h);
+                let d2 = (nu(t + h) - 2.0 * nu(t) + nu(t - h)) / (h * h);
+                let residual = d2 + params.impact_damping * d1 + params.impact_stiffness * nu(t)
+                    - force / params.mass;
+                assert!(
+                    residual.abs() < 1e-3,
+                    "{}: t {t}: {residual}",
+                    params.impact_damping
+                );
+            }
         }
     }
 

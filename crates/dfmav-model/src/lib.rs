@@ -27,7 +27,7 @@ pub use contact::{
 };
 pub use free_flight::{free_flight_design, free_flight_plant, lateral_force};
 pub use impact::{
-    ImpactKind, ReboundMap, ReboundModel, Restitution, dock_reset, impact_guard,
+    ImpactKind, ReboundMap, ReboundModel, Restitution, deformation, dock_reset, impact_guard,
     inelastic_threshold, min_deformation, pendulum_rate, rebound_reset, restitution,
 };
 pub use mat2::{Mat2, Vec2};

@@ -17,6 +17,9 @@ use prost_reflect::{
 };
 use serde::Serialize;
 
+/// A message decoded by its schema, as [`read_log`] hands it over.
+pub use prost_reflect::DynamicMessage as LoggedMessage;
+
 use crate::scenario::{self, Override};
 
 /// One channel of the log.
@@ -118,7 +121,9 @@ struct ChannelReader {
     last: u64,
 }
 
-fn number(message: &DynamicMessage, field: &str) -> Option<f64> {
+/// A numeric field of a decoded message as `f64` (`None` when absent or not a number).
+#[must_use]
+pub fn number(message: &DynamicMessage, field: &str) -> Option<f64> {
     match message.get_field_by_name(field)?.as_ref() {
         Value::F32(v) => Some(f64::from(*v)),
         Value::F64(v) => Some(*v),
@@ -130,7 +135,19 @@ fn number(message: &DynamicMessage, field: &str) -> Option<f64> {
     }
 }
 
-fn text(message: &DynamicMessage, field: &str) -> String {
+/// A boolean field of a decoded message (`None` when absent or not a boolean).
+#[must_use]
+pub fn flag(message: &DynamicMessage, field: &str) -> Option<bool> {
+    match message.get_field_by_name(field)?.as_ref() {
+        Value::Bool(v) => Some(*v),
+        _ => None,
+    }
+}
+
+/// A text field of a decoded message; an enum field gives its value's name in snake case
+/// (`PHASE_CHANGE` -> `phase_change`). Empty when absent.
+#[must_use]
+pub fn text(message: &DynamicMessage, field: &str) -> String {
     let Some(value) = message.get_field_by_name(field) else {
         return String::new();
     };
@@ -143,6 +160,15 @@ fn text(message: &DynamicMessage, field: &str) -> String {
             .and_then(|e| e.get_value(*n))
             .map_or_else(|| n.to_string(), |v| snake_case(v.name())),
         _ => String::new(),
+    }
+}
+
+/// A sub-message field of a decoded message.
+#[must_use]
+pub fn nested(message: &DynamicMessage, field: &str) -> Option<DynamicMessage> {
+    match message.get_field_by_name(field)?.as_ref() {
+        Value::Message(m) => Some(m.clone()),
+        _ => None,
     }
 }
 
@@ -160,8 +186,10 @@ fn snake_case(name: &str) -> String {
     out
 }
 
-/// The scenario a log's metadata describes, rebuilt from its text and overrides.
-fn scenario_of(metadata: &BTreeMap<String, String>) -> Option<scenario::Scenario> {
+/// The scenario a log's metadata describes, rebuilt from its text and overrides (`None` when
+/// the metadata lacks it or it no longer parses).
+#[must_use]
+pub fn scenario_of(metadata: &BTreeMap<String, String>) -> Option<scenario::Scenario> {
     let text = metadata.get("scenario")?;
     let overrides = metadata
         .get("overrides")
@@ -177,11 +205,30 @@ fn scenario_of(metadata: &BTreeMap<String, String>) -> Option<scenario::Scenario
     scenario::parse_with(text, file.as_ref(), &overrides).ok()
 }
 
-/// Reads a log and reviews it.
+/// What every read of a log gives, whatever its messages are used for.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LogContents {
+    /// The `dfmav` metadata record.
+    pub metadata: BTreeMap<String, String>,
+    /// Channels in the order the log declares them, with their message counts and rates.
+    pub channels: Vec<ChannelStats>,
+    /// `None` for a log read to its end; otherwise why reading stopped early.
+    pub damage: Option<String>,
+}
+
+/// Reads a log, decoding the messages of `topics` by the log's own embedded schemas and handing
+/// each to `visit` (with its topic) in file order; the messages of other topics are only counted.
+/// This is the one reader of logs: [`review`] (`dfmav info`) and the run figures of `dfmav plot`
+/// both go through it. A file cut short is read up to the damage, which [`LogContents::damage`]
+/// describes.
 ///
 /// # Errors
-/// The file cannot be read, or is not an MCAP log.
-pub fn review(path: &Path) -> Result<LogReview, ReviewError> {
+/// The file cannot be read, or is not an MCAP log of a run (no MCAP magic, no channels).
+pub fn read_log(
+    path: &Path,
+    topics: &[&str],
+    mut visit: impl FnMut(&str, &DynamicMessage),
+) -> Result<LogContents, ReviewError> {
     let bytes = std::fs::read(path).map_err(|source| ReviewError::Io {
         path: path.to_path_buf(),
         source,
@@ -197,19 +244,15 @@ pub fn review(path: &Path) -> Result<LogReview, ReviewError> {
     }
     let records = ChunkFlattener::new_with_options(&bytes, Options::IgnoreEndMagic.into())
         .map_err(|e| not_a_log(e.to_string()))?;
-    let mut review = LogReview::default();
+    let mut contents = LogContents::default();
     let mut schemas: BTreeMap<u16, (String, Option<DescriptorPool>)> = BTreeMap::new();
     let mut channels: BTreeMap<u16, ChannelReader> = BTreeMap::new();
     let mut order = Vec::new();
-    let mut phase_names: BTreeMap<u32, String> = BTreeMap::new();
-    let mut visit: Option<PhaseErrors> = None;
-    let mut visits = Vec::new();
-    let mut applied = Vec::new();
     for record in records {
         let record = match record {
             Ok(record) => record,
             Err(e) => {
-                review.damage = Some(format!("reading stopped at a damaged record: {e}"));
+                contents.damage = Some(format!("reading stopped at a damaged record: {e}"));
                 break;
             }
         };
@@ -219,19 +262,22 @@ pub fn review(path: &Path) -> Result<LogReview, ReviewError> {
                 schemas.insert(header.id, (header.name, pool));
             }
             Record::Channel(channel) => {
+                // The summary section repeats the channels: keep the first declaration.
+                if channels.contains_key(&channel.id) {
+                    continue;
+                }
+                let wanted = topics.contains(&channel.topic.as_str());
                 let (schema, descriptor) = schemas.get(&channel.schema_id).map_or_else(
                     || (String::new(), None),
                     |(name, pool)| {
                         (
                             name.clone(),
-                            pool.as_ref().and_then(|p| p.get_message_by_name(name)),
+                            pool.as_ref()
+                                .filter(|_| wanted)
+                                .and_then(|p| p.get_message_by_name(name)),
                         )
                     },
                 );
-                // The summary section repeats the channels: keep the first declaration.
-                if channels.contains_key(&channel.id) {
-                    continue;
-                }
                 order.push(channel.id);
                 channels.insert(
                     channel.id,
@@ -249,7 +295,7 @@ pub fn review(path: &Path) -> Result<LogReview, ReviewError> {
                 );
             }
             Record::Metadata(metadata) if metadata.name == "dfmav" => {
-                review.metadata = metadata.metadata;
+                contents.metadata = metadata.metadata;
             }
             Record::Message { header, data } => {
                 let Some(channel) = channels.get_mut(&header.channel_id) else {
@@ -258,72 +304,12 @@ pub fn review(path: &Path) -> Result<LogReview, ReviewError> {
                 channel.stats.messages += 1;
                 channel.first.get_or_insert(header.log_time);
                 channel.last = header.log_time;
-                let topic = channel.stats.topic.as_str();
-                let decode =
-                    |d: &MessageDescriptor| DynamicMessage::decode(d.clone(), data.as_ref()).ok();
-                let Some(message) = channel.descriptor.as_ref().and_then(|d| {
-                    matches!(
-                        topic,
-                        "/dfmav/state" | "/dfmav/events" | "/dfmav/supervisor"
-                    )
-                    .then(|| decode(d))
-                    .flatten()
-                }) else {
-                    continue;
-                };
-                match topic {
-                    "/dfmav/state" => {
-                        let t = number(&message, "t").unwrap_or(f64::NAN);
-                        let phase = number(&message, "phase").unwrap_or(0.0) as u32;
-                        let error = |f: &str| number(&message, f).map_or(0.0, f64::abs);
-                        let current = match &mut visit {
-                            Some(v) if v.phase == phase => v,
-                            _ => {
-                                if let Some(done) = visit.take() {
-                                    visits.push(done);
-                                }
-                                visit.insert(PhaseErrors {
-                                    phase,
-                                    name: String::new(),
-                                    start: t,
-                                    end: t,
-                                    max_error_x: 0.0,
-                                    max_error_z: 0.0,
-                                    max_error_theta: 0.0,
-                                    max_error_beta: 0.0,
-                                })
-                            }
-                        };
-                        current.end = t;
-                        current.max_error_x = current.max_error_x.max(error("x_err"));
-                        current.max_error_z = current.max_error_z.max(error("z_err"));
-                        current.max_error_theta = current.max_error_theta.max(error("theta_err"));
-                        current.max_error_beta = current.max_error_beta.max(error("beta_err"));
-                        review.last_state_time = Some(t);
-                        if let (Some(thrust), Some(flap)) =
-                            (number(&message, "thrust"), number(&message, "flap"))
-                        {
-                            applied.push((thrust, flap));
-                        }
-                    }
-                    "/dfmav/events" => {
-                        let line = EventLine {
-                            t: number(&message, "t").unwrap_or(f64::NAN),
-                            kind: text(&message, "kind"),
-                            name: text(&message, "name"),
-                            description: text(&message, "description"),
-                        };
-                        if line.kind == "termination" {
-                            review.termination = Some(line.description.clone());
-                        }
-                        review.events.push(line);
-                    }
-                    _ => {
-                        let phase = number(&message, "phase").unwrap_or(0.0) as u32;
-                        phase_names
-                            .entry(phase)
-                            .or_insert_with(|| text(&message, "phase_name"));
-                    }
+                if let Some(message) = channel
+                    .descriptor
+                    .as_ref()
+                    .and_then(|d| DynamicMessage::decode(d.clone(), data.as_ref()).ok())
+                {
+                    visit(&channel.stats.topic, &message);
                 }
             }
             _ => {}
@@ -332,6 +318,89 @@ pub fn review(path: &Path) -> Result<LogReview, ReviewError> {
     if channels.is_empty() {
         return Err(not_a_log("no channels: not a log of a run".into()));
     }
+    for id in order {
+        if let Some(mut channel) = channels.remove(&id) {
+            if let Some(first) = channel.first
+                && channel.stats.messages > 1
+                && channel.last > first
+            {
+                channel.stats.rate_hz =
+                    (channel.stats.messages - 1) as f64 / ((channel.last - first) as f64 * 1e-9);
+            }
+            contents.channels.push(channel.stats);
+        }
+    }
+    Ok(contents)
+}
+
+/// Reads a log ([`read_log`]) and reviews it.
+///
+/// # Errors
+/// The file cannot be read, or is not an MCAP log.
+pub fn review(path: &Path) -> Result<LogReview, ReviewError> {
+    let mut review = LogReview::default();
+    let mut phase_names: BTreeMap<u32, String> = BTreeMap::new();
+    let mut visit: Option<PhaseErrors> = None;
+    let mut visits = Vec::new();
+    let mut applied = Vec::new();
+    let contents = read_log(
+        path,
+        &["/dfmav/state", "/dfmav/events", "/dfmav/supervisor"],
+        |topic, message| match topic {
+            "/dfmav/state" => {
+                let t = number(message, "t").unwrap_or(f64::NAN);
+                let phase = number(message, "phase").unwrap_or(0.0) as u32;
+                let error = |f: &str| number(message, f).map_or(0.0, f64::abs);
+                let current = match &mut visit {
+                    Some(v) if v.phase == phase => v,
+                    _ => {
+                        if let Some(done) = visit.take() {
+                            visits.push(done);
+                        }
+                        visit.insert(PhaseErrors {
+                            phase,
+                            name: String::new(),
+                            start: t,
+                            end: t,
+                            max_error_x: 0.0,
+                            max_error_z: 0.0,
+                            max_error_theta: 0.0,
+                            max_error_beta: 0.0,
+                        })
+                    }
+                };
+                current.end = t;
+                current.max_error_x = current.max_error_x.max(error("x_err"));
+                current.max_error_z = current.max_error_z.max(error("z_err"));
+                current.max_error_theta = current.max_error_theta.max(error("theta_err"));
+                current.max_error_beta = current.max_error_beta.max(error("beta_err"));
+                review.last_state_time = Some(t);
+                if let (Some(thrust), Some(flap)) =
+                    (number(message, "thrust"), number(message, "flap"))
+                {
+                    applied.push((thrust, flap));
+                }
+            }
+            "/dfmav/events" => {
+                let line = EventLine {
+                    t: number(message, "t").unwrap_or(f64::NAN),
+                    kind: text(message, "kind"),
+                    name: text(message, "name"),
+                    description: text(message, "description"),
+                };
+                if line.kind == "termination" {
+                    review.termination = Some(line.description.clone());
+                }
+                review.events.push(line);
+            }
+            _ => {
+                let phase = number(message, "phase").unwrap_or(0.0) as u32;
+                phase_names
+                    .entry(phase)
+                    .or_insert_with(|| text(message, "phase_name"));
+            }
+        },
+    )?;
     visits.extend(visit);
     for v in &mut visits {
         v.name = phase_names
@@ -341,6 +410,9 @@ pub fn review(path: &Path) -> Result<LogReview, ReviewError> {
     }
     review.phases = visits;
     review.events.sort_by(|a, b| a.t.total_cmp(&b.t));
+    review.metadata = contents.metadata;
+    review.channels = contents.channels;
+    review.damage = contents.damage;
     review.inputs_in_box = scenario_of(&review.metadata).map(|s| {
         let p = s.config.params;
         // The log keeps inputs as f32: compare with the limits rounded the same way.
@@ -353,17 +425,5 @@ pub fn review(path: &Path) -> Result<LogReview, ReviewError> {
             .iter()
             .all(|&(u, f)| (low..=high).contains(&u) && f.abs() <= flap)
     });
-    for id in order {
-        if let Some(mut channel) = channels.remove(&id) {
-            if let Some(first) = channel.first
-                && channel.stats.messages > 1
-                && channel.last > first
-            {
-                channel.stats.rate_hz =
-                    (channel.stats.messages - 1) as f64 / ((channel.last - first) as f64 * 1e-9);
-            }
-            review.channels.push(channel.stats);
-        }
-    }
     Ok(review)
 }

@@ -1,23 +1,15 @@
 //! `dfmav plot RESULTS.csv --x KEY --y KEY -o DIR`: the outcome map of a sweep over two of its
 //! varied keys, as PNG and SVG, with the SPEC 5.2 boundary when asked (`--envelope SCENARIO`).
-//!
-//! Text is drawn with the bundled DejaVu Sans (`assets/fonts`, Bitstream Vera licence), so the
-//! figures render the same on a machine without system fonts.
 
 use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 
 use plotters::prelude::*;
-use plotters::style::FontStyle;
 
-/// Width and height of every figure, px (the SVG uses the same units).
+use super::{Figure, register_font, render, tick, write_file};
+
+/// Width and height of an outcome map, px (the SVG uses the same units).
 pub const FIGURE_SIZE: (u32, u32) = (1000, 750);
-
-static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
-
-fn register_font() -> Result<(), String> {
-    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
-        .map_err(|_| "the bundled font cannot be loaded".to_owned())
-}
 
 /// The outcome of one row, as the map colours it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -151,8 +143,29 @@ fn padded(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
     (low - pad, high + pad)
 }
 
+struct MapFigure<'a> {
+    map: &'a OutcomeMap,
+    points: &'a [Point],
+}
+
+impl Figure for MapFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        FIGURE_SIZE
+    }
+
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), String>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw(root, self.map, self.points)
+    }
+}
+
 fn draw<DB: DrawingBackend>(
-    root: DrawingArea<DB, plotters::coord::Shift>,
+    root: &DrawingArea<DB, plotters::coord::Shift>,
     map: &OutcomeMap,
     points: &[Point],
 ) -> Result<(), String>
@@ -172,7 +185,7 @@ where
         ),
         None => format!("Outcome of the first contact ({} runs)", points.len()),
     };
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(root)
         .caption(title, ("sans-serif", 24))
         .margin(20)
         .x_label_area_size(60)
@@ -186,6 +199,8 @@ where
         .label_style(("sans-serif", 16))
         .axis_desc_style(("sans-serif", 18))
         .light_line_style(RGBColor(0xee, 0xee, 0xee))
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
         .draw()
         .map_err(fail)?;
     // Each marker covers most of its grid cell on a regular grid.
@@ -273,20 +288,10 @@ pub fn outcome_map(
         .map_err(|e| e.to_string())?;
     std::fs::create_dir_all(directory)
         .map_err(|e| format!("cannot create {}: {e}", directory.display()))?;
-    let mut pixels = vec![0u8; (FIGURE_SIZE.0 * FIGURE_SIZE.1 * 3) as usize];
-    draw(
-        BitMapBackend::with_buffer(&mut pixels, FIGURE_SIZE).into_drawing_area(),
+    let (png_bytes, svg_text) = render(&MapFigure {
         map,
-        &points,
-    )?;
-    let mut svg_text = String::new();
-    draw(
-        SVGBackend::with_string(&mut svg_text, FIGURE_SIZE).into_drawing_area(),
-        map,
-        &points,
-    )?;
-    let mut png_bytes = Vec::new();
-    encode_png(&pixels, &mut png_bytes)?;
+        points: &points,
+    })?;
     let mut written = Vec::new();
     for (path, bytes) in [(&png, png_bytes.as_slice()), (&svg, svg_text.as_bytes())] {
         written.push(write_file(path, bytes, force)?);
@@ -294,33 +299,10 @@ pub fn outcome_map(
     Ok(written)
 }
 
-fn encode_png(pixels: &[u8], out: &mut Vec<u8>) -> Result<(), String> {
-    use image::ImageEncoder as _;
-    image::codecs::png::PngEncoder::new(out)
-        .write_image(
-            pixels,
-            FIGURE_SIZE.0,
-            FIGURE_SIZE.1,
-            image::ExtendedColorType::Rgb8,
-        )
-        .map_err(|e| format!("cannot encode the PNG: {e}"))
-}
-
-fn write_file(path: &Path, bytes: &[u8], force: bool) -> Result<PathBuf, String> {
-    use std::io::Write as _;
-    let (partial, mut file) =
-        dfmav_sim::output::PartialFile::create(path, force).map_err(|e| e.to_string())?;
-    file.write_all(bytes)
-        .and_then(|()| file.sync_all())
-        .map_err(|e| format!("cannot write {}: {e}", partial.path().display()))?;
-    drop(file);
-    partial.commit().map_err(|e| e.to_string())
-}
-
 /// `dfmav plot RESULTS.csv --x KEY --y KEY [--x-label T] [--y-label T] -o DIR [--envelope
 /// SCENARIO] [--force]`.
 #[must_use]
-pub fn plot_command(
+pub(super) fn outcome_command(
     input: &Path,
     (x, y): (Option<String>, Option<String>),
     (x_label, y_label): (Option<String>, Option<String>),
@@ -329,17 +311,10 @@ pub fn plot_command(
     directory: &Path,
     force: bool,
 ) -> std::process::ExitCode {
-    use std::process::ExitCode;
     let invalid = |message: String| {
         crate::cli::error(message);
         ExitCode::from(crate::cli::INVALID)
     };
-    if input.extension().and_then(|e| e.to_str()) != Some("csv") {
-        return invalid(format!(
-            "{}: expected a sweep's results CSV (.csv); figures of a run's log are not available yet",
-            input.display()
-        ));
-    }
     let (Some(x), Some(y)) = (x, y) else {
         return invalid("an outcome map needs --x KEY and --y KEY (two columns of the CSV)".into());
     };

@@ -1,0 +1,165 @@
+//! `dfmav plot`: figures as PNG and SVG, chosen by the input file. A sweep's results CSV gives
+//! its outcome map over two columns ([`outcome`]); a run's MCAP log gives the run's figures in
+//! the spirit of the paper's Figs. 4-8 ([`run`]).
+//!
+//! Text is drawn with the bundled DejaVu Sans (`assets/fonts`, Bitstream Vera licence), so the
+//! figures render the same on a machine without system fonts. Figures are written through the
+//! project's output rules (`dfmav_sim::output`): never over an input, never over an existing
+//! file without `--force`, and atomically.
+
+pub mod outcome;
+pub mod run;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use plotters::coord::Shift;
+use plotters::coord::ranged1d::ValueFormatter as _;
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+pub use outcome::FIGURE_SIZE;
+pub use run::RUN_FIGURE_SIZE;
+
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+
+fn register_font() -> Result<(), String> {
+    plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+        .map_err(|_| "the bundled font cannot be loaded".to_owned())
+}
+
+/// A figure that draws itself on any plotters backend (the PNG and the SVG are the same drawing).
+trait Figure {
+    /// Width and height, px.
+    fn size(&self) -> (u32, u32);
+
+    /// Draws the figure on `root`.
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// The figure as PNG bytes and SVG text.
+fn render(figure: &impl Figure) -> Result<(Vec<u8>, String), String> {
+    let (width, height) = figure.size();
+    let mut pixels = vec![0u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();
+        figure.draw(&root)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();
+        figure.draw(&root)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    let mut png = Vec::new();
+    {
+        use image::ImageEncoder as _;
+        image::codecs::png::PngEncoder::new(&mut png)
+            .write_image(&pixels, width, height, image::ExtendedColorType::Rgb8)
+            .map_err(|e| format!("cannot encode the PNG: {e}"))?;
+    }
+    Ok((png, svg))
+}
+
+/// Writes one output file through a partial file, committed when complete.
+fn write_file(path: &Path, bytes: &[u8], force: bool) -> Result<PathBuf, String> {
+    use std::io::Write as _;
+    let (partial, mut file) =
+        dfmav_sim::output::PartialFile::create(path, force).map_err(|e| e.to_string())?;
+    file.write_all(bytes)
+        .and_then(|()| file.sync_all())
+        .map_err(|e| format!("cannot write {}: {e}", partial.path().display()))?;
+    drop(file);
+    partial.commit().map_err(|e| e.to_string())
+}
+
+/// A tick label: plotters' own format, without the sign of a zero (`-0.0` -> `0.0`) that a
+/// rounding error below the label's precision leaves.
+fn tick(value: &f64) -> String {
+    let label = RangedCoordf64::format(value);
+    match label.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_owned(),
+        _ => label,
+    }
+}
+
+/// What `dfmav plot` draws from which input.
+#[derive(Debug, Default)]
+pub struct PlotArgs {
+    /// The results CSV of `dfmav sweep` or the MCAP log of `dfmav run`.
+    pub input: PathBuf,
+    /// Outcome map: the column on the horizontal axis.
+    pub x: Option<String>,
+    /// Outcome map: the column on the vertical axis.
+    pub y: Option<String>,
+    /// Outcome map: the horizontal axis's title.
+    pub x_label: Option<String>,
+    /// Outcome map: the vertical axis's title.
+    pub y_label: Option<String>,
+    /// Outcome map: only the rows with `KEY=VALUE`.
+    pub filter: Option<String>,
+    /// Outcome map: the scenario whose SPEC 5.2 boundary to draw.
+    pub envelope: Option<PathBuf>,
+    /// The folder of the figures.
+    pub output: PathBuf,
+    /// Replace existing figures.
+    pub force: bool,
+}
+
+/// `dfmav plot INPUT -o DIR`: the outcome map of a `.csv`, the run figures of a `.mcap`.
+#[must_use]
+pub fn plot_command(args: &PlotArgs) -> ExitCode {
+    let invalid = |message: String| {
+        crate::cli::error(message);
+        ExitCode::from(crate::cli::INVALID)
+    };
+    match args.input.extension().and_then(|e| e.to_str()) {
+        Some("csv") => outcome::outcome_command(
+            &args.input,
+            (args.x.clone(), args.y.clone()),
+            (args.x_label.clone(), args.y_label.clone()),
+            args.filter.as_deref(),
+            args.envelope.as_deref(),
+            &args.output,
+            args.force,
+        ),
+        Some("mcap") => {
+            let map_only = [
+                ("--x", args.x.is_some()),
+                ("--y", args.y.is_some()),
+                ("--x-label", args.x_label.is_some()),
+                ("--y-label", args.y_label.is_some()),
+                ("--where", args.filter.is_some()),
+                ("--envelope", args.envelope.is_some()),
+            ];
+            if let Some((name, _)) = map_only.iter().find(|(_, given)| *given) {
+                return invalid(format!(
+                    "{}: {name} is for the outcome map of a results CSV, not for a run's log",
+                    args.input.display()
+                ));
+            }
+            run::run_command(&args.input, &args.output, args.force)
+        }
+        _ => invalid(format!(
+            "{}: expected a sweep's results CSV (.csv) or a run's MCAP log (.mcap)",
+            args.input.display()
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tick;
+
+    #[test]
+    fn tick_labels_of_zero_have_no_sign() {
+        assert_eq!(tick(&-1e-17), "0.0");
+        assert_eq!(tick(&-0.0), "0.0");
+        assert_eq!(tick(&-0.5), "-0.5");
+        assert_eq!(tick(&2.0), "2.0");
+    }
+}
