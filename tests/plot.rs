@@ -1,5 +1,6 @@
-//! `dfmav plot`: the outcome map of a small sweep is a PNG of the documented size (with text
-//! drawn from the bundled font) and an SVG of the same size.
+//! `dfmav plot`: the outcome map of a small sweep and the figures of a small run's log are PNGs
+//! of the documented size (with text drawn from the bundled font) and SVGs of the same size; a
+//! log without impacts and a log cut short give the figures they can and name the others.
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -98,4 +99,196 @@ fn the_outcome_map_of_a_small_sweep_is_an_image_of_the_documented_size() {
     );
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("no column `nope`"));
+}
+
+/// The figures a `dfmav plot RUN.mcap` printed, as file names.
+fn written(out: &Output) -> Vec<String> {
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| {
+            Path::new(l)
+                .file_name()
+                .unwrap()
+                .to_string_lossy()
+                .into_owned()
+        })
+        .collect()
+}
+
+/// A PNG of the documented run-figure size that is not blank, and an SVG of the same size that
+/// is one complete document with its axis titles.
+fn check_figure(dir: &Path, stem: &str) -> String {
+    let (width, height) = dfmav::plot::RUN_FIGURE_SIZE;
+    let png = std::fs::read(dir.join(format!("{stem}.png"))).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{stem}");
+    assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), width);
+    assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), height);
+    let pixels = image::load_from_memory(&png).unwrap().to_rgb8();
+    let distinct: std::collections::BTreeSet<[u8; 3]> = pixels.pixels().map(|p| p.0).collect();
+    assert!(distinct.len() > 20, "{stem}: {} colours", distinct.len());
+    let white = pixels.pixels().filter(|p| p.0 == [255, 255, 255]).count();
+    assert!(white < pixels.len() * 95 / 100, "{stem}: almost blank");
+    let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap();
+    assert!(svg.trim_start().starts_with("<svg"), "{stem}");
+    assert!(svg.trim_end().ends_with("</svg>"), "{stem}");
+    assert!(
+        svg.contains(&format!("width=\"{width}\""))
+            && svg.contains(&format!("height=\"{height}\"")),
+        "{stem}"
+    );
+    assert_eq!(svg.matches("<svg").count(), 1, "{stem}: one document");
+    svg
+}
+
+fn run_log(dir: &Path, name: &str, duration: &str) {
+    let scenario = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/envelope_approach.toml"
+    );
+    let run = dfmav(
+        &[
+            "run",
+            scenario,
+            "-o",
+            name,
+            "-q",
+            "--set",
+            &format!("run.duration={duration}"),
+        ],
+        dir,
+    );
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+}
+
+#[test]
+fn the_figures_of_a_small_run_are_images_of_the_documented_size() {
+    let dir = tempfile::tempdir().unwrap();
+    // Hover, approach, push, an inelastic impact at 8.36 s, hold on the wall.
+    run_log(dir.path(), "small.mcap", "10.0");
+    let plot = dfmav(&["plot", "small.mcap", "-o", "figures"], dir.path());
+    assert!(
+        plot.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plot.stderr)
+    );
+    let stems = [
+        "small_path",
+        "small_ff_1_hover",
+        "small_ff_2_approach",
+        "small_ff_3_push",
+        "small_vi",
+        "small_inputs",
+        "small_impact_1",
+    ];
+    let expected: Vec<String> = stems
+        .iter()
+        .flat_map(|s| [format!("{s}.png"), format!("{s}.svg")])
+        .collect();
+    assert_eq!(written(&plot), expected);
+    assert!(
+        plot.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&plot.stderr)
+    );
+    let figures = dir.path().join("figures");
+    let svgs: Vec<String> = stems.iter().map(|s| check_figure(&figures, s)).collect();
+    // Every axis has its unit; the impact window shows the threshold of SPEC 5.2.
+    assert!(svgs[0].contains("x, m") && svgs[0].contains("z, m"));
+    assert!(svgs[1].contains("time, s") && svgs[1].contains("theta, deg"));
+    assert!(svgs[4].contains("beta, m") && svgs[4].contains("wall contact (VI)"));
+    assert!(
+        svgs[5].contains("u_M, N") && svgs[5].contains("u_F, deg") && svgs[5].contains("force, N")
+    );
+    assert!(svgs[5].contains("impact 1 (inelastic)"));
+    assert!(svgs[6].contains("nu, mm") && svgs[6].contains("inelastic above 2.2547 N s/m"));
+    // Existing figures are kept without --force (and named), replaced with it.
+    let before = std::fs::read(figures.join("small_path.png")).unwrap();
+    let again = dfmav(&["plot", "small.mcap", "-o", "figures"], dir.path());
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("small_path.png"));
+    assert_eq!(
+        std::fs::read(figures.join("small_path.png")).unwrap(),
+        before
+    );
+    let forced = dfmav(
+        &["plot", "small.mcap", "-o", "figures", "--force"],
+        dir.path(),
+    );
+    assert!(forced.status.success());
+    assert_eq!(
+        std::fs::read(figures.join("small_path.png")).unwrap(),
+        before
+    );
+    // Outcome-map options on a log are refused; other files are refused by name.
+    let map_only = dfmav(&["plot", "small.mcap", "--x", "a", "-o", "f"], dir.path());
+    assert_eq!(map_only.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&map_only.stderr).contains("--x is for the outcome map"));
+    std::fs::write(dir.path().join("notes.txt"), "x").unwrap();
+    let other = dfmav(&["plot", "notes.txt", "-o", "f"], dir.path());
+    assert_eq!(other.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&other.stderr).contains("(.csv) or a run's MCAP log (.mcap)"));
+}
+
+#[test]
+fn a_log_without_impacts_gives_the_figures_it_can_and_names_the_others() {
+    let dir = tempfile::tempdir().unwrap();
+    run_log(dir.path(), "hover.mcap", "3.0");
+    let plot = dfmav(&["plot", "hover.mcap", "-o", "figures"], dir.path());
+    assert!(
+        plot.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plot.stderr)
+    );
+    let names = written(&plot);
+    assert_eq!(names.len(), 8, "{names:?}");
+    for stem in [
+        "hover_path",
+        "hover_ff_1_hover",
+        "hover_ff_2_approach",
+        "hover_inputs",
+    ] {
+        check_figure(&dir.path().join("figures"), stem);
+    }
+    let stderr = String::from_utf8_lossy(&plot.stderr);
+    assert!(
+        stderr.contains("not drawn: impact windows: no impact in the log")
+            && stderr.contains("not drawn: wall-contact tracking: the vehicle never docked"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn a_cut_log_gives_the_figures_up_to_the_cut_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    run_log(dir.path(), "whole.mcap", "10.0");
+    // Cut in the middle, as by SIGKILL: no summary, no termination, the impact lost.
+    let whole = std::fs::read(dir.path().join("whole.mcap")).unwrap();
+    std::fs::write(dir.path().join("cut.mcap"), &whole[..whole.len() / 2]).unwrap();
+    let plot = dfmav(&["plot", "cut.mcap", "-o", "figures"], dir.path());
+    assert!(
+        plot.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plot.stderr)
+    );
+    let names = written(&plot);
+    assert!(names.contains(&"cut_path.png".to_owned()), "{names:?}");
+    assert!(names.contains(&"cut_inputs.svg".to_owned()), "{names:?}");
+    let svg = check_figure(&dir.path().join("figures"), "cut_inputs");
+    assert!(
+        svg.contains("log cut short at t = "),
+        "the figure says where the log ends"
+    );
+    let path = check_figure(&dir.path().join("figures"), "cut_path");
+    assert!(path.contains("last state"));
+    let stderr = String::from_utf8_lossy(&plot.stderr);
+    assert!(stderr.contains("not drawn: impact windows"), "{stderr}");
+    // Not a log at all: refused with the reason.
+    std::fs::write(dir.path().join("empty.mcap"), b"").unwrap();
+    let empty = dfmav(&["plot", "empty.mcap", "-o", "figures"], dir.path());
+    assert_eq!(empty.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&empty.stderr).contains("not an MCAP file"));
 }
