@@ -315,13 +315,122 @@ fn an_interrupted_sweep_keeps_its_finished_rows_in_order() {
         "{}",
         report.finished
     );
-    // The kept rows are exactly those of the full sweep.
+    // The kept rows are the first rows of the full sweep, byte for byte.
     let full = String::from_utf8(full).unwrap();
     let kept = String::from_utf8(bytes).unwrap();
-    for line in kept.lines() {
-        assert!(full.lines().any(|l| l == line), "{line}");
-    }
+    assert!(
+        full.starts_with(&kept),
+        "{kept}\nis not a prefix of\n{full}"
+    );
     assert_eq!(kept.lines().count() as u64, report.finished + 1);
+}
+
+/// The partial file a running `dfmav sweep -o NAME` writes into `dir`.
+fn partial_of(dir: &Path, name: &str) -> Option<PathBuf> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .find(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with(&format!(".{name}.partial")))
+        })
+}
+
+#[test]
+fn ctrl_c_stops_the_sweep_binary_which_keeps_a_prefix_of_its_rows() {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    // Far more runs than finish before the signal: only draws, so that run i's values and seed
+    // depend on the sweep's seed and i alone, and a shorter sweep has the same first rows.
+    let body = |draws: u32| {
+        format!(
+            "seed = 11\ndraws = {draws}\nset = [\"run.duration=9.0\"]\n[[vary]]\nkey = \"vehicle.wall_position\"\nuniform = [4.95, 5.05]\n"
+        )
+    };
+    sweep_file(
+        dir.path(),
+        "long.toml",
+        "envelope_approach.toml",
+        &body(5000),
+    );
+    let mut child = Command::new(env!("CARGO_BIN_EXE_dfmav"))
+        .args(["sweep", "long.toml", "-j", "2", "-o", "r.csv", "-q"])
+        .current_dir(dir.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    // The first rows reach the partial file (written in run order, through a buffer).
+    loop {
+        let rows = partial_of(dir.path(), "r.csv")
+            .and_then(|p| std::fs::read_to_string(p).ok())
+            .map_or(0, |t| t.lines().count());
+        if rows >= 3 {
+            break;
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the sweep ended ({status}) before it could be interrupted");
+        }
+        if Instant::now() > deadline {
+            child.kill().unwrap();
+            panic!("no rows after 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if Instant::now() > deadline {
+            child.kill().unwrap();
+            panic!("the sweep did not stop within 120 s of its start");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("sweep interrupted by SIGINT"), "{stderr}");
+    // Committed under its name; nothing partial left.
+    assert!(partial_of(dir.path(), "r.csv").is_none());
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n != "long.toml" && n != "r.csv")
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    let kept = std::fs::read_to_string(dir.path().join("r.csv")).unwrap();
+    let rows = kept.lines().count() - 1;
+    assert!(kept.ends_with('\n'), "the last row is complete");
+    assert!(rows >= 2 && rows < 5000, "{rows} rows");
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        summary.contains(&format!("{rows} of 5000 runs")),
+        "{summary}"
+    );
+    // The uninterrupted sweep's first rows, byte for byte (a few more runs than were kept).
+    let short = sweep_file(
+        dir.path(),
+        "short.toml",
+        "envelope_approach.toml",
+        &body(u32::try_from(rows).unwrap() + 3),
+    );
+    let (full, _) = run_to_bytes(&Sweep::load(&short).unwrap(), SweepOptions::default());
+    let full = String::from_utf8(full).unwrap();
+    assert!(
+        full.starts_with(&kept),
+        "{kept}\nis not a prefix of\n{full}"
+    );
 }
 
 #[test]

@@ -72,7 +72,9 @@ pub struct SweepOptions {
     /// The slice to run.
     pub shard: Shard,
     /// Stops the sweep once it holds a signal number: no new run starts, the runs under way are
-    /// stopped and left out, and every finished row is written.
+    /// stopped and left out, and the finished rows before the first stopped run are written, so
+    /// that the output is a prefix of the uninterrupted sweep's (a run that finished after a
+    /// stopped one, at most `jobs - 1` of them, is left out).
     pub stop: Option<Arc<AtomicUsize>>,
     /// Called after each finished run with (finished, total in this slice).
     pub progress: Option<Box<dyn Fn(u64, u64) + Send>>,
@@ -226,6 +228,7 @@ pub fn run_sweep<W: Write>(
     let mut rows = Vec::with_capacity(indices.len());
     let mut pending: BTreeMap<usize, Option<Row>> = BTreeMap::new();
     let mut next = 0usize;
+    let mut gap = false;
     let mut done = 0u64;
     let mut failure = None;
     std::thread::scope(|scope| {
@@ -259,13 +262,19 @@ pub fn run_sweep<W: Write>(
             pending.insert(slot, row);
             while let Some(row) = pending.remove(&next) {
                 next += 1;
-                if let Some(row) = row {
-                    if failure.is_none()
-                        && let Err(e) = writer.write_record(row.record())
-                    {
-                        failure = Some(write_error(&e));
+                match row {
+                    // A run that finished after one that was stopped is left out: the file
+                    // stays a prefix, in run order, of the uninterrupted sweep's.
+                    Some(_) if gap => {}
+                    Some(row) => {
+                        if failure.is_none()
+                            && let Err(e) = writer.write_record(row.record())
+                        {
+                            failure = Some(write_error(&e));
+                        }
+                        rows.push(row);
                     }
-                    rows.push(row);
+                    None => gap = true,
                 }
             }
         }
