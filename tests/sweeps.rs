@@ -412,7 +412,7 @@ fn ctrl_c_stops_the_sweep_binary_which_keeps_a_prefix_of_its_rows() {
     let kept = std::fs::read_to_string(dir.path().join("r.csv")).unwrap();
     let rows = kept.lines().count() - 1;
     assert!(kept.ends_with('\n'), "the last row is complete");
-    assert!(rows >= 2 && rows < 5000, "{rows} rows");
+    assert!((2..5000).contains(&rows), "{rows} rows");
     let summary = String::from_utf8_lossy(&out.stdout);
     assert!(
         summary.contains(&format!("{rows} of 5000 runs")),
