@@ -256,7 +256,9 @@ fn a_log_without_impacts_gives_the_figures_it_can_and_names_the_others() {
     let stderr = String::from_utf8_lossy(&plot.stderr);
     assert!(
         stderr.contains("not drawn: impact windows: no impact in the log")
-            && stderr.contains("not drawn: wall-contact tracking: the vehicle never docked"),
+            && stderr.contains(
+                "not drawn: wall-contact tracking: no wall-contact (VI) phase in the log"
+            ),
         "{stderr}"
     );
 }

@@ -58,7 +58,8 @@ fn render(figure: &impl Figure) -> Result<(Vec<u8>, String), String> {
     let mut png = Vec::new();
     {
         use image::ImageEncoder as _;
-        image::codecs::png::PngEncoder::new(&mut png)
+        use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+        PngEncoder::new_with_quality(&mut png, CompressionType::Best, FilterType::Adaptive)
             .write_image(&pixels, width, height, image::ExtendedColorType::Rgb8)
             .map_err(|e| format!("cannot encode the PNG: {e}"))?;
     }

@@ -22,6 +22,7 @@ use std::process::ExitCode;
 use dfmav_model::{Params, State};
 use dfmav_sim::review::{self, nested, number, text};
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -275,7 +276,16 @@ impl RunLog {
     fn markers(&self, phases: bool) -> Vec<Marker> {
         let mut markers = Vec::new();
         let mut impacts = 0;
+        // A fault raised at every tick is one marker, at its first time, with its count.
+        let mut faults: BTreeMap<&str, usize> = BTreeMap::new();
+        for e in self.events.iter().filter(|e| e.kind == "fault") {
+            *faults.entry(e.name.as_str()).or_default() += 1;
+        }
+        let mut seen_faults = std::collections::BTreeSet::new();
         for e in &self.events {
+            if e.kind == "fault" && !seen_faults.insert(e.name.as_str()) {
+                continue;
+            }
             let (label, colour) = match e.kind.as_str() {
                 "impact" => {
                     impacts += 1;
@@ -283,7 +293,10 @@ impl RunLog {
                 }
                 "rest" => ("resting contact".to_owned(), IMPACT),
                 "release" => ("release".to_owned(), RELEASE),
-                "fault" => (format!("fault: {}", e.name), FAULT),
+                "fault" => match faults.get(e.name.as_str()) {
+                    Some(&n) if n > 1 => (format!("fault: {} (x{n} from here)", e.name), FAULT),
+                    _ => (format!("fault: {}", e.name), FAULT),
+                },
                 "termination" if e.name != "completed" => (format!("end: {}", e.name), FAULT),
                 _ => continue,
             };
@@ -673,6 +686,8 @@ const Y_LABEL_AREA: i32 = 85;
 const MARGIN_LEFT: i32 = 10;
 const MARGIN_RIGHT: i32 = 25;
 const MARKER_ROW: i32 = 20;
+/// The most rows of marker labels above the panels.
+const MAX_MARKER_ROWS: usize = 4;
 
 /// Labels of markers placed in rows so that none overlaps another: (row, left px, marker).
 fn place_markers<'m, DB: DrawingBackend>(
@@ -697,6 +712,9 @@ where
         let start = (x - w / 2).clamp(left, (right - w).max(left));
         let row = match rows.iter().position(|&end| end + 12 <= start) {
             Some(r) => r,
+            // Past the last row a label is left out (its marker line stays), so that the strip
+            // never crowds out the panels.
+            None if rows.len() >= MAX_MARKER_ROWS => continue,
             None => {
                 rows.push(i32::MIN);
                 rows.len() - 1
@@ -887,6 +905,7 @@ where
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 15))
         .light_line_style(GRID)
+        .max_light_lines(1)
         .bold_line_style(RGBColor(0xdd, 0xdd, 0xdd))
         .x_label_formatter(&x_tick)
         .y_label_formatter(&y_tick)
@@ -930,8 +949,11 @@ where
                 .split(|p| p.1 < y0 || p.1 > y1)
                 .filter(|piece| piece.len() > 1)
         });
+        let pieces: Vec<Vec<(f64, f64)>> = pieces
+            .flat_map(|piece| without_sharp_turns(&chart, piece))
+            .collect();
         for segment in pieces {
-            let points = segment.iter().copied();
+            let points = segment.into_iter();
             if line.dashed {
                 chart
                     .draw_series(DashedLineSeries::new(points, 8, 5, style))
@@ -949,6 +971,50 @@ where
             .map_err(fail)?;
     }
     Ok(())
+}
+
+/// A polyline split where it turns back by more than 100 degrees on the screen, with points
+/// that fall on the same pixel dropped: the backend joins wide lines with unbounded mitres, and
+/// a reversal (a flap against its limit, a rebound) would draw a long spike.
+fn without_sharp_turns<DB: DrawingBackend>(
+    chart: &ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    points: &[(f64, f64)],
+) -> Vec<Vec<(f64, f64)>> {
+    let mut pieces = Vec::new();
+    let mut piece: Vec<(f64, f64)> = Vec::new();
+    let mut last_pixel: Option<(i32, i32)> = None;
+    let mut heading: Option<(f64, f64)> = None;
+    for &point in points {
+        let pixel = chart.backend_coord(&point);
+        let Some(previous) = last_pixel else {
+            last_pixel = Some(pixel);
+            piece.push(point);
+            continue;
+        };
+        if pixel == previous {
+            continue;
+        }
+        let step = (
+            f64::from(pixel.0 - previous.0),
+            f64::from(pixel.1 - previous.1),
+        );
+        if let Some(h) = heading {
+            let dot = h.0 * step.0 + h.1 * step.1;
+            let lengths = h.0.hypot(h.1) * step.0.hypot(step.1);
+            if dot < -0.17 * lengths
+                && let Some(&turn) = piece.last()
+            {
+                pieces.push(std::mem::replace(&mut piece, vec![turn]));
+            }
+        }
+        heading = Some(step);
+        last_pixel = Some(pixel);
+        piece.push(point);
+    }
+    if piece.len() > 1 {
+        pieces.push(piece);
+    }
+    pieces
 }
 
 fn degrees(v: f64) -> f64 {
@@ -1397,6 +1463,7 @@ where
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .light_line_style(GRID)
+        .max_light_lines(1)
         .bold_line_style(RGBColor(0xdd, 0xdd, 0xdd))
         .x_label_formatter(&tick)
         .y_label_formatter(&tick)
@@ -1481,12 +1548,12 @@ where
     // The path over the sketches, so that the short stretch on the wall stays visible.
     for (contact, points) in &segments {
         let colour = if *contact { CONTACT_PATH } else { MEASURED };
-        chart
-            .draw_series(LineSeries::new(
-                points.iter().copied(),
-                colour.stroke_width(3),
-            ))
-            .map_err(fail)?;
+        let pieces = without_sharp_turns(&chart, points);
+        for piece in pieces {
+            chart
+                .draw_series(LineSeries::new(piece, colour.stroke_width(3)))
+                .map_err(fail)?;
+        }
     }
     // Impact labels stacked above the highest impact sketch, to the left of the wall.
     let top = labels
@@ -1536,11 +1603,7 @@ where
 /// The vehicle at `(x, z, theta)`: the duct (contact points `P_V1`, `P_V2` at its lower
 /// corners, arm `l_V` at `gamma_M` from the body axis) and `P_V1` as a dot.
 fn draw_vehicle<DB: DrawingBackend>(
-    chart: &mut ChartContext<
-        '_,
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
     params: &Params<f64>,
     (x, z, theta): (f64, f64, f64),
     colour: RGBColor,
@@ -1606,7 +1669,7 @@ fn plan(log: &RunLog) -> (Vec<(String, Kind)>, Vec<String>) {
     if contact_span(log).is_some() {
         figures.push((format!("{stem}_vi"), Kind::Contact));
     } else {
-        missing.push("wall-contact tracking: the vehicle never docked".into());
+        missing.push("wall-contact tracking: no wall-contact (VI) phase in the log".into());
     }
     figures.push((format!("{stem}_inputs"), Kind::Inputs));
     let impacts = log.impacts().count();
