@@ -1296,8 +1296,10 @@ fn impact(log: &RunLog, k: usize) -> Option<PanelFigure> {
             lowest.0,
             if lowest.1 < 0.0 {
                 "< 0: elastic"
+            } else if force >= 0.0 {
+                ">= 0: inelastic"
             } else {
-                ">= 0"
+                "F_X < 0: elastic"
             }
         ),
         colour: if lowest.1 < 0.0 { IMPACT } else { FORCE },

@@ -1,6 +1,8 @@
-//! Reading a run's log back (`dfmav info`): the `dfmav` metadata, the channels with their
-//! message counts and rates, the event timeline, the termination, the largest tracking errors of
-//! each phase visit and whether the inputs stayed in the box.
+//! Reading a run's log back: [`read_log`], the one reader of logs (`dfmav info` and the run
+//! figures of `dfmav plot` both use it), and [`review`] (`dfmav info`) on it: the `dfmav`
+//! metadata, the channels with their message counts and rates, the event timeline, the
+//! termination, the largest tracking errors of each phase visit and whether the inputs stayed in
+//! the box.
 //!
 //! Messages are decoded by the protobuf schemas embedded in the log itself (`prost-reflect`), so
 //! a log of any version is read by its own field layout. Finished, failed and interrupted logs
