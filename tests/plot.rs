@@ -288,9 +288,59 @@ fn a_cut_log_gives_the_figures_up_to_the_cut_and_says_so() {
     assert!(path.contains("last state"));
     let stderr = String::from_utf8_lossy(&plot.stderr);
     assert!(stderr.contains("not drawn: impact windows"), "{stderr}");
+    // Its recovered rewrite gives the same figures, without the damage note.
+    let recover = dfmav(
+        &["log", "recover", "cut.mcap", "-o", "recovered.mcap"],
+        dir.path(),
+    );
+    assert!(recover.status.success());
+    let plot = dfmav(&["plot", "recovered.mcap", "-o", "figures"], dir.path());
+    assert!(
+        plot.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plot.stderr)
+    );
+    let svg = check_figure(&dir.path().join("figures"), "recovered_inputs");
+    assert!(!svg.contains("log cut short") && svg.contains("no termination logged"));
     // Not a log at all: refused with the reason.
     std::fs::write(dir.path().join("empty.mcap"), b"").unwrap();
     let empty = dfmav(&["plot", "empty.mcap", "-o", "figures"], dir.path());
     assert_eq!(empty.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&empty.stderr).contains("not an MCAP file"));
+}
+
+#[test]
+fn a_failed_log_with_a_fault_at_every_tick_is_drawn_with_one_marker_per_fault() {
+    // Regression: a fault raised at every tick gave a marker each, and the rows of their labels
+    // crowded the panels out of the figure (a panic in the layout).
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/envelope_approach.toml"
+    );
+    let run = dfmav(
+        &[
+            "run",
+            scenario,
+            "-o",
+            "run.mcap",
+            "-q",
+            "--set",
+            "run.duration=12.0",
+            "--set",
+            "controller.limits.speed=0.05",
+        ],
+        dir.path(),
+    );
+    assert_eq!(run.status.code(), Some(1));
+    let plot = dfmav(&["plot", "run.failed.mcap", "-o", "figures"], dir.path());
+    assert!(
+        plot.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plot.stderr)
+    );
+    let svg = check_figure(&dir.path().join("figures"), "run.failed_inputs");
+    let faults = svg.matches("fault: invalid_measurement").count();
+    assert_eq!(faults, 1, "one labelled marker for the repeated fault");
+    assert!(svg.contains("from here)"));
 }
