@@ -1,0 +1,376 @@
+//! The time-series figures: each free-flight phase, the wall-contact phases, the inputs, and
+//! each impact's window.
+
+use dfmav_model::State;
+
+use super::log::{RunLog, Sample};
+use super::panels::{Column, Dot, Line, Panel, PanelFigure};
+use super::{CONTACT_BAND, ERROR, FORCE, IMPACT, LIMIT, MEASURED, NORMAL, REFERENCE, WINDOW_BAND};
+
+pub(super) fn degrees(v: f64) -> f64 {
+    v.to_degrees()
+}
+
+pub(super) fn free_flight(log: &RunLog, visit: usize) -> PanelFigure {
+    let v = log.visits.get(visit);
+    let (a, b) = v.map_or((0, 0), |v| v.states);
+    let states = log.samples.get(a..b).unwrap_or_default();
+    let x_range = span_of(states);
+    let name = v.map_or("?", |v| v.name.as_str());
+    let signal = |title: &str,
+                  unit: &str,
+                  measured: &dyn Fn(&Sample) -> f64,
+                  reference: &dyn Fn(&Sample) -> f64,
+                  symbol: &str,
+                  span: f64| {
+        Panel::new(
+            title,
+            unit,
+            vec![
+                Line::of(format!("{symbol} (measured)"), MEASURED, states, measured),
+                Line::of(
+                    format!("{symbol}* (reference)"),
+                    REFERENCE,
+                    states,
+                    reference,
+                )
+                .dashed(),
+            ],
+        )
+        .min_span(span)
+    };
+    let left = vec![
+        signal(
+            "horizontal position",
+            "x, m",
+            &|s| s.x,
+            &|s| s.x_ref,
+            "x",
+            0.05,
+        ),
+        signal("height", "z, m", &|s| s.z, &|s| s.z_ref, "z", 0.05),
+        signal(
+            "pitch",
+            "theta, deg",
+            &|s| degrees(s.theta),
+            &|s| degrees(s.theta_ref),
+            "theta",
+            1.0,
+        ),
+    ];
+    let right = vec![
+        Panel::length_error("error x - x*", "x~", states, |s| s.x_err),
+        Panel::length_error("error z - z*", "z~", states, |s| s.z_err),
+        Panel::error(
+            "error theta - theta*",
+            "theta~, deg",
+            Line::of("", ERROR, states, |s| degrees(s.theta_err)),
+        ),
+    ];
+    let markers = log.markers(false);
+    let bands = log.contact_bands();
+    let column = |panels| Column {
+        x_range,
+        x_label: "time, s".into(),
+        panels,
+        markers: markers.clone(),
+        bands: bands.clone(),
+        band_colour: CONTACT_BAND,
+    };
+    PanelFigure {
+        title: log.title(&format!(
+            "free-flight phase {name}, {:.2}-{:.2} s: references and tracking errors",
+            x_range.0, x_range.1
+        )),
+        note: log.incomplete.clone(),
+        band_legend: (!bands.is_empty()).then_some(("wall contact (VI)", CONTACT_BAND)),
+        columns: vec![column(left), column(right)],
+    }
+}
+
+pub(super) fn span_of(states: &[Sample]) -> (f64, f64) {
+    let first = states.first().map_or(0.0, |s| s.t);
+    let last = states.last().map_or(1.0, |s| s.t);
+    if last > first {
+        (first, last)
+    } else {
+        (first - 0.5, first + 0.5)
+    }
+}
+
+/// The states of the contact phases, from the first to the last.
+pub(super) fn contact_span(log: &RunLog) -> Option<(usize, usize)> {
+    let first = log.visits.iter().find(|v| v.contact)?.states.0;
+    let last = log.visits.iter().rev().find(|v| v.contact)?.states.1;
+    Some((first, last))
+}
+
+pub(super) fn contact(log: &RunLog) -> PanelFigure {
+    let (a, b) = contact_span(log).unwrap_or((0, 0));
+    let states = log.samples.get(a..b).unwrap_or_default();
+    let x_range = span_of(states);
+    let in_contact =
+        |f: fn(&Sample) -> f64| move |s: &Sample| if s.contact { f(s) } else { f64::NAN };
+    let left = vec![
+        Panel::new(
+            "height of the contact point P_V1",
+            "beta, m",
+            vec![
+                Line::of("beta (true)", MEASURED, states, in_contact(|s| s.beta)),
+                Line::of(
+                    "beta* (reference)",
+                    REFERENCE,
+                    states,
+                    in_contact(|s| s.beta_ref),
+                )
+                .dashed(),
+            ],
+        )
+        .min_span(0.05),
+        Panel::new(
+            "pitch",
+            "theta, deg",
+            vec![
+                Line::of(
+                    "theta (measured)",
+                    MEASURED,
+                    states,
+                    in_contact(|s| degrees(s.theta)),
+                ),
+                Line::of(
+                    "theta* (reference)",
+                    REFERENCE,
+                    states,
+                    in_contact(|s| degrees(s.theta_ref)),
+                )
+                .dashed(),
+            ],
+        )
+        .min_span(1.0),
+    ];
+    let right = vec![
+        Panel::length_error("error beta - beta*", "beta~", states, |s| {
+            if s.contact { s.beta_err } else { f64::NAN }
+        }),
+        Panel::error(
+            "error theta - theta*",
+            "theta~, deg",
+            Line::of("", ERROR, states, in_contact(|s| degrees(s.theta_err))),
+        ),
+    ];
+    let markers = log.markers(true);
+    let bands = log.contact_bands();
+    let column = |panels| Column {
+        x_range,
+        x_label: "time, s".into(),
+        panels,
+        markers: markers.clone(),
+        bands: bands.clone(),
+        band_colour: CONTACT_BAND,
+    };
+    PanelFigure {
+        title: log.title(&format!(
+            "wall-contact (VI) phases, {:.2}-{:.2} s: references and tracking errors",
+            x_range.0, x_range.1
+        )),
+        note: log.incomplete.clone(),
+        band_legend: Some(("wall contact (VI)", CONTACT_BAND)),
+        columns: vec![column(left), column(right)],
+    }
+}
+
+pub(super) fn inputs(log: &RunLog) -> PanelFigure {
+    let states = log.samples.as_slice();
+    let x_range = log.span();
+    let mut thrust = vec![Line::of("u_M (applied)", MEASURED, states, |s| s.thrust)];
+    let mut flap = vec![Line::of("u_F (applied)", MEASURED, states, |s| {
+        degrees(s.flap)
+    })];
+    if let Some(p) = &log.params {
+        thrust.push(Line::constant(
+            format!("limits {:.1} and {:.2} N", p.thrust_min, p.thrust_max),
+            LIMIT,
+            p.thrust_min,
+            x_range,
+        ));
+        thrust.push(Line::constant("", LIMIT, p.thrust_max, x_range));
+        let limit = degrees(p.flap_max);
+        flap.push(Line::constant(
+            format!("limits +-{limit:.1} deg"),
+            LIMIT,
+            limit,
+            x_range,
+        ));
+        flap.push(Line::constant("", LIMIT, -limit, x_range));
+    }
+    let mut forces = vec![Line::of("F_X (applied input)", FORCE, states, |s| s.f_x)];
+    if log.rigid {
+        forces.push(Line::of("N (wall's normal force)", NORMAL, states, |s| {
+            s.normal_force
+        }));
+    }
+    let mut force_panel = Panel::new(
+        if log.rigid {
+            "lateral force F_X and the wall's normal force N"
+        } else {
+            "lateral force F_X"
+        },
+        "force, N",
+        forces,
+    );
+    force_panel.zero = true;
+    let bands = log.contact_bands();
+    PanelFigure {
+        title: log.title("control inputs against their limits, and the lateral force"),
+        note: log.incomplete.clone(),
+        band_legend: (!bands.is_empty()).then_some(("wall contact (VI)", CONTACT_BAND)),
+        columns: vec![Column {
+            x_range,
+            x_label: "time, s".into(),
+            panels: vec![
+                Panel::new("thrust u_M", "u_M, N", thrust),
+                Panel::new("flap angle u_F", "u_F, deg", flap),
+                force_panel,
+            ],
+            markers: log.markers(true),
+            bands,
+            band_colour: CONTACT_BAND,
+        }],
+    }
+}
+
+/// The impact window of the `k`-th impact; `None` without its force and speed or a scenario.
+pub(super) fn impact(log: &RunLog, k: usize) -> Option<PanelFigure> {
+    let event = log.impacts().nth(k)?;
+    let params = log.params.as_ref()?;
+    let (force, speed) = (event.f_x?, event.contact_speed?);
+    let window = params.impact_window;
+    let threshold = dfmav_model::inelastic_threshold(params);
+    // nu(t) of (12) over the window and a little after, in mm against ms.
+    let end = 1.3 * window;
+    let curve: Vec<(f64, f64)> = (0..=600)
+        .map(|i| {
+            let t = end * f64::from(i) / 600.0;
+            (
+                1e3 * t,
+                1e3 * dfmav_model::deformation(params, force, speed, t),
+            )
+        })
+        .collect();
+    // The impact is inelastic when nu stays >= 0 over the window (SPEC 5.2): its lowest value
+    // after the first peak (the wall springing back) decides.
+    let peak = curve.iter().copied().fold(
+        (0.0, f64::NEG_INFINITY),
+        |a, p| if p.1 > a.1 { p } else { a },
+    );
+    let lowest = curve
+        .iter()
+        .filter(|p| p.0 >= peak.0 && p.0 <= 1e3 * window)
+        .copied()
+        .fold(peak, |a, p| if p.1 < a.1 { p } else { a });
+    let mut nu = Panel::new(
+        "compliance state nu of (12), F_X frozen at its impact value",
+        "nu, mm",
+        vec![Line {
+            label: "nu".into(),
+            colour: MEASURED,
+            dashed: false,
+            segments: vec![curve],
+        }],
+    );
+    nu.zero = true;
+    nu.dots.push(Dot {
+        label: format!(
+            "lowest after the peak {:.3} mm at {:.0} ms ({})",
+            lowest.1,
+            lowest.0,
+            if lowest.1 < 0.0 {
+                "< 0: elastic"
+            } else if force >= 0.0 {
+                ">= 0: inelastic"
+            } else {
+                "F_X < 0: elastic"
+            }
+        ),
+        colour: if lowest.1 < 0.0 { IMPACT } else { FORCE },
+        at: lowest,
+    });
+    // F_X / alpha_V_dot over the approach (the last second before the impact).
+    let before: Vec<Sample> = log
+        .samples
+        .iter()
+        .filter(|s| s.t >= event.t - 1.0 && s.t <= event.t)
+        .copied()
+        .collect();
+    let ratio = |s: &Sample| {
+        let state = State {
+            x: s.x,
+            xdot: s.xdot,
+            z: s.z,
+            zdot: 0.0,
+            theta: s.theta,
+            thetadot: s.thetadot,
+        };
+        let rate = state.contact_point_x_rate(params);
+        if rate > 1e-3 { s.f_x / rate } else { f64::NAN }
+    };
+    let at_impact = if speed > 0.0 { force / speed } else { f64::NAN };
+    let upper = threshold
+        .map_or(5.0, |t| 2.5 * t)
+        .max(1.3 * at_impact.abs());
+    let mut ratio_lines = vec![Line::of("F_X / alpha_V_dot (log)", FORCE, &before, ratio)];
+    let x_range = (event.t - 1.0, event.t + 0.05);
+    if let Some(threshold) = threshold {
+        ratio_lines.push(Line::constant(
+            format!("inelastic above {threshold:.4} N s/m"),
+            IMPACT,
+            threshold,
+            x_range,
+        ));
+    }
+    let mut ratio_panel = Panel::new(
+        "F_X / alpha_V_dot approaching the wall, against the threshold",
+        "F_X / alpha_V_dot, N s/m",
+        ratio_lines,
+    );
+    ratio_panel.y_limit = Some((0.0, upper));
+    ratio_panel.zero = true;
+    ratio_panel.dots.push(Dot {
+        label: format!("at impact {at_impact:.3}"),
+        colour: if event.name == "elastic" {
+            IMPACT
+        } else {
+            FORCE
+        },
+        at: (event.t, at_impact),
+    });
+    let markers = log.markers(false);
+    Some(PanelFigure {
+        title: log.title(&format!(
+            "impact {} at t = {:.3} s: {} (F_X = {force:.3} N, alpha_V_dot = {speed:.3} m/s)",
+            k + 1,
+            event.t,
+            event.name
+        )),
+        note: log.incomplete.clone(),
+        band_legend: Some(("impact window dT_i", WINDOW_BAND)),
+        columns: vec![
+            Column {
+                x_range: (0.0, 1e3 * end),
+                x_label: "time since contact, ms".into(),
+                panels: vec![nu],
+                markers: Vec::new(),
+                bands: vec![(0.0, 1e3 * window)],
+                band_colour: WINDOW_BAND,
+            },
+            Column {
+                x_range,
+                x_label: "time, s".into(),
+                panels: vec![ratio_panel],
+                markers,
+                bands: Vec::new(),
+                band_colour: CONTACT_BAND,
+            },
+        ],
+    })
+}

@@ -1,0 +1,267 @@
+//! The x-z path (paper Fig. 4): the wall, the path by mode, sketches of the vehicle's attitude.
+
+use dfmav_model::Params;
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use super::log::RunLog;
+use super::panels::{LegendMark, Y_LABEL_AREA, draw_legend, fail, font, without_sharp_turns};
+use super::{CONTACT_PATH, FAULT, GRID, IMPACT, MEASURED, SKETCH, WALL, WALL_FILL, tick};
+
+/// The x-z path (paper Fig. 4).
+pub(super) fn draw_path<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    log: &RunLog,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let Some(params) = log.params.as_ref() else {
+        return Err("the scenario in the log's metadata cannot be rebuilt".into());
+    };
+    root.fill(&WHITE).map_err(fail)?;
+    let (width, height) = root.dim_in_pixel();
+    let (width, height) = (
+        i32::try_from(width).unwrap_or(1400),
+        i32::try_from(height).unwrap_or(1000),
+    );
+    root.draw(&Text::new(
+        log.title("path in the x-z plane, with the vehicle's attitude"),
+        (20, 22),
+        font(24),
+    ))
+    .map_err(fail)?;
+    if let Some(note) = &log.incomplete {
+        root.draw(&Text::new(note.clone(), (20, 54), font(15).color(&FAULT)))
+            .map_err(fail)?;
+    }
+    let wall = params.wall_position;
+    draw_legend(
+        root,
+        &[
+            ("free flight".into(), MEASURED, LegendMark::Line),
+            ("wall contact".into(), CONTACT_PATH, LegendMark::Line),
+            (format!("wall x = {wall:.2} m"), WALL_FILL, LegendMark::Band),
+            ("attitude".into(), SKETCH, LegendMark::Line),
+            ("at an impact".into(), IMPACT, LegendMark::Line),
+        ],
+        width - 25,
+        34,
+    )?;
+    let header = 80;
+    let reach = params.arm_length;
+    let (mut x_low, mut x_high, mut z_low, mut z_high) =
+        (wall, wall + 0.25, f64::INFINITY, f64::NEG_INFINITY);
+    for s in &log.samples {
+        if s.x.is_finite() && s.z.is_finite() {
+            x_low = x_low.min(s.x - reach);
+            x_high = x_high.max(s.x + reach);
+            z_low = z_low.min(s.z - reach);
+            z_high = z_high.max(s.z + reach);
+        }
+    }
+    if !z_low.is_finite() {
+        return Err("no finite state to draw".into());
+    }
+    // Equal scales on both axes: widen the shorter span to the plotting area's aspect.
+    let (plot_w, plot_h) = (
+        f64::from(width - 2 * 20 - Y_LABEL_AREA),
+        f64::from(height - header - 20 - 60),
+    );
+    let (pad, title_room) = (0.2, 0.45);
+    let (x_low, x_high) = (x_low - pad, x_high + pad);
+    let (z_low, z_high) = (z_low - pad, z_high + pad + title_room);
+    let scale = ((x_high - x_low) / plot_w).max((z_high - z_low) / plot_h);
+    let (xc, zc) = (0.5 * (x_low + x_high), 0.5 * (z_low + z_high));
+    let (x0, x1) = (xc - 0.5 * scale * plot_w, xc + 0.5 * scale * plot_w);
+    let (z0, z1) = (zc - 0.5 * scale * plot_h, zc + 0.5 * scale * plot_h);
+    let area = root.margin(header, 20, 20, 20);
+    let mut chart = ChartBuilder::on(&area)
+        .x_label_area_size(60)
+        .y_label_area_size(Y_LABEL_AREA)
+        .build_cartesian_2d(x0..x1, z0..z1)
+        .map_err(fail)?;
+    chart
+        .draw_series([Rectangle::new([(wall, z0), (x1, z1)], WALL_FILL.filled())])
+        .map_err(fail)?;
+    chart
+        .configure_mesh()
+        .x_desc("x, m")
+        .y_desc("z, m")
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .light_line_style(GRID)
+        .max_light_lines(1)
+        .bold_line_style(RGBColor(0xdd, 0xdd, 0xdd))
+        .x_label_formatter(&tick)
+        .y_label_formatter(&tick)
+        .draw()
+        .map_err(fail)?;
+    chart
+        .draw_series(LineSeries::new(
+            [(wall, z0), (wall, z1)],
+            WALL.stroke_width(3),
+        ))
+        .map_err(fail)?;
+    // The path, split where the mode changes, thinned to about a pixel.
+    let mut segment: Vec<(f64, f64)> = Vec::new();
+    let mut mode = log.samples.first().is_some_and(|s| s.contact);
+    let mut segments = Vec::new();
+    for s in &log.samples {
+        if !(s.x.is_finite() && s.z.is_finite()) {
+            continue;
+        }
+        if s.contact != mode {
+            if let Some(&last) = segment.last() {
+                segments.push((mode, std::mem::take(&mut segment)));
+                segment.push(last);
+            }
+            mode = s.contact;
+        }
+        let far = segment
+            .last()
+            .is_none_or(|&(x, z)| (x - s.x).hypot(z - s.z) > scale);
+        if far {
+            segment.push((s.x, s.z));
+        }
+    }
+    segments.push((mode, segment));
+    // Sketches every half second where no other sketch is closer than the vehicle's width.
+    let body = 2.0 * reach * params.arm_angle.cos();
+    let mut sketched: Vec<(f64, f64)> = Vec::new();
+    let mut next = f64::NEG_INFINITY;
+    let mut regular = Vec::new();
+    for s in &log.samples {
+        if s.t + 1e-9 < next || !(s.x.is_finite() && s.z.is_finite() && s.theta.is_finite()) {
+            continue;
+        }
+        next = s.t + 0.5;
+        if sketched
+            .iter()
+            .all(|&(x, z)| (x - s.x).hypot(z - s.z) >= body)
+        {
+            sketched.push((s.x, s.z));
+            regular.push(*s);
+        }
+    }
+    for s in &regular {
+        draw_vehicle(&mut chart, params, (s.x, s.z, s.theta), SKETCH, 1)?;
+        chart
+            .draw_series([Text::new(
+                format!("{:.1} s", s.t),
+                (s.x, s.z - 0.85 * reach),
+                font(13)
+                    .color(&SKETCH)
+                    .pos(Pos::new(HPos::Center, VPos::Top)),
+            )])
+            .map_err(fail)?;
+    }
+    let mut labels = Vec::new();
+    for (k, e) in log.impacts().enumerate() {
+        let before = e.before.or_else(|| {
+            log.samples
+                .iter()
+                .rev()
+                .find(|s| s.t <= e.t)
+                .map(|s| (s.x, s.z, s.theta))
+        });
+        if let Some(pose) = before {
+            draw_vehicle(&mut chart, params, pose, IMPACT, 2)?;
+            labels.push((
+                pose,
+                format!("impact {} ({}) at {:.2} s", k + 1, e.name, e.t),
+            ));
+        }
+    }
+    // The path over the sketches, so that the short stretch on the wall stays visible.
+    for (contact, points) in &segments {
+        let colour = if *contact { CONTACT_PATH } else { MEASURED };
+        let pieces = without_sharp_turns(&chart, points);
+        for piece in pieces {
+            chart
+                .draw_series(LineSeries::new(piece, colour.stroke_width(3)))
+                .map_err(fail)?;
+        }
+    }
+    // Impact labels stacked above the highest impact sketch, to the left of the wall.
+    let top = labels
+        .iter()
+        .map(|((_, z, _), _)| *z)
+        .fold(f64::NEG_INFINITY, f64::max);
+    for (k, ((x, _, _), label)) in labels.iter().enumerate() {
+        let z = top + 1.0 * reach + 22.0 * scale * k as f64;
+        chart
+            .draw_series([Text::new(
+                label.clone(),
+                (x.min(wall - 0.05), z),
+                font(15)
+                    .color(&IMPACT)
+                    .pos(Pos::new(HPos::Right, VPos::Center)),
+            )])
+            .map_err(fail)?;
+    }
+    for (s, label) in [
+        (log.samples.first(), "start"),
+        (
+            log.samples.last(),
+            if log.incomplete.is_some() {
+                "last state"
+            } else {
+                "end"
+            },
+        ),
+    ] {
+        if let Some(s) = s {
+            chart
+                .draw_series([Circle::new((s.x, s.z), 6, BLACK.filled())])
+                .map_err(fail)?;
+            // Left of the sketch drawn there, clear of its outline.
+            chart
+                .draw_series([Text::new(
+                    label.to_owned(),
+                    (s.x - 0.5 * body - 0.06, s.z),
+                    font(15).pos(Pos::new(HPos::Right, VPos::Center)),
+                )])
+                .map_err(fail)?;
+        }
+    }
+    Ok(())
+}
+
+/// The vehicle at `(x, z, theta)`: the duct (contact points `P_V1`, `P_V2` at its lower
+/// corners, arm `l_V` at `gamma_M` from the body axis) and `P_V1` as a dot.
+pub(super) fn draw_vehicle<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    params: &Params<f64>,
+    (x, z, theta): (f64, f64, f64),
+    colour: RGBColor,
+    width: u32,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let (c, s) = (
+        params.arm_length * params.arm_angle.cos(),
+        params.arm_length * params.arm_angle.sin(),
+    );
+    // Body frame to the plane, as in `alpha_V = x + l_V cos(theta + gamma_M)`,
+    // `beta = z - l_V sin(theta + gamma_M)`.
+    let (sin, cos) = theta.sin_cos();
+    let place = |bx: f64, bz: f64| (x + bx * cos + bz * sin, z - bx * sin + bz * cos);
+    let duct = [
+        place(c, -s),
+        place(c, 0.4 * s),
+        place(-c, 0.4 * s),
+        place(-c, -s),
+        place(c, -s),
+    ];
+    chart
+        .draw_series([PathElement::new(duct, colour.stroke_width(width))])
+        .map_err(fail)?;
+    chart
+        .draw_series([Circle::new(place(c, -s), 3 + width, colour.filled())])
+        .map_err(fail)?;
+    Ok(())
+}
