@@ -1,0 +1,188 @@
+//! The host side of the firmware's bench feed (`docs/firmware.md`, `scripts/firmware-bench.sh`):
+//!
+//! - `firmware_feed write FEED`: simulates the paper scenario (`benches/common`) and writes the
+//!   sensor frames of its periodic ticks, in single precision, as a bench feed file.
+//! - `firmware_feed check FEED RESULT`: replays the same frames through
+//!   `FlightComputer<f32, _>` here, checks that every command in the firmware's `RESULT` has the
+//!   same bits, and prints the firmware's instructions per tick (SysTick counts x 40, exact
+//!   under `qemu-system-arm -icount shift=0`) for FF, VI and the whole plan, and the stack
+//!   depths. FF is the frames before the first contact less the last 50, VI the frames from the
+//!   first contact to the release, the windows of `benches/controller.rs`.
+//!
+//! The file format is the firmware's own `firmware/src/feed.rs`, included here.
+
+use std::process::ExitCode;
+
+#[path = "../benches/common/mod.rs"]
+mod common;
+#[allow(
+    dead_code,
+    unreachable_pub,
+    reason = "the firmware half of the format is unused on the host"
+)]
+#[path = "../firmware/src/feed.rs"]
+mod feed;
+
+use dfmav_control::{Config, FlightComputer, PAPER_PLAN_F32, SensorFrame};
+use feed::{FEED_HEADER, FRAME_BYTES, FeedHeader, RECORD_BYTES, Record, TRAILER_BYTES, Trailer};
+
+/// Instructions per SysTick count at `-icount shift=0` (1 ns per instruction, SysTick at 25 MHz).
+const INSTRUCTIONS_PER_COUNT: u64 = 40;
+
+fn write(path: &str) -> Result<(), String> {
+    let recording = common::paper_recording();
+    let set = recording.supervisor::<f32>();
+    let period = set.computer.period_nanos();
+    let count = u32::try_from(set.frames.len()).map_err(|_| "too many frames".to_owned())?;
+    let mut bytes = vec![0_u8; FEED_HEADER + FRAME_BYTES * set.frames.len()];
+    FeedHeader {
+        period_nanos: period,
+        count,
+    }
+    .encode(&mut bytes)
+    .ok_or("header")?;
+    for (frame, slot) in set
+        .frames
+        .iter()
+        .zip(bytes[FEED_HEADER..].chunks_exact_mut(FRAME_BYTES))
+    {
+        feed::encode_frame(frame, slot).ok_or("frame")?;
+    }
+    std::fs::write(path, &bytes).map_err(|e| format!("{path}: {e}"))
+}
+
+fn read_feed(path: &str) -> Result<(FeedHeader, Vec<SensorFrame<f32>>), String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
+    let header = bytes
+        .get(..FEED_HEADER)
+        .and_then(FeedHeader::decode)
+        .ok_or_else(|| format!("{path}: not a bench feed"))?;
+    let frames = bytes[FEED_HEADER..]
+        .chunks_exact(FRAME_BYTES)
+        .enumerate()
+        .map(|(index, chunk)| {
+            feed::decode_frame(chunk).ok_or_else(|| format!("{path}: frame {index} is invalid"))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    if frames.len() != header.count as usize {
+        return Err(format!(
+            "{path}: {} frames, the header says {}",
+            frames.len(),
+            header.count
+        ));
+    }
+    Ok((header, frames))
+}
+
+fn read_result(path: &str) -> Result<(Vec<Record>, Trailer), String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
+    let split = bytes
+        .len()
+        .checked_sub(TRAILER_BYTES)
+        .ok_or_else(|| format!("{path}: too short for a result"))?;
+    let trailer = Trailer::decode(&bytes[split..])
+        .ok_or_else(|| format!("{path}: no result trailer (the firmware stopped early?)"))?;
+    if split % RECORD_BYTES != 0 {
+        return Err(format!("{path}: not a whole number of records"));
+    }
+    let records = bytes[..split]
+        .chunks_exact(RECORD_BYTES)
+        .filter_map(Record::decode)
+        .collect();
+    Ok((records, trailer))
+}
+
+/// Mean (rounded) and max instructions of the ticks in `window`.
+fn stats(records: &[Record], window: std::ops::Range<usize>) -> Result<(u64, u64), String> {
+    let counts: Vec<u64> = records
+        .get(window.clone())
+        .ok_or_else(|| format!("window {window:?} is outside the {} ticks", records.len()))?
+        .iter()
+        .map(|r| u64::from(r.counts) * INSTRUCTIONS_PER_COUNT)
+        .collect();
+    let n = counts.len().max(1) as u64;
+    let sum: u64 = counts.iter().sum();
+    Ok(((sum + n / 2) / n, counts.iter().copied().max().unwrap_or(0)))
+}
+
+fn check(feed_path: &str, result_path: &str) -> Result<(), String> {
+    let (header, frames) = read_feed(feed_path)?;
+    let (records, trailer) = read_result(result_path)?;
+    if records.len() != frames.len() || trailer.ticks as usize != frames.len() {
+        return Err(format!(
+            "{result_path}: {} records (trailer {}), the feed has {} frames",
+            records.len(),
+            trailer.ticks,
+            frames.len()
+        ));
+    }
+    let mut computer = FlightComputer::new(Config::standard(PAPER_PLAN_F32, header.period_nanos))
+        .map_err(|e| format!("configuration: {e}"))?;
+    let mut mismatches = 0_usize;
+    for (index, (frame, record)) in frames.iter().zip(&records).enumerate() {
+        let host = computer.tick(frame);
+        let same = host.thrust.to_bits() == record.command.thrust.to_bits()
+            && host.flap.to_bits() == record.command.flap.to_bits();
+        if !same {
+            if mismatches < 5 {
+                eprintln!(
+                    "tick {index} (t = {} ns): host ({:e}, {:e}), firmware ({:e}, {:e})",
+                    frame.time_nanos,
+                    host.thrust,
+                    host.flap,
+                    record.command.thrust,
+                    record.command.flap
+                );
+            }
+            mismatches += 1;
+        }
+    }
+    if mismatches > 0 {
+        return Err(format!(
+            "{mismatches} of {} commands differ between the firmware and the host",
+            frames.len()
+        ));
+    }
+    eprintln!(
+        "firmware_feed: {} commands bit-identical to the host's f32 ticks",
+        frames.len()
+    );
+    let first_contact = frames
+        .iter()
+        .position(|f| f.contact)
+        .unwrap_or(frames.len());
+    let release = frames
+        .iter()
+        .skip(first_contact)
+        .position(|f| !f.contact)
+        .map_or(frames.len(), |p| p + first_contact);
+    let (ff_mean, ff_max) = stats(&records, 0..first_contact.saturating_sub(50))?;
+    let (vi_mean, vi_max) = stats(&records, first_contact..release)?;
+    let (plan_mean, plan_max) = stats(&records, 0..records.len())?;
+    println!(
+        "firmware_instructions_per_tick ff_mean={ff_mean} ff_max={ff_max} vi_mean={vi_mean} vi_max={vi_max} plan_mean={plan_mean}"
+    );
+    eprintln!(
+        "firmware_feed: plan_max={plan_max} stack_new={} (instructions are SysTick counts x {INSTRUCTIONS_PER_COUNT}, so +-{INSTRUCTIONS_PER_COUNT} each)",
+        trailer.stack_new
+    );
+    println!("stack_tick={}", trailer.stack_tick);
+    println!("stack_total={}", trailer.stack_total);
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().collect();
+    let outcome = match args.iter().map(String::as_str).collect::<Vec<_>>()[1..] {
+        ["write", feed] => write(feed),
+        ["check", feed, result] => check(feed, result),
+        _ => Err("usage: firmware_feed write FEED | firmware_feed check FEED RESULT".to_owned()),
+    };
+    match outcome {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("firmware_feed: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}

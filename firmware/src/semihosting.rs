@@ -1,0 +1,97 @@
+//! Host files through ARM semihosting (`-semihosting-config enable=on,target=native` in QEMU):
+//! how the bench feed reaches the firmware without the HIL link. Each call traps to the
+//! emulator, so none runs between the timer reads around a tick.
+
+use cortex_m_semihosting::{nr, syscall};
+
+/// An open file on the host.
+pub struct HostFile {
+    handle: usize,
+}
+
+/// How to open a [`HostFile`].
+#[derive(Clone, Copy)]
+pub enum Mode {
+    /// `"rb"`.
+    Read,
+    /// `"wb"`: created or truncated.
+    Write,
+}
+
+impl HostFile {
+    /// Opens `name`, a path relative to the emulator's working directory, ending in one NUL.
+    pub fn open(name: &[u8], mode: Mode) -> Option<Self> {
+        let length = name.len().checked_sub(1)?;
+        if name.last() != Some(&0) {
+            return None;
+        }
+        let mode = match mode {
+            Mode::Read => nr::open::R_BINARY,
+            Mode::Write => nr::open::W_TRUNC_BINARY,
+        };
+        // SAFETY: SYS_OPEN reads `length` bytes of the NUL-terminated name and nothing else.
+        let handle = unsafe { syscall(nr::OPEN, &[name.as_ptr() as usize, mode, length]) };
+        (handle != usize::MAX).then_some(Self { handle })
+    }
+
+    /// Fills as much of `buffer` as the file still holds; returns the bytes read (0 at the end,
+    /// `None` on a host error).
+    pub fn read(&mut self, buffer: &mut [u8]) -> Option<usize> {
+        // SAFETY: SYS_READ writes at most `buffer.len()` bytes into `buffer`.
+        let not_read = unsafe {
+            syscall(
+                nr::READ,
+                &[self.handle, buffer.as_mut_ptr() as usize, buffer.len()],
+            )
+        };
+        buffer.len().checked_sub(not_read)
+    }
+
+    /// Reads exactly `buffer.len()` bytes; `false` at a short file or a host error.
+    pub fn read_exact(&mut self, buffer: &mut [u8]) -> bool {
+        let mut filled = 0;
+        while let Some(rest) = buffer.get_mut(filled..) {
+            if rest.is_empty() {
+                return true;
+            }
+            match self.read(rest) {
+                Some(0) | None => return false,
+                Some(count) => filled += count,
+            }
+        }
+        false
+    }
+
+    /// Writes all of `bytes`; `false` on a host error.
+    pub fn write_all(&mut self, bytes: &[u8]) -> bool {
+        // SAFETY: SYS_WRITE reads `bytes.len()` bytes of `bytes`.
+        let not_written = unsafe {
+            syscall(
+                nr::WRITE,
+                &[self.handle, bytes.as_ptr() as usize, bytes.len()],
+            )
+        };
+        not_written == 0
+    }
+}
+
+impl Drop for HostFile {
+    fn drop(&mut self) {
+        // SAFETY: the handle came from SYS_OPEN and is closed once.
+        unsafe {
+            syscall(nr::CLOSE, &[self.handle]);
+        }
+    }
+}
+
+/// Ends the emulation with a success or failure exit status.
+pub fn exit(success: bool) -> ! {
+    cortex_m_semihosting::debug::exit(if success {
+        cortex_m_semihosting::debug::EXIT_SUCCESS
+    } else {
+        cortex_m_semihosting::debug::EXIT_FAILURE
+    });
+    loop {
+        cortex_m::asm::wfi();
+    }
+}

@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# The flight computer as Cortex-M4F firmware on QEMU's mps2-an386 (docs/firmware.md): builds the
+# image, checks it, runs the paper scenario's recorded frames through it and prints
+#
+#   firmware_instructions_per_tick ff_mean=N ff_max=N vi_mean=N vi_max=N plan_mean=N
+#   firmware_image flash=BYTES ram=BYTES stack_tick=BYTES
+#
+# Fails if the image has a panic path, if the tick can reach a soft-double routine, if any f32
+# command differs by a bit from the same tick on the host, or if a budget of docs/firmware.md
+# is exceeded. Needs scripts/firmware-setup.sh to have run (the target, QEMU, binutils).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root="$PWD"
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}"
+image="$CARGO_TARGET_DIR/firmware/thumbv7em-none-eabihf/release/dfmav-firmware"
+feed_tool="$CARGO_TARGET_DIR/release/examples/firmware_feed"
+work="$(mktemp -d)"
+trap 'rm -rf "$work"' EXIT
+
+# From firmware/, so that its .cargo/config.toml (target, linker script) applies.
+(cd firmware && cargo build --locked --release --target-dir "$CARGO_TARGET_DIR/firmware" >&2)
+cargo build --locked --release --example firmware_feed >&2
+
+# No panic path anywhere in the image: with nothing calling into core::panicking, the linker
+# discards it (and the panic handler) entirely.
+failed=0
+if arm-none-eabi-nm -C "$image" | grep -i 'panic' >&2; then
+    echo "firmware-bench: FAIL: the image contains panic symbols (above)" >&2
+    failed=1
+fi
+# No soft-double arithmetic reachable from the tick.
+arm-none-eabi-objdump -d --no-show-raw-insn "$image" >"$work/image.s"
+python3 scripts/firmware_calls.py "$work/image.s" dfmav_firmware_tick \
+    __aeabi_d __aeabi_f2d __aeabi_i2d __aeabi_ui2d __aeabi_l2d __aeabi_ul2d \
+    df3 df2 dfsi dfdi >"$work/tick_calls.txt" || {
+    echo "firmware-bench: FAIL: the tick reaches soft-double routines (above)" >&2
+    failed=1
+}
+
+"$feed_tool" write "$work/feed.bin"
+(
+    cd "$work"
+    timeout 600 qemu-system-arm -M mps2-an386 -nographic -monitor none -serial stdio \
+        -semihosting-config enable=on,target=native -icount shift=0 -kernel "$image" >&2
+)
+"$feed_tool" check "$work/feed.bin" "$work/result.bin" >"$work/figures.txt" || failed=1
+grep '^firmware_instructions_per_tick ' "$work/figures.txt"
+stack_tick=$(sed -n 's/^stack_tick=//p' "$work/figures.txt")
+stack_total=$(sed -n 's/^stack_total=//p' "$work/figures.txt")
+read -r text data bss _ < <(arm-none-eabi-size "$image" | tail -n 1)
+# Flash: code, constants and the initial values of data. RAM: data, bss and the deepest stack
+# the run reached (the flight computer lives on the stack of the loop).
+flash=$((text + data))
+ram=$((data + bss + stack_total))
+echo "firmware_image flash=$flash ram=$ram stack_tick=$stack_tick"
+exit "$failed"

@@ -1,0 +1,65 @@
+#!/usr/bin/env python3
+"""Functions reachable from one symbol in a Cortex-M image, by its disassembly.
+
+Usage: firmware_calls.py OBJDUMP_OUTPUT ROOT [FORBIDDEN ...]
+
+Reads `arm-none-eabi-objdump -d` output, follows every direct branch (`bl`, `b`, `b.w`, and
+conditional forms) from ROOT to another function, and prints the reachable functions, one a
+line. Exits 1 if any reachable function's name contains a FORBIDDEN string (listing those on
+stderr), 2 if ROOT is not in the image. Calls through a register (`blx rN`) are not followed;
+the flight computer's tick makes none (it is generic code with no trait objects or function
+pointers), and the check says so if it finds one.
+"""
+
+import re
+import sys
+
+HEADER = re.compile(r"^([0-9a-f]+) <(.+)>:$")
+BRANCH = re.compile(r"^\s*[0-9a-f]+:\s+(b|bl|b\.w|b[a-z]{2}(?:\.w)?)\s+[0-9a-f]+ <([^>+]+)(?:\+0x[0-9a-f]+)?>")
+INDIRECT = re.compile(r"^\s*[0-9a-f]+:\s+(blx|bx)\s+(r\d+|ip|lr)")
+
+
+def main() -> int:
+    path, root, *forbidden = sys.argv[1:]
+    calls: dict[str, set[str]] = {}
+    indirect: dict[str, int] = {}
+    current = None
+    with open(path, encoding="utf-8", errors="replace") as listing:
+        for line in listing:
+            header = HEADER.match(line)
+            if header:
+                current = header.group(2)
+                calls.setdefault(current, set())
+                continue
+            if current is None:
+                continue
+            branch = BRANCH.match(line)
+            if branch and branch.group(2) != current:
+                calls[current].add(branch.group(2))
+            elif INDIRECT.match(line) and not line.rstrip().endswith("lr"):
+                indirect[current] = indirect.get(current, 0) + 1
+    if root not in calls:
+        print(f"firmware_calls: {root} is not in the image", file=sys.stderr)
+        return 2
+    seen = {root}
+    todo = [root]
+    while todo:
+        for callee in calls.get(todo.pop(), ()):
+            if callee not in seen:
+                seen.add(callee)
+                todo.append(callee)
+    for name in sorted(seen):
+        print(name)
+    through_register = sorted(name for name in seen if name in indirect)
+    if through_register:
+        print(f"firmware_calls: calls through a register in {through_register}, not followed",
+              file=sys.stderr)
+    bad = sorted(name for name in seen if any(p in name for p in forbidden))
+    if bad:
+        print(f"firmware_calls: reachable from {root}: {' '.join(bad)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
