@@ -116,9 +116,10 @@ fn check(feed_path: &str, result_path: &str) -> Result<(), String> {
             frames.len()
         ));
     }
-    let mut computer = FlightComputer::new(Config::standard(PAPER_PLAN_F32, header.period_nanos))
+    let mut computer = FlightComputer::new(&Config::standard(PAPER_PLAN_F32, header.period_nanos))
         .map_err(|e| format!("configuration: {e}"))?;
     let mut mismatches = 0_usize;
+    let (mut thrust_difference, mut flap_difference) = (0.0_f32, 0.0_f32);
     for (index, (frame, record)) in frames.iter().zip(&records).enumerate() {
         let host = computer.tick(frame);
         let same = host.thrust.to_bits() == record.command.thrust.to_bits()
@@ -135,11 +136,14 @@ fn check(feed_path: &str, result_path: &str) -> Result<(), String> {
                 );
             }
             mismatches += 1;
+            thrust_difference = thrust_difference.max((host.thrust - record.command.thrust).abs());
+            flap_difference = flap_difference.max((host.flap - record.command.flap).abs());
         }
     }
     if mismatches > 0 {
         return Err(format!(
-            "{mismatches} of {} commands differ between the firmware and the host",
+            "{mismatches} of {} commands differ between the firmware and the host (largest \
+             differences: thrust {thrust_difference:e} N, flap {flap_difference:e} rad)",
             frames.len()
         ));
     }

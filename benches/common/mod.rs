@@ -93,7 +93,7 @@ fn convert<T: Real>(frames: &[SensorFrame<f64>]) -> Vec<SensorFrame<T>> {
 }
 
 fn fresh<T: Real + PaperPlan>(period_nanos: i64) -> FlightComputer<T, PAPER_PHASES> {
-    FlightComputer::new(Config::standard(T::PAPER_PLAN, period_nanos))
+    FlightComputer::new(&Config::standard(T::PAPER_PLAN, period_nanos))
         .expect("the paper plan configures")
 }
 

@@ -63,7 +63,7 @@ pub fn dfmav_firmware_tick(
 }
 
 #[inline(never)]
-fn build(config: Config<f32, PAPER_PHASES>) -> Result<Computer, ConfigError> {
+fn build(config: &Config<f32, PAPER_PHASES>) -> Result<Computer, ConfigError> {
     FlightComputer::new(config)
 }
 
@@ -79,7 +79,7 @@ pub fn run<C: TickTimer>(timer: &C) -> Result<u32, BenchError> {
 
     let config = Config::standard(PAPER_PLAN_F32, header.period_nanos);
     let painted = stack::paint(stack::pointer(), PAINT_DEPTH);
-    let mut computer = build(config).map_err(|_| BenchError::Config)?;
+    let mut computer = build(&config).map_err(|_| BenchError::Config)?;
     let stack_new = painted.used();
     let total_new = stack::top().saturating_sub(painted.start()) + stack_new;
 

@@ -18,8 +18,8 @@ pub fn top() -> usize {
     unsafe extern "C" {
         static _stack_start: u32;
     }
-    // SAFETY: only the symbol's address is taken, never its value.
-    unsafe { core::ptr::addr_of!(_stack_start) as usize }
+    // Only the symbol's address is taken, never its value.
+    core::ptr::addr_of!(_stack_start) as usize
 }
 
 /// The current stack pointer.

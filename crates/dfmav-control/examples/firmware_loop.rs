@@ -80,7 +80,7 @@ impl Board for DesktopBoard {
 
 fn main() {
     let period = 1_000_000;
-    let mut computer = match FlightComputer::new(Config::standard(PAPER_PLAN_F32, period)) {
+    let mut computer = match FlightComputer::new(&Config::standard(PAPER_PLAN_F32, period)) {
         Ok(computer) => computer,
         Err(error) => {
             eprintln!("configuration rejected: {error}");

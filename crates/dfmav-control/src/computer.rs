@@ -190,7 +190,7 @@ pub struct Telemetry<T> {
 /// use dfmav_control::{Config, FlightComputer, PAPER_PLAN_F32, SensorFrame};
 /// use dfmav_model::State;
 /// let config = Config::standard(PAPER_PLAN_F32, 1_000_000);
-/// let mut computer = FlightComputer::new(config).unwrap();
+/// let mut computer = FlightComputer::new(&config).unwrap();
 /// let frame = SensorFrame {
 ///     time_nanos: 0,
 ///     state: State { x: 0.1, z: 2.8, ..State::default() },
@@ -270,9 +270,12 @@ struct Evaluation<T> {
 impl<T: Real, const N: usize> FlightComputer<T, N> {
     /// Builds a flight computer.
     ///
+    /// The configuration is borrowed, so that a caller on a small stack does not copy it (a
+    /// `Config<f32, 12>` is about a kilobyte) on the way in.
+    ///
     /// # Errors
     /// The configuration's first problem ([`Config::validate`]).
-    pub fn new(config: Config<T, N>) -> Result<Self, ConfigError> {
+    pub fn new(config: &Config<T, N>) -> Result<Self, ConfigError> {
         config.validate()?;
         Ok(Self {
             params: config.params,
@@ -280,7 +283,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             contact: config.contact,
             limits: config.limits,
             period_nanos: config.period_nanos,
-            supervisor: Supervisor::new(config.plan),
+            supervisor: Supervisor::from_plan(&config.plan),
             next_tick_nanos: None,
             last_time_nanos: None,
             ticks: 0,

@@ -117,6 +117,13 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
     /// evaluation.
     #[must_use]
     pub fn new(plan: Plan<T, N>) -> Self {
+        Self::from_plan(&plan)
+    }
+
+    /// [`Supervisor::new`] from a borrowed plan, copied once, straight into the result (the
+    /// flight computer's constructor, so that it needs no second copy on the stack).
+    #[must_use]
+    pub(crate) fn from_plan(plan: &Plan<T, N>) -> Self {
         let start = plan.start;
         let shape = plan.phase(start).map_or(
             Shape::Lateral {
@@ -125,7 +132,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             |p| p.shape,
         );
         Self {
-            plan,
+            plan: *plan,
             phase: start,
             shape,
             entered_nanos: 0,

@@ -99,16 +99,16 @@ proptest! {
 
     #[test]
     fn every_frame_gives_a_bounded_command(frames in prop::collection::vec(any_frame(), 1..200)) {
-        let mut computer = FlightComputer::new(Config::standard(PAPER_PLAN_F64, 1_000_000)).unwrap();
+        let mut computer = FlightComputer::new(&Config::standard(PAPER_PLAN_F64, 1_000_000)).unwrap();
         run(&mut computer, &frames)?;
-        let mut computer = FlightComputer::new(Config::standard(PAPER_PLAN_F32, 1_000_000)).unwrap();
+        let mut computer = FlightComputer::new(&Config::standard(PAPER_PLAN_F32, 1_000_000)).unwrap();
         run(&mut computer, &frames)?;
     }
 
     /// Plausible frames after a garbage prefix: the computer recovers to normal commands.
     #[test]
     fn valid_frames_after_garbage_are_handled(frames in prop::collection::vec(any_frame(), 1..50)) {
-        let mut computer = FlightComputer::new(Config::standard(PAPER_PLAN_F64, 1_000_000)).unwrap();
+        let mut computer = FlightComputer::new(&Config::standard(PAPER_PLAN_F64, 1_000_000)).unwrap();
         run(&mut computer, &frames)?;
         let calm = (State { x: 1.0, z: 3.0, ..State::default() }, false, 0, 0, false);
         run(&mut computer, &[calm; 20])?;

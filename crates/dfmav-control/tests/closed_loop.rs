@@ -69,7 +69,7 @@ const PAPER_START: State<f64> = State {
 fn hover_errors<T: Real>(gains: FreeFlightGains<T>, seconds: i64) -> (f64, f64, Vec<f64>) {
     let mut config = Config::standard(hover_plan::<T>(), 1_000_000);
     config.free_flight = gains;
-    let mut computer = FlightComputer::new(config).unwrap();
+    let mut computer = FlightComputer::new(&config).unwrap();
     let plant = Params::<f64>::paper();
     let (mut max_x, mut max_z) = (0.0_f64, 0.0_f64);
     let mut xs = Vec::new();
@@ -126,7 +126,7 @@ fn coasting_against_the_drag_mismatch_tracks_within_5_cm() {
             until_rate: Some(1.0),
         },
     ));
-    let mut computer = FlightComputer::new(Config::standard(plan, 1_000_000)).unwrap();
+    let mut computer = FlightComputer::new(&Config::standard(plan, 1_000_000)).unwrap();
     let plant = Params::<f64>::paper();
     let start = State {
         x: 0.0,
@@ -208,7 +208,7 @@ fn slide_at_half_a_metre_per_second_on_the_design_model() {
             duration: 6.0,
         },
     ));
-    let mut computer = FlightComputer::new(Config::standard(plan, 1_000_000)).unwrap();
+    let mut computer = FlightComputer::new(&Config::standard(plan, 1_000_000)).unwrap();
     let plant = Params::<f64>::paper();
     let start = ContactState {
         theta: 0.05,

@@ -49,7 +49,7 @@ fn fly<T: Real + dfmav_control::PaperPlan>() -> (usize, State<f64>) {
     let plant = Params::<f64>::paper();
     WATCHING.with(|w| w.set(true));
     let before = ALLOCATIONS.load(Ordering::SeqCst);
-    let mut computer = FlightComputer::new(Config::standard(T::PAPER_PLAN, STEP_NANOS)).unwrap();
+    let mut computer = FlightComputer::new(&Config::standard(T::PAPER_PLAN, STEP_NANOS)).unwrap();
     let mut state = State {
         x: 0.1,
         z: 2.8,

@@ -23,7 +23,7 @@ struct Stream {
 impl Stream {
     fn new() -> Self {
         Self {
-            computer: FlightComputer::new(Config::standard(PAPER_PLAN_F64, MS)).unwrap(),
+            computer: FlightComputer::new(&Config::standard(PAPER_PLAN_F64, MS)).unwrap(),
             params: Params::paper(),
             now: 0,
             state: State {
@@ -473,7 +473,7 @@ fn rehit_during_push(
     gap: i64,
 ) -> (Vec<u8>, (i64, i64), FlightComputer<f64, PAPER_PHASES>) {
     let params = Params::<f64>::paper();
-    let mut computer = FlightComputer::new(Config::standard(plan, period)).unwrap();
+    let mut computer = FlightComputer::new(&Config::standard(plan, period)).unwrap();
     let free = State {
         x: 4.6,
         z: 3.0,

@@ -15,6 +15,7 @@ mod contact;
 mod free_flight;
 mod impact;
 mod mat2;
+pub mod math32;
 mod params;
 mod real;
 mod reference;

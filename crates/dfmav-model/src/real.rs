@@ -5,9 +5,12 @@ use core::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAss
 
 /// A real scalar: `f64` for the simulator, `f32` for single-precision flight FPUs.
 ///
-/// Transcendental functions go through [`libm`] for both types, whether or not `std` is
-/// linked anywhere in the build, so the same inputs give the same bits in firmware, in the
-/// simulator, in tests and in the Python bindings.
+/// Transcendental functions are plain Rust, whether or not `std` is linked anywhere in the
+/// build, so the same inputs give the same bits in firmware, in the simulator, in tests and in
+/// the Python bindings: [`libm`] for both types, except `f32`'s sine and cosine, which are
+/// [`math32`](crate::math32)'s (`libm`'s compute in `f64`, which a Cortex-M4F does in software).
+/// Neither uses `mul_add`, and Rust does not contract multiplications and additions into fused
+/// ones, so no target's FMA changes a result.
 ///
 /// The trait is open so that a test can instantiate the model with, say, dual numbers for
 /// exact derivatives; the project itself only uses `f32` and `f64`.
@@ -60,6 +63,10 @@ pub trait Real:
     /// Converts to `f64` (exact for both `f32` and `f64`).
     fn to_f64(self) -> f64;
     /// Converts a count of nanoseconds to seconds.
+    ///
+    /// `f64`: whole seconds plus the rest, exact to the last bit over a run's spans. `f32`: the
+    /// count rounded to `f32` (two integer-to-float conversions past `i32`, no 64-bit
+    /// division), then divided by `1e9` (exact in `f32`): within 1.5 ulp of `nanos * 1e-9`.
     fn from_nanos(nanos: i64) -> Self;
 
     /// Sine.
@@ -127,7 +134,7 @@ pub trait Real:
 }
 
 macro_rules! impl_real {
-    ($t:ty, $sin:path, $cos:path, $tan:path, $atan2:path, $sqrt:path, $exp:path, $ln:path, $abs:path, $sincos:path) => {
+    ($t:ty, $from_nanos:path, $sin:path, $cos:path, $tan:path, $atan2:path, $sqrt:path, $exp:path, $ln:path, $abs:path, $sincos:path) => {
         impl Real for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -147,10 +154,7 @@ macro_rules! impl_real {
             }
             #[inline]
             fn from_nanos(nanos: i64) -> Self {
-                // Split so that f32 keeps nanosecond resolution over short spans.
-                let seconds = nanos.div_euclid(1_000_000_000);
-                let rest = nanos.rem_euclid(1_000_000_000);
-                (seconds as $t) + (rest as $t) * (1.0e-9 as $t)
+                $from_nanos(nanos)
             }
             #[inline]
             fn sin(self) -> Self {
@@ -196,8 +200,30 @@ macro_rules! impl_real {
     };
 }
 
+/// Whole seconds plus the rest, so that the conversion is exact to the last bit.
+#[inline]
+fn f64_from_nanos(nanos: i64) -> f64 {
+    let seconds = nanos.div_euclid(1_000_000_000);
+    let rest = nanos.rem_euclid(1_000_000_000);
+    (seconds as f64) + (rest as f64) * 1.0e-9
+}
+
+/// The count as `f32`, divided by `1e9`. Within `i32` (2.1 s, every span of a tick but the
+/// phase clocks of long phases) that is one conversion instruction and one division on an
+/// FPU; beyond, the high and low 32 bits convert separately. No 64-bit division either way,
+/// which a 32-bit core does in software.
+#[inline]
+fn f32_from_nanos(nanos: i64) -> f32 {
+    let count = match i32::try_from(nanos) {
+        Ok(short) => short as f32,
+        Err(_) => ((nanos >> 32) as i32) as f32 * 4_294_967_296.0 + (nanos as u32) as f32,
+    };
+    count / 1.0e9
+}
+
 impl_real!(
     f64,
+    f64_from_nanos,
     libm::sin,
     libm::cos,
     libm::tan,
@@ -210,15 +236,16 @@ impl_real!(
 );
 impl_real!(
     f32,
-    libm::sinf,
-    libm::cosf,
+    f32_from_nanos,
+    crate::math32::sin,
+    crate::math32::cos,
     libm::tanf,
     libm::atan2f,
     libm::sqrtf,
     libm::expf,
     libm::logf,
     libm::fabsf,
-    libm::sincosf
+    crate::math32::sin_cos
 );
 
 #[cfg(test)]
@@ -237,5 +264,27 @@ mod tests {
         assert_eq!(f64::from_nanos(45_000_000_000), 45.0);
         assert_eq!(f32::from_nanos(1_500_000_000), 1.5);
         assert_eq!(f64::from_nanos(-500_000_000), -0.5);
+        assert_eq!(f32::from_nanos(-500_000_000), -0.5);
+        assert_eq!(f32::from_nanos(45_000_000_000), 45.0);
+    }
+
+    #[test]
+    fn f32_nanos_are_within_one_and_a_half_ulp() {
+        let spans = (0..200_000_i64).map(|i| i * 7_919_993).chain([
+            i64::from(i32::MAX),
+            i64::from(i32::MAX) + 1,
+            -(1 << 40),
+            1 << 62,
+        ]);
+        for nanos in spans.flat_map(|n| [n, -n]) {
+            let exact = nanos as f64 * 1e-9;
+            let single = f32::from_nanos(nanos);
+            let ulp = f64::from(f32::from_bits((exact as f32).abs().to_bits() + 1))
+                - f64::from((exact as f32).abs());
+            assert!(
+                (f64::from(single) - exact).abs() <= 1.5 * ulp,
+                "{nanos} ns: {single} s"
+            );
+        }
     }
 }

@@ -122,7 +122,7 @@ impl FlightComputer {
     #[new]
     fn new(scenario: &Bound<'_, Scenario>) -> PyResult<Self> {
         let scenario = &scenario.get().inner;
-        let inner = dfmav_control::FlightComputer::new(scenario.config.controller_config())
+        let inner = dfmav_control::FlightComputer::new(&scenario.config.controller_config())
             .map_err(|e| PyValueError::new_err(format!("the flight computer rejects it: {e}")))?;
         Ok(Self {
             inner,

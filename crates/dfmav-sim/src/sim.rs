@@ -396,7 +396,7 @@ impl Simulation {
             });
         }
         let computer =
-            FlightComputer::new(config.controller_config()).map_err(crate::SimError::Config)?;
+            FlightComputer::new(&config.controller_config()).map_err(crate::SimError::Config)?;
         let plant = Plant::new(
             config.params,
             config.fidelity,
