@@ -53,4 +53,22 @@ read -r text data bss _ < <(arm-none-eabi-size "$image" | tail -n 1)
 flash=$((text + data))
 ram=$((data + bss + stack_total))
 echo "firmware_image flash=$flash ram=$ram stack_tick=$stack_tick"
+
+# The budgets of docs/firmware.md.
+figure() { sed -n "s/.* $1=\([0-9]*\).*/\1/p" "$work/figures.txt"; }
+budget() {
+    if (($2 > $3)); then
+        echo "firmware-bench: FAIL: $1 = $2, over its budget of $3" >&2
+        failed=1
+    fi
+}
+if grep -q '^firmware_instructions_per_tick ' "$work/figures.txt"; then
+    ff_mean=$(figure ff_mean) vi_mean=$(figure vi_mean)
+    budget ff_mean "$ff_mean" 2000
+    budget vi_mean "$vi_mean" 4000
+    budget ff_max "$(figure ff_max)" $((2 * ff_mean))
+    budget vi_max "$(figure vi_max)" $((2 * vi_mean))
+fi
+budget flash "$flash" 32768
+budget stack_tick "${stack_tick:-0}" 1024
 exit "$failed"
