@@ -13,13 +13,21 @@ cd "$(dirname "$0")/.."
 root="$PWD"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}"
 image="$CARGO_TARGET_DIR/firmware/thumbv7em-none-eabihf/release/dfmav-firmware"
-feed_tool="$CARGO_TARGET_DIR/release/examples/firmware_feed"
+# The host side (records the frames, replays them, compares). Built in the test profile by default,
+# which shares the test suite's artifacts; f32 results do not depend on the optimisation level
+# (no fast-math in Rust), which the bit-for-bit check below would catch.
+feed_profile="${FIRMWARE_FEED_PROFILE:-test}"
+case "$feed_profile" in
+    release | bench) feed_dir=release ;;
+    *) feed_dir=debug ;;
+esac
+feed_tool="$CARGO_TARGET_DIR/$feed_dir/examples/firmware_feed"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 
 # From firmware/, so that its .cargo/config.toml (target, linker script) applies.
 (cd firmware && cargo build --locked --release --target-dir "$CARGO_TARGET_DIR/firmware" >&2)
-cargo build --locked --release --example firmware_feed >&2
+cargo build --locked --profile "$feed_profile" --example firmware_feed >&2
 
 # No panic path anywhere in the image: with nothing calling into core::panicking, the linker
 # discards it (and the panic handler) entirely.

@@ -25,6 +25,11 @@ cargo build --locked --release --manifest-path nostd-check/Cargo.toml \
 step "cargo test (unit, integration, doc tests, examples)"
 cargo test --workspace --exclude dfmav-py --locked
 
+step "firmware: the f32 flight computer on an emulated Cortex-M4F (QEMU mps2-an386): image checks, bit-identity with the host, instructions per tick"
+./scripts/firmware-setup.sh
+(cd firmware && cargo fmt -- --check)
+./scripts/firmware-bench.sh
+
 step "cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --exclude dfmav-py --no-deps --locked
 
