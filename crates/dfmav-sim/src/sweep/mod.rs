@@ -22,6 +22,6 @@ pub use self::engine::{
 };
 pub use self::error::SweepError;
 pub use self::merge::merge;
-pub use self::outcome::{OUTCOME_COLUMNS, RunOutcome, Status};
-pub use self::spec::{MAX_RUNS, RunPoint, Sweep, Values, Variation};
+pub use self::outcome::{Cell, CellKind, OUTCOME_COLUMNS, OUTCOME_KINDS, RunOutcome, Status};
+pub use self::spec::{BuildError, MAX_RUNS, RunPoint, Sweep, Values, Variation, VariationError};
 pub use self::stats::{Rate, Z_95};

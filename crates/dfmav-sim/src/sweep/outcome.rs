@@ -52,6 +52,59 @@ pub const OUTCOME_COLUMNS: [&str; 19] = [
     "error",
 ];
 
+/// The type of an outcome column ([`OUTCOME_KINDS`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum CellKind {
+    /// `true` or `false`.
+    Flag,
+    /// A whole number.
+    Count,
+    /// A floating-point number.
+    Number,
+    /// Text.
+    Text,
+}
+
+/// The type of each outcome column, in the order of [`OUTCOME_COLUMNS`].
+pub const OUTCOME_KINDS: [CellKind; 19] = {
+    use CellKind::{Count, Flag, Number, Text};
+    [
+        Text, Flag, Text, Number, Count, Count, Count, Number, Number, Number, Flag, Text, Text,
+        Number, Number, Number, Number, Number, Text,
+    ]
+};
+
+/// One cell of a row, typed; [`Cell::csv`] is its CSV text.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Cell {
+    /// No value (the outcome of a run that did not run, a contact time without contact).
+    Empty,
+    /// A [`CellKind::Flag`].
+    Flag(bool),
+    /// A [`CellKind::Count`].
+    Count(u64),
+    /// A [`CellKind::Number`].
+    Number(f64),
+    /// A [`CellKind::Text`].
+    Text(String),
+}
+
+impl Cell {
+    /// The CSV text: numbers in the shortest form that parses back to the same `f64` (so CSVs
+    /// are bit-identical), `Empty` as an empty cell.
+    #[must_use]
+    pub fn csv(&self) -> String {
+        match self {
+            Self::Empty => String::new(),
+            Self::Flag(b) => b.to_string(),
+            Self::Count(n) => n.to_string(),
+            Self::Number(x) => format!("{x}"),
+            Self::Text(t) => t.clone(),
+        }
+    }
+}
+
 /// What a row says about a run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunOutcome {
@@ -61,11 +114,6 @@ pub struct RunOutcome {
     pub summary: Option<Summary>,
     /// The message of an invalid scenario or a simulator error.
     pub error: String,
-}
-
-fn number(value: f64) -> String {
-    // `{}` prints the shortest text that parses back to the same f64: bit-identical CSVs.
-    format!("{value}")
 }
 
 impl RunOutcome {
@@ -91,22 +139,30 @@ impl RunOutcome {
         })
     }
 
-    /// The outcome columns, in the order of [`OUTCOME_COLUMNS`].
+    /// The outcome columns as CSV text, in the order of [`OUTCOME_COLUMNS`].
     #[must_use]
     pub fn columns(&self) -> Vec<String> {
-        let mut out = vec![self.status.name().to_owned()];
+        self.cells().iter().map(Cell::csv).collect()
+    }
+
+    /// The outcome columns, typed as [`OUTCOME_KINDS`] says (or [`Cell::Empty`]), in the order
+    /// of [`OUTCOME_COLUMNS`].
+    #[must_use]
+    pub fn cells(&self) -> Vec<Cell> {
+        let mut out = vec![Cell::Text(self.status.name().to_owned())];
         let Some(s) = &self.summary else {
-            out.extend((1..OUTCOME_COLUMNS.len() - 1).map(|_| String::new()));
-            out.push(self.error.clone());
+            out.extend((1..OUTCOME_COLUMNS.len() - 1).map(|_| Cell::Empty));
+            out.push(Cell::Text(self.error.clone()));
             return out;
         };
+        let number = |x: Option<f64>| x.map_or(Cell::Empty, Cell::Number);
         let first_impact = s.impacts.first();
         let first_rest = s.rests.first();
         let (first_contact, first_time) = match (first_impact, first_rest) {
-            (Some(i), Some(r)) if r.t < i.t => ("rest", number(r.t)),
-            (Some(i), _) => (i.kind, number(i.t)),
-            (None, Some(r)) => ("rest", number(r.t)),
-            (None, None) => ("none", String::new()),
+            (Some(i), Some(r)) if r.t < i.t => ("rest", Some(r.t)),
+            (Some(i), _) => (i.kind, Some(i.t)),
+            (None, Some(r)) => ("rest", Some(r.t)),
+            (None, None) => ("none", None),
         };
         let rebounds = s.impacts.iter().filter(|i| i.kind == "elastic").count() as u64
             + s.counts.impacts.saturating_sub(s.impacts.len() as u64);
@@ -117,36 +173,32 @@ impl RunOutcome {
             .map(|i| i.f_x / i.contact_speed)
             .reduce(f64::min);
         let max = |f: fn(&crate::summary::PhaseRecord) -> f64| {
-            number(s.phases.iter().map(f).fold(0.0, f64::max))
+            Cell::Number(s.phases.iter().map(f).fold(0.0, f64::max))
         };
-        out.push(self.docked_first_contact().to_string());
-        out.push(first_contact.to_owned());
-        out.push(first_time);
-        out.push(s.counts.impacts.to_string());
-        out.push(rebounds.to_string());
-        out.push(s.counts.rests.to_string());
-        out.push(min_ratio.map(number).unwrap_or_default());
-        out.push(first_impact.map(|i| number(i.f_x)).unwrap_or_default());
-        out.push(
-            first_impact
-                .map(|i| number(i.contact_speed))
-                .unwrap_or_default(),
-        );
-        out.push((s.counts.releases > 0).to_string());
-        out.push(s.termination.name().to_owned());
-        out.push(
+        out.push(Cell::Flag(self.docked_first_contact()));
+        out.push(Cell::Text(first_contact.to_owned()));
+        out.push(number(first_time));
+        out.push(Cell::Count(s.counts.impacts));
+        out.push(Cell::Count(rebounds));
+        out.push(Cell::Count(s.counts.rests));
+        out.push(number(min_ratio));
+        out.push(number(first_impact.map(|i| i.f_x)));
+        out.push(number(first_impact.map(|i| i.contact_speed)));
+        out.push(Cell::Flag(s.counts.releases > 0));
+        out.push(Cell::Text(s.termination.name().to_owned()));
+        out.push(Cell::Text(
             s.faults
                 .iter()
                 .map(|f| f.kind)
                 .collect::<Vec<_>>()
                 .join("|"),
-        );
+        ));
         out.push(max(|p| p.max_error_x));
         out.push(max(|p| p.max_error_z));
         out.push(max(|p| p.max_error_theta));
         out.push(max(|p| p.max_error_beta));
-        out.push(number(s.end_time));
-        out.push(self.error.clone());
+        out.push(Cell::Number(s.end_time));
+        out.push(Cell::Text(self.error.clone()));
         out
     }
 }

@@ -1,13 +1,15 @@
 //! Sweep files: a base scenario and variations of its keys by dotted path (the `--set`
 //! mechanism, [`Override`]). `docs/sweeps.md` documents the format.
 
+use std::fmt;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
 use super::error::SweepError;
+use crate::error::ScenarioError;
 use crate::rng::Rng;
-use crate::scenario::{self, Override, Scenario};
+use crate::scenario::{self, Override, OverrideError, Scenario};
 
 /// The largest number of runs a sweep may have (grid points times draws).
 pub const MAX_RUNS: u64 = 10_000_000;
@@ -72,6 +74,95 @@ pub struct Variation {
     pub key: String,
     /// Its values.
     pub values: Values,
+}
+
+/// Why a variation cannot be used.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum VariationError {
+    /// Its values are unusable: an empty list, a range that is not finite or is reversed.
+    Values(String),
+    /// Its key is not a dotted path.
+    Key(OverrideError),
+    /// A value makes the scenario invalid: a key the scenario does not have, a value of the
+    /// wrong type or out of the key's range.
+    Scenario(ScenarioError),
+}
+
+impl fmt::Display for VariationError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Values(message) => f.write_str(message),
+            Self::Key(e) => e.fmt(f),
+            Self::Scenario(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for VariationError {}
+
+/// Why [`Sweep::new`] refuses a sweep.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum BuildError {
+    /// No draws per grid point.
+    #[error("must be at least 1")]
+    Draws,
+    /// Variation `index` (its `key`) is unusable.
+    #[error("{key}: {error}")]
+    Variation {
+        /// Its place among the variations, from 0.
+        index: usize,
+        /// Its key.
+        key: String,
+        /// What is wrong.
+        error: VariationError,
+    },
+    /// More than [`MAX_RUNS`] runs.
+    #[error("{0} runs: more than {MAX_RUNS}; split the sweep")]
+    TooManyRuns(u64),
+}
+
+impl Variation {
+    /// Checks the variation against the base scenario: lists are not empty, ranges are finite
+    /// and ordered (`low <= high`, deviation >= 0), and every value it can take (every grid and
+    /// choice value, both ends of a uniform range, the mean of a normal) makes a valid
+    /// scenario, so a typo in a key or a value out of range fails before anything runs.
+    ///
+    /// # Errors
+    /// The first problem found.
+    pub fn check(&self, base: &Scenario) -> Result<(), VariationError> {
+        let probes: Vec<toml::Value> = match &self.values {
+            Values::Grid(v) | Values::Choice(v) => {
+                if v.is_empty() {
+                    return Err(VariationError::Values("the list of values is empty".into()));
+                }
+                v.clone()
+            }
+            &Values::Uniform { low, high } => {
+                if !(low.is_finite() && high.is_finite() && low <= high) {
+                    return Err(VariationError::Values(format!(
+                        "uniform = [{low}, {high}]: expected two finite numbers, low <= high"
+                    )));
+                }
+                vec![low.into(), high.into()]
+            }
+            &Values::Normal { mean, std } => {
+                if !(mean.is_finite() && std.is_finite() && std >= 0.0) {
+                    return Err(VariationError::Values(format!(
+                        "normal = [{mean}, {std}]: expected [mean, standard deviation], finite, deviation >= 0"
+                    )));
+                }
+                vec![mean.into()]
+            }
+        };
+        for value in probes {
+            let o = Override::new(&self.key, value).map_err(VariationError::Key)?;
+            base.with_overrides(std::slice::from_ref(&o))
+                .map_err(VariationError::Scenario)?;
+        }
+        Ok(())
+    }
 }
 
 /// A parsed, checked sweep.
@@ -140,9 +231,6 @@ impl Sweep {
             fail(format!("{line}:{column}"), e.message().trim().to_owned())
         })?;
         let top = |key: &str, message: String| fail(key.to_owned(), message);
-        if spec.draws == 0 {
-            return Err(top("draws", "must be at least 1".into()));
-        }
         let fixed = spec
             .set
             .iter()
@@ -155,83 +243,82 @@ impl Sweep {
         let base = scenario::load_with(&scenario_path, &fixed)
             .map_err(|e| top("scenario", e.to_string()))?;
         let mut variations = Vec::with_capacity(spec.vary.len());
-        let mut runs = spec.draws;
         for (n, vary) in spec.vary.into_iter().enumerate() {
-            let place = format!("vary[{n}] ({})", vary.key);
             let values = match (vary.grid, vary.uniform, vary.normal, vary.choice) {
                 (Some(grid), None, None, None) => Values::Grid(grid),
-                (None, Some([low, high]), None, None) => {
-                    if !(low.is_finite() && high.is_finite() && low <= high) {
-                        return Err(fail(
-                            place,
-                            format!(
-                                "uniform = [{low}, {high}]: expected two finite numbers, low <= high"
-                            ),
-                        ));
-                    }
-                    Values::Uniform { low, high }
-                }
-                (None, None, Some([mean, std]), None) => {
-                    if !(mean.is_finite() && std.is_finite() && std >= 0.0) {
-                        return Err(fail(
-                            place,
-                            format!(
-                                "normal = [{mean}, {std}]: expected [mean, standard deviation], finite, deviation >= 0"
-                            ),
-                        ));
-                    }
-                    Values::Normal { mean, std }
-                }
+                (None, Some([low, high]), None, None) => Values::Uniform { low, high },
+                (None, None, Some([mean, std]), None) => Values::Normal { mean, std },
                 (None, None, None, Some(choice)) => Values::Choice(choice),
                 _ => {
                     return Err(fail(
-                        place,
+                        format!("vary[{n}] ({})", vary.key),
                         "give exactly one of grid = [...], uniform = [low, high], normal = [mean, std], choice = [...]".into(),
                     ));
                 }
             };
-            if let Values::Grid(v) | Values::Choice(v) = &values
-                && v.is_empty()
-            {
-                return Err(fail(place, "the list of values is empty".into()));
-            }
-            if let Values::Grid(v) = &values {
-                runs = runs.saturating_mul(v.len() as u64);
-            }
-            // Every value the variation can take (both ends of a range) must make a valid
-            // scenario, so a typo in a key or a value out of range fails now, not in every row.
-            let probes: Vec<toml::Value> = match &values {
-                Values::Grid(v) | Values::Choice(v) => v.clone(),
-                Values::Uniform { low, high } => vec![(*low).into(), (*high).into()],
-                Values::Normal { mean, .. } => vec![(*mean).into()],
-            };
-            for value in probes {
-                let o = Override::new(&vary.key, value)
-                    .map_err(|e| fail(place.clone(), e.to_string()))?;
-                base.with_overrides(std::slice::from_ref(&o))
-                    .map_err(|e| fail(place.clone(), e.to_string()))?;
-            }
             variations.push(Variation {
                 key: vary.key,
                 values,
             });
         }
-        if runs > MAX_RUNS {
-            return Err(top(
-                "vary",
-                format!("{runs} runs: more than {MAX_RUNS}; split the sweep"),
-            ));
-        }
         let name = spec.name.unwrap_or_else(|| {
             file.file_stem()
                 .map_or_else(|| "sweep".into(), |s| s.to_string_lossy().into_owned())
         });
+        let mut sweep = Self::new(name, base, spec.seed, spec.draws, variations).map_err(|e| {
+            let place = match &e {
+                BuildError::Draws => "draws".to_owned(),
+                BuildError::Variation { index, key, .. } => format!("vary[{index}] ({key})"),
+                BuildError::TooManyRuns(_) => "vary".to_owned(),
+            };
+            let message = match e {
+                BuildError::Variation { error, .. } => error.to_string(),
+                other => other.to_string(),
+            };
+            fail(place, message)
+        })?;
+        sweep.file = file.to_path_buf();
+        Ok(sweep)
+    }
+
+    /// A checked sweep of `base` without a file (the Python front end's): `draws` per grid
+    /// point, the variations in column order. `file` is the base scenario's file.
+    ///
+    /// # Errors
+    /// `draws` is 0, a variation is unusable ([`Variation::check`]), or the sweep has more than
+    /// [`MAX_RUNS`] runs.
+    pub fn new(
+        name: String,
+        base: Scenario,
+        seed: u64,
+        draws: u64,
+        variations: Vec<Variation>,
+    ) -> Result<Self, BuildError> {
+        if draws == 0 {
+            return Err(BuildError::Draws);
+        }
+        let mut runs = draws;
+        for (index, variation) in variations.iter().enumerate() {
+            variation
+                .check(&base)
+                .map_err(|error| BuildError::Variation {
+                    index,
+                    key: variation.key.clone(),
+                    error,
+                })?;
+            if let Values::Grid(v) = &variation.values {
+                runs = runs.saturating_mul(v.len() as u64);
+            }
+        }
+        if runs > MAX_RUNS {
+            return Err(BuildError::TooManyRuns(runs));
+        }
         Ok(Self {
-            file: file.to_path_buf(),
+            file: base.file.clone(),
             name,
             base,
-            seed: spec.seed,
-            draws: spec.draws,
+            seed,
+            draws,
             variations,
         })
     }
