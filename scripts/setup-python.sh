@@ -2,7 +2,7 @@
 # Creates the project's virtualenv (.venv), installs maturin, pytest and the test dependencies
 # into it (NumPy, which the bindings return; the official `mcap` reader with its protobuf
 # decoder; a WebSocket client for the live view's test; mypy, which checks the type stubs;
-# pandas, which `dfmav.sweep` returns when it is there; dask and distributed for
+# pandas, which `dfmav.sweep` returns when it is there, with its type stubs; dask and distributed for
 # `examples/python/dask_sweep.py`), and builds the Python bindings into it with maturin,
 # sharing the workspace's target directory.
 #
@@ -16,7 +16,7 @@ requirements=(
     "maturin>=1.5,<2" "pytest>=7"
     "numpy>=1.21"
     "mcap>=1.2" "mcap-protobuf-support>=0.5" "websockets>=12" "mypy>=1.8"
-    "pandas>=2.0,<4" "dask>=2024.1" "distributed>=2024.1"
+    "pandas>=2.0,<4" "pandas-stubs>=2.0" "dask>=2024.1" "distributed>=2024.1"
 )
 if [ ! -x .venv/bin/python ]; then
     "$python" -m venv .venv

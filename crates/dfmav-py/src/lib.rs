@@ -16,6 +16,7 @@ mod log_reader;
 mod run;
 mod scenario;
 mod simulator;
+mod sweep;
 
 use pyo3::prelude::*;
 
@@ -35,6 +36,7 @@ fn dfmav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<simulator::Simulator>()?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
     m.add_function(wrap_pyfunction!(log_reader::read_log, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep::sweep, m)?)?;
     m.add_function(wrap_pyfunction!(log_reader::_schema_fields, m)?)?;
     m.add_function(wrap_pyfunction!(version, m)?)?;
     Ok(())

@@ -25,6 +25,15 @@ def test_mypy_rejects_a_wrong_use():
     assert out.returncode != 0 and "Scenario" in out.stdout, out.stdout
 
 
+def test_mypy_rejects_a_misspelt_variation():
+    wrong = (
+        "import dfmav\nsc = dfmav.Scenario.load('scenarios/hover.toml')\n"
+        "rows = dfmav.sweep(sc, {'vehicle.mass': {'grdi': [1.0]}})\n"
+    )
+    out = subprocess.run([sys.executable, "-m", "mypy", "--strict", "-c", wrong], capture_output=True, text=True, cwd=HERE)
+    assert out.returncode != 0 and "_Grid" in out.stdout, out.stdout
+
+
 def test_the_usage_example_runs():
     sys.path.insert(0, str(HERE))
     import typing_example

@@ -3,6 +3,7 @@
 import pathlib
 
 import numpy as np
+import pandas as pd
 
 import dfmav
 
@@ -25,12 +26,25 @@ def session() -> float:
         assert frame is not None
         sim.step(mass * 9.81, 0.0 * frame["state"][4])
     ticks: int = len(sim.result())
+    rows = dfmav.sweep(
+        moved,
+        {"vehicle.wall_position": {"uniform": (4.9, 5.1)}, "run.fidelity": {"grid": ["paper", "rigid"]}},
+        n=2,
+        seed=1,
+        jobs=1,
+    )
+    assert isinstance(rows, pd.DataFrame)
+    completed: int = int((rows["termination"] == "completed").sum())
+    assert completed == len(rows) == 4
+    part = dfmav.sweep(moved, {}, n=4, shard=(1, 2))
+    runs: list[int] = list(part["run"]) if isinstance(part, pd.DataFrame) else part["run"].tolist()
+    assert runs == [1, 3]
     try:
         dfmav.Scenario.from_toml("[vehicle]\nmasss = 1")
     except dfmav.ScenarioError as e:
         line: int | None = e.line
         assert line == 2
-    return x_error + u_m + u_f + ticks + len(names)
+    return x_error + u_m + u_f + ticks + len(names) + completed
 
 
 if __name__ == "__main__":

@@ -1,10 +1,12 @@
 """Type stubs of the dfmav bindings (checked by mypy against tests/typing_example.py)."""
 
 from os import PathLike
-from typing import Any, Literal, Optional, TypedDict
+from collections.abc import Sequence
+from typing import Any, Literal, Optional, TypedDict, Union
 
 import numpy as np
 import numpy.typing as npt
+import pandas as pd
 
 _Path = str | PathLike[str]
 _Value = bool | int | float | str | list[Any] | tuple[Any, ...] | dict[str, Any]
@@ -92,6 +94,49 @@ def run(scenario: Scenario, log: Optional[_Path] = None, *, force: bool = False)
 
 def read_log(path: _Path) -> Run:
     """Reads a log written by the CLI or by Python into a ``Run``."""
+
+class _Grid(TypedDict):
+    """Every value in turn (the sweep is the product of the grids; the first varies slowest)."""
+
+    grid: Sequence[_Value]
+
+class _Uniform(TypedDict):
+    """A seeded draw, uniform in ``[low, high)``."""
+
+    uniform: tuple[float, float] | Sequence[float]
+
+class _Normal(TypedDict):
+    """A seeded draw from a normal distribution ``(mean, standard deviation)``."""
+
+    normal: tuple[float, float] | Sequence[float]
+
+class _Choice(TypedDict):
+    """A seeded draw of one of the values, each equally likely."""
+
+    choice: Sequence[_Value]
+
+_Variation = Union[_Grid, _Uniform, _Normal, _Choice]
+"""How one key varies: the sweep file's ``[[vary]]`` table without its ``key``."""
+
+def sweep(
+    base: Scenario,
+    variations: dict[str, _Variation],
+    n: Optional[int] = None,
+    seed: int = 0,
+    jobs: Optional[int] = None,
+    *,
+    shard: Optional[tuple[int, int]] = None,
+) -> Union[pd.DataFrame, dict[str, npt.NDArray[Any]]]:
+    """Runs a sweep with the CLI's engine (GIL released; Ctrl-C stops it).
+
+    ``variations`` maps dotted keys (the CLI's ``--set`` paths) to ``{"grid": [...]}``,
+    ``{"uniform": (low, high)}``, ``{"normal": (mean, std)}`` or ``{"choice": [...]}``, in
+    column order; ``n`` draws per grid point (``None``: 1); ``seed`` seeds the draws and each
+    run's ``run.seed``; ``jobs`` worker threads (``None``: one per core); ``shard=(index,
+    count)`` only the runs ``i`` with ``i % count == index``. One row per run in run order,
+    with the columns of the CLI's CSV: a pandas DataFrame when pandas can be imported,
+    otherwise a dict of NumPy arrays.
+    """
 
 def _schema_fields(schema: bytes, message: str) -> dict[str, int]:
     """Field numbers by name of a message type of a protobuf schema (tests)."""

@@ -115,8 +115,8 @@ pub enum BuildError {
         index: usize,
         /// Its key.
         key: String,
-        /// What is wrong.
-        error: VariationError,
+        /// What is wrong (boxed: a scenario error is large).
+        error: Box<VariationError>,
     },
     /// More than [`MAX_RUNS`] runs.
     #[error("{0} runs: more than {MAX_RUNS}; split the sweep")]
@@ -304,7 +304,7 @@ impl Sweep {
                 .map_err(|error| BuildError::Variation {
                     index,
                     key: variation.key.clone(),
-                    error,
+                    error: Box::new(error),
                 })?;
             if let Values::Grid(v) = &variation.values {
                 runs = runs.saturating_mul(v.len() as u64);
