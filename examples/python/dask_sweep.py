@@ -79,9 +79,10 @@ def distributed_sweep(
 
 
 def local_cluster(workers: int) -> LocalCluster:
-    """Worker processes on this machine, one thread each, on the loopback interface."""
+    """Worker processes on this machine, one thread each, on the loopback interface (the
+    scheduler's HTTP server on a free port)."""
     return LocalCluster(
-        n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+        n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0"
     )
 
 

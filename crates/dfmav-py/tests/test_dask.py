@@ -44,3 +44,14 @@ def test_a_20_run_study_through_two_worker_processes_gives_dfmav_sweeps_rows():
     assert time.perf_counter() - start < 180
     assert isinstance(rows, pd.DataFrame) and len(rows) == 20
     pd.testing.assert_frame_equal(rows, dfmav.sweep(base, variations, n=10, seed=5))
+
+
+def test_the_examples_study_is_the_robustness_sweep_file():
+    tomllib = pytest.importorskip("tomllib")
+    dask_sweep = example()
+    study = tomllib.loads((ROOT / "sweeps" / "robustness.toml").read_text())
+    assert study["seed"] == dask_sweep.SEED
+    assert study["set"] == [f"{k}={v}" for k, v in dask_sweep.FIXED.items()]
+    as_file = [{"key": key, **{kind: list(values) for kind, values in spec.items()}}
+               for key, spec in dask_sweep.ROBUSTNESS.items()]
+    assert as_file == study["vary"]
