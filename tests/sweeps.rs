@@ -378,3 +378,106 @@ grid = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
         }
     }
 }
+
+#[test]
+fn a_sweep_built_without_a_file_runs_as_its_file_does() {
+    use dfmav_sim::scenario::{self, Override};
+    use sweep::{BuildError, Cell, CellKind, OUTCOME_KINDS, Values, Variation, VariationError};
+
+    let dir = tempfile::tempdir().unwrap();
+    let file = sweep_file(dir.path(), "n.toml", "envelope_approach.toml", NOISY);
+    let from_file = Sweep::load(&file).unwrap();
+    let fixed: Vec<Override> = ["run.duration=9.0", "wind.turbulence_time=0.3"]
+        .iter()
+        .map(|a| Override::parse(a).unwrap())
+        .collect();
+    let base =
+        scenario::load_with(&root().join("scenarios/envelope_approach.toml"), &fixed).unwrap();
+    let built = Sweep::new(
+        "n".into(),
+        base.clone(),
+        from_file.seed,
+        from_file.draws,
+        from_file.variations.clone(),
+    )
+    .unwrap();
+    let (file_csv, file_report) = run_to_bytes(&from_file, SweepOptions::default());
+    let (built_csv, _) = run_to_bytes(&built, SweepOptions::default());
+    assert_eq!(file_csv, built_csv);
+    // Every cell is of its column's kind, and its CSV text is the row's.
+    for row in &file_report.rows {
+        let cells = row.outcome.cells();
+        assert_eq!(cells.len(), OUTCOME_KINDS.len());
+        for (cell, kind) in cells.iter().zip(OUTCOME_KINDS) {
+            let fits = match cell {
+                Cell::Empty => true,
+                Cell::Flag(_) => kind == CellKind::Flag,
+                Cell::Count(_) => kind == CellKind::Count,
+                Cell::Number(_) => kind == CellKind::Number,
+                Cell::Text(_) => kind == CellKind::Text,
+            };
+            assert!(fits, "{cell:?} in a {kind:?} column");
+        }
+        let text: Vec<String> = cells.iter().map(Cell::csv).collect();
+        assert_eq!(text, row.outcome.columns());
+    }
+    // The checks of the file's variations, without the file.
+    let vary = |key: &str, values: Values| Variation {
+        key: key.into(),
+        values,
+    };
+    let build = |variations: Vec<Variation>, draws: u64| {
+        Sweep::new("n".into(), base.clone(), 0, draws, variations)
+    };
+    assert!(matches!(build(vec![], 0), Err(BuildError::Draws)));
+    let unknown = build(
+        vec![vary("vehicle.masss", Values::Grid(vec![1.0.into()]))],
+        1,
+    );
+    match unknown {
+        Err(BuildError::Variation {
+            index: 0,
+            key,
+            error,
+        }) => {
+            assert_eq!(key, "vehicle.masss");
+            assert!(
+                matches!(*error, VariationError::Scenario(ref e) if e.key == "vehicle.masss"),
+                "{error}"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    let reversed = Values::Uniform {
+        low: 2.0,
+        high: 1.0,
+    };
+    let empty = build(
+        vec![
+            vary("vehicle.mass", Values::Grid(vec![1.0.into()])),
+            vary("vehicle.wall_position", Values::Choice(vec![])),
+        ],
+        1,
+    );
+    assert!(
+        matches!(&empty, Err(BuildError::Variation { index: 1, error, .. }) if matches!(**error, VariationError::Values(_))),
+        "{empty:?}"
+    );
+    assert!(matches!(
+        build(vec![vary("vehicle.mass", reversed)], 1),
+        Err(BuildError::Variation { .. })
+    ));
+    assert!(matches!(
+        build(vec![vary("vehicle..mass", Values::Grid(vec![1.0.into()]))], 1),
+        Err(BuildError::Variation { error, .. }) if matches!(*error, VariationError::Key(_))
+    ));
+    let wide = Values::Grid(
+        (0..4000)
+            .map(|i| (5.0 + f64::from(i) * 1e-6).into())
+            .collect(),
+    );
+    assert!(matches!(
+        build(vec![vary("vehicle.wall_position", wide)], 3000),
+        Err(BuildError::TooManyRuns(12_000_000))
+    ));
+}
