@@ -106,7 +106,7 @@ fn build_error(py: Python<'_>, e: BuildError) -> PyErr {
     match e {
         BuildError::Draws => PyValueError::new_err("n must be at least 1"),
         BuildError::TooManyRuns(runs) => PyValueError::new_err(format!(
-            "the sweep has {runs} runs, more than {}: split it (shard=)",
+            "the sweep has {runs} runs, more than {}: split the study into smaller sweeps",
             engine::MAX_RUNS
         )),
         BuildError::Variation { key, error, .. } => match *error {

@@ -185,6 +185,8 @@ def test_bad_variations_raise_clear_exceptions(base):
         sweep({"vehicle.mass": {"uniform": ("a", "b")}})
     with pytest.raises(ValueError, match="n must be at least 1"):
         sweep({}, n=0)
+    with pytest.raises(ValueError, match="more than 10000000"):
+        sweep({"vehicle.mass": {"grid": [1.0, 2.0]}}, n=10**7)
     with pytest.raises(TypeError, match="n must be an int"):
         sweep({}, n=2.5)
     with pytest.raises(ValueError, match="jobs must be at least 1"):
