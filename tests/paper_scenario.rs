@@ -115,3 +115,31 @@ fn rigid_fidelity_runs_the_paper_scenario_to_a_stated_outcome() {
         "rigid release at {degrees} deg"
     );
 }
+
+#[test]
+fn single_precision_flight_computer_flies_the_paper_plan() {
+    // `run.controller_precision = "f32"`: the firmware's flight computer, in process.
+    let text = common::paper_with_run(
+        "duration = 45.0\nstep = 0.001\ntick = 0.001\ncontroller_precision = \"f32\"",
+    );
+    let single = run(&common::parse(&text).unwrap());
+    let double = run(&scenario("paper_dock_undock.toml"));
+    let s = &single.summary;
+    assert_eq!(s.termination.name(), "completed");
+    assert!(s.faults.is_empty(), "{:?}", s.faults);
+    assert!(s.input_box_ok && s.finite);
+    // The same plan: an elastic impact, a recovery, an inelastic docking, one release.
+    let kinds: Vec<_> = s.impacts.iter().map(|i| i.kind).collect();
+    assert_eq!(kinds, ["elastic", "inelastic"], "{:#?}", s.impacts);
+    assert_eq!(s.releases.len(), 1);
+    let phases = |r: &dfmav_sim::RunReport| -> Vec<String> {
+        r.summary.phases.iter().map(|p| p.phase.clone()).collect()
+    };
+    assert_eq!(phases(&single), phases(&double));
+    // Close to the double-precision run, but not bit-identical: the conversion is real.
+    for (a, b) in s.impacts.iter().zip(&double.summary.impacts) {
+        assert!((a.t - b.t).abs() < 0.05, "{} vs {}", a.t, b.t);
+    }
+    assert_ne!(s.final_state, double.summary.final_state);
+    assert!((s.final_state.x - double.summary.final_state.x).abs() < 0.05);
+}

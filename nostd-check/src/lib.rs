@@ -1,8 +1,9 @@
-//! Links the model and the controller into a freestanding library. See `Cargo.toml`.
+//! Links the model, the controller and the link into a freestanding library. See `Cargo.toml`.
 #![no_std]
 
-// Link both crates even where no item of theirs is used yet.
+// Link every crate even where no item of theirs is used yet.
 extern crate dfmav_control;
+extern crate dfmav_link;
 extern crate dfmav_model;
 
 use core::panic::PanicInfo;

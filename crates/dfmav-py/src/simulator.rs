@@ -158,11 +158,7 @@ impl Simulator {
     /// The built-in flight computer's telemetry of its last evaluation (meaningless with an
     /// external controller).
     fn telemetry<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        crate::computer::telemetry_dict(
-            py,
-            self.simulation()?.computer().telemetry(),
-            &self.phase_names,
-        )
+        crate::computer::telemetry_dict(py, &self.simulation()?.telemetry(), &self.phase_names)
     }
 
     /// The run summary (the CLI's `--summary-json`), once `done`.

@@ -15,6 +15,7 @@ pub mod integrator;
 pub mod log;
 pub mod output;
 pub mod plant;
+pub mod precision;
 pub mod recover;
 pub mod review;
 pub mod rng;

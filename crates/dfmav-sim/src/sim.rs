@@ -5,14 +5,16 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use dfmav_control::{
-    Config, ContactGains, FaultKind, FlightComputer, FreeFlightGains, MeasurementLimits, Mode,
-    Plan, SensorFrame, Telemetry,
+    Config, ContactGains, FaultKind, FreeFlightGains, MeasurementLimits, Mode, Plan, SensorFrame,
+    Telemetry,
 };
+use dfmav_link::Precision;
 use dfmav_model::{Fidelity, Input, Params, ReboundModel, State};
 use serde::Serialize;
 
 use crate::hil::{ActuatorSettings, Actuators, SensorSettings, Sensors, Wind, WindSettings};
 use crate::plant::{Advance, MAX_EVENTS_PER_STEP, Plant, PlantEvent, PlantFailure, ZenoSettings};
+use crate::precision::Onboard;
 
 /// Capacity of plans built from scenario files.
 pub const MAX_PHASES: usize = 32;
@@ -47,6 +49,11 @@ pub struct SimConfig {
     pub limits: MeasurementLimits<f64>,
     /// The plan.
     pub plan: Plan<f64, MAX_PHASES>,
+    /// The flight computer's float precision (`run.controller_precision`). `F32` runs the
+    /// flight computer on the configuration rounded to `f32` ([`crate::precision::config_as`]),
+    /// each sensor frame narrowed before the tick or interrupt and the command widened after
+    /// ([`dfmav_link::narrow_frame`], [`dfmav_link::widen_command`]).
+    pub controller_precision: Precision,
     /// Sensors.
     pub sensors: SensorSettings,
     /// Actuators.
@@ -57,7 +64,8 @@ pub struct SimConfig {
 
 impl SimConfig {
     /// The flight computer's configuration: what the controller is allowed to know of this
-    /// run (the nominal parameters, the gains, the plan, the tick period, the limits).
+    /// run (the nominal parameters, the gains, the plan, the tick period, the limits), in
+    /// `f64`; [`crate::precision::config_as`] rounds it to the controller's precision.
     #[must_use]
     pub fn controller_config(&self) -> Config<f64, MAX_PHASES> {
         Config {
@@ -321,7 +329,7 @@ pub struct Outcome {
 pub struct Simulation {
     config: SimConfig,
     plant: Plant,
-    computer: FlightComputer<f64, MAX_PHASES>,
+    computer: Onboard,
     sensors: Sensors,
     actuators: Actuators,
     wind: Wind,
@@ -395,8 +403,8 @@ impl Simulation {
                 duration_nanos: config.duration_nanos,
             });
         }
-        let computer =
-            FlightComputer::new(config.controller_config()).map_err(crate::SimError::Config)?;
+        let computer = Onboard::new(config.controller_precision, &config.controller_config())
+            .map_err(crate::SimError::Config)?;
         let plant = Plant::new(
             config.params,
             config.fidelity,
@@ -461,10 +469,11 @@ impl Simulation {
         &self.config
     }
 
-    /// The flight computer.
+    /// The flight computer's telemetry of its last evaluation, in `f64` (exact for an `f32`
+    /// flight computer).
     #[must_use]
-    pub fn computer(&self) -> &FlightComputer<f64, MAX_PHASES> {
-        &self.computer
+    pub fn telemetry(&self) -> Telemetry<f64> {
+        self.computer.telemetry()
     }
 
     /// Runs to the end (or to a plant failure), feeding `recorder`: [`Simulation::step`] with
@@ -618,7 +627,7 @@ impl Simulation {
                 Controller::Builtin => {
                     self.command = self.computer.tick(&frame);
                     self.controller_events(t, recorder)?;
-                    *self.computer.telemetry()
+                    self.computer.telemetry()
                 }
                 Controller::External(command) => {
                     self.command = command;
@@ -734,7 +743,7 @@ impl Simulation {
             final_state: self.plant.state(),
             input_box_ok: self.input_box_ok,
             finite: self.finite,
-            faults: self.computer.supervisor().faults(),
+            faults: self.computer.faults(),
         })
     }
 

@@ -264,6 +264,7 @@ fn build(
         contact,
         limits,
         plan,
+        controller_precision: spec.run.controller_precision,
         sensors: spec.sensors,
         actuators: spec.actuators,
         wind: spec.wind.clone(),

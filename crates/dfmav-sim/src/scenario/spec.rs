@@ -8,6 +8,7 @@
 use std::fmt;
 
 use dfmav_control::{ContactGains, FreeFlightRecipe, MeasurementLimits};
+use dfmav_link::Precision;
 use dfmav_model::{Fidelity, Params, ReboundModel, State};
 use serde::de::{self, Deserializer, Visitor};
 use serde::{Deserialize, Serialize};
@@ -71,6 +72,9 @@ pub struct RunSpec {
     pub scene_every: u32,
     /// Compression of the log's chunks: `"none"` (default), `"lz4"` or `"zstd"`.
     pub log_compression: LogCompression,
+    /// The flight computer's float precision: `"f64"` (default) or `"f32"` (what firmware on a
+    /// single-precision FPU runs; see `docs/hil.md`).
+    pub controller_precision: Precision,
 }
 
 impl Default for RunSpec {
@@ -87,6 +91,7 @@ impl Default for RunSpec {
             status_every: 20,
             scene_every: 1000,
             log_compression: LogCompression::None,
+            controller_precision: Precision::F64,
         }
     }
 }
