@@ -26,3 +26,26 @@ pub extern "C" fn dfmav_hover_thrust_f32(height: f32) -> f32 {
     )
     .map_or(0.0, |reference| reference.input.thrust)
 }
+
+/// A transport with nothing to read, for the link's serving loop below.
+struct Silent;
+
+impl dfmav_link::ByteIo for Silent {
+    type Error = ();
+    fn read_byte(&mut self) -> Result<Option<u8>, ()> {
+        Ok(None)
+    }
+    fn write_bytes(&mut self, _bytes: &[u8]) -> Result<(), ()> {
+        Ok(())
+    }
+}
+
+/// Forces code generation of the firmware's f32 serving loop (decode, tick, encode).
+#[unsafe(no_mangle)]
+pub extern "C" fn dfmav_link_poll_f32() -> bool {
+    let config = dfmav_control::Config::standard(dfmav_control::PAPER_PLAN_F32, 1_000_000);
+    match dfmav_link::Server::new(config) {
+        Ok(mut server) => server.poll(&mut Silent).is_ok(),
+        Err(_) => false,
+    }
+}

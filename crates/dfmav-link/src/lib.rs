@@ -11,6 +11,20 @@
     clippy::alloc_instead_of_core
 )]
 
+mod error;
+mod frame;
+mod framing;
+mod hash;
 mod precision;
+mod server;
+mod wire;
 
+pub use error::{DecodeError, EncodeError};
+pub use frame::{
+    ActuatorMessage, ENTERED_LEN, Frame, Hello, HelloReply, Kind, MAGIC, MAX_FRAME_LEN,
+    MAX_WIRE_LEN, Refusal, SensorMessage, VERSION, frame_size,
+};
+pub use framing::{FrameReader, decode, encode};
+pub use hash::{parameter_hash, plan_hash};
 pub use precision::{Precision, WireReal, narrow_frame, widen_command, widen_telemetry};
+pub use server::{ByteIo, Poll, Server, ServerStats};

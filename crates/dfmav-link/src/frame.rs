@@ -1,0 +1,612 @@
+//! The frames and their byte layouts (`docs/hil.md` has the tables).
+//!
+//! Every frame is `MAGIC, VERSION, kind, precision`, a payload fixed by the kind and the
+//! precision, and a CRC-32 (ISO-HDLC, the zlib/Ethernet one) of everything before it, all
+//! little-endian. On the wire a frame is COBS-stuffed and ends with a `0x00` delimiter
+//! ([`crate::encode`], [`crate::FrameReader`]).
+
+use dfmav_control::{FaultFlags, FaultKind, Mode, SensorFrame, Telemetry};
+use dfmav_model::{ContactState, Input, State, TimeLawSample};
+
+use crate::error::DecodeError;
+use crate::wire::{Reader, Writer};
+use crate::{Precision, WireReal};
+
+/// First byte of every frame.
+pub const MAGIC: u8 = 0xDF;
+/// The protocol version this crate speaks. Both sides must speak the same one.
+pub const VERSION: u8 = 1;
+
+/// Phase changes an actuator frame reports ([`Telemetry::entered`]).
+pub const ENTERED_LEN: usize = dfmav_control::supervisor::MAX_TRANSITIONS_PER_TICK;
+
+const HEADER_LEN: usize = 4;
+const CRC_LEN: usize = 4;
+
+/// The kind byte of a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Kind {
+    /// Simulator -> flight computer: start a session ([`Hello`]).
+    Hello = 1,
+    /// Flight computer -> simulator: the handshake's answer ([`HelloReply`]).
+    HelloReply = 2,
+    /// Simulator -> flight computer: evaluate ([`SensorMessage`]).
+    Sensor = 3,
+    /// Flight computer -> simulator: the command ([`ActuatorMessage`]).
+    Actuator = 4,
+    /// Simulator -> flight computer: the run is over.
+    Bye = 5,
+}
+
+impl Kind {
+    const fn from_byte(byte: u8) -> Option<Self> {
+        match byte {
+            1 => Some(Self::Hello),
+            2 => Some(Self::HelloReply),
+            3 => Some(Self::Sensor),
+            4 => Some(Self::Actuator),
+            5 => Some(Self::Bye),
+            _ => None,
+        }
+    }
+}
+
+impl Precision {
+    /// The precision byte of the header: 0 for `f64`, 1 for `f32`.
+    #[must_use]
+    pub const fn byte(self) -> u8 {
+        match self {
+            Self::F64 => 0,
+            Self::F32 => 1,
+        }
+    }
+
+    /// The precision of a header byte.
+    #[must_use]
+    pub const fn from_byte(byte: u8) -> Option<Self> {
+        match byte {
+            0 => Some(Self::F64),
+            1 => Some(Self::F32),
+            _ => None,
+        }
+    }
+}
+
+/// The handshake's request: what the simulator expects of the flight computer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Hello {
+    /// The precision the flight computer must run (the header's precision byte).
+    pub precision: Precision,
+    /// A number the simulator picks per run: a repeated `Hello` of the same session is
+    /// answered again without resetting the flight computer; a new one resets it.
+    pub session: u32,
+    /// The tick period, ns.
+    pub period_nanos: i64,
+    /// [`crate::plan_hash`] of the plan in `precision`.
+    pub plan_hash: u64,
+    /// [`crate::parameter_hash`] of the rest of the configuration in `precision`.
+    pub parameter_hash: u64,
+    /// Ask for the full telemetry in every actuator frame (for logs identical to an
+    /// in-process run); without it, only the command, mode, phase and faults come back.
+    pub telemetry: bool,
+}
+
+/// Why the flight computer refused a session.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Refusal {
+    /// Another protocol version (the reply's header carries the flight computer's).
+    Version,
+    /// The flight computer runs another precision.
+    Precision,
+    /// Another tick period.
+    Period,
+    /// Another plan.
+    Plan,
+    /// Other parameters, gains or limits.
+    Parameters,
+}
+
+impl Refusal {
+    const fn code(self) -> u8 {
+        match self {
+            Self::Version => 1,
+            Self::Precision => 2,
+            Self::Period => 3,
+            Self::Plan => 4,
+            Self::Parameters => 5,
+        }
+    }
+
+    const fn from_code(code: u8) -> Option<Option<Self>> {
+        match code {
+            0 => Some(None),
+            1 => Some(Some(Self::Version)),
+            2 => Some(Some(Self::Precision)),
+            3 => Some(Some(Self::Period)),
+            4 => Some(Some(Self::Plan)),
+            5 => Some(Some(Self::Parameters)),
+            _ => None,
+        }
+    }
+
+    /// What differs, in words.
+    #[must_use]
+    pub const fn describe(self) -> &'static str {
+        match self {
+            Self::Version => "protocol version",
+            Self::Precision => "controller precision",
+            Self::Period => "tick period",
+            Self::Plan => "plan",
+            Self::Parameters => "parameters, gains or limits",
+        }
+    }
+}
+
+/// The handshake's answer: the flight computer's own configuration, and whether it accepts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct HelloReply {
+    /// The flight computer's precision (the header's precision byte).
+    pub precision: Precision,
+    /// `None`: accepted, sensor frames may follow. `Some`: refused, and why.
+    pub refusal: Option<Refusal>,
+    /// The session of the `Hello` answered.
+    pub session: u32,
+    /// The flight computer's tick period, ns.
+    pub period_nanos: i64,
+    /// The flight computer's plan hash.
+    pub plan_hash: u64,
+    /// The flight computer's parameter hash.
+    pub parameter_hash: u64,
+}
+
+/// One evaluation request: a tick, or the off-grid contact-sensor interrupt (SPEC 7).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorMessage<T> {
+    /// Frame counter: 0 for the first of a session, +1 (wrapping) for each new request, the
+    /// same for a retry.
+    pub counter: u32,
+    /// `true`: [`dfmav_control::FlightComputer::interrupt`]; `false`: `tick`.
+    pub interrupt: bool,
+    /// What the sensors report.
+    pub frame: SensorFrame<T>,
+}
+
+/// The answer to a [`SensorMessage`]: the flight computer's telemetry after the evaluation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ActuatorMessage<T> {
+    /// The counter of the sensor frame answered.
+    pub counter: u32,
+    /// `true` when every telemetry field is on the wire; `false` when only the command
+    /// (`u_M`, `u_F`), mode, phase, faults, the new fault, the phases entered and the flags
+    /// are, the rest being default.
+    pub full: bool,
+    /// The telemetry ([`Telemetry::command`] is the command).
+    pub telemetry: Telemetry<T>,
+}
+
+/// Any frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Frame<T> {
+    /// [`Hello`].
+    Hello(Hello),
+    /// [`HelloReply`].
+    HelloReply(HelloReply),
+    /// [`SensorMessage`].
+    Sensor(SensorMessage<T>),
+    /// [`ActuatorMessage`].
+    Actuator(ActuatorMessage<T>),
+    /// The run is over.
+    Bye,
+}
+
+const HELLO_PAYLOAD: usize = 4 + 8 + 8 + 8 + 1;
+const REPLY_PAYLOAD: usize = 1 + 4 + 8 + 8 + 8;
+const SENSOR_FIXED: usize = 4 + 1 + 8 + 4;
+const ACTUATOR_FIXED: usize = 4 + 1 + 1 + 1 + 1 + ENTERED_LEN + 2 + 1;
+const TELEMETRY_FIXED: usize = 8 + 8 + 8 + 4;
+/// Reals of the full telemetry block: law 5, reference 6, contact reference 4, reference
+/// input 2, error 6, contact error 4, lateral force 1.
+const TELEMETRY_REALS: usize = 28;
+
+/// Bytes of a frame of `kind` with floats of `size` bytes (`full`: actuator telemetry).
+const fn frame_len(kind: Kind, size: usize, full: bool) -> usize {
+    HEADER_LEN
+        + CRC_LEN
+        + match kind {
+            Kind::Hello => HELLO_PAYLOAD,
+            Kind::HelloReply => REPLY_PAYLOAD,
+            Kind::Sensor => SENSOR_FIXED + 6 * size,
+            Kind::Actuator => {
+                ACTUATOR_FIXED
+                    + 2 * size
+                    + if full {
+                        TELEMETRY_FIXED + TELEMETRY_REALS * size
+                    } else {
+                        0
+                    }
+            }
+            Kind::Bye => 0,
+        }
+}
+
+/// The longest frame before COBS: a full actuator frame in `f64` (291 bytes).
+pub const MAX_FRAME_LEN: usize = frame_len(Kind::Actuator, 8, true);
+/// The longest frame on the wire: COBS adds at most one byte per 254 and one more, then the
+/// delimiter.
+pub const MAX_WIRE_LEN: usize = MAX_FRAME_LEN + MAX_FRAME_LEN / 254 + 2;
+
+/// Bytes of a frame before COBS, for the documentation and buffer sizes.
+#[must_use]
+pub const fn frame_size(kind: Kind, precision: Precision, full: bool) -> usize {
+    frame_len(kind, precision.float_size(), full)
+}
+
+const ACT_FULL: u8 = 1;
+const ACT_INTERRUPT: u8 = 1 << 1;
+const ACT_SAFE: u8 = 1 << 2;
+const ACT_REBOUND: u8 = 1 << 3;
+const SENSOR_CONTACT: u8 = 1;
+const SENSOR_INTERRUPT: u8 = 1 << 1;
+
+pub(crate) const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+
+fn header(w: &mut Writer<'_>, kind: Kind, precision: Precision) {
+    w.u8(MAGIC);
+    w.u8(VERSION);
+    w.u8(kind as u8);
+    w.u8(precision.byte());
+}
+
+fn fault_code(fault: Option<FaultKind>) -> u8 {
+    fault
+        .and_then(|kind| FaultKind::ALL.iter().position(|k| *k == kind))
+        .and_then(|i| u8::try_from(i + 1).ok())
+        .unwrap_or(0)
+}
+
+fn write_state<T: WireReal>(w: &mut Writer<'_>, s: &State<T>) {
+    for v in [s.x, s.xdot, s.z, s.zdot, s.theta, s.thetadot] {
+        w.real(v);
+    }
+}
+
+fn write_contact<T: WireReal>(w: &mut Writer<'_>, s: &ContactState<T>) {
+    for v in [s.theta, s.thetadot, s.beta, s.betadot] {
+        w.real(v);
+    }
+}
+
+fn read_state<T: WireReal>(r: &mut Reader<'_>) -> State<T> {
+    State {
+        x: r.real(),
+        xdot: r.real(),
+        z: r.real(),
+        zdot: r.real(),
+        theta: r.real(),
+        thetadot: r.real(),
+    }
+}
+
+fn read_contact<T: WireReal>(r: &mut Reader<'_>) -> ContactState<T> {
+    ContactState {
+        theta: r.real(),
+        thetadot: r.real(),
+        beta: r.real(),
+        betadot: r.real(),
+    }
+}
+
+impl<T: WireReal> Frame<T> {
+    /// The frame's bytes (header, payload, CRC) into `out`, before COBS. Returns the length;
+    /// `None` if `out` is shorter ([`MAX_FRAME_LEN`] always suffices).
+    #[must_use]
+    pub fn write_raw(&self, out: &mut [u8]) -> Option<usize> {
+        let mut w = Writer::new(out);
+        match self {
+            Self::Hello(hello) => {
+                header(&mut w, Kind::Hello, hello.precision);
+                w.u32(hello.session);
+                w.i64(hello.period_nanos);
+                w.u64(hello.plan_hash);
+                w.u64(hello.parameter_hash);
+                w.u8(u8::from(hello.telemetry));
+            }
+            Self::HelloReply(reply) => {
+                header(&mut w, Kind::HelloReply, reply.precision);
+                w.u8(reply.refusal.map_or(0, Refusal::code));
+                w.u32(reply.session);
+                w.i64(reply.period_nanos);
+                w.u64(reply.plan_hash);
+                w.u64(reply.parameter_hash);
+            }
+            Self::Sensor(m) => {
+                header(&mut w, Kind::Sensor, T::PRECISION);
+                w.u32(m.counter);
+                let mut flags = 0;
+                if m.frame.contact {
+                    flags |= SENSOR_CONTACT;
+                }
+                if m.interrupt {
+                    flags |= SENSOR_INTERRUPT;
+                }
+                w.u8(flags);
+                w.i64(m.frame.time_nanos);
+                w.u32(m.frame.impact_count);
+                write_state(&mut w, &m.frame.state);
+            }
+            Self::Actuator(m) => {
+                let t = &m.telemetry;
+                header(&mut w, Kind::Actuator, T::PRECISION);
+                w.u32(m.counter);
+                let mut flags = 0;
+                for (set, bit) in [
+                    (m.full, ACT_FULL),
+                    (t.interrupt, ACT_INTERRUPT),
+                    (t.safe_command, ACT_SAFE),
+                    (t.rebound, ACT_REBOUND),
+                ] {
+                    if set {
+                        flags |= bit;
+                    }
+                }
+                w.u8(flags);
+                w.u8(match t.mode {
+                    Mode::FreeFlight => 0,
+                    Mode::Contact => 1,
+                });
+                w.u8(t.phase);
+                w.u8(t.transitions);
+                w.bytes(&t.entered);
+                w.u16(t.faults.bits());
+                w.u8(fault_code(t.new_fault));
+                w.real(t.command.thrust);
+                w.real(t.command.flap);
+                if m.full {
+                    w.i64(t.time_nanos);
+                    w.u64(t.ticks);
+                    w.i64(t.phase_entered_nanos);
+                    w.u32(t.impacts);
+                    for v in [t.law.value, t.law.rate, t.law.accel, t.law.jerk, t.law.snap] {
+                        w.real(v);
+                    }
+                    write_state(&mut w, &t.reference);
+                    write_contact(&mut w, &t.contact_reference);
+                    w.real(t.reference_input.thrust);
+                    w.real(t.reference_input.flap);
+                    write_state(&mut w, &t.error);
+                    write_contact(&mut w, &t.contact_error);
+                    w.real(t.lateral_force);
+                }
+            }
+            Self::Bye => header(&mut w, Kind::Bye, T::PRECISION),
+        }
+        let len = w.finish()?;
+        let crc = CRC.checksum(out.get(..len)?);
+        out.get_mut(len..len + CRC_LEN)?
+            .copy_from_slice(&crc.to_le_bytes());
+        Some(len + CRC_LEN)
+    }
+
+    /// Decodes a frame from its bytes (after COBS, without the delimiter). Checks, in order:
+    /// the length of a header and CRC, the magic byte, the version (a frame of another version
+    /// with a valid CRC is [`DecodeError::Version`]), the kind, the precision byte, the length
+    /// the kind and precision give, the CRC, that sensor and actuator frames are of precision
+    /// `T`, and every field's range.
+    ///
+    /// # Errors
+    /// Why the bytes are not a frame.
+    pub fn decode(bytes: &[u8]) -> Result<Self, DecodeError> {
+        let length = bytes.len();
+        let (&magic, &version, &kind_byte, &precision_byte) =
+            match (bytes.first(), bytes.get(1), bytes.get(2), bytes.get(3)) {
+                (Some(a), Some(b), Some(c), Some(d)) if length >= HEADER_LEN + CRC_LEN => {
+                    (a, b, c, d)
+                }
+                _ => {
+                    return Err(DecodeError::Truncated {
+                        length,
+                        expected: HEADER_LEN + CRC_LEN,
+                    });
+                }
+            };
+        if magic != MAGIC {
+            return Err(DecodeError::Magic(magic));
+        }
+        if version != VERSION {
+            check_crc(bytes)?;
+            return Err(DecodeError::Version {
+                version,
+                kind: kind_byte,
+            });
+        }
+        let kind = Kind::from_byte(kind_byte).ok_or(DecodeError::Kind(kind_byte))?;
+        let precision =
+            Precision::from_byte(precision_byte).ok_or(DecodeError::Precision(precision_byte))?;
+        let full = kind == Kind::Actuator && bytes.get(8).is_some_and(|f| f & ACT_FULL != 0);
+        let expected = frame_len(kind, precision.float_size(), full);
+        if length < expected {
+            return Err(DecodeError::Truncated { length, expected });
+        }
+        if length > expected {
+            return Err(DecodeError::TrailingBytes { length, expected });
+        }
+        check_crc(bytes)?;
+        if matches!(kind, Kind::Sensor | Kind::Actuator | Kind::Bye) && precision != T::PRECISION {
+            return Err(DecodeError::Precision(precision_byte));
+        }
+        let mut r = Reader::new(bytes.get(HEADER_LEN..length - CRC_LEN).unwrap_or_default());
+        let frame = match kind {
+            Kind::Hello => {
+                let session = r.u32();
+                let period_nanos = r.i64();
+                let plan_hash = r.u64();
+                let parameter_hash = r.u64();
+                let telemetry = match r.u8() {
+                    0 => false,
+                    1 => true,
+                    _ => return Err(DecodeError::Field("telemetry")),
+                };
+                Self::Hello(Hello {
+                    precision,
+                    session,
+                    period_nanos,
+                    plan_hash,
+                    parameter_hash,
+                    telemetry,
+                })
+            }
+            Kind::HelloReply => {
+                let refusal = Refusal::from_code(r.u8()).ok_or(DecodeError::Field("refusal"))?;
+                Self::HelloReply(HelloReply {
+                    precision,
+                    refusal,
+                    session: r.u32(),
+                    period_nanos: r.i64(),
+                    plan_hash: r.u64(),
+                    parameter_hash: r.u64(),
+                })
+            }
+            Kind::Sensor => {
+                let counter = r.u32();
+                let flags = r.u8();
+                if flags & !(SENSOR_CONTACT | SENSOR_INTERRUPT) != 0 {
+                    return Err(DecodeError::Field("sensor flags"));
+                }
+                let time_nanos = r.i64();
+                let impact_count = r.u32();
+                let state = read_state(&mut r);
+                Self::Sensor(SensorMessage {
+                    counter,
+                    interrupt: flags & SENSOR_INTERRUPT != 0,
+                    frame: SensorFrame {
+                        time_nanos,
+                        state,
+                        contact: flags & SENSOR_CONTACT != 0,
+                        impact_count,
+                    },
+                })
+            }
+            Kind::Actuator => Self::Actuator(read_actuator(&mut r)?),
+            Kind::Bye => Self::Bye,
+        };
+        if r.complete() {
+            Ok(frame)
+        } else {
+            Err(DecodeError::Truncated { length, expected })
+        }
+    }
+}
+
+fn read_actuator<T: WireReal>(r: &mut Reader<'_>) -> Result<ActuatorMessage<T>, DecodeError> {
+    let counter = r.u32();
+    let flags = r.u8();
+    if flags & !(ACT_FULL | ACT_INTERRUPT | ACT_SAFE | ACT_REBOUND) != 0 {
+        return Err(DecodeError::Field("actuator flags"));
+    }
+    let mode = match r.u8() {
+        0 => Mode::FreeFlight,
+        1 => Mode::Contact,
+        _ => return Err(DecodeError::Field("mode")),
+    };
+    let phase = r.u8();
+    let transitions = r.u8();
+    if usize::from(transitions) > ENTERED_LEN {
+        return Err(DecodeError::Field("transitions"));
+    }
+    let mut entered = [0; ENTERED_LEN];
+    for slot in &mut entered {
+        *slot = r.u8();
+    }
+    let bits = r.u16();
+    let mut faults = FaultFlags::NONE;
+    let mut known = 0_u16;
+    for (i, kind) in FaultKind::ALL.iter().enumerate() {
+        let bit = 1_u16
+            .checked_shl(u32::try_from(i).unwrap_or(u32::MAX))
+            .unwrap_or(0);
+        known |= bit;
+        if bits & bit != 0 {
+            faults.insert(*kind);
+        }
+    }
+    if bits & !known != 0 {
+        return Err(DecodeError::Field("faults"));
+    }
+    let new_fault = match r.u8() {
+        0 => None,
+        code => Some(
+            *FaultKind::ALL
+                .get(usize::from(code) - 1)
+                .ok_or(DecodeError::Field("new fault"))?,
+        ),
+    };
+    let command = Input {
+        thrust: r.real(),
+        flap: r.real(),
+    };
+    let full = flags & ACT_FULL != 0;
+    let mut telemetry = Telemetry {
+        interrupt: flags & ACT_INTERRUPT != 0,
+        safe_command: flags & ACT_SAFE != 0,
+        rebound: flags & ACT_REBOUND != 0,
+        mode,
+        phase,
+        transitions,
+        entered,
+        faults,
+        new_fault,
+        command,
+        ..Telemetry::default()
+    };
+    if full {
+        telemetry.time_nanos = r.i64();
+        telemetry.ticks = r.u64();
+        telemetry.phase_entered_nanos = r.i64();
+        telemetry.impacts = r.u32();
+        telemetry.law = TimeLawSample {
+            value: r.real(),
+            rate: r.real(),
+            accel: r.real(),
+            jerk: r.real(),
+            snap: r.real(),
+        };
+        telemetry.reference = read_state(r);
+        telemetry.contact_reference = read_contact(r);
+        telemetry.reference_input = Input {
+            thrust: r.real(),
+            flap: r.real(),
+        };
+        telemetry.error = read_state(r);
+        telemetry.contact_error = read_contact(r);
+        telemetry.lateral_force = r.real();
+    }
+    Ok(ActuatorMessage {
+        counter,
+        full,
+        telemetry,
+    })
+}
+
+fn check_crc(bytes: &[u8]) -> Result<(), DecodeError> {
+    let split = bytes.len().saturating_sub(CRC_LEN);
+    let (body, tail) = bytes
+        .split_at_checked(split)
+        .ok_or(DecodeError::Truncated {
+            length: bytes.len(),
+            expected: HEADER_LEN + CRC_LEN,
+        })?;
+    let received = <[u8; CRC_LEN]>::try_from(tail)
+        .map(u32::from_le_bytes)
+        .map_err(|_| DecodeError::Truncated {
+            length: bytes.len(),
+            expected: HEADER_LEN + CRC_LEN,
+        })?;
+    let computed = CRC.checksum(body);
+    if received == computed {
+        Ok(())
+    } else {
+        Err(DecodeError::Crc { received, computed })
+    }
+}

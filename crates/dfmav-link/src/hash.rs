@@ -1,0 +1,229 @@
+//! The handshake's fingerprints of a flight computer's configuration: FNV-1a (64 bit) over a
+//! canonical little-endian encoding of the values in the flight computer's precision, so a
+//! firmware that holds its configuration as `f32` constants computes the same numbers as the
+//! simulator that rounds its `f64` scenario to `f32`.
+
+use dfmav_control::{Config, Next, Plan, Primitive, Shape, Source, Trigger};
+use dfmav_model::Params;
+
+use crate::WireReal;
+
+/// FNV-1a, 64 bit.
+struct Fnv(u64);
+
+impl Fnv {
+    const fn new() -> Self {
+        Self(0xcbf2_9ce4_8422_2325)
+    }
+    fn bytes(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 ^= u64::from(b);
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    fn u8(&mut self, v: u8) {
+        self.bytes(&[v]);
+    }
+    fn i64(&mut self, v: i64) {
+        self.bytes(&v.to_le_bytes());
+    }
+    fn real<T: WireReal>(&mut self, v: T) {
+        let mut buffer = [0_u8; 8];
+        if v.write_le(&mut buffer).is_some() {
+            self.bytes(buffer.get(..T::SIZE).unwrap_or_default());
+        }
+    }
+    fn source<T: WireReal>(&mut self, s: Source<T>) {
+        match s {
+            Source::Keep => self.u8(0),
+            Source::Measured => self.u8(1),
+            Source::Given(v) => {
+                self.u8(2);
+                self.real(v);
+            }
+        }
+    }
+}
+
+/// The plan's fingerprint: every phase (name, shape, sources, time law, triggers) and the
+/// special phases, dwell and rebound limit.
+#[must_use]
+pub fn plan_hash<T: WireReal, const N: usize>(plan: &Plan<T, N>) -> u64 {
+    let mut h = Fnv::new();
+    h.i64(i64::try_from(plan.len()).unwrap_or(-1));
+    for id in [
+        plan.start,
+        plan.recovery,
+        plan.safe_free_flight,
+        plan.safe_contact,
+    ] {
+        h.u8(id);
+    }
+    match plan.docked {
+        Some(id) => {
+            h.u8(1);
+            h.u8(id);
+        }
+        None => h.u8(0),
+    }
+    h.i64(plan.min_dwell_nanos);
+    h.u8(plan.max_rebounds);
+    for phase in plan.phases() {
+        h.i64(i64::try_from(phase.name.len()).unwrap_or(-1));
+        h.bytes(phase.name.as_bytes());
+        match phase.shape {
+            Shape::Lateral { height } => {
+                h.u8(0);
+                h.source(height);
+            }
+            Shape::Slide { pitch } => {
+                h.u8(1);
+                h.source(pitch);
+            }
+            Shape::Rotate { height } => {
+                h.u8(2);
+                h.source(height);
+            }
+        }
+        h.source(phase.value);
+        h.source(phase.rate);
+        match phase.law {
+            Primitive::Coast => h.u8(0),
+            Primitive::Accelerate { accel, until_rate } => {
+                h.u8(1);
+                h.real(accel);
+                match until_rate {
+                    Some(rate) => {
+                        h.u8(1);
+                        h.real(rate);
+                    }
+                    None => h.u8(0),
+                }
+            }
+            Primitive::Exponential { gain, until_rate } => {
+                h.u8(2);
+                h.real(gain);
+                h.real(until_rate);
+            }
+            Primitive::Trapezoid {
+                peak_rate,
+                accel,
+                duration,
+            } => {
+                h.u8(3);
+                h.real(peak_rate);
+                h.real(accel);
+                h.real(duration);
+            }
+        }
+        for slot in &phase.triggers {
+            let Some((trigger, next)) = slot else {
+                h.u8(0);
+                continue;
+            };
+            h.u8(1);
+            match *trigger {
+                Trigger::Elapsed(nanos) => {
+                    h.u8(0);
+                    h.i64(nanos);
+                }
+                Trigger::AtTime(nanos) => {
+                    h.u8(1);
+                    h.i64(nanos);
+                }
+                Trigger::ContactMade => h.u8(2),
+                Trigger::Docked => h.u8(3),
+                Trigger::Rebound => h.u8(4),
+                Trigger::ContactLost => h.u8(5),
+                Trigger::WallDistanceBelow(v) => {
+                    h.u8(6);
+                    h.real(v);
+                }
+                Trigger::ValueBelow(v) => {
+                    h.u8(7);
+                    h.real(v);
+                }
+                Trigger::ValueAbove(v) => {
+                    h.u8(8);
+                    h.real(v);
+                }
+            }
+            match *next {
+                Next::Phase(id) => {
+                    h.u8(0);
+                    h.u8(id);
+                }
+                Next::Fault(kind) => {
+                    h.u8(1);
+                    h.bytes(kind.name().as_bytes());
+                }
+            }
+        }
+    }
+    h.0
+}
+
+fn params<T: WireReal>(h: &mut Fnv, p: &Params<T>) {
+    for v in [
+        p.mass,
+        p.gravity,
+        p.inertia,
+        p.arm_length,
+        p.flap_arm_length,
+        p.arm_angle,
+        p.flap_arm_angle,
+        p.flap_lift_gain,
+        p.flap_torque_gain,
+        p.ram_drag,
+        p.ram_drag_nominal,
+        p.wall_friction,
+        p.wall_friction_nominal,
+        p.coulomb_friction,
+        p.coulomb_speed,
+        p.thrust_min,
+        p.thrust_max,
+        p.flap_max,
+        p.wall_position,
+        p.wall_nominal,
+        p.wall_lower,
+        p.wall_upper,
+        p.impact_stiffness,
+        p.impact_damping,
+        p.restitution,
+        p.energy_loss,
+        p.impact_window,
+    ] {
+        h.real(v);
+    }
+}
+
+/// The fingerprint of everything but the plan: vehicle parameters, gains, measurement limits
+/// and the tick period.
+#[must_use]
+pub fn parameter_hash<T: WireReal, const N: usize>(config: &Config<T, N>) -> u64 {
+    let mut h = Fnv::new();
+    params(&mut h, &config.params);
+    let g = &config.free_flight;
+    for v in [
+        g.height_gain,
+        g.height_rate_gain,
+        g.attitude_gain,
+        g.attitude_rate_weight,
+        g.position_level,
+        g.velocity_level,
+        g.position_gain,
+        g.velocity_gain,
+    ] {
+        h.real(v);
+    }
+    let c = &config.contact;
+    for v in [c.stiffness, c.rate_weight, c.pitch_margin] {
+        h.real(v);
+    }
+    let l = &config.limits;
+    for v in [l.position, l.speed, l.pitch, l.pitch_rate] {
+        h.real(v);
+    }
+    h.i64(config.period_nanos);
+    h.0
+}
