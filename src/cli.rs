@@ -74,6 +74,8 @@ pub struct RunArgs {
     pub live: Option<String>,
     /// `--speed`.
     pub speed: f64,
+    /// `--hil`, `--hil-spawn`, `--hil-timeout`, `--hil-retries`.
+    pub hil: crate::hil_cli::HilArgs,
 }
 
 /// Parses `--set` arguments.
@@ -86,7 +88,7 @@ pub fn parse_overrides(set: &[String]) -> Result<Vec<Override>, String> {
         .collect()
 }
 
-fn load(path: &Path, set: &[String]) -> Result<Scenario, ExitCode> {
+pub(crate) fn load(path: &Path, set: &[String]) -> Result<Scenario, ExitCode> {
     let overrides = parse_overrides(set).map_err(|e| {
         error(e);
         ExitCode::from(INVALID)
@@ -280,8 +282,22 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
         },
         None => None,
     };
+    // The link opens last, once every input and output has been checked: a spawned flight
+    // computer then starts only for a run that will happen.
+    let (remote, _child) = if args.hil.enabled() {
+        match crate::hil_cli::connect(&scenario, &args.scenario, &args.set, &args.hil) {
+            Ok(connected) => (Some(connected.remote), connected.child),
+            Err((message, code)) => {
+                error(message);
+                return ExitCode::from(code);
+            }
+        }
+    } else {
+        (None, None)
+    };
     let options = RunOptions {
         log,
+        remote,
         force: args.force,
         stop: signals(),
         progress: if live.is_some() {
@@ -308,6 +324,23 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
         name, scenario.spec.run.duration, scenario.spec.run.fidelity
     );
     print!("{}", report.summary.timeline());
+    if let Some(link) = &report.summary.link {
+        let us = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.0} us"));
+        println!(
+            "link {} ({}): {} requests, {} answered, {} retries, {} corrupted, {} stale, {} unexpected; round trip p50 {}, p99 {}, max {}",
+            link.address,
+            link.precision,
+            link.requests,
+            link.answered,
+            link.retries,
+            link.corrupted,
+            link.stale,
+            link.unexpected,
+            us(link.round_trip_p50_us),
+            us(link.round_trip_p99_us),
+            us(link.round_trip_max_us)
+        );
+    }
     if let Some(path) = &report.log {
         println!("log: {}", path.display());
     }

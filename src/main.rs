@@ -59,6 +59,39 @@ enum Command {
         /// With `--live`: simulated seconds per wall-clock second.
         #[arg(long, default_value_t = 1.0, requires = "live")]
         speed: f64,
+        /// Hardware in the loop: drive the flight computer at the other end of this link
+        /// (`udp://HOST:PORT`, `tcp://HOST:PORT`, `serial:/dev/ttyX[@BAUD]`) in lockstep
+        /// (`docs/hil.md`).
+        #[arg(long, value_name = "LINK", conflicts_with_all = ["hil_spawn", "live"])]
+        hil: Option<String>,
+        /// Hardware in the loop with a `dfmav fc` this command starts itself on a free loopback
+        /// port (`udp`, the default, or `tcp`) or on pipes (`stdio`), and reaps at the end.
+        #[arg(long, value_name = "KIND", num_args = 0..=1, default_missing_value = "udp", conflicts_with = "live")]
+        hil_spawn: Option<String>,
+        /// With a link: wait this long for each answer before sending the frame again, ms
+        /// (default 50).
+        #[arg(long, value_name = "MS")]
+        hil_timeout: Option<u64>,
+        /// With a link: send a frame again at most this many times before the run ends
+        /// `link_timeout` (default 10).
+        #[arg(long, value_name = "N")]
+        hil_retries: Option<u32>,
+    },
+    /// Run the scenario's flight computer as a stand-alone process behind a link, for
+    /// `dfmav run --hil` (`docs/hil.md`): the firmware's serving loop, configured from the
+    /// scenario (plan, gains, parameters, `run.controller_precision`).
+    Fc {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+        /// Where to serve: `udp://HOST:PORT` (port 0: a free one), `tcp://HOST:PORT`, `stdio`,
+        /// `serial:/dev/ttyX[@BAUD]`. Prints `dfmav fc: listening on ...` on stderr.
+        #[arg(long, value_name = "LINK")]
+        link: String,
+        #[command(flatten)]
+        overrides: Overrides,
+        /// Exit (code 1) after this many seconds without a frame.
+        #[arg(long, value_name = "SECONDS")]
+        idle_timeout: Option<f64>,
     },
     /// Check a scenario file without running it.
     Check {
@@ -192,6 +225,10 @@ fn main() -> ExitCode {
             quiet,
             live,
             speed,
+            hil,
+            hil_spawn,
+            hil_timeout,
+            hil_retries,
         } => dfmav::run_command(&dfmav::RunArgs {
             scenario,
             output,
@@ -202,6 +239,23 @@ fn main() -> ExitCode {
             quiet,
             live,
             speed,
+            hil: dfmav::HilArgs {
+                link: hil,
+                spawn: hil_spawn,
+                timeout_ms: hil_timeout,
+                retries: hil_retries,
+            },
+        }),
+        Command::Fc {
+            scenario,
+            link,
+            overrides,
+            idle_timeout,
+        } => dfmav::fc_command(&dfmav::FcArgs {
+            scenario,
+            link,
+            set: overrides.set,
+            idle_timeout,
         }),
         Command::Sweep {
             command:

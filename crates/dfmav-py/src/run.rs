@@ -107,6 +107,7 @@ fn kind_name(kind: EventKind) -> &'static str {
         EventKind::Fault => "fault",
         EventKind::EnergyGain => "energy_gain",
         EventKind::Termination => "termination",
+        EventKind::Link => "link",
     }
 }
 

@@ -12,6 +12,7 @@
 pub mod error;
 pub mod hil;
 pub mod integrator;
+pub mod link;
 pub mod log;
 pub mod output;
 pub mod plant;

@@ -10,6 +10,9 @@ use dfmav_control::{
     Plan, Primitive, SensorFrame, Shape, Source, Telemetry, Trigger,
 };
 use dfmav_link::{Precision, narrow_frame, widen_command, widen_telemetry};
+
+use crate::link::LinkFailure;
+use crate::link::client::RemoteComputer;
 use dfmav_model::{Input, Params, Real};
 
 use crate::sim::MAX_PHASES;
@@ -174,17 +177,15 @@ fn plan_as<T: Real>(plan: &Plan<f64, MAX_PHASES>) -> Plan<T, MAX_PHASES> {
     converted
 }
 
-/// The simulator's flight computer, in the precision the scenario asks for.
-#[derive(Clone, Debug)]
-#[allow(
-    clippy::large_enum_variant,
-    reason = "one per simulation, ticked every period: a box would add an indirection to save 2 kB"
-)]
+/// The simulator's flight computer: in process, in the precision the scenario asks for, or
+/// at the other end of a link.
 pub(crate) enum Onboard {
     /// Double precision (the default): no conversion at all.
-    F64(FlightComputer<f64, MAX_PHASES>),
+    F64(Box<FlightComputer<f64, MAX_PHASES>>),
     /// Single precision: frames narrowed before, commands widened after.
-    F32(FlightComputer<f32, MAX_PHASES>),
+    F32(Box<FlightComputer<f32, MAX_PHASES>>),
+    /// Over a link, with the telemetry of its last answer.
+    Remote(Box<dyn RemoteComputer>, Box<Telemetry<f64>>),
 }
 
 impl Onboard {
@@ -194,25 +195,27 @@ impl Onboard {
         config: &Config<f64, MAX_PHASES>,
     ) -> Result<Self, dfmav_control::ConfigError> {
         Ok(match precision {
-            Precision::F64 => Self::F64(FlightComputer::new(*config)?),
-            Precision::F32 => Self::F32(FlightComputer::new(config_as::<f32>(config))?),
+            Precision::F64 => Self::F64(Box::new(FlightComputer::new(*config)?)),
+            Precision::F32 => Self::F32(Box::new(FlightComputer::new(config_as::<f32>(config))?)),
         })
     }
 
-    /// The periodic tick.
-    pub(crate) fn tick(&mut self, frame: &SensorFrame<f64>) -> Input<f64> {
-        match self {
-            Self::F64(computer) => computer.tick(frame),
-            Self::F32(computer) => widen_command(computer.tick(&narrow_frame(frame))),
-        }
-    }
-
-    /// The contact-sensor interrupt.
-    pub(crate) fn interrupt(&mut self, frame: &SensorFrame<f64>) -> Input<f64> {
-        match self {
-            Self::F64(computer) => computer.interrupt(frame),
-            Self::F32(computer) => widen_command(computer.interrupt(&narrow_frame(frame))),
-        }
+    /// The periodic tick (`interrupt` false) or the contact-sensor interrupt.
+    pub(crate) fn evaluate(
+        &mut self,
+        frame: &SensorFrame<f64>,
+        interrupt: bool,
+    ) -> Result<Input<f64>, LinkFailure> {
+        Ok(match (self, interrupt) {
+            (Self::F64(computer), false) => computer.tick(frame),
+            (Self::F64(computer), true) => computer.interrupt(frame),
+            (Self::F32(computer), false) => widen_command(computer.tick(&narrow_frame(frame))),
+            (Self::F32(computer), true) => widen_command(computer.interrupt(&narrow_frame(frame))),
+            (Self::Remote(remote, last), _) => {
+                **last = remote.evaluate(frame, interrupt)?;
+                last.command
+            }
+        })
     }
 
     /// The last evaluation's telemetry, in `f64` (exact).
@@ -220,6 +223,7 @@ impl Onboard {
         match self {
             Self::F64(computer) => *computer.telemetry(),
             Self::F32(computer) => widen_telemetry(computer.telemetry()),
+            Self::Remote(_, last) => **last,
         }
     }
 
@@ -228,6 +232,15 @@ impl Onboard {
         match self {
             Self::F64(computer) => computer.supervisor().faults(),
             Self::F32(computer) => computer.supervisor().faults(),
+            Self::Remote(_, last) => last.faults,
+        }
+    }
+
+    /// The link, if the flight computer is at the other end of one.
+    pub(crate) fn remote(&mut self) -> Option<&mut dyn RemoteComputer> {
+        match self {
+            Self::Remote(remote, _) => Some(remote.as_mut()),
+            Self::F64(_) | Self::F32(_) => None,
         }
     }
 }

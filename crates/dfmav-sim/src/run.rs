@@ -27,6 +27,9 @@ pub struct RunOptions {
     pub progress: Option<Progress>,
     /// Serve the run live (the run is then paced to real time times the speed factor).
     pub live: Option<(LiveServer, f64)>,
+    /// Drive a flight computer at the other end of a link instead of the in-process one
+    /// (`dfmav run --hil`, `docs/hil.md`), already connected.
+    pub remote: Option<Box<dyn crate::link::client::RemoteComputer>>,
 }
 
 /// A finished run.
@@ -190,6 +193,9 @@ pub fn run_recorded(
     if let Some(progress) = options.progress {
         simulation = simulation.with_progress(progress);
     }
+    if let Some(remote) = options.remote {
+        simulation = simulation.with_remote(remote);
+    }
     let mut summary = SummaryBuilder::new(scenario.phase_names.clone());
     let params = scenario.config.params;
     let info = log_info(scenario);
@@ -204,8 +210,10 @@ pub fn run_recorded(
             }
             None => simulation.run(&mut Both(&mut summary, recorder))?,
         };
+        let mut summary = summary.finish(&outcome);
+        summary.link = simulation.link_stats();
         return Ok(RunReport {
-            summary: summary.finish(&outcome),
+            summary,
             outcome,
             log: None,
         });
@@ -228,7 +236,8 @@ pub fn run_recorded(
     })?;
     drop(file);
     let outcome = result?;
-    let summary = summary.finish(&outcome);
+    let mut summary = summary.finish(&outcome);
+    summary.link = simulation.link_stats();
     let destination = if summary.succeeded() {
         partial.commit()?
     } else {

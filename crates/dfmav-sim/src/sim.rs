@@ -13,6 +13,8 @@ use dfmav_model::{Fidelity, Input, Params, ReboundModel, State};
 use serde::Serialize;
 
 use crate::hil::{ActuatorSettings, Actuators, SensorSettings, Sensors, Wind, WindSettings};
+use crate::link::LinkFailure;
+use crate::link::client::{LinkEvent, LinkStats, RemoteComputer};
 use crate::plant::{Advance, MAX_EVENTS_PER_STEP, Plant, PlantEvent, PlantFailure, ZenoSettings};
 use crate::precision::Onboard;
 
@@ -151,6 +153,8 @@ pub enum Termination {
     Plant(PlantFailure),
     /// A signal stopped the run at a step boundary.
     Interrupted(Signal),
+    /// The link to the flight computer failed (a HIL run, `docs/hil.md`).
+    Link(LinkFailure),
 }
 
 impl Serialize for Termination {
@@ -167,7 +171,7 @@ impl core::fmt::Display for Termination {
 
 impl Termination {
     /// A stable name: `completed`, `geometry_failure`, `painleve`, `non_finite`, `zeno`,
-    /// `interrupted`.
+    /// `interrupted`, `link_lost`, `link_timeout`.
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
@@ -177,6 +181,7 @@ impl Termination {
             Self::Plant(PlantFailure::NonFinite) => "non_finite",
             Self::Plant(PlantFailure::Zeno) => "zeno",
             Self::Interrupted(_) => "interrupted",
+            Self::Link(failure) => failure.name(),
         }
     }
 
@@ -190,6 +195,7 @@ impl Termination {
             Self::Interrupted(Signal::Interrupt) => "interrupted by SIGINT",
             Self::Interrupted(Signal::Quit) => "interrupted by SIGQUIT",
             Self::Interrupted(Signal::Terminate) => "interrupted by SIGTERM",
+            Self::Link(failure) => failure.describe(),
         }
     }
 }
@@ -232,6 +238,13 @@ pub enum SimEvent {
         before: f64,
         /// After, J.
         after: f64,
+    },
+    /// The link to the flight computer dropped or repeated something (a HIL run).
+    Link {
+        /// Time of the evaluation, s.
+        t: f64,
+        /// What happened.
+        event: LinkEvent,
     },
     /// The run ended.
     Termination {
@@ -336,6 +349,7 @@ pub struct Simulation {
     impact_count: u32,
     last_phase: u8,
     events: Vec<PlantEvent>,
+    link_events: Vec<LinkEvent>,
     stop: Option<Arc<AtomicUsize>>,
     progress: Option<Progress>,
     /// The next integration step (a tick boundary between two [`Simulation::step`] calls).
@@ -434,6 +448,7 @@ impl Simulation {
             impact_count: 0,
             last_phase,
             events: Vec::with_capacity(MAX_EVENTS_PER_STEP),
+            link_events: Vec::new(),
             stop: None,
             progress: None,
             next_step: 0,
@@ -454,6 +469,21 @@ impl Simulation {
     pub fn with_stop(mut self, flag: Arc<AtomicUsize>) -> Self {
         self.stop = Some(flag);
         self
+    }
+
+    /// Replaces the in-process flight computer by one at the other end of a link (already
+    /// connected, [`crate::link::LinkClient::connect`]): every tick and contact-sensor
+    /// interrupt goes over it, and a link failure ends the run ([`Termination::Link`]).
+    #[must_use]
+    pub fn with_remote(mut self, remote: Box<dyn RemoteComputer>) -> Self {
+        self.computer = Onboard::Remote(remote, Box::default());
+        self
+    }
+
+    /// The link's counts, in a HIL run.
+    #[must_use]
+    pub fn link_stats(&mut self) -> Option<LinkStats> {
+        self.computer.remote().map(|remote| remote.stats())
     }
 
     /// Calls `progress` every few thousand steps.
@@ -625,7 +655,16 @@ impl Simulation {
             let (truth, frame) = self.take_sensed();
             let telemetry = match controller {
                 Controller::Builtin => {
-                    self.command = self.computer.tick(&frame);
+                    let evaluated = self.computer.evaluate(&frame, false);
+                    self.link_events(t, recorder)?;
+                    match evaluated {
+                        Ok(command) => self.command = command,
+                        Err(failure) => {
+                            return self
+                                .finish(t, Termination::Link(failure), recorder)
+                                .map(Some);
+                        }
+                    }
                     self.controller_events(t, recorder)?;
                     self.computer.telemetry()
                 }
@@ -685,7 +724,16 @@ impl Simulation {
                             contact: false,
                             impact_count: self.impact_count,
                         };
-                        command = self.computer.interrupt(&frame);
+                        let evaluated = self.computer.evaluate(&frame, true);
+                        self.link_events(at, recorder)?;
+                        command = match evaluated {
+                            Ok(command) => command,
+                            Err(failure) => {
+                                return self
+                                    .finish(at, Termination::Link(failure), recorder)
+                                    .map(Some);
+                            }
+                        };
                         self.command = command;
                         self.controller_events(at, recorder)?;
                     }
@@ -733,6 +781,9 @@ impl Simulation {
         termination: Termination,
         recorder: &mut dyn Recorder,
     ) -> Result<Outcome, crate::SimError> {
+        if let Some(remote) = self.computer.remote() {
+            remote.close();
+        }
         recorder.event(&SimEvent::Termination {
             t,
             cause: termination,
@@ -745,6 +796,18 @@ impl Simulation {
             finite: self.finite,
             faults: self.computer.faults(),
         })
+    }
+
+    /// Records what the link noticed in the last evaluation.
+    fn link_events(&mut self, t: f64, recorder: &mut dyn Recorder) -> Result<(), crate::SimError> {
+        let Some(remote) = self.computer.remote() else {
+            return Ok(());
+        };
+        remote.drain_events(&mut self.link_events);
+        for event in self.link_events.drain(..) {
+            recorder.event(&SimEvent::Link { t, event })?;
+        }
+        Ok(())
     }
 
     fn controller_events(

@@ -127,7 +127,7 @@ pub struct Summary {
     /// Controller faults, one record per kind.
     pub faults: Vec<FaultRecord>,
     /// Why the run ended: `completed`, `geometry_failure`, `painleve`, `non_finite`, `zeno`,
-    /// `interrupted`.
+    /// `interrupted`, `link_lost`, `link_timeout`.
     pub termination: Termination,
     /// Every applied input was inside the box.
     pub input_box_ok: bool,
@@ -144,6 +144,10 @@ pub struct Summary {
     pub rests: Vec<RestRecord>,
     /// Phase visits with their largest tracking errors.
     pub phases: Vec<PhaseRecord>,
+    /// A HIL run's link: requests, retries, corrupted and stale frames, round trips (absent
+    /// in process).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub link: Option<crate::link::LinkStats>,
 }
 
 impl Summary {
@@ -339,6 +343,7 @@ impl SummaryBuilder {
             end_time: outcome.end_time,
             rests: self.rests,
             phases: self.phases,
+            link: None,
         }
     }
 }
@@ -452,7 +457,8 @@ impl Recorder for SummaryBuilder {
             SimEvent::EnergyGain { before, after, .. } => {
                 self.finite &= before.is_finite() && after.is_finite();
             }
-            SimEvent::Termination { .. } => {}
+            // Counted by the link itself (`Summary::link`).
+            SimEvent::Termination { .. } | SimEvent::Link { .. } => {}
         }
         Ok(())
     }

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use dfmav_model::Params;
 use foxglove::Encode;
 
-use super::channels::{Channel, EVENTS, SCENE_VEHICLE, STATE, SUPERVISOR, TF, Typed};
+use super::channels::{Channel, EVENTS, LINK, SCENE_VEHICLE, STATE, SUPERVISOR, TF, Typed};
 use super::live::LiveServer;
 use super::messages::{Event, State, Supervisor};
 use super::writer::{McapLog, frame_transform, vehicle_scene};
@@ -261,6 +261,11 @@ impl<W: Write + Seek + Send + 'static> Recorder for LogRecorder<W> {
     }
 
     fn event(&mut self, event: &SimEvent) -> Result<(), SimError> {
+        if let SimEvent::Link { t, event } = event {
+            let message = super::messages::Link::of(*t, event);
+            let nanos = (t * 1e9).round().max(0.0) as u64;
+            return self.push(LINK, nanos, &message);
+        }
         let message = Event::of(event, &|p| self.phase_name(p));
         let nanos = (message.t * 1e9).round().max(0.0) as u64;
         self.push(EVENTS, nanos, &message)

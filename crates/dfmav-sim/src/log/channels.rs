@@ -6,7 +6,7 @@
 use foxglove::Encode;
 use foxglove::messages::{FrameTransform, SceneUpdate};
 
-use super::messages::{Event, State, Supervisor};
+use super::messages::{Event, Link, State, Supervisor};
 
 /// A channel and the type of its messages, for writes the compiler checks.
 #[derive(Debug)]
@@ -100,6 +100,9 @@ channels! {
     SceneVehicle, SCENE_VEHICLE: "/scene/vehicle" => SceneUpdate, true;
     /// `/scene/wall` (`foxglove.SceneUpdate`): the wall, once.
     SceneWall, SCENE_WALL: "/scene/wall" => SceneUpdate, false;
+    /// `/dfmav/link` ([`Link`]): what a HIL link dropped or repeated (retries, corrupted and
+    /// stale frames). Empty in process and on a clean link.
+    Link, LINK: "/dfmav/link" => Link, false;
 }
 
 #[cfg(test)]

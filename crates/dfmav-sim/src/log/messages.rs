@@ -225,6 +225,9 @@ pub enum EventKind {
     EnergyGain,
     /// The run ended.
     Termination,
+    /// The HIL link dropped or repeated something (logged on `/dfmav/link`, not on
+    /// `/dfmav/events`).
+    Link,
 }
 
 /// A state in double precision (impacts keep it exactly).
@@ -266,6 +269,39 @@ impl From<ModelState<f64>> for Six {
             zdot: s.zdot,
             theta: s.theta,
             thetadot: s.thetadot,
+        }
+    }
+}
+
+/// `/dfmav/link`: one thing the HIL link dropped or repeated (`docs/hil.md`): a retry after a
+/// timeout, a corrupted frame, a stale answer, an unexpected frame. A clean link run logs
+/// none; an in-process run never does.
+#[derive(Encode, Clone, Debug, Default, PartialEq)]
+pub struct Link {
+    /// Controller time of the evaluation, s.
+    pub t: f64,
+    /// `retry`, `corrupted`, `stale` or `unexpected`.
+    pub kind: String,
+    /// The counter of the sensor frame being answered.
+    pub counter: u32,
+    /// Why a corrupted frame was rejected, or the counter of a stale answer.
+    pub detail: String,
+}
+
+impl Link {
+    /// The message of a link event at `t` s.
+    #[must_use]
+    pub fn of(t: f64, event: &crate::link::LinkEvent) -> Self {
+        let detail = match (event.reason, event.stale_counter) {
+            (Some(reason), _) => reason.to_string(),
+            (None, Some(counter)) => format!("answer to counter {counter}"),
+            (None, None) => String::new(),
+        };
+        Self {
+            t,
+            kind: event.kind.name().to_owned(),
+            counter: event.counter,
+            detail,
         }
     }
 }
@@ -407,6 +443,13 @@ impl Event {
                 description: format!("a reset would raise the energy {before} -> {after} J"),
                 energy_before: Some(before),
                 energy_after: Some(after),
+                ..Self::default()
+            },
+            SimEvent::Link { t, event } => Self {
+                t,
+                kind: EventKind::Link,
+                name: event.kind.name().to_owned(),
+                description: Link::of(t, &event).detail,
                 ..Self::default()
             },
             SimEvent::Termination { t, cause } => Self {

@@ -1,0 +1,355 @@
+//! `dfmav fc` (the flight computer as a stand-alone process) and the simulator's side of
+//! `dfmav run --hil LINK` / `--hil-spawn` (`docs/hil.md`).
+
+use std::io::{BufRead as _, BufReader, Write as _};
+use std::net::{SocketAddr, TcpListener};
+use std::path::Path;
+use std::process::{Child, ChildStderr, Command, ExitCode, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use dfmav_link::Precision;
+use dfmav_sim::Scenario;
+use dfmav_sim::link::client::RemoteComputer;
+use dfmav_sim::link::firmware::serve;
+use dfmav_sim::link::transport::{Pipe, Tcp, Udp};
+use dfmav_sim::link::{LinkAddress, LinkClient, LinkError, RetryPolicy, Transport};
+use dfmav_sim::precision::config_as;
+
+use crate::cli::{INVALID, error, load};
+
+/// The line `dfmav fc` prints on stderr once it listens: `dfmav fc: listening on ADDRESS`.
+const LISTENING: &str = "dfmav fc: listening on ";
+
+/// How long `--hil-spawn` waits for the child to listen.
+const SPAWN_TIMEOUT: Duration = Duration::from_secs(20);
+
+/// How long a spawned child has to exit after the run before it is killed.
+const REAP_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// A spawned idle `dfmav fc` exits after this long without a frame (so a simulator that dies
+/// without saying `Bye` leaves nothing behind).
+const SPAWN_IDLE_SECONDS: &str = "30";
+
+/// The arguments of `dfmav fc`.
+#[derive(Clone, Debug, Default)]
+pub struct FcArgs {
+    /// The scenario the flight computer is configured from.
+    pub scenario: std::path::PathBuf,
+    /// `--link`.
+    pub link: String,
+    /// `--set KEY=VALUE`.
+    pub set: Vec<String>,
+    /// `--idle-timeout` seconds.
+    pub idle_timeout: Option<f64>,
+}
+
+/// The HIL options of `dfmav run`.
+#[derive(Clone, Debug, Default)]
+pub struct HilArgs {
+    /// `--hil LINK`.
+    pub link: Option<String>,
+    /// `--hil-spawn[=udp|tcp|stdio]`.
+    pub spawn: Option<String>,
+    /// `--hil-timeout` ms.
+    pub timeout_ms: Option<u64>,
+    /// `--hil-retries`.
+    pub retries: Option<u32>,
+}
+
+impl HilArgs {
+    /// `true` when the run goes over a link.
+    #[must_use]
+    pub fn enabled(&self) -> bool {
+        self.link.is_some() || self.spawn.is_some()
+    }
+}
+
+fn io_error(context: String) -> impl FnOnce(std::io::Error) -> LinkError {
+    move |source| LinkError::Io { context, source }
+}
+
+/// Opens the flight computer's side of `address`. Prints the `listening` line for sockets.
+fn open_server(address: &LinkAddress) -> Result<Box<dyn Transport>, LinkError> {
+    let announce = |local: SocketAddr, scheme: &str| {
+        eprintln!("{LISTENING}{scheme}://{local}");
+    };
+    Ok(match address {
+        LinkAddress::Udp(at) => {
+            let udp = Udp::bind(*at).map_err(io_error(format!("cannot bind {address}")))?;
+            announce(
+                udp.local_addr()
+                    .map_err(io_error(format!("cannot bind {address}")))?,
+                "udp",
+            );
+            Box::new(udp)
+        }
+        LinkAddress::Tcp(at) => {
+            let listener =
+                TcpListener::bind(at).map_err(io_error(format!("cannot listen on {address}")))?;
+            announce(
+                listener
+                    .local_addr()
+                    .map_err(io_error(format!("cannot listen on {address}")))?,
+                "tcp",
+            );
+            Box::new(
+                Tcp::accept(&listener).map_err(io_error(format!("cannot accept on {address}")))?,
+            )
+        }
+        LinkAddress::Stdio => {
+            Box::new(Pipe::stdio().map_err(io_error("cannot use stdin/stdout".into()))?)
+        }
+        LinkAddress::Serial { path, baud } => dfmav_sim::link::transport::open_serial(path, *baud)?,
+    })
+}
+
+/// `dfmav fc`: serves the scenario's flight computer over `--link` until the simulator ends
+/// the session. Exit 0 after a session, 2 for invalid input or a refused simulator, 1 when
+/// the link fails.
+#[must_use]
+pub fn fc_command(args: &FcArgs) -> ExitCode {
+    let scenario = match load(&args.scenario, &args.set) {
+        Ok(scenario) => scenario,
+        Err(code) => return code,
+    };
+    let address = match LinkAddress::parse(&args.link) {
+        Ok(address) => address,
+        Err(e) => {
+            error(e);
+            return ExitCode::from(INVALID);
+        }
+    };
+    let idle = match args.idle_timeout {
+        None => None,
+        Some(seconds) if seconds.is_finite() && seconds > 0.0 => {
+            Some(Duration::from_secs_f64(seconds))
+        }
+        Some(seconds) => {
+            error(format!(
+                "--idle-timeout {seconds}: expected a positive number of seconds"
+            ));
+            return ExitCode::from(INVALID);
+        }
+    };
+    let mut transport = match open_server(&address) {
+        Ok(transport) => transport,
+        Err(e) => {
+            error(e);
+            return ExitCode::from(1);
+        }
+    };
+    let precision = scenario.config.controller_precision;
+    let config = scenario.config.controller_config();
+    match serve(&config, precision, transport.as_mut(), idle) {
+        Ok(report) => {
+            let s = report.stats;
+            if let Some(refusal) = report.refused {
+                eprintln!(
+                    "dfmav fc: refused a simulator whose {} differs from {}'s",
+                    refusal.describe(),
+                    args.scenario.display()
+                );
+                return ExitCode::from(INVALID);
+            }
+            eprintln!(
+                "dfmav fc: session ended ({precision}): {} evaluated, {} repeated, {} out of sequence, {} rejected",
+                s.evaluated, s.repeated, s.out_of_sequence, s.rejected
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            error(format!("dfmav fc: {e}"));
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// A spawned `dfmav fc`: reaped (waited for, killed if it lingers) when dropped.
+pub struct FcChild {
+    child: Child,
+}
+
+impl Drop for FcChild {
+    fn drop(&mut self) {
+        let start = Instant::now();
+        while start.elapsed() < REAP_TIMEOUT {
+            if matches!(self.child.try_wait(), Ok(Some(_))) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl FcChild {
+    /// The child's process id.
+    #[must_use]
+    pub fn id(&self) -> u32 {
+        self.child.id()
+    }
+}
+
+/// Copies the child's stderr to ours (its lines start `dfmav fc:`); sends the address of the
+/// `listening` line, if any, on `listening`.
+fn forward_stderr(stderr: ChildStderr, listening: mpsc::Sender<String>) {
+    let spawned = std::thread::Builder::new()
+        .name("dfmav-fc-stderr".into())
+        .spawn(move || {
+            for line in BufReader::new(stderr).lines() {
+                let Ok(line) = line else { return };
+                if let Some(address) = line.strip_prefix(LISTENING) {
+                    let _ = listening.send(address.to_owned());
+                } else {
+                    let _ = writeln!(std::io::stderr(), "{line}");
+                }
+            }
+        });
+    drop(spawned);
+}
+
+/// Starts `dfmav fc` for `scenario` on a free loopback port (`udp`, `tcp`) or on its pipes
+/// (`stdio`), and waits until it listens. Returns the link to it.
+fn spawn(
+    scenario_path: &Path,
+    set: &[String],
+    kind: &str,
+) -> Result<(FcChild, LinkAddress, Option<Pipe>), String> {
+    let link = match kind {
+        "udp" => "udp://127.0.0.1:0",
+        "tcp" => "tcp://127.0.0.1:0",
+        "stdio" => "stdio",
+        other => {
+            return Err(format!("--hil-spawn={other}: expected udp, tcp or stdio"));
+        }
+    };
+    let exe = std::env::current_exe()
+        .map_err(|e| format!("cannot find this program to spawn `dfmav fc`: {e}"))?;
+    let mut command = Command::new(exe);
+    command
+        .arg("fc")
+        .arg(scenario_path)
+        .args(["--link", link, "--idle-timeout", SPAWN_IDLE_SECONDS])
+        .stderr(Stdio::piped());
+    for s in set {
+        command.arg("--set").arg(s);
+    }
+    if kind == "stdio" {
+        command.stdin(Stdio::piped()).stdout(Stdio::piped());
+    } else {
+        command.stdin(Stdio::null()).stdout(Stdio::null());
+    }
+    let mut child = command
+        .spawn()
+        .map_err(|e| format!("cannot spawn `dfmav fc`: {e}"))?;
+    let (sender, listening) = mpsc::channel();
+    if let Some(stderr) = child.stderr.take() {
+        forward_stderr(stderr, sender);
+    }
+    let pipes = (child.stdout.take(), child.stdin.take());
+    let child = FcChild { child };
+    if let (Some(stdout), Some(stdin)) = pipes {
+        let pipe = Pipe::new(Box::new(stdout), Box::new(stdin))
+            .map_err(|e| format!("cannot read the child's pipe: {e}"))?;
+        return Ok((child, LinkAddress::Stdio, Some(pipe)));
+    }
+    let address = listening.recv_timeout(SPAWN_TIMEOUT).map_err(|_| {
+        format!(
+            "the spawned `dfmav fc` did not listen within {} s",
+            SPAWN_TIMEOUT.as_secs()
+        )
+    })?;
+    let address = LinkAddress::parse(&address).map_err(|e| e.to_string())?;
+    Ok((child, address, None))
+}
+
+/// Opens the simulator's side of `address`.
+fn open_client(
+    address: &LinkAddress,
+    policy: &RetryPolicy,
+) -> Result<Box<dyn Transport>, LinkError> {
+    Ok(match address {
+        LinkAddress::Udp(at) => {
+            Box::new(Udp::connect(*at).map_err(io_error(format!("cannot open {address}")))?)
+        }
+        LinkAddress::Tcp(at) => Box::new(
+            Tcp::connect(*at, policy.handshake_timeout)
+                .map_err(io_error(format!("cannot connect to {address}")))?,
+        ),
+        LinkAddress::Stdio => {
+            return Err(LinkError::Unsupported(
+                "--hil stdio: the simulator prints its timeline on stdout; stdio is the flight computer's side (`dfmav fc --link stdio`), use --hil-spawn=stdio to run one on pipes".into(),
+            ));
+        }
+        LinkAddress::Serial { path, baud } => dfmav_sim::link::transport::open_serial(path, *baud)?,
+    })
+}
+
+/// A connected flight computer, and the child process serving it (for `--hil-spawn`).
+pub struct Connected {
+    /// The link's client, handshake done.
+    pub remote: Box<dyn RemoteComputer>,
+    /// The spawned `dfmav fc`, reaped when dropped.
+    pub child: Option<FcChild>,
+}
+
+/// Connects to the flight computer of `scenario` as `hil` says: spawning it first for
+/// `--hil-spawn`. The child, if any, is reaped when the returned guard drops.
+///
+/// # Errors
+/// A message for the user and the exit code.
+pub fn connect(
+    scenario: &Scenario,
+    scenario_path: &Path,
+    set: &[String],
+    hil: &HilArgs,
+) -> Result<Connected, (String, u8)> {
+    let mut policy = RetryPolicy::default();
+    if let Some(ms) = hil.timeout_ms {
+        if ms == 0 {
+            return Err((
+                "--hil-timeout 0: expected a positive number of milliseconds".into(),
+                INVALID,
+            ));
+        }
+        policy.timeout = Duration::from_millis(ms);
+    }
+    if let Some(retries) = hil.retries {
+        policy.retries = retries;
+    }
+    let (child, address, pipe) = match (&hil.spawn, &hil.link) {
+        (Some(kind), None) => {
+            let (child, address, pipe) = spawn(scenario_path, set, kind).map_err(|e| (e, 1))?;
+            (Some(child), address, pipe)
+        }
+        (None, Some(link)) => (
+            None,
+            LinkAddress::parse(link).map_err(|e| (e.to_string(), INVALID))?,
+            None,
+        ),
+        _ => return Err(("use one of --hil LINK and --hil-spawn".into(), INVALID)),
+    };
+    let transport: Box<dyn Transport> = match pipe {
+        Some(pipe) => Box::new(pipe),
+        None => open_client(&address, &policy).map_err(|e| (e.to_string(), 1))?,
+    };
+    let config = scenario.config.controller_config();
+    let name = address.to_string();
+    let code = |e: &LinkError| match e {
+        LinkError::Refused(_) | LinkError::Version { .. } | LinkError::Unsupported(_) => INVALID,
+        _ => 1,
+    };
+    let remote: Box<dyn RemoteComputer> = match scenario.config.controller_precision {
+        Precision::F64 => Box::new(
+            LinkClient::<f64>::connect(transport, &name, &config_as(&config), policy)
+                .map_err(|e| (e.to_string(), code(&e)))?,
+        ),
+        Precision::F32 => Box::new(
+            LinkClient::<f32>::connect(transport, &name, &config_as(&config), policy)
+                .map_err(|e| (e.to_string(), code(&e)))?,
+        ),
+    };
+    Ok(Connected { remote, child })
+}

@@ -1,0 +1,529 @@
+//! Hardware in the loop over real loopback links: the flight computer in a child process
+//! (`dfmav fc`), driven in lockstep by `dfmav run --hil` / `--hil-spawn`. Every socket is on
+//! 127.0.0.1, every wait is bounded.
+
+use std::io::{BufRead as _, BufReader};
+use std::net::{SocketAddr, UdpSocket};
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, mpsc};
+use std::time::{Duration, Instant};
+
+const PAPER: &str = "scenarios/paper_dock_undock.toml";
+
+fn repo(path: &str) -> String {
+    format!("{}/{path}", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn dfmav(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_dfmav"))
+        .args(args)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .output()
+        .expect("the binary runs")
+}
+
+/// A standalone `dfmav fc` on a free loopback UDP port, killed when dropped.
+struct Fc {
+    child: Child,
+    address: String,
+    stderr: mpsc::Receiver<String>,
+}
+
+impl Fc {
+    fn start(args: &[&str]) -> Self {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_dfmav"))
+            .arg("fc")
+            .arg(repo(PAPER))
+            .args(["--link", "udp://127.0.0.1:0"])
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let (sender, stderr) = mpsc::channel();
+        let pipe = child.stderr.take().unwrap();
+        std::thread::spawn(move || {
+            for line in BufReader::new(pipe).lines().map_while(Result::ok) {
+                let _ = sender.send(line);
+            }
+        });
+        let line = stderr
+            .recv_timeout(Duration::from_secs(20))
+            .expect("dfmav fc listens");
+        let address = line
+            .strip_prefix("dfmav fc: listening on ")
+            .unwrap_or_else(|| panic!("unexpected first line {line}"))
+            .to_owned();
+        Self {
+            child,
+            address,
+            stderr,
+        }
+    }
+
+    fn socket(&self) -> SocketAddr {
+        self.address.trim_start_matches("udp://").parse().unwrap()
+    }
+
+    /// Waits (bounded) for the process to exit; its code and stderr.
+    fn wait(mut self) -> (Option<i32>, String) {
+        let status = wait_bounded(&mut self.child, Duration::from_secs(20));
+        let text: Vec<String> = self.stderr.try_iter().collect();
+        (status, text.join("\n"))
+    }
+}
+
+impl Drop for Fc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn wait_bounded(child: &mut Child, limit: Duration) -> Option<i32> {
+    let start = Instant::now();
+    while start.elapsed() < limit {
+        if let Ok(Some(status)) = child.try_wait() {
+            return status.code();
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let _ = child.kill();
+    panic!("process still running after {limit:?}");
+}
+
+fn summary_without_link(path: &Path) -> (serde_json::Value, serde_json::Value) {
+    let mut summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let link = summary
+        .as_object_mut()
+        .unwrap()
+        .remove("link")
+        .unwrap_or(serde_json::Value::Null);
+    (summary, link)
+}
+
+/// Every message of a log but those of `/dfmav/link`: (topic, log time, bytes).
+fn messages_without_link(log: &[u8]) -> Vec<(String, u64, Vec<u8>)> {
+    mcap::MessageStream::new(log)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic != "/dfmav/link")
+        .map(|m| (m.channel.topic.clone(), m.log_time, m.data.to_vec()))
+        .collect()
+}
+
+fn count_topic(log: &[u8], topic: &str) -> usize {
+    mcap::MessageStream::new(log)
+        .unwrap()
+        .filter(|m| m.as_ref().unwrap().channel.topic == topic)
+        .count()
+}
+
+#[test]
+fn the_paper_scenario_over_udp_is_bit_identical_to_the_in_process_run_in_f64_and_f32() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = repo(PAPER);
+    let mut logs = Vec::new();
+    for precision in ["f64", "f32"] {
+        let set = format!("run.controller_precision={precision}");
+        let in_log = format!("in-{precision}.mcap");
+        let in_json = format!("in-{precision}.json");
+        let hil_log = format!("hil-{precision}.mcap");
+        let hil_json = format!("hil-{precision}.json");
+        let local = dfmav(
+            &[
+                "run",
+                &scenario,
+                "--set",
+                &set,
+                "-q",
+                "-o",
+                &in_log,
+                "--summary-json",
+                &in_json,
+            ],
+            dir.path(),
+        );
+        assert_eq!(local.status.code(), Some(0), "{local:?}");
+        // The flight computer in a child process, over loopback UDP.
+        let hil = dfmav(
+            &[
+                "run",
+                &scenario,
+                "--set",
+                &set,
+                "--hil-spawn",
+                "-q",
+                "-o",
+                &hil_log,
+                "--summary-json",
+                &hil_json,
+            ],
+            dir.path(),
+        );
+        let stderr = String::from_utf8_lossy(&hil.stderr);
+        assert_eq!(hil.status.code(), Some(0), "{stderr}");
+        assert!(
+            stderr.contains("session ended (") && stderr.contains("45002 evaluated"),
+            "{stderr}"
+        );
+        // Events, final state, every logged command and reference: the same bytes.
+        let a = std::fs::read(dir.path().join(&in_log)).unwrap();
+        let b = std::fs::read(dir.path().join(&hil_log)).unwrap();
+        assert!(a == b, "{precision}: the logs differ");
+        assert_eq!(
+            count_topic(&b, "/dfmav/link"),
+            0,
+            "a clean link logs nothing"
+        );
+        let (local, none) = summary_without_link(&dir.path().join(&in_json));
+        let (remote, link) = summary_without_link(&dir.path().join(&hil_json));
+        assert_eq!(local, remote, "{precision}");
+        assert!(none.is_null());
+        assert_eq!(remote["termination"], "completed");
+        // 45 001 ticks and the release interrupt, each answered once.
+        assert_eq!(link["requests"], 45_002, "{link}");
+        assert_eq!(link["answered"], 45_002);
+        assert_eq!(link["precision"], precision);
+        assert!(link["round_trip_p50_us"].as_f64().unwrap() > 0.0);
+        logs.push(a);
+    }
+    assert!(
+        logs[0] != logs[1],
+        "the f32 controller is really another computation"
+    );
+}
+
+#[test]
+fn a_flight_computer_for_another_plan_or_precision_is_refused_at_the_handshake() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = repo(PAPER);
+    for (fc_set, what) in [
+        ("plan.builtin=robust", "plan differs"),
+        (
+            "run.controller_precision=f32",
+            "controller precision differs",
+        ),
+        (
+            "controller.limits.speed=40",
+            "parameters, gains or limits differ",
+        ),
+    ] {
+        let fc = Fc::start(&["--set", fc_set]);
+        let run = dfmav(
+            &["run", &scenario, "--hil", &fc.address, "--no-log", "-q"],
+            dir.path(),
+        );
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{fc_set}: {stderr}");
+        assert!(stderr.contains("refused the handshake"), "{stderr}");
+        assert!(stderr.contains(what), "{fc_set}: {stderr}");
+        assert!(
+            stderr.contains("plan hash 0x"),
+            "both sides' hashes are shown: {stderr}"
+        );
+        let (code, fc_stderr) = fc.wait();
+        assert_eq!(code, Some(2), "{fc_stderr}");
+        assert!(fc_stderr.contains("refused a simulator"), "{fc_stderr}");
+    }
+}
+
+#[test]
+fn nothing_listening_is_a_clear_error_within_the_handshake_timeout() {
+    let dir = tempfile::tempdir().unwrap();
+    // A bound socket that never answers.
+    let silent = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let address = format!("udp://{}", silent.local_addr().unwrap());
+    let start = Instant::now();
+    let run = dfmav(
+        &["run", &repo(PAPER), "--hil", &address, "--no-log", "-q"],
+        dir.path(),
+    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("no answer to the handshake"), "{stderr}");
+    assert!(start.elapsed() < Duration::from_secs(30));
+    let bad = dfmav(
+        &["run", &repo(PAPER), "--hil", "udp://127.0.0.1", "--no-log"],
+        dir.path(),
+    );
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("expected udp://HOST:PORT"));
+}
+
+#[test]
+fn killing_the_flight_computer_mid_run_ends_link_lost_with_a_valid_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let fc = Fc::start(&[]);
+    let mut run = Command::new(env!("CARGO_BIN_EXE_dfmav"))
+        .args([
+            "run",
+            &repo(PAPER),
+            "--set",
+            "run.duration=1000",
+            "--hil",
+            &fc.address,
+            "-q",
+            "-o",
+            "run.mcap",
+            "--summary-json",
+            "run.json",
+        ])
+        .current_dir(dir.path())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(700));
+    drop(fc); // SIGKILL, mid-run: 1000 s take far longer than 0.7 s
+    let code = wait_bounded(&mut run, Duration::from_secs(30));
+    assert_eq!(code, Some(1));
+    let (summary, link) = summary_without_link(&dir.path().join("run.json"));
+    assert_eq!(summary["termination"], "link_lost", "{summary}");
+    let end = summary["end_time"].as_f64().unwrap();
+    assert!(end > 0.0 && end < 1000.0);
+    assert!(link["answered"].as_u64().unwrap() > 0);
+    // The log is finished, indexed and ends with the termination.
+    let log = std::fs::read(dir.path().join("run.failed.mcap")).unwrap();
+    assert!(mcap::Summary::read(&log).unwrap().is_some(), "indexed");
+    let events = mcap::MessageStream::new(&log)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == "/dfmav/events")
+        .last()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&events.data).contains("link_lost"));
+    assert!(!dir.path().join("run.mcap").exists());
+}
+
+/// A seeded loopback relay between the simulator and the flight computer that drops,
+/// duplicates and corrupts a fraction of the datagrams each way, and after `blackhole_after`
+/// datagrams (if set) drops everything.
+struct Relay {
+    address: SocketAddr,
+    stop: Arc<AtomicBool>,
+    forwarded: Arc<AtomicU64>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+struct Faults {
+    drop: f64,
+    duplicate: f64,
+    corrupt: f64,
+    blackhole_after: Option<u64>,
+}
+
+impl Relay {
+    fn start(fc: SocketAddr, faults: Faults, seed: u64) -> Self {
+        let front = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let back = UdpSocket::bind("127.0.0.1:0").unwrap();
+        back.connect(fc).unwrap();
+        for s in [&front, &back] {
+            s.set_read_timeout(Some(Duration::from_millis(5))).unwrap();
+        }
+        let address = front.local_addr().unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let forwarded = Arc::new(AtomicU64::new(0));
+        let client: Arc<Mutex<Option<SocketAddr>>> = Arc::default();
+        let faults = Arc::new(faults);
+        let mut threads = Vec::new();
+        for direction in 0..2_u64 {
+            let (front, back) = (front.try_clone().unwrap(), back.try_clone().unwrap());
+            let (stop, forwarded, client, faults) = (
+                Arc::clone(&stop),
+                Arc::clone(&forwarded),
+                Arc::clone(&client),
+                Arc::clone(&faults),
+            );
+            threads.push(std::thread::spawn(move || {
+                let mut state = seed ^ (direction + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+                let mut uniform = move || {
+                    // xorshift64*
+                    state ^= state >> 12;
+                    state ^= state << 25;
+                    state ^= state >> 27;
+                    (state.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1_u64 << 53) as f64
+                };
+                let mut buffer = [0_u8; 2048];
+                while !stop.load(Ordering::Relaxed) {
+                    let received = if direction == 0 {
+                        front.recv_from(&mut buffer).map(|(n, from)| {
+                            *client.lock().unwrap() = Some(from);
+                            n
+                        })
+                    } else {
+                        back.recv(&mut buffer)
+                    };
+                    let Ok(n) = received else { continue };
+                    let count = forwarded.fetch_add(1, Ordering::Relaxed);
+                    if faults.blackhole_after.is_some_and(|after| count >= after) {
+                        continue;
+                    }
+                    let mut datagram = buffer[..n].to_vec();
+                    let roll = uniform();
+                    if roll < faults.drop {
+                        continue;
+                    }
+                    let copies = if roll < faults.drop + faults.duplicate {
+                        2
+                    } else {
+                        1
+                    };
+                    if uniform() < faults.corrupt {
+                        let at = (uniform() * n as f64) as usize % n;
+                        datagram[at] ^= 1 << ((uniform() * 8.0) as u32 % 8);
+                    }
+                    for _ in 0..copies {
+                        if direction == 0 {
+                            let _ = back.send(&datagram);
+                        } else if let Some(to) = *client.lock().unwrap() {
+                            let _ = front.send_to(&datagram, to);
+                        }
+                    }
+                }
+            }));
+        }
+        Self {
+            address,
+            stop,
+            forwarded,
+            threads,
+        }
+    }
+}
+
+impl Drop for Relay {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for thread in self.threads.drain(..) {
+            let _ = thread.join();
+        }
+    }
+}
+
+#[test]
+fn a_lossy_link_gives_the_clean_run_after_retries_and_counts_every_fault() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = repo(PAPER);
+    // Past the first impact (14.9 s) and the recovery.
+    let duration = "run.duration=17";
+    let local = dfmav(
+        &[
+            "run",
+            &scenario,
+            "--set",
+            duration,
+            "-q",
+            "-o",
+            "in.mcap",
+            "--summary-json",
+            "in.json",
+        ],
+        dir.path(),
+    );
+    assert_eq!(local.status.code(), Some(0));
+    let fc = Fc::start(&[]);
+    let relay = Relay::start(
+        fc.socket(),
+        Faults {
+            drop: 0.01,
+            duplicate: 0.01,
+            corrupt: 0.01,
+            blackhole_after: None,
+        },
+        20_261_216,
+    );
+    let address = format!("udp://{}", relay.address);
+    let hil = dfmav(
+        &[
+            "run",
+            &scenario,
+            "--set",
+            duration,
+            "--hil",
+            &address,
+            "--hil-timeout",
+            "5",
+            "--hil-retries",
+            "20",
+            "-q",
+            "-o",
+            "hil.mcap",
+            "--summary-json",
+            "hil.json",
+        ],
+        dir.path(),
+    );
+    let stderr = String::from_utf8_lossy(&hil.stderr);
+    assert_eq!(hil.status.code(), Some(0), "{stderr}");
+    let (local, _) = summary_without_link(&dir.path().join("in.json"));
+    let (remote, link) = summary_without_link(&dir.path().join("hil.json"));
+    assert_eq!(local, remote, "identical to the clean run");
+    let a = std::fs::read(dir.path().join("in.mcap")).unwrap();
+    let b = std::fs::read(dir.path().join("hil.mcap")).unwrap();
+    assert!(
+        messages_without_link(&a) == messages_without_link(&b),
+        "every other message identical"
+    );
+    let count = |key: &str| link[key].as_u64().unwrap();
+    assert!(count("retries") > 0, "{link}");
+    assert!(count("corrupted") > 0, "{link}");
+    assert!(count("stale") > 0, "{link}");
+    assert_eq!(count("answered"), count("requests"));
+    // Every fault the client noticed is one message on /dfmav/link.
+    let noticed = count("retries") + count("corrupted") + count("stale") + count("unexpected");
+    assert_eq!(count_topic(&b, "/dfmav/link") as u64, noticed);
+    assert!(relay.forwarded.load(Ordering::Relaxed) > 2 * count("requests"));
+}
+
+#[test]
+fn a_link_that_goes_silent_ends_link_timeout_with_a_valid_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let fc = Fc::start(&[]);
+    let relay = Relay::start(
+        fc.socket(),
+        Faults {
+            drop: 0.0,
+            duplicate: 0.0,
+            corrupt: 0.0,
+            blackhole_after: Some(3000),
+        },
+        1,
+    );
+    let address = format!("udp://{}", relay.address);
+    let start = Instant::now();
+    let hil = dfmav(
+        &[
+            "run",
+            &repo(PAPER),
+            "--hil",
+            &address,
+            "--hil-timeout",
+            "5",
+            "--hil-retries",
+            "3",
+            "-q",
+            "-o",
+            "hil.mcap",
+            "--summary-json",
+            "hil.json",
+        ],
+        dir.path(),
+    );
+    assert_eq!(hil.status.code(), Some(1));
+    assert!(start.elapsed() < Duration::from_secs(30));
+    let (summary, link) = summary_without_link(&dir.path().join("hil.json"));
+    assert_eq!(summary["termination"], "link_timeout");
+    assert_eq!(link["retries"], 3, "{link}");
+    let log = std::fs::read(dir.path().join("hil.failed.mcap")).unwrap();
+    assert!(mcap::Summary::read(&log).unwrap().is_some());
+    assert_eq!(count_topic(&log, "/dfmav/link"), 3);
+    let stdout = String::from_utf8_lossy(&hil.stdout);
+    assert!(stdout.contains("3 retries"), "{stdout}");
+}
