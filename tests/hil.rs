@@ -527,3 +527,142 @@ fn a_link_that_goes_silent_ends_link_timeout_with_a_valid_log() {
     let stdout = String::from_utf8_lossy(&hil.stdout);
     assert!(stdout.contains("3 retries"), "{stdout}");
 }
+
+/// Two pseudo-terminal pairs joined master to master by a thread per direction: the two slave
+/// paths behave like the two ends of a null-modem cable.
+#[cfg(unix)]
+struct NullModem {
+    paths: (String, String),
+    stop: Arc<AtomicBool>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+#[cfg(unix)]
+impl NullModem {
+    fn new() -> Self {
+        use serialport::{SerialPort as _, TTYPort};
+        use std::io::{Read as _, Write as _};
+        let (mut master_a, slave_a) = TTYPort::pair().unwrap();
+        let (mut master_b, slave_b) = TTYPort::pair().unwrap();
+        let paths = (slave_a.name().unwrap(), slave_b.name().unwrap());
+        // Closed here so that `dfmav` can open (and lock) them by path; the pairs live on
+        // with their masters.
+        drop((slave_a, slave_b));
+        master_a.set_timeout(Duration::from_millis(5)).unwrap();
+        master_b.set_timeout(Duration::from_millis(5)).unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let pairs = [
+            (
+                master_a.try_clone_native().unwrap(),
+                master_b.try_clone_native().unwrap(),
+            ),
+            (master_b, master_a),
+        ];
+        let threads = pairs
+            .into_iter()
+            .map(|(mut from, mut to)| {
+                let stop = Arc::clone(&stop);
+                std::thread::spawn(move || {
+                    let mut buffer = [0_u8; 4096];
+                    while !stop.load(Ordering::Relaxed) {
+                        match from.read(&mut buffer) {
+                            Ok(n) if n > 0 => {
+                                let _ = to.write_all(&buffer[..n]);
+                            }
+                            // No slave open yet (EIO), or a timeout.
+                            _ => std::thread::sleep(Duration::from_micros(200)),
+                        }
+                    }
+                })
+            })
+            .collect();
+        Self {
+            paths,
+            stop,
+            threads,
+        }
+    }
+}
+
+#[cfg(unix)]
+impl Drop for NullModem {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for thread in self.threads.drain(..) {
+            let _ = thread.join();
+        }
+    }
+}
+
+#[cfg(unix)]
+#[test]
+fn a_serial_link_through_a_pty_null_modem_gives_the_in_process_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = repo(PAPER);
+    let duration = "run.duration=3";
+    let local = dfmav(
+        &[
+            "run",
+            &scenario,
+            "--set",
+            duration,
+            "-q",
+            "-o",
+            "in.mcap",
+            "--summary-json",
+            "in.json",
+        ],
+        dir.path(),
+    );
+    assert_eq!(local.status.code(), Some(0));
+    let cable = NullModem::new();
+    let mut fc = Command::new(env!("CARGO_BIN_EXE_dfmav"))
+        .args([
+            "fc",
+            &scenario,
+            "--set",
+            duration,
+            "--idle-timeout",
+            "20",
+            "--link",
+        ])
+        .arg(format!("serial:{}@921600", cable.paths.0))
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let hil = dfmav(
+        &[
+            "run",
+            &scenario,
+            "--set",
+            duration,
+            "--hil",
+            &format!("serial:{}@921600", cable.paths.1),
+            "-q",
+            "-o",
+            "hil.mcap",
+            "--summary-json",
+            "hil.json",
+        ],
+        dir.path(),
+    );
+    let code = wait_bounded(&mut fc, Duration::from_secs(20));
+    let mut fc_stderr = String::new();
+    std::io::Read::read_to_string(&mut fc.stderr.take().unwrap(), &mut fc_stderr).unwrap();
+    assert_eq!(
+        hil.status.code(),
+        Some(0),
+        "{}\n{fc_stderr}",
+        String::from_utf8_lossy(&hil.stderr)
+    );
+    assert_eq!(code, Some(0), "{fc_stderr}");
+    let (local, _) = summary_without_link(&dir.path().join("in.json"));
+    let (remote, link) = summary_without_link(&dir.path().join("hil.json"));
+    assert_eq!(local, remote);
+    assert_eq!(link["requests"], 3001, "{link}");
+    let a = std::fs::read(dir.path().join("in.mcap")).unwrap();
+    let b = std::fs::read(dir.path().join("hil.mcap")).unwrap();
+    assert!(messages_without_link(&a) == messages_without_link(&b));
+}
