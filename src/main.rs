@@ -1,7 +1,8 @@
 //! The `dfmav` command-line interface: run and check scenario files, recover logs.
 //!
-//! Exit codes: 0 success, 1 a run that ended in a fault (controller fault or plant failure),
-//! 2 invalid input (scenario, arguments, files), 130 / 143 a run stopped by SIGINT / SIGTERM.
+//! Exit codes: 0 success, 1 a run that ended in a fault (controller fault, plant failure, a HIL
+//! link lost or timed out), 2 invalid input (scenario, arguments, files, a refused HIL
+//! handshake), 130 / 143 a run stopped by SIGINT / SIGTERM.
 
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -472,6 +472,7 @@ fn a_lossy_link_gives_the_clean_run_after_retries_and_counts_every_fault() {
         "every other message identical"
     );
     let count = |key: &str| link[key].as_u64().unwrap();
+    eprintln!("lossy link: {link}");
     assert!(count("retries") > 0, "{link}");
     assert!(count("corrupted") > 0, "{link}");
     assert!(count("stale") > 0, "{link}");
