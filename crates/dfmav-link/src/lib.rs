@@ -26,5 +26,7 @@ pub use frame::{
 };
 pub use framing::{FrameReader, decode, encode};
 pub use hash::{parameter_hash, plan_hash};
-pub use precision::{Precision, WireReal, narrow_frame, widen_command, widen_telemetry};
+pub use precision::{
+    Precision, WireReal, config_as, narrow_frame, params_as, widen_command, widen_telemetry,
+};
 pub use server::{ByteIo, Poll, Server, ServerStats};

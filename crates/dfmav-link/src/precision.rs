@@ -9,8 +9,11 @@
 //! (before the tick or interrupt, after it), which is what makes a link run bit-identical to
 //! the in-process run of the same precision.
 
-use dfmav_control::{SensorFrame, Telemetry};
-use dfmav_model::{ContactState, Input, Real, State, TimeLawSample};
+use dfmav_control::{
+    Config, ContactGains, FreeFlightGains, MeasurementLimits, Phase, Plan, Primitive, SensorFrame,
+    Shape, Source, Telemetry, Trigger,
+};
+use dfmav_model::{ContactState, Input, Params, Real, State, TimeLawSample};
 
 /// The float type the flight computer computes in.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -171,6 +174,178 @@ pub fn widen_telemetry<T: Real>(t: &Telemetry<T>) -> Telemetry<f64> {
         transitions: t.transitions,
         entered: t.entered,
     }
+}
+
+/// `config` in precision `T`: every real rounded to nearest ([`Real::lit`]; the identity for
+/// `f64`), every integer (times, phase ids, counts) unchanged. The plan is rebuilt phase by
+/// phase; the flight computer validates the result again.
+///
+/// This is how the simulator builds an `f32` flight computer from a scenario, and how firmware
+/// should build its configuration so that the handshake's hashes match: from the `f64`
+/// values, rounded once. A configuration computed in `f32` (`Params::<f32>::paper()` derives
+/// `impact_window` in `f32`) can differ in the last bit and is refused.
+///
+/// # Example
+/// ```
+/// use dfmav_control::{Config, PAPER_PLAN_F64};
+/// let firmware: Config<f32, 12> = dfmav_link::config_as(&Config::standard(PAPER_PLAN_F64, 1_000_000));
+/// assert_eq!(firmware.validate(), Ok(()));
+/// ```
+#[must_use]
+pub fn config_as<T: Real, const N: usize>(config: &Config<f64, N>) -> Config<T, N> {
+    Config {
+        params: params_as(&config.params),
+        free_flight: free_flight_as(&config.free_flight),
+        contact: ContactGains {
+            stiffness: T::lit(config.contact.stiffness),
+            rate_weight: T::lit(config.contact.rate_weight),
+            pitch_margin: T::lit(config.contact.pitch_margin),
+        },
+        plan: plan_as(&config.plan),
+        period_nanos: config.period_nanos,
+        limits: MeasurementLimits {
+            position: T::lit(config.limits.position),
+            speed: T::lit(config.limits.speed),
+            pitch: T::lit(config.limits.pitch),
+            pitch_rate: T::lit(config.limits.pitch_rate),
+        },
+    }
+}
+
+fn free_flight_as<T: Real>(g: &FreeFlightGains<f64>) -> FreeFlightGains<T> {
+    FreeFlightGains {
+        height_gain: T::lit(g.height_gain),
+        height_rate_gain: T::lit(g.height_rate_gain),
+        attitude_gain: T::lit(g.attitude_gain),
+        attitude_rate_weight: T::lit(g.attitude_rate_weight),
+        position_level: T::lit(g.position_level),
+        velocity_level: T::lit(g.velocity_level),
+        position_gain: T::lit(g.position_gain),
+        velocity_gain: T::lit(g.velocity_gain),
+    }
+}
+
+/// The vehicle parameters in precision `T`.
+#[must_use]
+pub fn params_as<T: Real>(p: &Params<f64>) -> Params<T> {
+    Params {
+        mass: T::lit(p.mass),
+        gravity: T::lit(p.gravity),
+        inertia: T::lit(p.inertia),
+        arm_length: T::lit(p.arm_length),
+        flap_arm_length: T::lit(p.flap_arm_length),
+        arm_angle: T::lit(p.arm_angle),
+        flap_arm_angle: T::lit(p.flap_arm_angle),
+        flap_lift_gain: T::lit(p.flap_lift_gain),
+        flap_torque_gain: T::lit(p.flap_torque_gain),
+        ram_drag: T::lit(p.ram_drag),
+        ram_drag_nominal: T::lit(p.ram_drag_nominal),
+        wall_friction: T::lit(p.wall_friction),
+        wall_friction_nominal: T::lit(p.wall_friction_nominal),
+        coulomb_friction: T::lit(p.coulomb_friction),
+        coulomb_speed: T::lit(p.coulomb_speed),
+        thrust_min: T::lit(p.thrust_min),
+        thrust_max: T::lit(p.thrust_max),
+        flap_max: T::lit(p.flap_max),
+        wall_position: T::lit(p.wall_position),
+        wall_nominal: T::lit(p.wall_nominal),
+        wall_lower: T::lit(p.wall_lower),
+        wall_upper: T::lit(p.wall_upper),
+        impact_stiffness: T::lit(p.impact_stiffness),
+        impact_damping: T::lit(p.impact_damping),
+        restitution: T::lit(p.restitution),
+        energy_loss: T::lit(p.energy_loss),
+        impact_window: T::lit(p.impact_window),
+    }
+}
+
+fn source_as<T: Real>(source: Source<f64>) -> Source<T> {
+    match source {
+        Source::Keep => Source::Keep,
+        Source::Measured => Source::Measured,
+        Source::Given(value) => Source::Given(T::lit(value)),
+    }
+}
+
+fn shape_as<T: Real>(shape: Shape<f64>) -> Shape<T> {
+    match shape {
+        Shape::Lateral { height } => Shape::Lateral {
+            height: source_as(height),
+        },
+        Shape::Slide { pitch } => Shape::Slide {
+            pitch: source_as(pitch),
+        },
+        Shape::Rotate { height } => Shape::Rotate {
+            height: source_as(height),
+        },
+    }
+}
+
+fn law_as<T: Real>(law: Primitive<f64>) -> Primitive<T> {
+    match law {
+        Primitive::Coast => Primitive::Coast,
+        Primitive::Accelerate { accel, until_rate } => Primitive::Accelerate {
+            accel: T::lit(accel),
+            until_rate: until_rate.map(T::lit),
+        },
+        Primitive::Exponential { gain, until_rate } => Primitive::Exponential {
+            gain: T::lit(gain),
+            until_rate: T::lit(until_rate),
+        },
+        Primitive::Trapezoid {
+            peak_rate,
+            accel,
+            duration,
+        } => Primitive::Trapezoid {
+            peak_rate: T::lit(peak_rate),
+            accel: T::lit(accel),
+            duration: T::lit(duration),
+        },
+    }
+}
+
+fn trigger_as<T: Real>(trigger: Trigger<f64>) -> Trigger<T> {
+    match trigger {
+        Trigger::Elapsed(nanos) => Trigger::Elapsed(nanos),
+        Trigger::AtTime(nanos) => Trigger::AtTime(nanos),
+        Trigger::ContactMade => Trigger::ContactMade,
+        Trigger::Docked => Trigger::Docked,
+        Trigger::Rebound => Trigger::Rebound,
+        Trigger::ContactLost => Trigger::ContactLost,
+        Trigger::WallDistanceBelow(d) => Trigger::WallDistanceBelow(T::lit(d)),
+        Trigger::ValueBelow(v) => Trigger::ValueBelow(T::lit(v)),
+        Trigger::ValueAbove(v) => Trigger::ValueAbove(T::lit(v)),
+    }
+}
+
+fn phase_as<T: Real>(phase: &Phase<f64>) -> Phase<T> {
+    Phase {
+        name: phase.name,
+        shape: shape_as(phase.shape),
+        value: source_as(phase.value),
+        rate: source_as(phase.rate),
+        law: law_as(phase.law),
+        triggers: phase
+            .triggers
+            .map(|slot| slot.map(|(trigger, next)| (trigger_as(trigger), next))),
+    }
+}
+
+fn plan_as<T: Real, const N: usize>(plan: &Plan<f64, N>) -> Plan<T, N> {
+    let mut converted = Plan::new();
+    for phase in plan.phases() {
+        // Same capacity, so every phase fits; a plan that overflowed stays invalid because
+        // its source did not validate in the first place.
+        let _ = converted.try_push(phase_as(phase));
+    }
+    converted.start = plan.start;
+    converted.recovery = plan.recovery;
+    converted.safe_free_flight = plan.safe_free_flight;
+    converted.safe_contact = plan.safe_contact;
+    converted.docked = plan.docked;
+    converted.min_dwell_nanos = plan.min_dwell_nanos;
+    converted.max_rebounds = plan.max_rebounds;
+    converted
 }
 
 #[cfg(test)]
