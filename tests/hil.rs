@@ -254,6 +254,12 @@ fn nothing_listening_is_a_clear_error_within_the_handshake_timeout() {
     );
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("expected udp://HOST:PORT"));
+    let stray = dfmav(
+        &["run", &repo(PAPER), "--hil-retries", "3", "--no-log"],
+        dir.path(),
+    );
+    assert_eq!(stray.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&stray.stderr).contains("need a link"));
 }
 
 #[test]
