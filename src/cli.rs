@@ -284,8 +284,12 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
     };
     // The link opens last, once every input and output has been checked: a spawned flight
     // computer then starts only for a run that will happen.
-    if !args.hil.enabled() && (args.hil.timeout_ms.is_some() || args.hil.retries.is_some()) {
-        error("--hil-timeout and --hil-retries need a link: --hil LINK or --hil-spawn");
+    if !args.hil.enabled()
+        && (args.hil.timeout_ms.is_some() || args.hil.retries.is_some() || args.hil.short)
+    {
+        error(
+            "--hil-timeout, --hil-retries and --hil-short need a link: --hil LINK or --hil-spawn",
+        );
         return ExitCode::from(INVALID);
     }
     let (remote, _child) = if args.hil.enabled() {

@@ -55,6 +55,8 @@ pub struct HilArgs {
     pub timeout_ms: Option<u64>,
     /// `--hil-retries`.
     pub retries: Option<u32>,
+    /// `--hil-short`: the short actuator frame, without the full telemetry.
+    pub short: bool,
 }
 
 impl HilArgs {
@@ -343,11 +345,11 @@ pub fn connect(
     };
     let remote: Box<dyn RemoteComputer> = match scenario.config.controller_precision {
         Precision::F64 => Box::new(
-            LinkClient::<f64>::connect(transport, &name, &config_as(&config), policy)
+            LinkClient::<f64>::connect(transport, &name, &config_as(&config), policy, !hil.short)
                 .map_err(|e| (e.to_string(), code(&e)))?,
         ),
         Precision::F32 => Box::new(
-            LinkClient::<f32>::connect(transport, &name, &config_as(&config), policy)
+            LinkClient::<f32>::connect(transport, &name, &config_as(&config), policy, !hil.short)
                 .map_err(|e| (e.to_string(), code(&e)))?,
         ),
     };

@@ -77,6 +77,11 @@ enum Command {
         /// `link_timeout` (default 10).
         #[arg(long, value_name = "N")]
         hil_retries: Option<u32>,
+        /// With a link: ask for the short actuator frame (command, mode, phase, faults: 39
+        /// bytes in f64, 31 in f32) instead of the full telemetry (291 / 171), for slow serial
+        /// links. The run and its events are the same; the log's references and errors are 0.
+        #[arg(long)]
+        hil_short: bool,
     },
     /// Run the scenario's flight computer as a stand-alone process behind a link, for
     /// `dfmav run --hil` (`docs/hil.md`): the firmware's serving loop, configured from the
@@ -230,6 +235,7 @@ fn main() -> ExitCode {
             hil_spawn,
             hil_timeout,
             hil_retries,
+            hil_short,
         } => dfmav::run_command(&dfmav::RunArgs {
             scenario,
             output,
@@ -245,6 +251,7 @@ fn main() -> ExitCode {
                 spawn: hil_spawn,
                 timeout_ms: hil_timeout,
                 retries: hil_retries,
+                short: hil_short,
             },
         }),
         Command::Fc {

@@ -673,3 +673,72 @@ fn a_serial_link_through_a_pty_null_modem_gives_the_in_process_run() {
     let b = std::fs::read(dir.path().join("hil.mcap")).unwrap();
     assert!(messages_without_link(&a) == messages_without_link(&b));
 }
+
+#[test]
+fn the_short_actuator_frame_flies_the_same_run_with_the_same_events() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = repo(PAPER);
+    let local = dfmav(
+        &[
+            "run",
+            &scenario,
+            "-q",
+            "-o",
+            "in.mcap",
+            "--summary-json",
+            "in.json",
+        ],
+        dir.path(),
+    );
+    assert_eq!(local.status.code(), Some(0));
+    let hil = dfmav(
+        &[
+            "run",
+            &scenario,
+            "--hil-spawn",
+            "--hil-short",
+            "-q",
+            "-o",
+            "hil.mcap",
+            "--summary-json",
+            "hil.json",
+        ],
+        dir.path(),
+    );
+    assert_eq!(
+        hil.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&hil.stderr)
+    );
+    let (local, _) = summary_without_link(&dir.path().join("in.json"));
+    let (remote, _) = summary_without_link(&dir.path().join("hil.json"));
+    for key in [
+        "impacts",
+        "releases",
+        "mode_switches",
+        "faults",
+        "final_state",
+        "termination",
+        "end_time",
+    ] {
+        assert_eq!(local[key], remote[key], "{key}");
+    }
+    // The tracking errors are not on the wire: zero in the short frame's log.
+    assert!(
+        remote["phases"][1]["max_error_x"] == 0.0,
+        "{}",
+        remote["phases"]
+    );
+    assert!(local["phases"][1]["max_error_x"].as_f64().unwrap() > 0.0);
+    let events = |file: &str| -> Vec<Vec<u8>> {
+        let log = std::fs::read(dir.path().join(file)).unwrap();
+        mcap::MessageStream::new(&log)
+            .unwrap()
+            .map(|m| m.unwrap())
+            .filter(|m| m.channel.topic == "/dfmav/events")
+            .map(|m| m.data.to_vec())
+            .collect()
+    };
+    assert_eq!(events("in.mcap"), events("hil.mcap"));
+}

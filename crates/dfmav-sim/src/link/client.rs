@@ -161,7 +161,10 @@ impl<T> std::fmt::Debug for LinkClient<T> {
 
 impl<T: WireReal> LinkClient<T> {
     /// Opens a session: sends the `Hello` of `config` (its precision, period, plan and
-    /// parameter hashes) until the flight computer answers, and checks the answer.
+    /// parameter hashes) until the flight computer answers, and checks the answer. With
+    /// `full_telemetry` every answer carries the whole telemetry (the log then equals the
+    /// in-process one); without it, only the command, mode, phase, faults and phase changes
+    /// (the run and its events are the same, the logged references and errors are zero).
     ///
     /// # Errors
     /// No answer within the policy's handshake timeout, a refusal (with what differs), another
@@ -171,6 +174,7 @@ impl<T: WireReal> LinkClient<T> {
         address: &str,
         config: &Config<T, MAX_PHASES>,
         policy: RetryPolicy,
+        full_telemetry: bool,
     ) -> Result<Self, LinkError> {
         let hello = Hello {
             precision: T::PRECISION,
@@ -178,7 +182,7 @@ impl<T: WireReal> LinkClient<T> {
             period_nanos: config.period_nanos,
             plan_hash: plan_hash(&config.plan),
             parameter_hash: parameter_hash(config),
-            telemetry: true,
+            telemetry: full_telemetry,
         };
         let mut client = Self {
             transport,
@@ -494,8 +498,9 @@ mod tests {
             replies: [stuffed(&raw[..len])].into(),
             ready: None,
         };
-        let error = LinkClient::<f64>::connect(Box::new(transport), "test", &config(), policy())
-            .unwrap_err();
+        let error =
+            LinkClient::<f64>::connect(Box::new(transport), "test", &config(), policy(), true)
+                .unwrap_err();
         assert!(
             matches!(error, LinkError::Version { theirs, ours } if theirs == VERSION + 1 && ours == VERSION),
             "{error}"
@@ -510,8 +515,9 @@ mod tests {
             ready: None,
         };
         let start = Instant::now();
-        let error = LinkClient::<f64>::connect(Box::new(transport), "test", &config(), policy())
-            .unwrap_err();
+        let error =
+            LinkClient::<f64>::connect(Box::new(transport), "test", &config(), policy(), true)
+                .unwrap_err();
         assert!(matches!(error, LinkError::NoAnswer { .. }), "{error}");
         assert!(start.elapsed() < Duration::from_secs(2));
     }
