@@ -12,9 +12,11 @@
 pub mod error;
 pub mod hil;
 pub mod integrator;
+pub mod link;
 pub mod log;
 pub mod output;
 pub mod plant;
+pub mod precision;
 pub mod recover;
 pub mod review;
 pub mod rng;

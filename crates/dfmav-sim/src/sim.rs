@@ -5,14 +5,18 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use dfmav_control::{
-    Config, ContactGains, FaultKind, FlightComputer, FreeFlightGains, MeasurementLimits, Mode,
-    Plan, SensorFrame, Telemetry,
+    Config, ContactGains, FaultKind, FreeFlightGains, MeasurementLimits, Mode, Plan, SensorFrame,
+    Telemetry,
 };
+use dfmav_link::Precision;
 use dfmav_model::{Fidelity, Input, Params, ReboundModel, State};
 use serde::Serialize;
 
 use crate::hil::{ActuatorSettings, Actuators, SensorSettings, Sensors, Wind, WindSettings};
+use crate::link::LinkFailure;
+use crate::link::client::{LinkEvent, LinkStats, RemoteComputer};
 use crate::plant::{Advance, MAX_EVENTS_PER_STEP, Plant, PlantEvent, PlantFailure, ZenoSettings};
+use crate::precision::Onboard;
 
 /// Capacity of plans built from scenario files.
 pub const MAX_PHASES: usize = 32;
@@ -47,6 +51,11 @@ pub struct SimConfig {
     pub limits: MeasurementLimits<f64>,
     /// The plan.
     pub plan: Plan<f64, MAX_PHASES>,
+    /// The flight computer's float precision (`run.controller_precision`). `F32` runs the
+    /// flight computer on the configuration rounded to `f32` ([`crate::precision::config_as`]),
+    /// each sensor frame narrowed before the tick or interrupt and the command widened after
+    /// ([`dfmav_link::narrow_frame`], [`dfmav_link::widen_command`]).
+    pub controller_precision: Precision,
     /// Sensors.
     pub sensors: SensorSettings,
     /// Actuators.
@@ -57,7 +66,8 @@ pub struct SimConfig {
 
 impl SimConfig {
     /// The flight computer's configuration: what the controller is allowed to know of this
-    /// run (the nominal parameters, the gains, the plan, the tick period, the limits).
+    /// run (the nominal parameters, the gains, the plan, the tick period, the limits), in
+    /// `f64`; [`crate::precision::config_as`] rounds it to the controller's precision.
     #[must_use]
     pub fn controller_config(&self) -> Config<f64, MAX_PHASES> {
         Config {
@@ -143,6 +153,8 @@ pub enum Termination {
     Plant(PlantFailure),
     /// A signal stopped the run at a step boundary.
     Interrupted(Signal),
+    /// The link to the flight computer failed (a HIL run, `docs/hil.md`).
+    Link(LinkFailure),
 }
 
 impl Serialize for Termination {
@@ -159,7 +171,7 @@ impl core::fmt::Display for Termination {
 
 impl Termination {
     /// A stable name: `completed`, `geometry_failure`, `painleve`, `non_finite`, `zeno`,
-    /// `interrupted`.
+    /// `interrupted`, `link_lost`, `link_timeout`.
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
@@ -169,6 +181,7 @@ impl Termination {
             Self::Plant(PlantFailure::NonFinite) => "non_finite",
             Self::Plant(PlantFailure::Zeno) => "zeno",
             Self::Interrupted(_) => "interrupted",
+            Self::Link(failure) => failure.name(),
         }
     }
 
@@ -182,6 +195,7 @@ impl Termination {
             Self::Interrupted(Signal::Interrupt) => "interrupted by SIGINT",
             Self::Interrupted(Signal::Quit) => "interrupted by SIGQUIT",
             Self::Interrupted(Signal::Terminate) => "interrupted by SIGTERM",
+            Self::Link(failure) => failure.describe(),
         }
     }
 }
@@ -224,6 +238,13 @@ pub enum SimEvent {
         before: f64,
         /// After, J.
         after: f64,
+    },
+    /// The link to the flight computer dropped or repeated something (a HIL run).
+    Link {
+        /// Time of the evaluation, s.
+        t: f64,
+        /// What happened.
+        event: LinkEvent,
     },
     /// The run ended.
     Termination {
@@ -321,13 +342,14 @@ pub struct Outcome {
 pub struct Simulation {
     config: SimConfig,
     plant: Plant,
-    computer: FlightComputer<f64, MAX_PHASES>,
+    computer: Onboard,
     sensors: Sensors,
     actuators: Actuators,
     wind: Wind,
     impact_count: u32,
     last_phase: u8,
     events: Vec<PlantEvent>,
+    link_events: Vec<LinkEvent>,
     stop: Option<Arc<AtomicUsize>>,
     progress: Option<Progress>,
     /// The next integration step (a tick boundary between two [`Simulation::step`] calls).
@@ -395,8 +417,8 @@ impl Simulation {
                 duration_nanos: config.duration_nanos,
             });
         }
-        let computer =
-            FlightComputer::new(&config.controller_config()).map_err(crate::SimError::Config)?;
+        let computer = Onboard::new(config.controller_precision, &config.controller_config())
+            .map_err(crate::SimError::Config)?;
         let plant = Plant::new(
             config.params,
             config.fidelity,
@@ -426,6 +448,7 @@ impl Simulation {
             impact_count: 0,
             last_phase,
             events: Vec::with_capacity(MAX_EVENTS_PER_STEP),
+            link_events: Vec::new(),
             stop: None,
             progress: None,
             next_step: 0,
@@ -448,6 +471,21 @@ impl Simulation {
         self
     }
 
+    /// Replaces the in-process flight computer by one at the other end of a link (already
+    /// connected, [`crate::link::LinkClient::connect`]): every tick and contact-sensor
+    /// interrupt goes over it, and a link failure ends the run ([`Termination::Link`]).
+    #[must_use]
+    pub fn with_remote(mut self, remote: Box<dyn RemoteComputer>) -> Self {
+        self.computer = Onboard::Remote(remote, Box::default());
+        self
+    }
+
+    /// The link's counts, in a HIL run.
+    #[must_use]
+    pub fn link_stats(&mut self) -> Option<LinkStats> {
+        self.computer.remote().map(|remote| remote.stats())
+    }
+
     /// Calls `progress` every few thousand steps.
     #[must_use]
     pub fn with_progress(mut self, progress: Progress) -> Self {
@@ -461,10 +499,11 @@ impl Simulation {
         &self.config
     }
 
-    /// The flight computer.
+    /// The flight computer's telemetry of its last evaluation, in `f64` (exact for an `f32`
+    /// flight computer).
     #[must_use]
-    pub fn computer(&self) -> &FlightComputer<f64, MAX_PHASES> {
-        &self.computer
+    pub fn telemetry(&self) -> Telemetry<f64> {
+        self.computer.telemetry()
     }
 
     /// Runs to the end (or to a plant failure), feeding `recorder`: [`Simulation::step`] with
@@ -616,9 +655,18 @@ impl Simulation {
             let (truth, frame) = self.take_sensed();
             let telemetry = match controller {
                 Controller::Builtin => {
-                    self.command = self.computer.tick(&frame);
+                    let evaluated = self.computer.evaluate(&frame, false);
+                    self.link_events(t, recorder)?;
+                    match evaluated {
+                        Ok(command) => self.command = command,
+                        Err(failure) => {
+                            return self
+                                .finish(t, Termination::Link(failure), recorder)
+                                .map(Some);
+                        }
+                    }
                     self.controller_events(t, recorder)?;
-                    *self.computer.telemetry()
+                    self.computer.telemetry()
                 }
                 Controller::External(command) => {
                     self.command = command;
@@ -676,7 +724,16 @@ impl Simulation {
                             contact: false,
                             impact_count: self.impact_count,
                         };
-                        command = self.computer.interrupt(&frame);
+                        let evaluated = self.computer.evaluate(&frame, true);
+                        self.link_events(at, recorder)?;
+                        command = match evaluated {
+                            Ok(command) => command,
+                            Err(failure) => {
+                                return self
+                                    .finish(at, Termination::Link(failure), recorder)
+                                    .map(Some);
+                            }
+                        };
                         self.command = command;
                         self.controller_events(at, recorder)?;
                     }
@@ -724,6 +781,9 @@ impl Simulation {
         termination: Termination,
         recorder: &mut dyn Recorder,
     ) -> Result<Outcome, crate::SimError> {
+        if let Some(remote) = self.computer.remote() {
+            remote.close();
+        }
         recorder.event(&SimEvent::Termination {
             t,
             cause: termination,
@@ -734,8 +794,20 @@ impl Simulation {
             final_state: self.plant.state(),
             input_box_ok: self.input_box_ok,
             finite: self.finite,
-            faults: self.computer.supervisor().faults(),
+            faults: self.computer.faults(),
         })
+    }
+
+    /// Records what the link noticed in the last evaluation.
+    fn link_events(&mut self, t: f64, recorder: &mut dyn Recorder) -> Result<(), crate::SimError> {
+        let Some(remote) = self.computer.remote() else {
+            return Ok(());
+        };
+        remote.drain_events(&mut self.link_events);
+        for event in self.link_events.drain(..) {
+            recorder.event(&SimEvent::Link { t, event })?;
+        }
+        Ok(())
     }
 
     fn controller_events(
