@@ -5,7 +5,9 @@
 #   firmware_instructions_per_tick ff_mean=N ff_max=N vi_mean=N vi_max=N plan_mean=N
 #   firmware_image flash=BYTES ram=BYTES stack_tick=BYTES
 #
-# Fails if the image has a panic path, if the tick can reach a soft-double routine, if any f32
+# Also builds the flight image (the HIL link's loop, `dfmav-firmware-link`) and checks it the
+# same way (no panic path, no soft-double from its poll, flash). Fails if an image has a panic
+# path, if the tick or the link loop can reach a soft-double routine, if any f32
 # command differs by a bit from the same tick on the host, or if a budget of docs/firmware.md
 # is exceeded. Needs scripts/firmware-setup.sh to have run (the target, QEMU, binutils).
 set -euo pipefail
@@ -13,6 +15,8 @@ cd "$(dirname "$0")/.."
 root="$PWD"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}"
 image="$CARGO_TARGET_DIR/firmware/thumbv7em-none-eabihf/release/dfmav-firmware"
+# The flight mode: the HIL link's serving loop on UART0 (`dfmav run --hil-spawn=qemu`).
+link_image="$CARGO_TARGET_DIR/firmware/thumbv7em-none-eabihf/release/dfmav-firmware-link"
 # The host side (records the frames, replays them, compares). Built in the test profile by default,
 # which shares the test suite's artifacts; f32 results do not depend on the optimisation level
 # (no fast-math in Rust), which the bit-for-bit check below would catch.
@@ -29,19 +33,28 @@ trap 'rm -rf "$work"' EXIT
 (cd firmware && cargo build --locked --release --target-dir "$CARGO_TARGET_DIR/firmware" >&2)
 cargo build --locked --profile "$feed_profile" --example firmware_feed >&2
 
-# No panic path anywhere in the image: with nothing calling into core::panicking, the linker
-# discards it (and the panic handler) entirely.
+# No panic path anywhere in either image: with nothing calling into core::panicking, the
+# linker discards it (and the panic handler) entirely.
 failed=0
-if arm-none-eabi-nm -C "$image" | grep -i 'panic' >&2; then
-    echo "firmware-bench: FAIL: the image contains panic symbols (above)" >&2
-    failed=1
-fi
-# No soft-double arithmetic reachable from the tick.
+for checked in "$image" "$link_image"; do
+    if arm-none-eabi-nm -C "$checked" | grep -i 'panic' >&2; then
+        echo "firmware-bench: FAIL: $(basename "$checked") contains panic symbols (above)" >&2
+        failed=1
+    fi
+done
+# No soft-double arithmetic reachable from the tick, nor from the link loop's poll (frame
+# decoding, the tick, the answer's encoding and sending).
+soft_double=(__aeabi_d __aeabi_f2d __aeabi_i2d __aeabi_ui2d __aeabi_l2d __aeabi_ul2d df3 df2 dfsi dfdi)
 arm-none-eabi-objdump -d --no-show-raw-insn "$image" >"$work/image.s"
 python3 scripts/firmware_calls.py "$work/image.s" dfmav_firmware_tick \
-    __aeabi_d __aeabi_f2d __aeabi_i2d __aeabi_ui2d __aeabi_l2d __aeabi_ul2d \
-    df3 df2 dfsi dfdi >"$work/tick_calls.txt" || {
+    "${soft_double[@]}" >"$work/tick_calls.txt" || {
     echo "firmware-bench: FAIL: the tick reaches soft-double routines (above)" >&2
+    failed=1
+}
+arm-none-eabi-objdump -d --no-show-raw-insn "$link_image" >"$work/link_image.s"
+python3 scripts/firmware_calls.py "$work/link_image.s" dfmav_firmware_poll \
+    "${soft_double[@]}" >"$work/poll_calls.txt" || {
+    echo "firmware-bench: FAIL: the link loop's poll reaches soft-double routines (above)" >&2
     failed=1
 }
 
@@ -78,5 +91,8 @@ if grep -q '^firmware_instructions_per_tick ' "$work/figures.txt"; then
     budget vi_max "$(figure vi_max)" $((2 * vi_mean))
 fi
 budget flash "$flash" 32768
+read -r text data _ < <(arm-none-eabi-size "$link_image" | tail -n 1)
+budget link_flash $((text + data)) 32768
+echo "firmware-bench: flight image (link loop) flash=$((text + data))" >&2
 budget stack_tick "${stack_tick:-0}" 1024
 exit "$failed"

@@ -95,3 +95,67 @@ pub fn exit(success: bool) -> ! {
         cortex_m::asm::wfi();
     }
 }
+
+/// Writes `text` to the emulator's console (its standard error), the diagnostics channel when
+/// UART0 carries the link. Best effort: a host that refuses the write loses the text.
+pub fn console(text: &[u8]) {
+    if let Ok(mut stderr) = cortex_m_semihosting::hio::hstderr() {
+        let _ = stderr.write_all(text);
+    }
+}
+
+/// A console line built without formatting machinery (which would bring panic paths): text
+/// and decimal numbers into a fixed buffer; whatever does not fit is dropped.
+pub struct Line {
+    bytes: [u8; 256],
+    len: usize,
+}
+
+impl Default for Line {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Line {
+    /// An empty line.
+    #[must_use]
+    pub const fn new() -> Self {
+        Self {
+            bytes: [0; 256],
+            len: 0,
+        }
+    }
+
+    /// Appends `text`.
+    pub fn push(&mut self, text: &[u8]) {
+        for &byte in text {
+            if let Some(slot) = self.bytes.get_mut(self.len) {
+                *slot = byte;
+                self.len += 1;
+            }
+        }
+    }
+
+    /// Appends `value` in decimal.
+    pub fn decimal(&mut self, value: u32) {
+        let mut digits = [0_u8; 10];
+        let mut rest = value;
+        let mut start = digits.len();
+        for slot in digits.iter_mut().rev() {
+            *slot = b'0' + (rest % 10) as u8;
+            rest /= 10;
+            start -= 1;
+            if rest == 0 {
+                break;
+            }
+        }
+        self.push(digits.get(start..).unwrap_or_default());
+    }
+
+    /// The line so far.
+    #[must_use]
+    pub fn as_bytes(&self) -> &[u8] {
+        self.bytes.get(..self.len).unwrap_or_default()
+    }
+}

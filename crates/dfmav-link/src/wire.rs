@@ -20,9 +20,15 @@ impl<'a> Writer<'a> {
     }
 
     pub(crate) fn bytes(&mut self, bytes: &[u8]) {
-        let end = self.at.saturating_add(bytes.len());
-        match self.out.get_mut(self.at..end) {
-            Some(slot) => {
+        // `checked_add`, not `saturating_add`: the slot is then exactly `bytes.len()` long,
+        // which lets the compiler drop `copy_from_slice`'s length-mismatch panic (firmware
+        // images are checked to contain no panic path).
+        match self
+            .at
+            .checked_add(bytes.len())
+            .and_then(|end| Some((end, self.out.get_mut(self.at..end)?)))
+        {
+            Some((end, slot)) => {
                 slot.copy_from_slice(bytes);
                 self.at = end;
             }

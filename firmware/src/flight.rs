@@ -1,0 +1,145 @@
+//! The flight mode: the HIL link's serving loop (`dfmav_link::Server`) over the board's UART.
+//!
+//! The simulator (`dfmav run --hil-spawn=qemu`, or `--hil serial:...` for a board) sends one
+//! sensor frame per tick and waits for the actuator frame; this loop answers each one with one
+//! `FlightComputer<f32, _>` tick (`docs/hil.md` has the protocol, `docs/firmware.md` the runs).
+//! It is generic over the board seam, so a real board runs the same loop over its own UART.
+
+use core::convert::Infallible;
+
+use dfmav_control::{Config, PAPER_PHASES, PAPER_PLAN_F32};
+use dfmav_link::{ByteIo, Poll, Server};
+
+use crate::board::{ByteLink, TickTimer};
+
+/// The flight computer behind the link: the paper plan in single precision.
+pub type LinkServer = Server<f32, PAPER_PHASES>;
+
+mod built {
+    include!(concat!(env!("OUT_DIR"), "/flight_config.rs"));
+}
+
+pub use built::{PARAMETER_HASH, PERIOD_NANOS};
+
+/// Seconds without a frame after which [`serve`] gives up (so an emulator whose simulator died
+/// without saying `Bye` does not run forever).
+pub const IDLE_SECONDS: u32 = 30;
+
+/// The firmware's configuration, equal bit for bit to the simulator's for the paper scenario
+/// at `run.controller_precision = "f32"`: `dfmav_link::config_as` of the standard `f64`
+/// configuration of the paper plan. Everything but the vehicle parameters is built here in
+/// `f32`; the parameters, two of which are derived in `f64`, come from `build.rs`, which
+/// derives them on the host exactly as the simulator does and checks that the rest agrees.
+// `inline`: instantiated in the flight binary only, so the library's own code, and with it the
+// bench image's, is what it is without the flight mode.
+#[inline]
+#[must_use]
+pub fn config() -> Config<f32, PAPER_PHASES> {
+    Config {
+        params: built::PAPER_PARAMS,
+        ..Config::standard(PAPER_PLAN_F32, PERIOD_NANOS)
+    }
+}
+
+/// A [`ByteLink`] as the serving loop's byte I/O. A polled UART cannot fail, so neither can
+/// this.
+pub struct UartIo<'a, L> {
+    link: &'a mut L,
+}
+
+impl<'a, L: ByteLink> UartIo<'a, L> {
+    /// Over `link`.
+    pub fn new(link: &'a mut L) -> Self {
+        Self { link }
+    }
+}
+
+impl<L: ByteLink> ByteIo for UartIo<'_, L> {
+    type Error = Infallible;
+
+    fn read_byte(&mut self) -> Result<Option<u8>, Infallible> {
+        Ok(self.link.read_byte())
+    }
+
+    fn write_bytes(&mut self, bytes: &[u8]) -> Result<(), Infallible> {
+        self.link.write_all(bytes);
+        Ok(())
+    }
+}
+
+/// Why [`serve`] returned.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Ending {
+    /// The simulator ended the session (`Bye`).
+    Ended,
+    /// No frame for [`IDLE_SECONDS`].
+    Idle,
+}
+
+/// What the loop measured: the timer counts of each poll that evaluated a sensor frame (the
+/// frame's last byte, decoding, the tick, encoding and sending the answer).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LoopCost {
+    /// Sensor frames evaluated.
+    pub evaluated: u32,
+    /// Sum of their timer counts.
+    pub total_counts: u64,
+    /// The largest.
+    pub max_counts: u32,
+}
+
+impl LoopCost {
+    /// The mean timer counts of an evaluating poll (0 before any).
+    #[must_use]
+    pub fn mean_counts(&self) -> u32 {
+        // In f32, not u64: a 64-bit division would link a kilobyte of division routine for a
+        // figure printed once (exact while the total stays below 2^24 counts, and within a
+        // count well beyond).
+        (self.total_counts as f32 / self.evaluated.max(1) as f32) as u32
+    }
+}
+
+/// Answers the simulator over `link` until it says `Bye` or stays silent for
+/// [`IDLE_SECONDS`]. `poll` is one [`Server::poll`] (the binary passes its one measured
+/// symbol, so that the image checks can walk the code reachable from it).
+pub fn serve<L, C, P>(
+    server: &mut LinkServer,
+    link: &mut L,
+    timer: &C,
+    mut poll: P,
+) -> (Ending, LoopCost)
+where
+    L: ByteLink,
+    C: TickTimer,
+    P: FnMut(&mut LinkServer, &mut UartIo<'_, L>) -> Poll,
+{
+    let idle_limit = u64::from(IDLE_SECONDS) * u64::from(C::COUNTS_PER_SECOND);
+    let mut io = UartIo::new(link);
+    let mut cost = LoopCost::default();
+    let mut idle: u64 = 0;
+    let mut mark = timer.counts();
+    loop {
+        let start = timer.counts();
+        let outcome = poll(server, &mut io);
+        let counts = timer.elapsed(start);
+        match outcome {
+            Poll::Ended => return (Ending::Ended, cost),
+            Poll::Idle => {
+                // Sampled far more often than the counter wraps (a poll without a byte is a
+                // few dozen instructions), so the sum of the spans is the idle time.
+                idle += u64::from(timer.elapsed(mark));
+                if idle > idle_limit {
+                    return (Ending::Idle, cost);
+                }
+            }
+            Poll::Evaluated(_) => {
+                idle = 0;
+                cost.evaluated = cost.evaluated.saturating_add(1);
+                cost.total_counts += u64::from(counts);
+                cost.max_counts = cost.max_counts.max(counts);
+            }
+            _ => idle = 0,
+        }
+        mark = timer.counts();
+    }
+}
