@@ -30,6 +30,9 @@ step "firmware: the f32 flight computer on an emulated Cortex-M4F (QEMU mps2-an3
 (cd firmware && cargo fmt -- --check)
 ./scripts/firmware-bench.sh
 
+step "firmware in the loop: the flight image in QEMU, in lockstep with the simulator over its UART (tests/hil_qemu.rs)"
+cargo test --workspace --exclude dfmav-py --locked --test hil_qemu -- --ignored
+
 step "cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --exclude dfmav-py --no-deps --locked
 

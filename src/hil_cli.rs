@@ -49,7 +49,7 @@ pub struct FcArgs {
 pub struct HilArgs {
     /// `--hil LINK`.
     pub link: Option<String>,
-    /// `--hil-spawn[=udp|tcp|stdio]`.
+    /// `--hil-spawn[=udp|tcp|stdio|qemu]`.
     pub spawn: Option<String>,
     /// `--hil-timeout` ms.
     pub timeout_ms: Option<u64>,
@@ -167,7 +167,8 @@ pub fn fc_command(args: &FcArgs) -> ExitCode {
     }
 }
 
-/// A spawned `dfmav fc`: reaped (waited for, killed if it lingers) when dropped.
+/// A spawned `dfmav fc`, or QEMU running the firmware: reaped (waited for, killed if it
+/// lingers) when dropped.
 pub struct FcChild {
     child: Child,
 }
@@ -212,19 +213,26 @@ fn forward_stderr(stderr: ChildStderr, listening: mpsc::Sender<String>) {
     drop(spawned);
 }
 
+/// A started flight computer: the process, its link, and the transport already open to it
+/// (pipes, QEMU's UART connection) if any.
+struct Spawned {
+    child: FcChild,
+    address: LinkAddress,
+    transport: Option<Box<dyn Transport>>,
+}
+
 /// Starts `dfmav fc` for `scenario` on a free loopback port (`udp`, `tcp`) or on its pipes
 /// (`stdio`), and waits until it listens. Returns the link to it.
-fn spawn(
-    scenario_path: &Path,
-    set: &[String],
-    kind: &str,
-) -> Result<(FcChild, LinkAddress, Option<Pipe>), String> {
+fn spawn(scenario_path: &Path, set: &[String], kind: &str) -> Result<Spawned, String> {
     let link = match kind {
         "udp" => "udp://127.0.0.1:0",
         "tcp" => "tcp://127.0.0.1:0",
         "stdio" => "stdio",
+        "qemu" => return spawn_qemu(),
         other => {
-            return Err(format!("--hil-spawn={other}: expected udp, tcp or stdio"));
+            return Err(format!(
+                "--hil-spawn={other}: expected udp, tcp, stdio or qemu"
+            ));
         }
     };
     let exe = std::env::current_exe()
@@ -255,7 +263,11 @@ fn spawn(
     if let (Some(stdout), Some(stdin)) = pipes {
         let pipe = Pipe::new(Box::new(stdout), Box::new(stdin))
             .map_err(|e| format!("cannot read the child's pipe: {e}"))?;
-        return Ok((child, LinkAddress::Stdio, Some(pipe)));
+        return Ok(Spawned {
+            child,
+            address: LinkAddress::Stdio,
+            transport: Some(Box::new(pipe)),
+        });
     }
     let address = listening.recv_timeout(SPAWN_TIMEOUT).map_err(|_| {
         format!(
@@ -264,7 +276,26 @@ fn spawn(
         )
     })?;
     let address = LinkAddress::parse(&address).map_err(|e| e.to_string())?;
-    Ok((child, address, None))
+    Ok(Spawned {
+        child,
+        address,
+        transport: None,
+    })
+}
+
+/// Boots the firmware's flight image in QEMU (`crate::hil_qemu`), its UART on a loopback TCP
+/// connection; the emulator's messages (and the firmware's, through semihosting) go to our
+/// stderr.
+fn spawn_qemu() -> Result<Spawned, String> {
+    let (mut child, tcp, local) = crate::hil_qemu::boot(SPAWN_TIMEOUT)?;
+    if let Some(stderr) = child.stderr.take() {
+        forward_stderr(stderr, mpsc::channel().0);
+    }
+    Ok(Spawned {
+        child: FcChild { child },
+        address: LinkAddress::Tcp(local),
+        transport: Some(Box::new(tcp)),
+    })
 }
 
 /// Opens the simulator's side of `address`.
@@ -309,6 +340,9 @@ pub fn connect(
     hil: &HilArgs,
 ) -> Result<Connected, (String, u8)> {
     let mut policy = RetryPolicy::default();
+    if hil.spawn.as_deref() == Some("qemu") {
+        policy.timeout = crate::hil_qemu::ANSWER_TIMEOUT;
+    }
     if let Some(ms) = hil.timeout_ms {
         if ms == 0 {
             return Err((
@@ -321,10 +355,10 @@ pub fn connect(
     if let Some(retries) = hil.retries {
         policy.retries = retries;
     }
-    let (child, address, pipe) = match (&hil.spawn, &hil.link) {
+    let (child, address, opened) = match (&hil.spawn, &hil.link) {
         (Some(kind), None) => {
-            let (child, address, pipe) = spawn(scenario_path, set, kind).map_err(|e| (e, 1))?;
-            (Some(child), address, pipe)
+            let spawned = spawn(scenario_path, set, kind).map_err(|e| (e, 1))?;
+            (Some(spawned.child), spawned.address, spawned.transport)
         }
         (None, Some(link)) => (
             None,
@@ -333,8 +367,8 @@ pub fn connect(
         ),
         _ => return Err(("use one of --hil LINK and --hil-spawn".into(), INVALID)),
     };
-    let transport: Box<dyn Transport> = match pipe {
-        Some(pipe) => Box::new(pipe),
+    let transport: Box<dyn Transport> = match opened {
+        Some(transport) => transport,
         None => open_client(&address, &policy).map_err(|e| (e.to_string(), 1))?,
     };
     let config = scenario.config.controller_config();

@@ -2,6 +2,7 @@
 
 pub mod cli;
 pub mod hil_cli;
+pub mod hil_qemu;
 pub mod info_cli;
 pub mod plot;
 pub mod sweep_cli;

@@ -66,7 +66,9 @@ enum Command {
         #[arg(long, value_name = "LINK", conflicts_with_all = ["hil_spawn", "live"])]
         hil: Option<String>,
         /// Hardware in the loop with a `dfmav fc` this command starts itself on a free loopback
-        /// port (`udp`, the default, or `tcp`) or on pipes (`stdio`), and reaps at the end.
+        /// port (`udp`, the default, or `tcp`) or on pipes (`stdio`), or with the firmware
+        /// image booted in QEMU's mps2-an386 over its UART (`qemu`: the paper plan in f32 at
+        /// 1 kHz only, `docs/firmware.md`), and reaps at the end.
         #[arg(long, value_name = "KIND", num_args = 0..=1, default_missing_value = "udp", conflicts_with = "live")]
         hil_spawn: Option<String>,
         /// With a link: wait this long for each answer before sending the frame again, ms

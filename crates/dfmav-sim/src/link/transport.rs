@@ -160,7 +160,12 @@ impl Tcp {
         Self::new(listener.accept()?.0)
     }
 
-    fn new(stream: TcpStream) -> io::Result<Self> {
+    /// Over a connected `stream` (blocking mode; Nagle is turned off here).
+    ///
+    /// # Errors
+    /// The socket options cannot be set.
+    pub fn new(stream: TcpStream) -> io::Result<Self> {
+        stream.set_nonblocking(false)?;
         stream.set_nodelay(true)?;
         Ok(Self {
             stream,

@@ -1,0 +1,301 @@
+//! Hardware in the loop against the emulated MCU: `dfmav run --hil-spawn=qemu` boots the
+//! firmware's flight image (`firmware/`, `dfmav-firmware-link`) in `qemu-system-arm -M
+//! mps2-an386` and drives it over UART0 on a loopback TCP connection, in lockstep.
+//!
+//! These tests need QEMU (`scripts/firmware-setup.sh`) and the image (built by
+//! `scripts/firmware-bench.sh`), so `cargo test` skips them (`#[ignore]`) and the test command
+//! (`scripts/test.sh`) runs them with `--ignored` right after `firmware-bench.sh`. Run that
+//! way, a missing emulator or image fails them with what to run. Every wait is bounded.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const PAPER: &str = "scenarios/paper_dock_undock.toml";
+const NEEDS: &str = "needs qemu-system-arm and the firmware image: scripts/test.sh runs it after firmware-bench.sh (cargo test --test hil_qemu -- --ignored)";
+
+/// The tests look for leftover emulators of the same image, so they run one at a time.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn repo(path: &str) -> String {
+    format!("{}/{path}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The flight image where the binary under test looks for it (`src/hil_qemu.rs`).
+fn image() -> PathBuf {
+    if let Some(path) = std::env::var_os("DFMAV_FIRMWARE") {
+        return path.into();
+    }
+    let tail = "firmware/thumbv7em-none-eabihf/release/dfmav-firmware-link";
+    match std::env::var_os("CARGO_TARGET_DIR") {
+        Some(target) => Path::new(&target).join(tail),
+        None => Path::new(env!("CARGO_BIN_EXE_dfmav"))
+            .parent()
+            .and_then(Path::parent)
+            .expect("the binary is in a target directory")
+            .join(tail),
+    }
+}
+
+/// Fails, saying what to run, when the emulator or the image is missing: in CI both are
+/// installed and built before this test runs, so a missing one is a broken setup, not a skip.
+fn require_qemu_and_image() -> PathBuf {
+    let qemu = std::env::var("DFMAV_QEMU").unwrap_or_else(|_| "qemu-system-arm".into());
+    let found = Command::new(&qemu)
+        .arg("--version")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(
+        found,
+        "{qemu} is not installed: run scripts/firmware-setup.sh (as root) first"
+    );
+    let image = image();
+    assert!(
+        image.is_file(),
+        "the firmware image {} is missing: run scripts/firmware-bench.sh first",
+        image.display()
+    );
+    image
+}
+
+/// QEMU processes still running this worktree's image.
+fn emulators_of(image: &Path) -> Vec<u32> {
+    let needle = image.to_string_lossy().into_owned();
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(Result::ok)
+        .filter_map(|entry| entry.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|pid| {
+            std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|cmdline| {
+                let text = String::from_utf8_lossy(&cmdline);
+                text.contains("mps2-an386") && text.contains(&needle)
+            })
+        })
+        .collect()
+}
+
+fn wait_bounded(mut child: Child, limit: Duration) -> Output {
+    let start = Instant::now();
+    while start.elapsed() < limit {
+        if let Ok(Some(_)) = child.try_wait() {
+            return child.wait_with_output().unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = child.kill();
+    panic!("dfmav still running after {limit:?}");
+}
+
+fn dfmav(args: &[&str], dir: &Path) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_dfmav"))
+        .args(args)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the binary runs")
+}
+
+/// Every message of a log but those of `/dfmav/link` (retries, which the emulator's first
+/// frames or a loaded machine may cause, change nothing else): (topic, log time, bytes).
+fn messages_without_link(log: &[u8]) -> Vec<(String, u64, Vec<u8>)> {
+    mcap::MessageStream::new(log)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic != "/dfmav/link")
+        .map(|m| (m.channel.topic.clone(), m.log_time, m.data.to_vec()))
+        .collect()
+}
+
+fn summary(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+#[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
+fn two_seconds_of_the_paper_plan_on_the_emulated_mcu_are_bit_identical_to_the_in_process_f32_run() {
+    let image = require_qemu_and_image();
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = repo(PAPER);
+    let _one = ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let common = [
+        "run",
+        scenario.as_str(),
+        "--set",
+        "run.controller_precision=f32",
+        "--set",
+        "run.duration=2",
+        "-q",
+    ];
+    let local = wait_bounded(
+        dfmav(
+            &[&common[..], &["-o", "in.mcap", "--summary-json", "in.json"]].concat(),
+            dir.path(),
+        ),
+        Duration::from_secs(60),
+    );
+    assert_eq!(local.status.code(), Some(0), "{local:?}");
+    let started = Instant::now();
+    let hil = wait_bounded(
+        dfmav(
+            &[
+                &common[..],
+                &[
+                    "--hil-spawn=qemu",
+                    "-o",
+                    "hil.mcap",
+                    "--summary-json",
+                    "hil.json",
+                ],
+            ]
+            .concat(),
+            dir.path(),
+        ),
+        Duration::from_secs(180),
+    );
+    let stderr = String::from_utf8_lossy(&hil.stderr);
+    assert_eq!(hil.status.code(), Some(0), "{NEEDS}\n{stderr}");
+    // The firmware itself served the session (its semihosting line), every tick once.
+    assert!(
+        stderr.contains("dfmav-firmware: session ended: 2001 evaluated"),
+        "{stderr}"
+    );
+    let a = std::fs::read(dir.path().join("in.mcap")).unwrap();
+    let b = std::fs::read(dir.path().join("hil.mcap")).unwrap();
+    let (local, remote) = (messages_without_link(&a), messages_without_link(&b));
+    assert_eq!(local.len(), remote.len());
+    assert!(
+        local == remote,
+        "the logs differ: commands, states, events or telemetry"
+    );
+    let mut remote = summary(&dir.path().join("hil.json"));
+    let link = remote.as_object_mut().unwrap().remove("link").unwrap();
+    assert_eq!(summary(&dir.path().join("in.json")), remote);
+    assert_eq!(remote["termination"], "completed");
+    assert_eq!(link["requests"], 2001, "{link}");
+    assert_eq!(link["answered"], 2001);
+    assert_eq!(link["precision"], "f32");
+    assert!(
+        emulators_of(&image).is_empty(),
+        "QEMU still runs after the run"
+    );
+    eprintln!(
+        "2001 lockstep ticks through QEMU's UART in {:.1} s (boot included)",
+        started.elapsed().as_secs_f64()
+    );
+}
+
+#[test]
+#[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
+fn qemu_is_reaped_after_a_refused_handshake_and_after_ctrl_c() {
+    let image = require_qemu_and_image();
+    let _one = ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let dir = tempfile::tempdir().unwrap();
+    // The image holds the paper plan: a run at f64 is refused at the handshake.
+    let refused = wait_bounded(
+        dfmav(
+            &[
+                "run",
+                &repo(PAPER),
+                "--hil-spawn=qemu",
+                "-q",
+                "-o",
+                "refused.mcap",
+            ],
+            dir.path(),
+        ),
+        Duration::from_secs(60),
+    );
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert_eq!(refused.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("refused the handshake"), "{stderr}");
+    assert!(emulators_of(&image).is_empty(), "QEMU left after a refusal");
+
+    // SIGINT mid-run: the run stops as interrupted with a valid log, and QEMU goes.
+    let mut child = dfmav(
+        &[
+            "run",
+            &repo(PAPER),
+            "--set",
+            "run.controller_precision=f32",
+            "--hil-spawn=qemu",
+            "-q",
+            "-o",
+            "cut.mcap",
+        ],
+        dir.path(),
+    );
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while emulators_of(&image).is_empty() {
+        assert!(Instant::now() < deadline, "QEMU never started");
+        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_secs(2));
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let out = wait_bounded(child, Duration::from_secs(60));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("run interrupted by SIGINT"), "{stderr}");
+    // The simulator said `Bye`, and the firmware ended the emulation itself.
+    assert!(stderr.contains("dfmav-firmware: session ended"), "{stderr}");
+    let log = std::fs::read(dir.path().join("cut.failed.mcap")).unwrap();
+    assert!(!messages_without_link(&log).is_empty());
+    assert!(emulators_of(&image).is_empty(), "QEMU left after Ctrl-C");
+}
+
+/// Runs without QEMU: what `--hil-spawn=qemu` says when the emulator or the image is missing.
+#[test]
+fn a_missing_emulator_or_image_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |variables: &[(&str, &str)]| {
+        let mut command = Command::new(env!("CARGO_BIN_EXE_dfmav"));
+        command
+            .args([
+                "run",
+                &repo(PAPER),
+                "--hil-spawn=qemu",
+                "-q",
+                "-o",
+                "x.mcap",
+            ])
+            .current_dir(dir.path())
+            .stdin(Stdio::null());
+        for (name, value) in variables {
+            command.env(name, value);
+        }
+        let out = command.output().unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let scenario = repo(PAPER);
+    let (code, stderr) = run(&[
+        ("DFMAV_FIRMWARE", &scenario),
+        ("DFMAV_QEMU", "/nonexistent/qemu-system-arm"),
+    ]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("/nonexistent/qemu-system-arm not found: run scripts/firmware-setup.sh"),
+        "{stderr}"
+    );
+    let (code, stderr) = run(&[("DFMAV_FIRMWARE", "/nonexistent/image")]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("DFMAV_FIRMWARE=/nonexistent/image is not a file"),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("x.mcap").exists());
+}
