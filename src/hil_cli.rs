@@ -17,6 +17,7 @@ use dfmav_sim::link::{LinkAddress, LinkClient, LinkError, RetryPolicy, Transport
 use dfmav_sim::precision::config_as;
 
 use crate::cli::{INVALID, error, load};
+use crate::hil_qemu::QemuLink;
 
 /// The line `dfmav fc` prints on stderr once it listens: `dfmav fc: listening on ADDRESS`.
 const LISTENING: &str = "dfmav fc: listening on ";
@@ -49,7 +50,7 @@ pub struct FcArgs {
 pub struct HilArgs {
     /// `--hil LINK`.
     pub link: Option<String>,
-    /// `--hil-spawn[=udp|tcp|stdio|qemu]`.
+    /// `--hil-spawn[=udp|tcp|stdio|qemu|qemu-semihosting]`.
     pub spawn: Option<String>,
     /// `--hil-timeout` ms.
     pub timeout_ms: Option<u64>,
@@ -171,19 +172,28 @@ pub fn fc_command(args: &FcArgs) -> ExitCode {
 /// lingers) when dropped.
 pub struct FcChild {
     child: Child,
+    /// Removed once the child is gone (QEMU's FIFOs).
+    scratch: Option<std::path::PathBuf>,
 }
 
 impl Drop for FcChild {
     fn drop(&mut self) {
         let start = Instant::now();
+        let mut exited = false;
         while start.elapsed() < REAP_TIMEOUT {
             if matches!(self.child.try_wait(), Ok(Some(_))) {
-                return;
+                exited = true;
+                break;
             }
             std::thread::sleep(Duration::from_millis(5));
         }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        if !exited {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+        if let Some(scratch) = self.scratch.take() {
+            let _ = std::fs::remove_dir_all(scratch);
+        }
     }
 }
 
@@ -219,6 +229,8 @@ struct Spawned {
     child: FcChild,
     address: LinkAddress,
     transport: Option<Box<dyn Transport>>,
+    /// The link's name in the summary, if not the address's.
+    label: Option<String>,
 }
 
 /// Starts `dfmav fc` for `scenario` on a free loopback port (`udp`, `tcp`) or on its pipes
@@ -228,10 +240,11 @@ fn spawn(scenario_path: &Path, set: &[String], kind: &str) -> Result<Spawned, St
         "udp" => "udp://127.0.0.1:0",
         "tcp" => "tcp://127.0.0.1:0",
         "stdio" => "stdio",
-        "qemu" => return spawn_qemu(),
+        "qemu" => return spawn_qemu(QemuLink::Uart),
+        "qemu-semihosting" => return spawn_qemu(QemuLink::Semihosting),
         other => {
             return Err(format!(
-                "--hil-spawn={other}: expected udp, tcp, stdio or qemu"
+                "--hil-spawn={other}: expected udp, tcp, stdio, qemu or qemu-semihosting"
             ));
         }
     };
@@ -259,7 +272,10 @@ fn spawn(scenario_path: &Path, set: &[String], kind: &str) -> Result<Spawned, St
         forward_stderr(stderr, sender);
     }
     let pipes = (child.stdout.take(), child.stdin.take());
-    let child = FcChild { child };
+    let child = FcChild {
+        child,
+        scratch: None,
+    };
     if let (Some(stdout), Some(stdin)) = pipes {
         let pipe = Pipe::new(Box::new(stdout), Box::new(stdin))
             .map_err(|e| format!("cannot read the child's pipe: {e}"))?;
@@ -267,6 +283,7 @@ fn spawn(scenario_path: &Path, set: &[String], kind: &str) -> Result<Spawned, St
             child,
             address: LinkAddress::Stdio,
             transport: Some(Box::new(pipe)),
+            label: None,
         });
     }
     let address = listening.recv_timeout(SPAWN_TIMEOUT).map_err(|_| {
@@ -280,21 +297,29 @@ fn spawn(scenario_path: &Path, set: &[String], kind: &str) -> Result<Spawned, St
         child,
         address,
         transport: None,
+        label: None,
     })
 }
 
-/// Boots the firmware's flight image in QEMU (`crate::hil_qemu`), its UART on a loopback TCP
-/// connection; the emulator's messages (and the firmware's, through semihosting) go to our
-/// stderr.
-fn spawn_qemu() -> Result<Spawned, String> {
-    let (mut child, tcp, local) = crate::hil_qemu::boot(SPAWN_TIMEOUT)?;
-    if let Some(stderr) = child.stderr.take() {
+/// Boots the firmware's flight image in QEMU (`crate::hil_qemu`), its link on UART0 over a
+/// loopback TCP connection or on the semihosting pipes; the emulator's messages (and the
+/// firmware's, through semihosting) go to our stderr.
+fn spawn_qemu(link: QemuLink) -> Result<Spawned, String> {
+    let mut booted = crate::hil_qemu::boot(link, SPAWN_TIMEOUT)?;
+    if let Some(stderr) = booted.child.stderr.take() {
         forward_stderr(stderr, mpsc::channel().0);
     }
     Ok(Spawned {
-        child: FcChild { child },
-        address: LinkAddress::Tcp(local),
-        transport: Some(Box::new(tcp)),
+        child: FcChild {
+            child: booted.child,
+            scratch: booted.scratch,
+        },
+        label: Some(match booted.uart {
+            Some(uart) => format!("qemu mps2-an386 UART0 over tcp://{uart}"),
+            None => "qemu mps2-an386 semihosting pipes".to_owned(),
+        }),
+        address: booted.uart.map_or(LinkAddress::Stdio, LinkAddress::Tcp),
+        transport: Some(booted.transport),
     })
 }
 
@@ -340,7 +365,7 @@ pub fn connect(
     hil: &HilArgs,
 ) -> Result<Connected, (String, u8)> {
     let mut policy = RetryPolicy::default();
-    if hil.spawn.as_deref() == Some("qemu") {
+    if matches!(hil.spawn.as_deref(), Some("qemu" | "qemu-semihosting")) {
         policy.timeout = crate::hil_qemu::ANSWER_TIMEOUT;
     }
     if let Some(ms) = hil.timeout_ms {
@@ -355,14 +380,20 @@ pub fn connect(
     if let Some(retries) = hil.retries {
         policy.retries = retries;
     }
-    let (child, address, opened) = match (&hil.spawn, &hil.link) {
+    let (child, address, opened, label) = match (&hil.spawn, &hil.link) {
         (Some(kind), None) => {
             let spawned = spawn(scenario_path, set, kind).map_err(|e| (e, 1))?;
-            (Some(spawned.child), spawned.address, spawned.transport)
+            (
+                Some(spawned.child),
+                spawned.address,
+                spawned.transport,
+                spawned.label,
+            )
         }
         (None, Some(link)) => (
             None,
             LinkAddress::parse(link).map_err(|e| (e.to_string(), INVALID))?,
+            None,
             None,
         ),
         _ => return Err(("use one of --hil LINK and --hil-spawn".into(), INVALID)),
@@ -372,7 +403,7 @@ pub fn connect(
         None => open_client(&address, &policy).map_err(|e| (e.to_string(), 1))?,
     };
     let config = scenario.config.controller_config();
-    let name = address.to_string();
+    let name = label.unwrap_or_else(|| address.to_string());
     let code = |e: &LinkError| match e {
         LinkError::Refused(_) | LinkError::Version { .. } | LinkError::Unsupported(_) => INVALID,
         _ => 1,

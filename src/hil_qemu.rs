@@ -1,14 +1,18 @@
 //! `dfmav run --hil-spawn=qemu`: the firmware's flight image (`firmware/`, the
 //! `dfmav-firmware-link` binary) booted in `qemu-system-arm -M mps2-an386`, its UART0 on a
-//! loopback TCP connection to this process (`docs/firmware.md`, "Flight mode").
+//! loopback TCP connection to this process (`docs/firmware.md`, "Flight mode");
+//! `--hil-spawn=qemu-semihosting`: the same image with the link on two FIFOs it reads and
+//! writes through semihosting instead (emulator only, about 50 times faster).
 
+use std::fs::OpenOptions;
 use std::net::{SocketAddr, TcpListener};
 use std::os::unix::process::CommandExt as _;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use dfmav_sim::link::transport::Tcp;
+use dfmav_sim::link::Transport;
+use dfmav_sim::link::transport::{Pipe, Tcp};
 
 /// The flight image's file name, in the firmware's target directory.
 pub const IMAGE_NAME: &str = "dfmav-firmware-link";
@@ -72,17 +76,34 @@ pub fn image() -> Result<PathBuf, String> {
     ))
 }
 
-/// The QEMU command line for `image` with UART0 connected to `uart` (QEMU is the TCP client).
+/// How the firmware and this process talk.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum QemuLink {
+    /// UART0 (the CMSDK UART model) on a loopback TCP connection: the flight path, the same
+    /// bytes a board's UART carries. QEMU 7.2 moves one received byte per main-loop pass.
+    Uart,
+    /// Two FIFOs the firmware reads and writes with semihosting calls: no UART model, whole
+    /// frames per call. Emulator only (a board has no semihosting host).
+    Semihosting,
+}
+
+/// The QEMU command line for `image`: UART0 connected to `uart` (QEMU is the TCP client), or
+/// for [`QemuLink::Semihosting`] (`uart` `None`) no serial port and `-append link=semihosting`,
+/// which the firmware reads with `SYS_GET_CMDLINE`.
 ///
 /// `nodelay=on` matters: with Nagle's algorithm and delayed ACKs each small frame waits about
 /// 45 ms. Semihosting carries the firmware's diagnostics (QEMU's standard error) and its exit.
 #[must_use]
-pub fn command(qemu: &Path, image: &Path, uart: SocketAddr) -> Command {
+pub fn command(qemu: &Path, image: &Path, uart: Option<SocketAddr>) -> Command {
     let mut command = Command::new(qemu);
     command
         .args(["-M", "mps2-an386", "-display", "none", "-monitor", "none"])
-        .arg("-serial")
-        .arg(format!("tcp:{uart},nodelay=on"))
+        .arg("-serial");
+    match uart {
+        Some(uart) => command.arg(format!("tcp:{uart},nodelay=on")),
+        None => command.args(["null", "-append", "link=semihosting"]),
+    };
+    command
         .args(["-semihosting-config", "enable=on,target=native"])
         .arg("-kernel")
         .arg(image);
@@ -92,25 +113,24 @@ pub fn command(qemu: &Path, image: &Path, uart: SocketAddr) -> Command {
     command
 }
 
-/// Boots the flight image in QEMU and accepts its UART's connection, within `timeout`.
-/// QEMU runs in its own process group, so a Ctrl-C at the terminal stops the run (which then
-/// says `Bye`, and the firmware ends the emulation) rather than killing the emulator mid-frame.
-///
-/// # Errors
-/// A message naming what is missing or failed.
-pub fn boot(timeout: Duration) -> Result<(Child, Tcp, SocketAddr), String> {
-    let image = image()?;
-    let qemu = std::env::var_os(QEMU_VARIABLE)
-        .map_or_else(|| PathBuf::from("qemu-system-arm"), PathBuf::from);
-    let listener = TcpListener::bind(("127.0.0.1", 0))
-        .map_err(|e| format!("--hil-spawn=qemu: cannot listen on loopback: {e}"))?;
-    let local = listener
-        .local_addr()
-        .map_err(|e| format!("--hil-spawn=qemu: cannot listen on loopback: {e}"))?;
-    listener
-        .set_nonblocking(true)
-        .map_err(|e| format!("--hil-spawn=qemu: {e}"))?;
-    let mut child = command(&qemu, &image, local)
+/// A booted emulator and the link to its firmware.
+pub struct Booted {
+    /// QEMU (its standard error piped, for the caller to forward).
+    pub child: Child,
+    /// The link, ready for the handshake.
+    pub transport: Box<dyn Transport>,
+    /// The UART's loopback address (`None` for the semihosting pipes).
+    pub uart: Option<SocketAddr>,
+    /// A directory to remove once QEMU is gone (the FIFOs).
+    pub scratch: Option<PathBuf>,
+}
+
+fn qemu_program() -> PathBuf {
+    std::env::var_os(QEMU_VARIABLE).map_or_else(|| PathBuf::from("qemu-system-arm"), PathBuf::from)
+}
+
+fn start(mut command: Command, qemu: &Path) -> Result<Child, String> {
+    command
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -125,7 +145,96 @@ pub fn boot(timeout: Duration) -> Result<(Child, Tcp, SocketAddr), String> {
             } else {
                 format!("--hil-spawn=qemu: cannot start {}: {e}", qemu.display())
             }
-        })?;
+        })
+}
+
+/// Boots the flight image in QEMU over `link`, within `timeout`. QEMU runs in its own process
+/// group, so a Ctrl-C at the terminal stops the run (which then says `Bye`, and the firmware
+/// ends the emulation) rather than killing the emulator mid-frame.
+///
+/// # Errors
+/// A message naming what is missing or failed.
+pub fn boot(link: QemuLink, timeout: Duration) -> Result<Booted, String> {
+    match link {
+        QemuLink::Uart => {
+            let (child, tcp, uart) = boot_uart(timeout)?;
+            Ok(Booted {
+                child,
+                transport: Box::new(tcp),
+                uart: Some(uart),
+                scratch: None,
+            })
+        }
+        QemuLink::Semihosting => boot_semihosting(),
+    }
+}
+
+/// The semihosting pipes: `link.in` and `link.out`, FIFOs in a fresh directory that is QEMU's
+/// working directory. This side opens both read-write, which on Linux never blocks (fifo(7)),
+/// so neither side waits for the other to open; the handshake's retries cover the boot. A
+/// consequence: this side never sees the end of `link.out`, so an emulator that dies mid-run
+/// ends the run `link_timeout` (after the retry policy) rather than `link_lost`. The firmware
+/// does see the end of `link.in` when this process exits, however it exits, and stops.
+fn boot_semihosting() -> Result<Booted, String> {
+    let image = image()?;
+    let qemu = qemu_program();
+    let fail = |e: std::io::Error| format!("--hil-spawn=qemu-semihosting: {e}");
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    let scratch = std::env::temp_dir().join(format!("dfmav-qemu-{}-{nanos}", std::process::id()));
+    std::fs::create_dir(&scratch).map_err(fail)?;
+    let opened = (|| {
+        for name in ["link.in", "link.out"] {
+            let status = Command::new("mkfifo")
+                .arg("-m")
+                .arg("600")
+                .arg(scratch.join(name))
+                .status()
+                .map_err(|e| format!("--hil-spawn=qemu-semihosting: cannot run mkfifo: {e}"))?;
+            if !status.success() {
+                return Err(format!(
+                    "--hil-spawn=qemu-semihosting: mkfifo failed ({status})"
+                ));
+            }
+        }
+        let both = OpenOptions::new().read(true).write(true).clone();
+        let to_firmware = both.open(scratch.join("link.in")).map_err(fail)?;
+        let from_firmware = both.open(scratch.join("link.out")).map_err(fail)?;
+        let pipe = Pipe::new(Box::new(from_firmware), Box::new(to_firmware)).map_err(fail)?;
+        let mut command = command(&qemu, &image, None);
+        command.current_dir(&scratch);
+        let child = start(command, &qemu)?;
+        Ok((child, pipe))
+    })();
+    match opened {
+        Ok((child, pipe)) => Ok(Booted {
+            child,
+            transport: Box::new(pipe),
+            uart: None,
+            scratch: Some(scratch),
+        }),
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&scratch);
+            Err(e)
+        }
+    }
+}
+
+/// Boots QEMU with UART0 connected to a listener on a free loopback port and accepts its
+/// connection within `timeout`.
+fn boot_uart(timeout: Duration) -> Result<(Child, Tcp, SocketAddr), String> {
+    let image = image()?;
+    let qemu = qemu_program();
+    let listener = TcpListener::bind(("127.0.0.1", 0))
+        .map_err(|e| format!("--hil-spawn=qemu: cannot listen on loopback: {e}"))?;
+    let local = listener
+        .local_addr()
+        .map_err(|e| format!("--hil-spawn=qemu: cannot listen on loopback: {e}"))?;
+    listener
+        .set_nonblocking(true)
+        .map_err(|e| format!("--hil-spawn=qemu: {e}"))?;
+    let mut child = start(command(&qemu, &image, Some(local)), &qemu)?;
     let start = Instant::now();
     loop {
         match listener.accept() {

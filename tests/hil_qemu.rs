@@ -1,6 +1,8 @@
 //! Hardware in the loop against the emulated MCU: `dfmav run --hil-spawn=qemu` boots the
 //! firmware's flight image (`firmware/`, `dfmav-firmware-link`) in `qemu-system-arm -M
-//! mps2-an386` and drives it over UART0 on a loopback TCP connection, in lockstep.
+//! mps2-an386` and drives it over UART0 on a loopback TCP connection, in lockstep (about 350
+//! round trips a second, so 2 s of the paper plan); `--hil-spawn=qemu-semihosting` over the
+//! semihosting pipes (about 16 000 a second, so the whole paper scenario).
 //!
 //! These tests need QEMU (`scripts/firmware-setup.sh`) and the image (built by
 //! `scripts/firmware-bench.sh`), so `cargo test` skips them (`#[ignore]`) and the test command
@@ -117,21 +119,36 @@ fn summary(path: &Path) -> serde_json::Value {
 #[test]
 #[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
 fn two_seconds_of_the_paper_plan_on_the_emulated_mcu_are_bit_identical_to_the_in_process_f32_run() {
+    lockstep_is_bit_identical("qemu", Some("run.duration=2"), 2001);
+}
+
+#[test]
+#[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
+fn the_whole_paper_scenario_over_the_semihosting_link_is_bit_identical_to_the_in_process_f32_run() {
+    // Fast enough for all of it: both impacts, the wall contact, the release interrupt.
+    lockstep_is_bit_identical("qemu-semihosting", None, 45_002);
+}
+
+/// The paper plan (`duration`: a `--set` shortening it) through the firmware in QEMU over
+/// `kind`, against the in-process f32 run: `evaluations` ticks and interrupts, each once.
+fn lockstep_is_bit_identical(kind: &str, duration: Option<&str>, evaluations: u64) {
     let image = require_qemu_and_image();
+    let spawn = format!("--hil-spawn={kind}");
     let dir = tempfile::tempdir().unwrap();
     let scenario = repo(PAPER);
     let _one = ONE_AT_A_TIME
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
-    let common = [
+    let mut common = vec![
         "run",
         scenario.as_str(),
         "--set",
         "run.controller_precision=f32",
-        "--set",
-        "run.duration=2",
         "-q",
     ];
+    if let Some(duration) = duration {
+        common.extend(["--set", duration]);
+    }
     let local = wait_bounded(
         dfmav(
             &[&common[..], &["-o", "in.mcap", "--summary-json", "in.json"]].concat(),
@@ -146,7 +163,7 @@ fn two_seconds_of_the_paper_plan_on_the_emulated_mcu_are_bit_identical_to_the_in
             &[
                 &common[..],
                 &[
-                    "--hil-spawn=qemu",
+                    spawn.as_str(),
                     "-o",
                     "hil.mcap",
                     "--summary-json",
@@ -162,7 +179,9 @@ fn two_seconds_of_the_paper_plan_on_the_emulated_mcu_are_bit_identical_to_the_in
     assert_eq!(hil.status.code(), Some(0), "{NEEDS}\n{stderr}");
     // The firmware itself served the session (its semihosting line), every tick once.
     assert!(
-        stderr.contains("dfmav-firmware: session ended: 2001 evaluated"),
+        stderr.contains(&format!(
+            "dfmav-firmware: session ended: {evaluations} evaluated"
+        )),
         "{stderr}"
     );
     let a = std::fs::read(dir.path().join("in.mcap")).unwrap();
@@ -177,15 +196,15 @@ fn two_seconds_of_the_paper_plan_on_the_emulated_mcu_are_bit_identical_to_the_in
     let link = remote.as_object_mut().unwrap().remove("link").unwrap();
     assert_eq!(summary(&dir.path().join("in.json")), remote);
     assert_eq!(remote["termination"], "completed");
-    assert_eq!(link["requests"], 2001, "{link}");
-    assert_eq!(link["answered"], 2001);
+    assert_eq!(link["requests"], evaluations, "{link}");
+    assert_eq!(link["answered"], evaluations);
     assert_eq!(link["precision"], "f32");
     assert!(
         emulators_of(&image).is_empty(),
         "QEMU still runs after the run"
     );
     eprintln!(
-        "2001 lockstep ticks through QEMU's UART in {:.1} s (boot included)",
+        "{kind}: {evaluations} lockstep evaluations through the emulated MCU in {:.1} s (boot included)",
         started.elapsed().as_secs_f64()
     );
 }

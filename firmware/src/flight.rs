@@ -3,7 +3,8 @@
 //! The simulator (`dfmav run --hil-spawn=qemu`, or `--hil serial:...` for a board) sends one
 //! sensor frame per tick and waits for the actuator frame; this loop answers each one with one
 //! `FlightComputer<f32, _>` tick (`docs/hil.md` has the protocol, `docs/firmware.md` the runs).
-//! It is generic over the board seam, so a real board runs the same loop over its own UART.
+//! It is generic over the byte transport: [`UartIo`] over the board seam's [`ByteLink`] (what a
+//! real board runs), or the emulator-only semihosting pipes of `semihosting::HostPipes`.
 
 use core::convert::Infallible;
 
@@ -74,10 +75,12 @@ pub enum Ending {
     Ended,
     /// No frame for [`IDLE_SECONDS`].
     Idle,
+    /// The transport closed (the host's end of a semihosting pipe).
+    Closed,
 }
 
 /// What the loop measured: the timer counts of each poll that evaluated a sensor frame (the
-/// frame's last byte, decoding, the tick, encoding and sending the answer).
+/// frame's last bytes, decoding, the tick, encoding and sending the answer).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct LoopCost {
     /// Sensor frames evaluated.
@@ -99,32 +102,33 @@ impl LoopCost {
     }
 }
 
-/// Answers the simulator over `link` until it says `Bye` or stays silent for
-/// [`IDLE_SECONDS`]. `poll` is one [`Server::poll`] (the binary passes its one measured
-/// symbol, so that the image checks can walk the code reachable from it).
-pub fn serve<L, C, P>(
+/// Answers the simulator over `io` until it says `Bye`, stays silent for [`IDLE_SECONDS`]
+/// (a transport that never blocks, such as a polled UART), or the transport closes. `poll` is
+/// one [`Server::poll`] (the binary passes its measured symbol, so that the image checks can
+/// walk the code reachable from it).
+pub fn serve<IO, C, P>(
     server: &mut LinkServer,
-    link: &mut L,
+    io: &mut IO,
     timer: &C,
     mut poll: P,
 ) -> (Ending, LoopCost)
 where
-    L: ByteLink,
+    IO: ByteIo,
     C: TickTimer,
-    P: FnMut(&mut LinkServer, &mut UartIo<'_, L>) -> Poll,
+    P: FnMut(&mut LinkServer, &mut IO) -> Result<Poll, IO::Error>,
 {
     let idle_limit = u64::from(IDLE_SECONDS) * u64::from(C::COUNTS_PER_SECOND);
-    let mut io = UartIo::new(link);
     let mut cost = LoopCost::default();
     let mut idle: u64 = 0;
     let mut mark = timer.counts();
     loop {
         let start = timer.counts();
-        let outcome = poll(server, &mut io);
+        let outcome = poll(server, io);
         let counts = timer.elapsed(start);
         match outcome {
-            Poll::Ended => return (Ending::Ended, cost),
-            Poll::Idle => {
+            Err(_) => return (Ending::Closed, cost),
+            Ok(Poll::Ended) => return (Ending::Ended, cost),
+            Ok(Poll::Idle) => {
                 // Sampled far more often than the counter wraps (a poll without a byte is a
                 // few dozen instructions), so the sum of the spans is the idle time.
                 idle += u64::from(timer.elapsed(mark));
@@ -132,13 +136,13 @@ where
                     return (Ending::Idle, cost);
                 }
             }
-            Poll::Evaluated(_) => {
+            Ok(Poll::Evaluated(_)) => {
                 idle = 0;
                 cost.evaluated = cost.evaluated.saturating_add(1);
                 cost.total_counts += u64::from(counts);
                 cost.max_counts = cost.max_counts.max(counts);
             }
-            _ => idle = 0,
+            Ok(_) => idle = 0,
         }
         mark = timer.counts();
     }

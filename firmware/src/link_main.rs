@@ -2,7 +2,8 @@
 //! the HIL link's serving loop on UART0 (`flight`), in lockstep with the simulator
 //! (`dfmav run SCENARIO --hil-spawn=qemu`, `docs/firmware.md`).
 //!
-//! UART0 carries nothing but link frames. Diagnostics go to the emulator's console through
+//! UART0 carries nothing but link frames (or, with `-append link=semihosting`, the emulator-only
+//! semihosting pipes do: `semihosting::HostPipes`). Diagnostics go to the emulator's console through
 //! semihosting, which also ends the emulation: with success after the simulator's `Bye`, with
 //! failure when the link stays silent for `flight::IDLE_SECONDS`.
 
@@ -19,8 +20,9 @@
 use cortex_m_rt::entry;
 use dfmav_firmware::board::TickTimer as _;
 use dfmav_firmware::flight::{self, Ending, LinkServer, UartIo};
+use dfmav_firmware::semihosting::{HostPipes, PipeClosed};
 use dfmav_firmware::{mps2, semihosting};
-use dfmav_link::Poll;
+use dfmav_link::{ByteIo, Poll};
 
 /// Never reached: `scripts/firmware-bench.sh` checks that the image has no panic path (see
 /// the bench binary's handler).
@@ -29,16 +31,41 @@ fn panic(_info: &core::panic::PanicInfo<'_>) -> ! {
     semihosting::exit(false)
 }
 
-/// One poll of the link: the one symbol the image checks start from for this image (it holds
-/// the frame decoding, the tick and the answer).
-#[unsafe(no_mangle)]
-#[inline(never)]
-pub fn dfmav_firmware_poll(server: &mut LinkServer, io: &mut UartIo<'_, mps2::Uart0>) -> Poll {
-    match server.poll(io) {
-        Ok(poll) => poll,
-        Err(never) => match never {},
+/// The link the firmware serves on: UART0, or the emulator-only semihosting pipes. One type
+/// for both, so that the serving loop is instantiated once (flash).
+enum Link<'a> {
+    Uart(UartIo<'a, mps2::Uart0>),
+    Pipes(HostPipes),
+}
+
+impl ByteIo for Link<'_> {
+    type Error = PipeClosed;
+
+    fn read_byte(&mut self) -> Result<Option<u8>, PipeClosed> {
+        match self {
+            Self::Uart(uart) => uart.read_byte().map_err(|never| match never {}),
+            Self::Pipes(pipes) => pipes.read_byte(),
+        }
+    }
+
+    fn write_bytes(&mut self, bytes: &[u8]) -> Result<(), PipeClosed> {
+        match self {
+            Self::Uart(uart) => uart.write_bytes(bytes).map_err(|never| match never {}),
+            Self::Pipes(pipes) => pipes.write_bytes(bytes),
+        }
     }
 }
+
+/// One poll of the link: the one symbol the image checks start from for this image (it holds
+/// the frame decoding, the tick and the answer, over either link).
+#[unsafe(no_mangle)]
+#[inline(never)]
+fn dfmav_firmware_poll(server: &mut LinkServer, io: &mut Link<'_>) -> Result<Poll, PipeClosed> {
+    server.poll(io)
+}
+
+/// `-append link=semihosting` on QEMU's command line selects the semihosting pipes.
+const SEMIHOSTING_LINK: &[u8] = b"link=semihosting";
 
 #[entry]
 fn main() -> ! {
@@ -61,7 +88,18 @@ fn main() -> ! {
             b"dfmav-firmware: warning: the parameter hash differs from the one build.rs computed\n",
         );
     }
-    let (ending, cost) = flight::serve(&mut server, &mut uart, &timer, dfmav_firmware_poll);
+    let mut link = if semihosting::command_line_contains(SEMIHOSTING_LINK) {
+        let Some(pipes) = HostPipes::open() else {
+            semihosting::console(
+                b"dfmav-firmware: error: cannot open link.in and link.out in the emulator's working directory\n",
+            );
+            semihosting::exit(false)
+        };
+        Link::Pipes(pipes)
+    } else {
+        Link::Uart(UartIo::new(&mut uart))
+    };
+    let (ending, cost) = flight::serve(&mut server, &mut link, &timer, dfmav_firmware_poll);
     let stats = server.stats();
     let mut line = semihosting::Line::new();
     line.push(b"dfmav-firmware: session ended: ");
@@ -79,8 +117,12 @@ fn main() -> ! {
     line.push(b" (SysTick at ");
     line.decimal(mps2::SysTick::COUNTS_PER_SECOND);
     line.push(b" Hz)\n");
-    if ending == Ending::Idle {
-        line.push(b"dfmav-firmware: no frame from the simulator for 30 s: stopping\n");
+    match ending {
+        Ending::Ended => {}
+        Ending::Idle => {
+            line.push(b"dfmav-firmware: no frame from the simulator for 30 s: stopping\n")
+        }
+        Ending::Closed => line.push(b"dfmav-firmware: the simulator closed the link: stopping\n"),
     }
     semihosting::console(line.as_bytes());
     semihosting::exit(ending == Ending::Ended)

@@ -84,6 +84,83 @@ impl Drop for HostFile {
     }
 }
 
+/// The link over two host files through semihosting, in the emulator only: `link.in` (frames
+/// from the simulator) and `link.out` (answers), FIFOs the host creates in QEMU's working
+/// directory (`dfmav run --hil-spawn=qemu-semihosting`). Each read traps to the emulator and
+/// blocks until the host has written something, then takes all of it that fits; each frame
+/// out is one write. No UART model in the way, so a round trip is a few host system calls.
+pub struct HostPipes {
+    input: HostFile,
+    output: HostFile,
+    buffer: [u8; 128],
+    at: usize,
+    len: usize,
+}
+
+/// The host closed its end of the pipes (or refused a read or write).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PipeClosed;
+
+impl HostPipes {
+    /// Opens `link.in` and `link.out`; `None` if either cannot be opened.
+    pub fn open() -> Option<Self> {
+        Some(Self {
+            input: HostFile::open(b"link.in\0", Mode::Read)?,
+            output: HostFile::open(b"link.out\0", Mode::Write)?,
+            buffer: [0; 128],
+            at: 0,
+            len: 0,
+        })
+    }
+}
+
+impl dfmav_link::ByteIo for HostPipes {
+    type Error = PipeClosed;
+
+    fn read_byte(&mut self) -> Result<Option<u8>, PipeClosed> {
+        if self.at >= self.len {
+            // Blocks in the emulator until bytes arrive; 0 bytes is the end of the pipe.
+            match self.input.read(&mut self.buffer) {
+                Some(0) | None => return Err(PipeClosed),
+                Some(count) => {
+                    self.len = count;
+                    self.at = 0;
+                }
+            }
+        }
+        let byte = self.buffer.get(self.at).copied();
+        self.at += 1;
+        Ok(byte)
+    }
+
+    fn write_bytes(&mut self, bytes: &[u8]) -> Result<(), PipeClosed> {
+        if self.output.write_all(bytes) {
+            Ok(())
+        } else {
+            Err(PipeClosed)
+        }
+    }
+}
+
+/// Whether the emulator's command line (`SYS_GET_CMDLINE`: QEMU's `-kernel` file and its
+/// `-append` text) contains `word`.
+pub fn command_line_contains(word: &[u8]) -> bool {
+    let mut text = [0_u8; 256];
+    // The parameter block: the buffer and its length, which the host overwrites with the
+    // length of the command line.
+    let mut block = [text.as_mut_ptr() as usize, text.len() - 1];
+    // SAFETY: SYS_GET_CMDLINE writes at most `text.len() - 1` bytes into `text` and one word into
+    // `block`, both live and writable for the call.
+    let failed =
+        unsafe { cortex_m_semihosting::syscall1(nr::GET_CMDLINE, block.as_mut_ptr() as usize) };
+    if failed != 0 {
+        return false;
+    }
+    let length = block.get(1).copied().unwrap_or(0).min(text.len());
+    let line = text.get(..length).unwrap_or_default();
+    !word.is_empty() && line.windows(word.len()).any(|window| window == word)
+}
+
 /// Ends the emulation with a success or failure exit status.
 pub fn exit(success: bool) -> ! {
     cortex_m_semihosting::debug::exit(if success {
