@@ -1,8 +1,9 @@
 //! The board-support seam: what the flight loop needs from a board, in `core` only.
 //!
-//! The loop (`bench_feed` today, the HIL link's loop next) is generic over these two traits, so
-//! porting the firmware to a real flight controller is implementing them for its UART and a
-//! timer, and a `memory.x` for its memory (`docs/firmware.md`, "Porting").
+//! The loops (the flight mode's HIL link loop, `flight::serve`, and the bench feed) are generic
+//! over these two traits, so porting the firmware to a real flight controller is implementing
+//! them for its UART and a timer, and a `memory.x` for its memory (`docs/firmware.md`,
+//! "Porting").
 //!
 //! For an STM32F4 (the example port):
 //! - [`ByteLink`] on USART2 (PA2 TX, PA3 RX, alternate function 7): `write_byte` waits for

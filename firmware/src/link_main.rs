@@ -2,10 +2,11 @@
 //! the HIL link's serving loop on UART0 (`flight`), in lockstep with the simulator
 //! (`dfmav run SCENARIO --hil-spawn=qemu`, `docs/firmware.md`).
 //!
-//! UART0 carries nothing but link frames (or, with `-append link=semihosting`, the emulator-only
-//! semihosting pipes do: `semihosting::HostPipes`). Diagnostics go to the emulator's console through
-//! semihosting, which also ends the emulation: with success after the simulator's `Bye`, with
-//! failure when the link stays silent for `flight::IDLE_SECONDS`.
+//! UART0 carries nothing but link frames (with `-append link=semihosting` the emulator-only
+//! semihosting pipes, `semihosting::HostPipes`, carry them instead). Diagnostics go to the
+//! emulator's console through semihosting, which also ends the emulation: with success after
+//! the simulator's `Bye`, with failure when the link stays silent for `flight::IDLE_SECONDS`
+//! or its pipes close.
 
 #![no_std]
 #![no_main]

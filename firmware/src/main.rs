@@ -1,10 +1,11 @@
 //! The flight computer as Cortex-M4F firmware, for QEMU's `mps2-an386` (see
 //! `docs/firmware.md`).
 //!
-//! Today it runs the bench feed (`bench`): the paper scenario's recorded sensor frames, read
-//! through semihosting, each ticked through `FlightComputer<f32, _>` with the tick timed by
-//! SysTick, and the commands written back for a bit-for-bit comparison with the same ticks on
-//! the host. The loop is generic over the board seam of `board`, which a real board implements.
+//! This image runs the bench feed (`bench`; the flight mode is the `dfmav-firmware-link`
+//! binary, `link_main.rs`): the paper scenario's recorded sensor frames, read through
+//! semihosting, each ticked through `FlightComputer<f32, _>` with the tick timed by SysTick,
+//! and the commands written back for a bit-for-bit comparison with the same ticks on the
+//! host. The loop is generic over the board seam of `board`, which a real board implements.
 
 #![no_std]
 #![no_main]

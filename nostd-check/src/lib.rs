@@ -44,7 +44,7 @@ impl dfmav_link::ByteIo for Silent {
 #[unsafe(no_mangle)]
 pub extern "C" fn dfmav_link_poll_f32() -> bool {
     let config = dfmav_control::Config::standard(dfmav_control::PAPER_PLAN_F32, 1_000_000);
-    match dfmav_link::Server::new(config) {
+    match dfmav_link::Server::new(&config) {
         Ok(mut server) => server.poll(&mut Silent).is_ok(),
         Err(_) => false,
     }
