@@ -1,0 +1,130 @@
+//! The flight computer as Cortex-M4F firmware, for QEMU's `mps2-an386`, in its flight mode:
+//! the HIL link's serving loop on UART0 (`flight`), in lockstep with the simulator
+//! (`dfmav run SCENARIO --hil-spawn=qemu`, `docs/firmware.md`).
+//!
+//! UART0 carries nothing but link frames (with `-append link=semihosting` the emulator-only
+//! semihosting pipes, `semihosting::HostPipes`, carry them instead). Diagnostics go to the
+//! emulator's console through semihosting, which also ends the emulation: with success after
+//! the simulator's `Bye`, with failure when the link stays silent for `flight::IDLE_SECONDS`
+//! or its pipes close.
+
+#![no_std]
+#![no_main]
+#![deny(unsafe_op_in_unsafe_fn)]
+#![deny(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
+
+use cortex_m_rt::entry;
+use dfmav_firmware::board::TickTimer as _;
+use dfmav_firmware::flight::{self, Ending, LinkServer, UartIo};
+use dfmav_firmware::semihosting::{HostPipes, PipeClosed};
+use dfmav_firmware::{mps2, semihosting};
+use dfmav_link::{ByteIo, Poll};
+
+/// Never reached: `scripts/firmware-bench.sh` checks that the image has no panic path (see
+/// the bench binary's handler).
+#[panic_handler]
+fn panic(_info: &core::panic::PanicInfo<'_>) -> ! {
+    semihosting::exit(false)
+}
+
+/// The link the firmware serves on: UART0, or the emulator-only semihosting pipes. One type
+/// for both, so that the serving loop is instantiated once (flash).
+enum Link<'a> {
+    Uart(UartIo<'a, mps2::Uart0>),
+    Pipes(HostPipes),
+}
+
+impl ByteIo for Link<'_> {
+    type Error = PipeClosed;
+
+    fn read_byte(&mut self) -> Result<Option<u8>, PipeClosed> {
+        match self {
+            Self::Uart(uart) => uart.read_byte().map_err(|never| match never {}),
+            Self::Pipes(pipes) => pipes.read_byte(),
+        }
+    }
+
+    fn write_bytes(&mut self, bytes: &[u8]) -> Result<(), PipeClosed> {
+        match self {
+            Self::Uart(uart) => uart.write_bytes(bytes).map_err(|never| match never {}),
+            Self::Pipes(pipes) => pipes.write_bytes(bytes),
+        }
+    }
+}
+
+/// One poll of the link: the one symbol the image checks start from for this image (it holds
+/// the frame decoding, the tick and the answer, over either link).
+#[unsafe(no_mangle)]
+#[inline(never)]
+fn dfmav_firmware_poll(server: &mut LinkServer, io: &mut Link<'_>) -> Result<Poll, PipeClosed> {
+    server.poll(io)
+}
+
+/// `-append link=semihosting` on QEMU's command line selects the semihosting pipes.
+const SEMIHOSTING_LINK: &[u8] = b"link=semihosting";
+
+#[entry]
+fn main() -> ! {
+    // SAFETY: the only UART0 and SysTick owners in the program.
+    let mut uart = unsafe { mps2::Uart0::new(115_200) };
+    // SAFETY: as above.
+    let timer = unsafe { mps2::SysTick::new() };
+    let mut server = match LinkServer::new(&flight::config()) {
+        Ok(server) => server,
+        Err(_) => {
+            semihosting::console(
+                b"dfmav-firmware: error: the flight computer's configuration was rejected\n",
+            );
+            semihosting::exit(false)
+        }
+    };
+    if server.parameter_hash() != flight::PARAMETER_HASH {
+        // The simulator's handshake will refuse this image; say which side is off.
+        semihosting::console(
+            b"dfmav-firmware: warning: the parameter hash differs from the one build.rs computed\n",
+        );
+    }
+    let mut link = if semihosting::command_line_contains(SEMIHOSTING_LINK) {
+        let Some(pipes) = HostPipes::open() else {
+            semihosting::console(
+                b"dfmav-firmware: error: cannot open link.in and link.out in the emulator's working directory\n",
+            );
+            semihosting::exit(false)
+        };
+        Link::Pipes(pipes)
+    } else {
+        Link::Uart(UartIo::new(&mut uart))
+    };
+    let (ending, cost) = flight::serve(&mut server, &mut link, &timer, dfmav_firmware_poll);
+    let stats = server.stats();
+    let mut line = semihosting::Line::new();
+    line.push(b"dfmav-firmware: session ended: ");
+    line.decimal(stats.evaluated as u32);
+    line.push(b" evaluated, ");
+    line.decimal(stats.repeated as u32);
+    line.push(b" repeated, ");
+    line.decimal(stats.out_of_sequence as u32);
+    line.push(b" out of sequence, ");
+    line.decimal(stats.rejected as u32);
+    line.push(b" rejected; poll counts mean ");
+    line.decimal(cost.mean_counts());
+    line.push(b" max ");
+    line.decimal(cost.max_counts);
+    line.push(b" (SysTick at ");
+    line.decimal(mps2::SysTick::COUNTS_PER_SECOND);
+    line.push(b" Hz)\n");
+    match ending {
+        Ending::Ended => {}
+        Ending::Idle => {
+            line.push(b"dfmav-firmware: no frame from the simulator for 30 s: stopping\n")
+        }
+        Ending::Closed => line.push(b"dfmav-firmware: the simulator closed the link: stopping\n"),
+    }
+    semihosting::console(line.as_bytes());
+    semihosting::exit(ending == Ending::Ended)
+}
