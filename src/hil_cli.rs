@@ -27,6 +27,8 @@ const SPAWN_TIMEOUT: Duration = Duration::from_secs(20);
 
 /// How long a spawned child has to exit after the run before it is killed.
 const REAP_TIMEOUT: Duration = Duration::from_secs(2);
+/// How long the reaper waits for the child's last stderr lines once it is gone.
+const FORWARD_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// A spawned idle `dfmav fc` exits after this long without a frame (so a simulator that dies
 /// without saying `Bye` leaves nothing behind).
@@ -174,6 +176,9 @@ pub struct FcChild {
     child: Child,
     /// Removed once the child is gone (QEMU's FIFOs).
     scratch: Option<std::path::PathBuf>,
+    /// The thread copying the child's stderr to ours: joined (bounded) once the child is gone,
+    /// so that its last lines (the session report) are printed before we exit.
+    forwarder: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Drop for FcChild {
@@ -191,6 +196,17 @@ impl Drop for FcChild {
             let _ = self.child.kill();
             let _ = self.child.wait();
         }
+        // The pipe ends when the child does (and any process it left holding it); wait for the
+        // copy, but not forever.
+        if let Some(forwarder) = self.forwarder.take() {
+            let start = Instant::now();
+            while !forwarder.is_finished() && start.elapsed() < FORWARD_TIMEOUT {
+                std::thread::sleep(Duration::from_millis(2));
+            }
+            if forwarder.is_finished() {
+                let _ = forwarder.join();
+            }
+        }
         if let Some(scratch) = self.scratch.take() {
             let _ = std::fs::remove_dir_all(scratch);
         }
@@ -207,8 +223,11 @@ impl FcChild {
 
 /// Copies the child's stderr to ours (its lines start `dfmav fc:`); sends the address of the
 /// `listening` line, if any, on `listening`.
-fn forward_stderr(stderr: ChildStderr, listening: mpsc::Sender<String>) {
-    let spawned = std::thread::Builder::new()
+fn forward_stderr(
+    stderr: ChildStderr,
+    listening: mpsc::Sender<String>,
+) -> Option<std::thread::JoinHandle<()>> {
+    std::thread::Builder::new()
         .name("dfmav-fc-stderr".into())
         .spawn(move || {
             for line in BufReader::new(stderr).lines() {
@@ -219,8 +238,8 @@ fn forward_stderr(stderr: ChildStderr, listening: mpsc::Sender<String>) {
                     let _ = writeln!(std::io::stderr(), "{line}");
                 }
             }
-        });
-    drop(spawned);
+        })
+        .ok()
 }
 
 /// A started flight computer: the process, its link, and the transport already open to it
@@ -268,13 +287,15 @@ fn spawn(scenario_path: &Path, set: &[String], kind: &str) -> Result<Spawned, St
         .spawn()
         .map_err(|e| format!("cannot spawn `dfmav fc`: {e}"))?;
     let (sender, listening) = mpsc::channel();
-    if let Some(stderr) = child.stderr.take() {
-        forward_stderr(stderr, sender);
-    }
+    let forwarder = child
+        .stderr
+        .take()
+        .and_then(|stderr| forward_stderr(stderr, sender));
     let pipes = (child.stdout.take(), child.stdin.take());
     let child = FcChild {
         child,
         scratch: None,
+        forwarder,
     };
     if let (Some(stdout), Some(stdin)) = pipes {
         let pipe = Pipe::new(Box::new(stdout), Box::new(stdin))
@@ -306,13 +327,16 @@ fn spawn(scenario_path: &Path, set: &[String], kind: &str) -> Result<Spawned, St
 /// firmware's, through semihosting) go to our stderr.
 fn spawn_qemu(link: QemuLink) -> Result<Spawned, String> {
     let mut booted = crate::hil_qemu::boot(link, SPAWN_TIMEOUT)?;
-    if let Some(stderr) = booted.child.stderr.take() {
-        forward_stderr(stderr, mpsc::channel().0);
-    }
+    let forwarder = booted
+        .child
+        .stderr
+        .take()
+        .and_then(|stderr| forward_stderr(stderr, mpsc::channel().0));
     Ok(Spawned {
         child: FcChild {
             child: booted.child,
             scratch: booted.scratch,
+            forwarder,
         },
         label: Some(match booted.uart {
             Some(uart) => format!("qemu mps2-an386 UART0 over tcp://{uart}"),

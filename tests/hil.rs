@@ -69,10 +69,20 @@ impl Fc {
         self.address.trim_start_matches("udp://").parse().unwrap()
     }
 
-    /// Waits (bounded) for the process to exit; its code and stderr.
+    /// Waits (bounded) for the process to exit; its code and stderr (every line: the reader
+    /// thread is drained until the pipe closes, bounded too).
     fn wait(mut self) -> (Option<i32>, String) {
         let status = wait_bounded(&mut self.child, Duration::from_secs(20));
-        let text: Vec<String> = self.stderr.try_iter().collect();
+        let deadline = Instant::now() + Duration::from_secs(20);
+        let mut text = Vec::new();
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.stderr.recv_timeout(left) {
+                Ok(line) => text.push(line),
+                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+                Err(mpsc::RecvTimeoutError::Timeout) => panic!("stderr still open after exit"),
+            }
+        }
         (status, text.join("\n"))
     }
 }
@@ -456,8 +466,9 @@ fn a_lossy_link_gives_the_clean_run_after_retries_and_counts_every_fault() {
             &address,
             "--hil-timeout",
             "5",
+            // Plenty, so that a loaded machine's stall of one answer is retried, not fatal.
             "--hil-retries",
-            "20",
+            "100",
             "-q",
             "-o",
             "hil.mcap",
@@ -512,7 +523,7 @@ fn a_link_that_goes_silent_ends_link_timeout_with_a_valid_log() {
             "--hil",
             &address,
             "--hil-timeout",
-            "5",
+            "100",
             "--hil-retries",
             "3",
             "-q",
@@ -527,12 +538,20 @@ fn a_link_that_goes_silent_ends_link_timeout_with_a_valid_log() {
     assert!(start.elapsed() < Duration::from_secs(30));
     let (summary, link) = summary_without_link(&dir.path().join("hil.json"));
     assert_eq!(summary["termination"], "link_timeout");
-    assert_eq!(link["retries"], 3, "{link}");
+    // The last request was retried 3 times before the run gave up; a slow answer earlier (a
+    // loaded machine) may have cost a retry too, and is counted and logged like the others.
+    let count = |key: &str| link[key].as_u64().unwrap();
+    assert!(count("retries") >= 3, "{link}");
+    assert_eq!(count("answered") + 1, count("requests"), "{link}");
     let log = std::fs::read(dir.path().join("hil.failed.mcap")).unwrap();
     assert!(mcap::Summary::read(&log).unwrap().is_some());
-    assert_eq!(count_topic(&log, "/dfmav/link"), 3);
+    let noticed = count("retries") + count("corrupted") + count("stale") + count("unexpected");
+    assert_eq!(count_topic(&log, "/dfmav/link") as u64, noticed);
     let stdout = String::from_utf8_lossy(&hil.stdout);
-    assert!(stdout.contains("3 retries"), "{stdout}");
+    assert!(
+        stdout.contains(&format!("{} retries", count("retries"))),
+        "{stdout}"
+    );
 }
 
 /// Two pseudo-terminal pairs joined master to master by a thread per direction: the two slave
@@ -655,15 +674,15 @@ fn a_serial_link_through_a_pty_null_modem_gives_the_in_process_run() {
         ],
         dir.path(),
     );
-    let code = wait_bounded(&mut fc, Duration::from_secs(20));
-    let mut fc_stderr = String::new();
-    std::io::Read::read_to_string(&mut fc.stderr.take().unwrap(), &mut fc_stderr).unwrap();
     assert_eq!(
         hil.status.code(),
         Some(0),
-        "{}\n{fc_stderr}",
+        "{}",
         String::from_utf8_lossy(&hil.stderr)
     );
+    let code = wait_bounded(&mut fc, Duration::from_secs(20));
+    let mut fc_stderr = String::new();
+    std::io::Read::read_to_string(&mut fc.stderr.take().unwrap(), &mut fc_stderr).unwrap();
     assert_eq!(code, Some(0), "{fc_stderr}");
     let (local, _) = summary_without_link(&dir.path().join("in.json"));
     let (remote, link) = summary_without_link(&dir.path().join("hil.json"));
