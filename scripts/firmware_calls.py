@@ -5,8 +5,8 @@ Usage: firmware_calls.py OBJDUMP_OUTPUT ROOT [FORBIDDEN ...]
 
 Reads `arm-none-eabi-objdump -d` output, follows every direct branch (`bl`, `b`, `b.w`, and
 conditional forms) from ROOT to another function, and prints the reachable functions, one a
-line. Exits 1 if any reachable function's name contains a FORBIDDEN string (listing those on
-stderr), 2 if ROOT is not in the image. Calls through a register (`blx rN`) are not followed;
+line. Exits 1 if any reachable C-ABI function (a name starting `__`, as the compiler's
+soft-float routines are) contains a FORBIDDEN string (listing those on stderr), 2 if ROOT is not in the image. Calls through a register (`blx rN`) are not followed;
 the flight computer's tick makes none (it is generic code with no trait objects or function
 pointers), and the check says so if it finds one.
 """
@@ -54,7 +54,14 @@ def main() -> int:
     if through_register:
         print(f"firmware_calls: calls through a register in {through_register}, not followed",
               file=sys.stderr)
-    bad = sorted(name for name in seen if any(p in name for p in forbidden))
+    # The soft-float routines are C-ABI symbols (`__aeabi_dadd`, `__adddf3`, `__extendsfdf2`):
+    # match only unmangled `__` names, never Rust-mangled ones (`_ZN...17h<hash>E`, `_R...`),
+    # whose hash can contain a pattern such as `df3` by chance.
+    bad = sorted(
+        name
+        for name in seen
+        if name.startswith("__") and any(p in name for p in forbidden)
+    )
     if bad:
         print(f"firmware_calls: reachable from {root}: {' '.join(bad)}", file=sys.stderr)
         return 1
