@@ -665,8 +665,9 @@ impl Simulation {
                                 .map(Some);
                         }
                     }
-                    self.controller_events(t, recorder)?;
-                    self.computer.telemetry()
+                    let telemetry = self.computer.telemetry();
+                    self.controller_events(t, &telemetry, recorder)?;
+                    telemetry
                 }
                 Controller::External(command) => {
                     self.command = command;
@@ -735,7 +736,8 @@ impl Simulation {
                             }
                         };
                         self.command = command;
-                        self.controller_events(at, recorder)?;
+                        let telemetry = self.computer.telemetry();
+                        self.controller_events(at, &telemetry, recorder)?;
                     }
                     // The new command drives the rest of the step (through the lag and rate
                     // limit, if any, from where the actuators are).
@@ -813,9 +815,9 @@ impl Simulation {
     fn controller_events(
         &mut self,
         t: f64,
+        telemetry: &Telemetry<f64>,
         recorder: &mut dyn Recorder,
     ) -> Result<(), crate::SimError> {
-        let telemetry = self.computer.telemetry();
         if let Some(kind) = telemetry.new_fault {
             recorder.event(&SimEvent::Fault { t, kind })?;
         }
