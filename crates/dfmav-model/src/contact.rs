@@ -3,7 +3,9 @@
 
 use core::fmt;
 
-use crate::{ArmAngle, ContactState, Disturbance, Input, Mat2, Params, Real, Vec2, lateral_force};
+use crate::{
+    ArmAngle, ContactState, Disturbance, Input, Mat2, Params, Pitch, Real, Vec2, lateral_force_at,
+};
 
 /// Which VI plant the simulator integrates (SPEC 4).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -53,13 +55,42 @@ impl fmt::Display for ContactFault {
 #[inline]
 #[must_use]
 pub fn actuator_matrix<T: Real>(params: &Params<T>, theta: T) -> Mat2<T> {
-    let (sin, cos) = theta.sin_cos();
-    Mat2::new(
-        params.arm_length * params.arm_angle.cos(),
-        -params.flap_lift_gain * params.flap_arm_length * params.flap_arm_angle.sin(),
-        cos,
-        -params.flap_lift_gain * sin,
-    )
+    ActuatorArms::new(params).matrix(params, Pitch::at(theta))
+}
+
+/// The first row of `G(theta)` (4), `(l_V cos(gamma_M), -k_F d_V sin(gamma_F))`: the geometry's
+/// constants, evaluated once for a parameter set instead of at every evaluation of `G`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ActuatorArms<T> {
+    /// `l_V cos(gamma_M)`, m.
+    pub thrust: T,
+    /// `-k_F d_V sin(gamma_F)`, m/rad.
+    pub flap: T,
+}
+
+impl<T: Real> ActuatorArms<T> {
+    /// The constants of `params`.
+    #[inline]
+    #[must_use]
+    pub fn new(params: &Params<T>) -> Self {
+        Self {
+            thrust: params.arm_length * params.arm_angle.cos(),
+            flap: -params.flap_lift_gain * params.flap_arm_length * params.flap_arm_angle.sin(),
+        }
+    }
+
+    /// `G(theta)` from these constants and `(sin, cos)` of the pitch: the same bits as
+    /// [`actuator_matrix`].
+    #[inline]
+    #[must_use]
+    pub fn matrix(&self, params: &Params<T>, pitch: Pitch<T>) -> Mat2<T> {
+        Mat2::new(
+            self.thrust,
+            self.flap,
+            pitch.cos,
+            -params.flap_lift_gain * pitch.sin,
+        )
+    }
 }
 
 /// The pendulum inertia matrix `L(theta) = M [[l_V^2, l_V c], [l_V c, 1]]` of (8), plus
@@ -123,8 +154,27 @@ pub fn thrust_and_lift_from_virtual<T: Real>(
     arm: ArmAngle<T>,
     virtual_input: Vec2<T>,
 ) -> Option<Vec2<T>> {
+    thrust_and_lift_from_virtual_at(
+        params,
+        &ActuatorArms::new(params),
+        Pitch::at(theta),
+        arm,
+        virtual_input,
+    )
+}
+
+/// [`thrust_and_lift_from_virtual`] with the geometry's constants and `(sin, cos)` of the
+/// pitch and of the arm angle already evaluated.
+#[must_use]
+pub fn thrust_and_lift_from_virtual_at<T: Real>(
+    params: &Params<T>,
+    arms: &ActuatorArms<T>,
+    pitch: Pitch<T>,
+    arm: ArmAngle<T>,
+    virtual_input: Vec2<T>,
+) -> Option<Vec2<T>> {
     let forces = inertia_matrix(params, arm, T::ZERO) * virtual_input;
-    actuator_matrix(params, theta).try_solve(forces)
+    arms.matrix(params, pitch).try_solve(forces)
 }
 
 /// The actuator inputs that produce given virtual inputs (10). `None` if `G` is singular or the
@@ -136,7 +186,26 @@ pub fn inputs_from_virtual<T: Real>(
     arm: ArmAngle<T>,
     virtual_input: Vec2<T>,
 ) -> Option<Input<T>> {
-    let thrust_and_lift = thrust_and_lift_from_virtual(params, theta, arm, virtual_input)?;
+    inputs_from_virtual_at(
+        params,
+        &ActuatorArms::new(params),
+        Pitch::at(theta),
+        arm,
+        virtual_input,
+    )
+}
+
+/// [`inputs_from_virtual`] with the geometry's constants and `(sin, cos)` of the pitch and of
+/// the arm angle already evaluated.
+#[must_use]
+pub fn inputs_from_virtual_at<T: Real>(
+    params: &Params<T>,
+    arms: &ActuatorArms<T>,
+    pitch: Pitch<T>,
+    arm: ArmAngle<T>,
+    virtual_input: Vec2<T>,
+) -> Option<Input<T>> {
+    let thrust_and_lift = thrust_and_lift_from_virtual_at(params, arms, pitch, arm, virtual_input)?;
     if thrust_and_lift.x <= T::EPSILON || !thrust_and_lift.y.is_finite() {
         return None;
     }
@@ -211,18 +280,103 @@ pub fn contact_plant<T: Real>(
     input: Input<T>,
     disturbance: Disturbance<T>,
 ) -> Result<ContactFlow<T>, ContactFault> {
+    ContactPlant::new(params, fidelity).flow(state, input, disturbance)
+}
+
+/// The VI plant of [`contact_plant`] for one parameter set and fidelity, with the geometry's
+/// constants ([`ActuatorArms`]) evaluated once: an integrator builds one per step and evaluates
+/// all its stages with it. Same results as [`contact_plant`], bit for bit.
+#[derive(Clone, Copy, Debug)]
+pub struct ContactPlant<'a, T> {
+    params: &'a Params<T>,
+    fidelity: Fidelity,
+    arms: ActuatorArms<T>,
+}
+
+impl<'a, T: Real> ContactPlant<'a, T> {
+    /// The plant of `params` in `fidelity`.
+    #[must_use]
+    pub fn new(params: &'a Params<T>, fidelity: Fidelity) -> Self {
+        Self {
+            params,
+            fidelity,
+            arms: ActuatorArms::new(params),
+        }
+    }
+
+    /// The parameters.
+    #[must_use]
+    pub fn params(&self) -> &'a Params<T> {
+        self.params
+    }
+
+    /// One evaluation, as [`contact_plant`].
+    ///
+    /// # Errors
+    /// As [`contact_plant`].
+    #[inline]
+    pub fn flow(
+        &self,
+        state: &ContactState<T>,
+        input: Input<T>,
+        disturbance: Disturbance<T>,
+    ) -> Result<ContactFlow<T>, ContactFault> {
+        self.flow_at(
+            state,
+            Pitch::at(state.theta),
+            ArmAngle::at(self.params, state.theta),
+            input,
+            disturbance,
+        )
+    }
+
+    /// [`flow`](Self::flow) with `(sin, cos)` of `state.theta` and of `state.theta + gamma_M`
+    /// already evaluated (they must be those of `state.theta`).
+    ///
+    /// # Errors
+    /// As [`contact_plant`].
+    pub fn flow_at(
+        &self,
+        state: &ContactState<T>,
+        pitch: Pitch<T>,
+        arm: ArmAngle<T>,
+        input: Input<T>,
+        disturbance: Disturbance<T>,
+    ) -> Result<ContactFlow<T>, ContactFault> {
+        contact_flow(
+            self.params,
+            self.fidelity,
+            &self.arms,
+            state,
+            pitch,
+            arm,
+            input,
+            disturbance,
+        )
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn contact_flow<T: Real>(
+    params: &Params<T>,
+    fidelity: Fidelity,
+    arms: &ActuatorArms<T>,
+    state: &ContactState<T>,
+    pitch: Pitch<T>,
+    arm: ArmAngle<T>,
+    input: Input<T>,
+    disturbance: Disturbance<T>,
+) -> Result<ContactFlow<T>, ContactFault> {
     if !state.is_finite() || !input.thrust.is_finite() || !input.flap.is_finite() {
         return Err(ContactFault::NotFinite);
     }
     if !state.geometry_valid(params) {
         return Err(ContactFault::GeometryLimit);
     }
-    let arm = ArmAngle::at(params, state.theta);
     let m = params.mass;
     let l = params.arm_length;
-    let lateral = lateral_force(params, state.theta, input);
-    let actuators =
-        actuator_matrix(params, state.theta) * Vec2::new(input.thrust, input.thrust * input.flap);
+    let lateral = lateral_force_at(params, pitch, input);
+    let actuators = arms.matrix(params, pitch) * Vec2::new(input.thrust, input.thrust * input.flap);
     // Generalised forces of the disturbance at the centre of mass: dx/dtheta = l s,
     // dz/dtheta = l c, dz/dbeta = 1.
     let wind = Vec2::new(

@@ -1,14 +1,20 @@
 //! Free-flight dynamics (mode FF): the full plant (1) and the control-design model (2).
 
-use crate::{Disturbance, Input, Params, Real, State};
+use crate::{Disturbance, Input, Params, Pitch, Real, State};
 
 /// `F_X = u_M sin(theta) + k_F u_M u_F cos(theta)`, the horizontal resultant of thrust and flap
 /// lift (11), N. Positive pushes towards the wall.
 #[inline]
 #[must_use]
 pub fn lateral_force<T: Real>(params: &Params<T>, theta: T, input: Input<T>) -> T {
-    let (sin, cos) = theta.sin_cos();
-    input.thrust * (sin + params.flap_lift_gain * input.flap * cos)
+    lateral_force_at(params, Pitch::at(theta), input)
+}
+
+/// [`lateral_force`] with `(sin, cos)` of the pitch already evaluated.
+#[inline]
+#[must_use]
+pub fn lateral_force_at<T: Real>(params: &Params<T>, pitch: Pitch<T>, input: Input<T>) -> T {
+    input.thrust * (pitch.sin + params.flap_lift_gain * input.flap * pitch.cos)
 }
 
 /// Time derivative of the free-flight state under the full plant (1) (SPEC 3): thrust, flap
@@ -29,7 +35,20 @@ pub fn free_flight_plant<T: Real>(
     input: Input<T>,
     disturbance: Disturbance<T>,
 ) -> State<T> {
-    let (sin, cos) = state.theta.sin_cos();
+    free_flight_plant_at(params, state, Pitch::at(state.theta), input, disturbance)
+}
+
+/// [`free_flight_plant`] with `(sin, cos)` of `state.theta` already evaluated.
+#[inline]
+#[must_use]
+pub fn free_flight_plant_at<T: Real>(
+    params: &Params<T>,
+    state: &State<T>,
+    pitch: Pitch<T>,
+    input: Input<T>,
+    disturbance: Disturbance<T>,
+) -> State<T> {
+    let Pitch { sin, cos } = pitch;
     let lift = params.flap_lift_gain * input.thrust * input.flap;
     let inverse_mass = T::ONE / params.mass;
     State {

@@ -22,11 +22,14 @@ mod reference;
 mod state;
 
 pub use contact::{
-    ContactFault, ContactFlow, Fidelity, actuator_matrix, contact_design, contact_plant,
-    coulomb_direction, design_drift, inertia_matrix, inputs_from_virtual,
-    thrust_and_lift_from_virtual, virtual_inputs,
+    ActuatorArms, ContactFault, ContactFlow, ContactPlant, Fidelity, actuator_matrix,
+    contact_design, contact_plant, coulomb_direction, design_drift, inertia_matrix,
+    inputs_from_virtual, inputs_from_virtual_at, thrust_and_lift_from_virtual,
+    thrust_and_lift_from_virtual_at, virtual_inputs,
 };
-pub use free_flight::{free_flight_design, free_flight_plant, lateral_force};
+pub use free_flight::{
+    free_flight_design, free_flight_plant, free_flight_plant_at, lateral_force, lateral_force_at,
+};
 pub use impact::{
     ImpactKind, ReboundMap, ReboundModel, Restitution, deformation, dock_reset, impact_guard,
     inelastic_threshold, min_deformation, pendulum_rate, rebound_reset, restitution,
@@ -38,4 +41,4 @@ pub use reference::{
     ContactReference, ContactShape, FreeFlightReference, TimeLawSample, contact_reference,
     free_flight_reference,
 };
-pub use state::{ArmAngle, ContactState, Disturbance, Input, State};
+pub use state::{ArmAngle, ContactState, Disturbance, Input, Pitch, State};

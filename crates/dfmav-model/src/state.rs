@@ -64,6 +64,28 @@ pub struct ArmAngle<T> {
     pub cos: T,
 }
 
+/// `(sin, cos)` of the pitch `theta` itself. Evaluated once for a state and handed to every
+/// function of that state that needs it ([`lateral_force_at`](crate::lateral_force_at),
+/// [`free_flight_plant_at`](crate::free_flight_plant_at), [`ActuatorArms::matrix`](crate::ActuatorArms::matrix)):
+/// the same bits as evaluating it again, at a fraction of the cost of the transcendental calls.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pitch<T> {
+    /// `sin(theta)`.
+    pub sin: T,
+    /// `cos(theta)`.
+    pub cos: T,
+}
+
+impl<T: Real> Pitch<T> {
+    /// Evaluates `sin` and `cos` at a pitch angle.
+    #[inline]
+    #[must_use]
+    pub fn at(theta: T) -> Self {
+        let (sin, cos) = theta.sin_cos();
+        Self { sin, cos }
+    }
+}
+
 impl<T: Real> ArmAngle<T> {
     /// Evaluates `s` and `c` at a pitch angle.
     #[inline]
@@ -139,7 +161,15 @@ impl<T: Real> State<T> {
     #[inline]
     #[must_use]
     pub fn contact_point_x(&self, params: &Params<T>) -> T {
-        self.x + params.arm_length * ArmAngle::at(params, self.theta).cos
+        self.contact_point_x_at(params, ArmAngle::at(params, self.theta))
+    }
+
+    /// [`contact_point_x`](Self::contact_point_x) with the arm angle of this state's pitch
+    /// already evaluated.
+    #[inline]
+    #[must_use]
+    pub fn contact_point_x_at(&self, params: &Params<T>, arm: ArmAngle<T>) -> T {
+        self.x + params.arm_length * arm.cos
     }
 
     /// `alpha_V_dot = xdot - l_V sin(theta + gamma_M) thetadot`, horizontal speed of `P_V1`, m/s.
@@ -185,7 +215,13 @@ impl<T: Real> ContactState<T> {
     /// `zdot = betadot + l_V c thetadot`.
     #[must_use]
     pub fn to_free_flight(&self, params: &Params<T>, wall: T) -> State<T> {
-        let arm = ArmAngle::at(params, self.theta);
+        self.to_free_flight_at(params, wall, ArmAngle::at(params, self.theta))
+    }
+
+    /// [`to_free_flight`](Self::to_free_flight) with the arm angle of this state's pitch
+    /// already evaluated.
+    #[must_use]
+    pub fn to_free_flight_at(&self, params: &Params<T>, wall: T, arm: ArmAngle<T>) -> State<T> {
         let l = params.arm_length;
         State {
             x: wall - l * arm.cos,

@@ -1,8 +1,8 @@
 //! Classical fourth-order Runge-Kutta for the two flows of the hybrid plant.
 
 use dfmav_model::{
-    ContactFault, ContactFlow, ContactState, Disturbance, Fidelity, Input, Params, State,
-    contact_plant, free_flight_plant,
+    ContactFault, ContactFlow, ContactPlant, ContactState, Disturbance, Fidelity, Input, Params,
+    State, free_flight_plant,
 };
 
 /// The classical RK4 tableau's weights, `b = (1, 2, 2, 1) / 6`.
@@ -54,8 +54,23 @@ pub fn rk4_free(
     disturbance: Disturbance<f64>,
     h: f64,
 ) -> State<f64> {
+    let first = free_flight_plant(params, state, input, disturbance);
+    rk4_free_from(params, state, &first, input, disturbance, h)
+}
+
+/// [`rk4_free`] from the rate already evaluated at `state` (the first stage), so that a step,
+/// its located sub-steps and the tick's own use of the state's pitch share it.
+#[must_use]
+pub fn rk4_free_from(
+    params: &Params<f64>,
+    state: &State<f64>,
+    first: &State<f64>,
+    input: Input<f64>,
+    disturbance: Disturbance<f64>,
+    h: f64,
+) -> State<f64> {
     let f = |s: &State<f64>| free_flight_plant(params, s, input, disturbance);
-    let k1 = f(state);
+    let k1 = *first;
     let k2 = f(&add_free(state, &k1, 0.5 * h));
     let k3 = f(&add_free(state, &k2, 0.5 * h));
     let k4 = f(&add_free(state, &k3, h));
@@ -84,8 +99,9 @@ pub fn rk4_contact(
     disturbance: Disturbance<f64>,
     h: f64,
 ) -> Result<(ContactState<f64>, ContactFlow<f64>), ContactFault> {
-    let first = contact_plant(params, fidelity, state, input, disturbance)?;
-    let end = rk4_contact_from(params, fidelity, state, &first, input, disturbance, h)?;
+    let plant = ContactPlant::new(params, fidelity);
+    let first = plant.flow(state, input, disturbance)?;
+    let end = rk4_contact_from(&plant, state, &first, input, disturbance, h)?;
     Ok((end, first))
 }
 
@@ -95,15 +111,14 @@ pub fn rk4_contact(
 /// # Errors
 /// As [`rk4_contact`].
 pub fn rk4_contact_from(
-    params: &Params<f64>,
-    fidelity: Fidelity,
+    plant: &ContactPlant<'_, f64>,
     state: &ContactState<f64>,
     first: &ContactFlow<f64>,
     input: Input<f64>,
     disturbance: Disturbance<f64>,
     h: f64,
 ) -> Result<ContactState<f64>, ContactFault> {
-    let f = |s: &ContactState<f64>| contact_plant(params, fidelity, s, input, disturbance);
+    let f = |s: &ContactState<f64>| plant.flow(s, input, disturbance);
     let k1 = first.rate;
     let k2 = f(&add_contact(state, &k1, 0.5 * h))?.rate;
     let k3 = f(&add_contact(state, &k2, 0.5 * h))?.rate;

@@ -14,16 +14,17 @@
 //! When the state is in both the flow set and the jump set (exactly on a guard), the jump is
 //! taken (HyEQ's jump-priority rule, `rule = 1`).
 
+use std::cell::Cell;
 use std::collections::VecDeque;
 
 use dfmav_model::{
-    ContactFault, ContactState, Disturbance, Fidelity, ImpactKind, Input, Params, ReboundMap,
-    ReboundModel, State, contact_plant, dock_reset, impact_guard, lateral_force, rebound_reset,
-    restitution,
+    ArmAngle, ContactFault, ContactFlow, ContactPlant, ContactState, Disturbance, Fidelity,
+    ImpactKind, Input, Params, Pitch, ReboundMap, ReboundModel, State, dock_reset,
+    free_flight_plant_at, impact_guard, lateral_force, rebound_reset, restitution,
 };
 use serde::Serialize;
 
-use crate::integrator::{rk4_contact_from, rk4_free};
+use crate::integrator::{rk4_contact_from, rk4_free_from};
 
 /// Width of the final bracket of a located event, s (SPEC 7).
 pub const TIME_TOLERANCE: f64 = 1e-9;
@@ -186,6 +187,43 @@ pub enum Advance {
     Failed(f64, PlantFailure),
 }
 
+/// `(sin, cos)` of one pitch and of its arm angle, each evaluated at most once. The state of
+/// a tick needs them for the tick's telemetry (`F_X`, `alpha_V`), the wall force and the first
+/// stage of the step that follows, and the end of a step needs the arm angle for the impact
+/// guard: keyed by the pitch's bits, a value is reused only where it would be evaluated again
+/// from the same argument, so the results are the same bits as without it.
+#[derive(Clone, Copy, Debug, Default)]
+struct Trig {
+    theta: u64,
+    pitch: Option<Pitch<f64>>,
+    arm: Option<ArmAngle<f64>>,
+}
+
+/// The VI flow of the state, input and disturbance of the last tick ([`Plant::normal_force`]),
+/// which is also the first stage of the step that follows it. Keyed by the bits of all three.
+#[derive(Clone, Copy, Debug)]
+struct CachedFlow {
+    key: [u64; 8],
+    flow: ContactFlow<f64>,
+}
+
+fn flow_key(
+    state: &ContactState<f64>,
+    input: Input<f64>,
+    disturbance: Disturbance<f64>,
+) -> [u64; 8] {
+    [
+        state.theta.to_bits(),
+        state.thetadot.to_bits(),
+        state.beta.to_bits(),
+        state.betadot.to_bits(),
+        input.thrust.to_bits(),
+        input.flap.to_bits(),
+        disturbance.x.to_bits(),
+        disturbance.z.to_bits(),
+    ]
+}
+
 /// The hybrid plant.
 #[derive(Clone, Debug)]
 pub struct Plant {
@@ -195,6 +233,8 @@ pub struct Plant {
     zeno: ZenoSettings,
     mode: Mode,
     recent_impacts: VecDeque<f64>,
+    trig: Cell<Trig>,
+    flow: Cell<Option<CachedFlow>>,
 }
 
 impl Plant {
@@ -214,7 +254,64 @@ impl Plant {
             zeno,
             mode: Mode::Free(state),
             recent_impacts: VecDeque::with_capacity(zeno.impacts + 1),
+            trig: Cell::new(Trig {
+                theta: 0,
+                pitch: None,
+                arm: None,
+            }),
+            flow: Cell::new(None),
         }
+    }
+
+    /// The cache entry of `theta`, emptied if it held another pitch.
+    fn trig_of(&self, theta: f64) -> Trig {
+        let trig = self.trig.get();
+        if trig.theta == theta.to_bits() {
+            trig
+        } else {
+            Trig {
+                theta: theta.to_bits(),
+                pitch: None,
+                arm: None,
+            }
+        }
+    }
+
+    /// `(sin, cos)` of `theta`, reused if the last pitch asked for was the same.
+    #[must_use]
+    pub fn pitch_of(&self, theta: f64) -> Pitch<f64> {
+        let mut trig = self.trig_of(theta);
+        let pitch = *trig.pitch.get_or_insert_with(|| Pitch::at(theta));
+        self.trig.set(trig);
+        pitch
+    }
+
+    /// `(sin, cos)` of `theta + gamma_M`, reused if the last pitch asked for was the same.
+    #[must_use]
+    pub fn arm_of(&self, theta: f64) -> ArmAngle<f64> {
+        let mut trig = self.trig_of(theta);
+        let arm = *trig
+            .arm
+            .get_or_insert_with(|| ArmAngle::at(&self.params, theta));
+        self.trig.set(trig);
+        arm
+    }
+
+    /// The VI flow at `state`, through the pitch cache.
+    fn contact_flow(
+        &self,
+        plant: &ContactPlant<'_, f64>,
+        state: &ContactState<f64>,
+        input: Input<f64>,
+        disturbance: Disturbance<f64>,
+    ) -> Result<ContactFlow<f64>, ContactFault> {
+        plant.flow_at(
+            state,
+            self.pitch_of(state.theta),
+            self.arm_of(state.theta),
+            input,
+            disturbance,
+        )
     }
 
     /// The parameters.
@@ -240,9 +337,11 @@ impl Plant {
     pub fn state(&self) -> State<f64> {
         match self.mode {
             Mode::Free(state) => state,
-            Mode::Contact { state, .. } => {
-                state.to_free_flight(&self.params, self.params.wall_position)
-            }
+            Mode::Contact { state, .. } => state.to_free_flight_at(
+                &self.params,
+                self.params.wall_position,
+                self.arm_of(state.theta),
+            ),
         }
     }
 
@@ -252,9 +351,13 @@ impl Plant {
         match self.mode {
             Mode::Free(_) => None,
             Mode::Contact { state, .. } => {
-                contact_plant(&self.params, self.fidelity, &state, input, disturbance)
-                    .ok()
-                    .map(|flow| flow.normal_force)
+                let plant = ContactPlant::new(&self.params, self.fidelity);
+                let flow = self.contact_flow(&plant, &state, input, disturbance).ok()?;
+                self.flow.set(Some(CachedFlow {
+                    key: flow_key(&state, input, disturbance),
+                    flow,
+                }));
+                Some(flow.normal_force)
             }
         }
     }
@@ -328,8 +431,17 @@ impl Plant {
         disturbance: Disturbance<f64>,
     ) -> FreeOutcome {
         let params = &self.params;
-        let next = rk4_free(params, state, input, disturbance, h);
-        let guard_end = impact_guard(params, &next);
+        let first = free_flight_plant_at(
+            params,
+            state,
+            self.pitch_of(state.theta),
+            input,
+            disturbance,
+        );
+        let next = rk4_free_from(params, state, &first, input, disturbance, h);
+        // The arm angle of the step's end is the next tick's too (its `alpha_V`).
+        let guard_end =
+            next.contact_point_x_at(params, self.arm_of(next.theta)) - params.wall_position;
         if guard_end <= 0.0 {
             return FreeOutcome::Flowed(next);
         }
@@ -338,11 +450,15 @@ impl Plant {
         let (offset, before) = if guard_start >= 0.0 {
             (0.0, *state)
         } else {
-            let guard =
-                |tau: f64| impact_guard(params, &rk4_free(params, state, input, disturbance, tau));
+            let guard = |tau: f64| {
+                impact_guard(
+                    params,
+                    &rk4_free_from(params, state, &first, input, disturbance, tau),
+                )
+            };
             let offset = bisect(h, guard);
             let before = if offset > 0.0 {
-                rk4_free(params, state, input, disturbance, offset)
+                rk4_free_from(params, state, &first, input, disturbance, offset)
             } else {
                 *state
             };
@@ -372,7 +488,8 @@ impl Plant {
                 RestCause::SlowApproach
             };
             let (after, contact) = rest_reset(params, &before);
-            let normal = contact_plant(params, self.fidelity, &contact, input, disturbance)
+            let normal = ContactPlant::new(params, self.fidelity)
+                .flow(&contact, input, disturbance)
                 .map_or(force, |flow| flow.normal_force);
             self.mode = Mode::Contact {
                 state: contact,
@@ -434,8 +551,7 @@ impl Plant {
         input: Input<f64>,
         disturbance: Disturbance<f64>,
     ) -> Result<ContactOutcome, PlantFailure> {
-        let params = &self.params;
-        let fidelity = self.fidelity;
+        let plant = ContactPlant::new(&self.params, self.fidelity);
         let release = |at: f64, contact: &ContactState<f64>, normal: f64| {
             ContactOutcome::Released(
                 at,
@@ -448,22 +564,32 @@ impl Plant {
             )
         };
         let normal_at = |s: &ContactState<f64>| {
-            contact_plant(params, fidelity, s, input, disturbance).map(|flow| flow.normal_force)
+            plant
+                .flow(s, input, disturbance)
+                .map(|flow| flow.normal_force)
         };
         // The wall force now: a negative one (a new command at a tick) releases at once. The
-        // flow evaluated here is also the first RK4 stage of the step and of every sub-step.
-        let first = contact_plant(params, fidelity, state, input, disturbance)?;
+        // flow evaluated here is also the first RK4 stage of the step and of every sub-step;
+        // at a tick it is the one the tick's telemetry evaluated.
+        let key = flow_key(state, input, disturbance);
+        let first = match self.flow.take() {
+            Some(cached) if cached.key == key => cached.flow,
+            _ => self.contact_flow(&plant, state, input, disturbance)?,
+        };
         if !held && first.normal_force < 0.0 {
             return Ok(release(t, state, first.normal_force));
         }
-        let sub_step =
-            |tau: f64| rk4_contact_from(params, fidelity, state, &first, input, disturbance, tau);
+        let sub_step = |tau: f64| rk4_contact_from(&plant, state, &first, input, disturbance, tau);
         let full = sub_step(h);
         if held {
             return full.map(ContactOutcome::Flowed).map_err(Into::into);
         }
+        // The end of the step is the next tick's state: its pitch and arm angle are kept.
         if let Ok(next) = full
-            && normal_at(&next)? >= 0.0
+            && self
+                .contact_flow(&plant, &next, input, disturbance)?
+                .normal_force
+                >= 0.0
         {
             return Ok(ContactOutcome::Flowed(next));
         }

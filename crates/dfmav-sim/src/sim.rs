@@ -686,8 +686,12 @@ impl Simulation {
                 in_contact: frame.contact,
                 impact_count: frame.impact_count,
                 applied,
-                contact_point_x: truth.contact_point_x(&params),
-                lateral_force: dfmav_model::lateral_force(&params, truth.theta, applied),
+                contact_point_x: truth.contact_point_x_at(&params, self.plant.arm_of(truth.theta)),
+                lateral_force: dfmav_model::lateral_force_at(
+                    &params,
+                    self.plant.pitch_of(truth.theta),
+                    applied,
+                ),
                 normal_force: self.plant.normal_force(applied, disturbance),
                 telemetry: &telemetry,
             })?;
