@@ -4,13 +4,13 @@
 use core::fmt;
 
 use dfmav_model::{
-    ContactShape, ContactState, Input, ParamError, Params, Real, State, TimeLawSample,
-    contact_reference, free_flight_reference, lateral_force,
+    ActuatorArms, ArmAngle, ContactShape, ContactState, Input, ParamError, Params, Pitch, Real,
+    State, TimeLawSample, contact_reference_at, free_flight_reference, lateral_force_at,
 };
 
 use crate::{
     ContactGains, FaultFlags, FaultKind, FreeFlightGains, PhaseId, Plan, PlanError, Shape,
-    Supervisor, contact_control, free_flight_control,
+    Supervisor, contact_control_at, free_flight_control_at,
     supervisor::{Events, MAX_TRANSITIONS_PER_TICK},
 };
 
@@ -203,6 +203,8 @@ pub struct Telemetry<T> {
 #[derive(Clone, Copy, Debug)]
 pub struct FlightComputer<T, const N: usize> {
     params: Params<T>,
+    /// The constant row of `G(theta)`, evaluated once.
+    arms: ActuatorArms<T>,
     free_flight: FreeFlightGains<T>,
     contact: ContactGains<T>,
     limits: MeasurementLimits<T>,
@@ -259,6 +261,8 @@ impl<T: Real, const N: usize> Config<T, N> {
 
 /// The result of evaluating the laws for one frame.
 struct Evaluation<T> {
+    /// The time law's sample the laws used (the current phase's, at the evaluation's time).
+    law: TimeLawSample<T>,
     command: Input<T>,
     reference: State<T>,
     contact_reference: ContactState<T>,
@@ -279,6 +283,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
         config.validate()?;
         Ok(Self {
             params: config.params,
+            arms: ActuatorArms::new(&config.params),
             free_flight: config.free_flight,
             contact: config.contact,
             limits: config.limits,
@@ -366,10 +371,12 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             Mode::FreeFlight
         };
         let mut evaluation = None;
+        // `(sin, cos)` of the measured pitch, for the laws and the telemetry's `F_X`.
+        let pitch = Pitch::at(sensors.state.theta);
         if valid {
             // At most two attempts: the phase's law, then (after a fault) the safe phase's.
             for _ in 0..2 {
-                match self.laws(&sensors.state, mode, now) {
+                match self.laws(&sensors.state, pitch, mode, now) {
                     Ok(found) => {
                         evaluation = Some(found);
                         self.laws_failed = None;
@@ -396,6 +403,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
         }
         let safe = evaluation.is_none();
         let evaluation = evaluation.unwrap_or_else(|| Evaluation {
+            law: self.supervisor.sample(now),
             command: self.safe_command(),
             reference: State::default(),
             contact_reference: ContactState::default(),
@@ -412,7 +420,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             self.safe_command()
         };
         let lateral = if valid {
-            lateral_force(&self.params, sensors.state.theta, command)
+            lateral_force_at(&self.params, pitch, command)
         } else {
             T::ZERO
         };
@@ -423,7 +431,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             mode,
             phase: self.supervisor.phase(),
             phase_entered_nanos: self.supervisor.entered_nanos(),
-            law: self.supervisor.sample(now),
+            law: evaluation.law,
             reference: evaluation.reference,
             contact_reference: evaluation.contact_reference,
             reference_input: evaluation.reference_input,
@@ -445,7 +453,13 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
     /// Reference and control law for the current phase and mode. When the phase's shape does
     /// not match the mode (a chain of transitions longer than the per-tick bound), the vehicle
     /// holds where it is in the mode it is in.
-    fn laws(&self, state: &State<T>, mode: Mode, now: i64) -> Result<Evaluation<T>, FaultKind> {
+    fn laws(
+        &self,
+        state: &State<T>,
+        pitch: Pitch<T>,
+        mode: Mode,
+        now: i64,
+    ) -> Result<Evaluation<T>, FaultKind> {
         let params = &self.params;
         let law = self.supervisor.sample(now);
         let constant = self.supervisor.constant();
@@ -459,8 +473,10 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
                     ),
                 };
                 let reference = free_flight_reference(params, &x, &z).ok_or(FaultKind::Singular)?;
-                let output = free_flight_control(params, &self.free_flight, &reference, state);
+                let output =
+                    free_flight_control_at(params, &self.free_flight, &reference, state, pitch);
                 Ok(Evaluation {
+                    law,
                     command: output.command,
                     reference: reference.state,
                     contact_reference: ContactState::default(),
@@ -470,11 +486,12 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
                 })
             }
             (Mode::Contact, shape) => {
-                let measured = state.to_contact(params);
+                let arm = ArmAngle::at(params, state.theta);
+                let measured = state.to_contact_at(params, arm);
                 if !self.contact.pitch_allowed(params, measured.theta) {
                     return Err(FaultKind::GeometryLimit);
                 }
-                let (contact_shape, law) = match shape {
+                let (contact_shape, target) = match shape {
                     Shape::Slide { .. } => (ContactShape::Slide { pitch: constant }, law),
                     Shape::Rotate { .. } => (ContactShape::Rotate { height: constant }, law),
                     Shape::Lateral { .. } => (
@@ -484,13 +501,26 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
                         TimeLawSample::constant(measured.beta),
                     ),
                 };
-                let reference =
-                    contact_reference(params, contact_shape, &law).ok_or(FaultKind::Singular)?;
-                let output = contact_control(params, &self.contact, &reference, &measured)
+                let reference = contact_reference_at(params, &self.arms, contact_shape, &target)
                     .ok_or(FaultKind::Singular)?;
+                let output = contact_control_at(
+                    params,
+                    &self.arms,
+                    &self.contact,
+                    &reference,
+                    &measured,
+                    pitch,
+                    arm,
+                )
+                .ok_or(FaultKind::Singular)?;
                 Ok(Evaluation {
+                    law,
                     command: output.command,
-                    reference: reference.state.to_free_flight(params, params.wall_nominal),
+                    reference: reference.state.to_free_flight_at(
+                        params,
+                        params.wall_nominal,
+                        reference.arm,
+                    ),
                     contact_reference: reference.state,
                     reference_input: reference.input,
                     error: State::default(),

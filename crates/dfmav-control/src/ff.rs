@@ -1,6 +1,6 @@
 //! The free-flight controller (17)-(18), as corrected in SPEC 8 / 12.
 
-use dfmav_model::{FreeFlightReference, Input, Params, Real, State};
+use dfmav_model::{FreeFlightReference, Input, Params, Pitch, Real, State};
 
 /// Gains of the free-flight controller (17)-(18).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -191,6 +191,18 @@ pub fn free_flight_control<T: Real>(
     reference: &FreeFlightReference<T>,
     state: &State<T>,
 ) -> FreeFlightOutput<T> {
+    free_flight_control_at(params, gains, reference, state, Pitch::at(state.theta))
+}
+
+/// [`free_flight_control`] with `(sin, cos)` of `state.theta` already evaluated.
+#[must_use]
+pub fn free_flight_control_at<T: Real>(
+    params: &Params<T>,
+    gains: &FreeFlightGains<T>,
+    reference: &FreeFlightReference<T>,
+    state: &State<T>,
+    pitch: Pitch<T>,
+) -> FreeFlightOutput<T> {
     let target = &reference.state;
     let error = State {
         x: state.x - target.x,
@@ -200,7 +212,7 @@ pub fn free_flight_control<T: Real>(
         theta: state.theta - target.theta,
         thetadot: state.thetadot - target.thetadot,
     };
-    let (sin, cos) = state.theta.sin_cos();
+    let Pitch { sin, cos } = pitch;
     let cos = cos.max(T::lit(MIN_COS_PITCH));
     let vertical = reference.input.thrust * reference.pitch_cos
         - gains.height_gain * error.z

@@ -31,7 +31,8 @@ pub use computer::{
 };
 pub use fault::{FaultFlags, FaultKind};
 pub use ff::{
-    FreeFlightGains, FreeFlightOutput, FreeFlightRecipe, free_flight_control, saturation,
+    FreeFlightGains, FreeFlightOutput, FreeFlightRecipe, free_flight_control,
+    free_flight_control_at, saturation,
 };
 pub use paper_plan::{PAPER_PHASES, PAPER_PLAN_F32, PAPER_PLAN_F64, PaperPlan, phase};
 pub use plan::{
@@ -39,4 +40,4 @@ pub use plan::{
 };
 pub use supervisor::Supervisor;
 pub use time_law::{Primitive, TimeLaw};
-pub use vi::{ContactGains, ContactOutput, contact_control};
+pub use vi::{ContactGains, ContactOutput, contact_control, contact_control_at};

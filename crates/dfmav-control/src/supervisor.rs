@@ -364,7 +364,13 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             return Some((next, Cause::Rebound));
         }
         let in_phase = now_nanos.saturating_sub(self.entered_nanos);
-        let sample = self.law.sample(now_nanos);
+        // Sampled only for a trigger on the law's value (most phases have none), at most once.
+        let mut sampled = None;
+        let mut value = || {
+            sampled
+                .get_or_insert_with(|| self.law.sample(now_nanos))
+                .value
+        };
         for (trigger, next) in phase.triggers.iter().flatten() {
             let fires = match *trigger {
                 Trigger::Elapsed(duration) => in_phase >= duration,
@@ -373,11 +379,9 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
                 Trigger::Docked => docked,
                 Trigger::Rebound => false,
                 Trigger::ContactLost => !contact,
-                Trigger::WallDistanceBelow(distance) => {
-                    params.wall_nominal - sample.value <= distance
-                }
-                Trigger::ValueBelow(value) => sample.value <= value,
-                Trigger::ValueAbove(value) => sample.value >= value,
+                Trigger::WallDistanceBelow(distance) => params.wall_nominal - value() <= distance,
+                Trigger::ValueBelow(limit) => value() <= limit,
+                Trigger::ValueAbove(limit) => value() >= limit,
             };
             if fires {
                 let cause = if matches!(trigger, Trigger::Docked) {

@@ -1,8 +1,8 @@
 //! The vertical-interaction controller (22)-(23) (SPEC 8).
 
 use dfmav_model::{
-    ArmAngle, ContactReference, ContactState, Input, Params, Real, Vec2,
-    thrust_and_lift_from_virtual,
+    ActuatorArms, ArmAngle, ContactReference, ContactState, Input, Params, Pitch, Real, Vec2,
+    thrust_and_lift_from_virtual_at,
 };
 
 /// Gains of the VI controller (23).
@@ -77,6 +77,29 @@ pub fn contact_control<T: Real>(
     reference: &ContactReference<T>,
     state: &ContactState<T>,
 ) -> Option<ContactOutput<T>> {
+    contact_control_at(
+        params,
+        &ActuatorArms::new(params),
+        gains,
+        reference,
+        state,
+        Pitch::at(state.theta),
+        ArmAngle::at(params, state.theta),
+    )
+}
+
+/// [`contact_control`] with the geometry's constants and `(sin, cos)` of `state.theta` and of
+/// `state.theta + gamma_M` already evaluated.
+#[must_use]
+pub fn contact_control_at<T: Real>(
+    params: &Params<T>,
+    arms: &ActuatorArms<T>,
+    gains: &ContactGains<T>,
+    reference: &ContactReference<T>,
+    state: &ContactState<T>,
+    pitch: Pitch<T>,
+    arm: ArmAngle<T>,
+) -> Option<ContactOutput<T>> {
     if !gains.pitch_allowed(params, state.theta) {
         return None;
     }
@@ -93,8 +116,7 @@ pub fn contact_control<T: Real>(
         reference.virtual_input.y
             - gains.stiffness * (error.beta + gains.rate_weight * error.betadot),
     );
-    let arm = ArmAngle::at(params, state.theta);
-    let raw = thrust_and_lift_from_virtual(params, state.theta, arm, virtual_input)?;
+    let raw = thrust_and_lift_from_virtual_at(params, arms, pitch, arm, virtual_input)?;
     // Clamp the thrust first, then the flap so the product u_M u_F is the one the law
     // asked for when the flap is not saturated. A law that asks for negative thrust (large
     // errors) saturates at the lower limit like any other.

@@ -39,6 +39,6 @@ pub use params::{ParamError, ParamErrorKind, Params, SETTLING_BAND, settling_tim
 pub use real::Real;
 pub use reference::{
     ContactReference, ContactShape, FreeFlightReference, TimeLawSample, contact_reference,
-    free_flight_reference,
+    contact_reference_at, free_flight_reference,
 };
 pub use state::{ArmAngle, ContactState, Disturbance, Input, Pitch, State};

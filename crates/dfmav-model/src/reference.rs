@@ -2,7 +2,8 @@
 //! input references `(xi*, u*)` of each mode.
 
 use crate::{
-    ArmAngle, ContactState, Input, Params, Real, State, Vec2, design_drift, inputs_from_virtual,
+    ActuatorArms, ArmAngle, ContactState, Input, Params, Pitch, Real, State, Vec2, design_drift,
+    inputs_from_virtual_at,
 };
 
 /// One sample of a time law and its derivatives, `q = (rho, rho', rho'', rho''', rho'''')`.
@@ -151,6 +152,9 @@ pub struct ContactReference<T> {
     pub virtual_input: Vec2<T>,
     /// `u* = (u_M*, u_F*)`.
     pub input: Input<T>,
+    /// `(sin, cos)` of `theta* + gamma_M` (to map the reference to free-flight coordinates
+    /// without evaluating them again).
+    pub arm: ArmAngle<T>,
 }
 
 /// Inverts the design model (9)-(10) with the nominal wall friction `lambda_V0` (SPEC 6, VI):
@@ -162,6 +166,17 @@ pub struct ContactReference<T> {
 #[must_use]
 pub fn contact_reference<T: Real>(
     params: &Params<T>,
+    shape: ContactShape<T>,
+    law: &TimeLawSample<T>,
+) -> Option<ContactReference<T>> {
+    contact_reference_at(params, &ActuatorArms::new(params), shape, law)
+}
+
+/// [`contact_reference`] with the geometry's constants already evaluated.
+#[must_use]
+pub fn contact_reference_at<T: Real>(
+    params: &Params<T>,
+    arms: &ActuatorArms<T>,
     shape: ContactShape<T>,
     law: &TimeLawSample<T>,
 ) -> Option<ContactReference<T>> {
@@ -197,12 +212,13 @@ pub fn contact_reference<T: Real>(
         params.wall_friction_nominal,
     )?;
     let virtual_input = Vec2::new(accel.x + drift.x, accel.y + drift.y);
-    let input = inputs_from_virtual(params, state.theta, arm, virtual_input)?;
+    let input = inputs_from_virtual_at(params, arms, Pitch::at(state.theta), arm, virtual_input)?;
     let reference = ContactReference {
         state,
         accel,
         virtual_input,
         input,
+        arm,
     };
     (reference.state.is_finite() && input.flap.is_finite()).then_some(reference)
 }

@@ -191,7 +191,13 @@ impl<T: Real> State<T> {
     /// from the constraint.
     #[must_use]
     pub fn to_contact(&self, params: &Params<T>) -> ContactState<T> {
-        let arm = ArmAngle::at(params, self.theta);
+        self.to_contact_at(params, ArmAngle::at(params, self.theta))
+    }
+
+    /// [`to_contact`](Self::to_contact) with the arm angle of this state's pitch already
+    /// evaluated.
+    #[must_use]
+    pub fn to_contact_at(&self, params: &Params<T>, arm: ArmAngle<T>) -> ContactState<T> {
         ContactState {
             theta: self.theta,
             thetadot: self.thetadot,

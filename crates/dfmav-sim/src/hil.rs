@@ -75,21 +75,34 @@ pub struct Sensors {
     settings: SensorSettings,
     history: VecDeque<State<f64>>,
     rng: Rng,
+    /// The settings as arrays, and whether any component has noise or quantisation, worked
+    /// out once: most scenarios have neither, and a measurement is then one addition each.
+    bias: [f64; 6],
+    noise: Option<[f64; 6]>,
+    quantization: Option<[f64; 6]>,
 }
 
 impl Sensors {
     /// Sensors with a seeded noise generator.
     #[must_use]
     pub fn new(settings: SensorSettings, seed: u64) -> Self {
+        let any = |values: [f64; 6]| values.iter().any(|v| *v > 0.0).then_some(values);
         Self {
             settings,
             history: VecDeque::with_capacity(settings.latency_ticks as usize + 1),
             rng: Rng::new(seed),
+            bias: settings.bias.values(),
+            noise: any(settings.noise.values()),
+            quantization: any(settings.quantization.values()),
         }
     }
 
-    /// Records the true state at a controller tick (feeds the delay line).
+    /// Records the true state at a controller tick (feeds the delay line; nothing without
+    /// latency).
     pub fn record_tick(&mut self, truth: &State<f64>) {
+        if self.settings.latency_ticks == 0 {
+            return;
+        }
         self.history.push_back(*truth);
         while self.history.len() > self.settings.latency_ticks as usize + 1 {
             self.history.pop_front();
@@ -104,19 +117,24 @@ impl Sensors {
         } else {
             self.history.front().copied().unwrap_or(*now)
         };
-        let noise = self.settings.noise.values();
-        let bias = self.settings.bias.values();
-        let step = self.settings.quantization.values();
+        // Per component: bias, then noise (the draws in component order), then quantisation.
         let mut out = to_array(&source);
-        for (i, value) in out.iter_mut().enumerate() {
-            let mut v = *value + bias[i];
-            if noise[i] > 0.0 {
-                v += noise[i] * self.rng.normal();
+        for (value, bias) in out.iter_mut().zip(self.bias) {
+            *value += bias;
+        }
+        if let Some(noise) = self.noise {
+            for (value, sigma) in out.iter_mut().zip(noise) {
+                if sigma > 0.0 {
+                    *value += sigma * self.rng.normal();
+                }
             }
-            if step[i] > 0.0 {
-                v = (v / step[i]).round() * step[i];
+        }
+        if let Some(steps) = self.quantization {
+            for (value, step) in out.iter_mut().zip(steps) {
+                if step > 0.0 {
+                    *value = (*value / step).round() * step;
+                }
             }
-            *value = v;
         }
         from_array(out)
     }
@@ -155,6 +173,11 @@ impl Actuators {
     pub fn apply(&mut self, params: &Params<f64>, command: Input<f64>, h: f64) -> Input<f64> {
         let target = command.clamped(params);
         let tau = self.settings.thrust_time_constant;
+        if tau <= 0.0 && self.settings.flap_rate_limit <= 0.0 {
+            // Ideal actuators: the saturated command (clamping it again changes nothing).
+            self.output = target;
+            return target;
+        }
         let thrust = if tau > 0.0 {
             target.thrust + (self.output.thrust - target.thrust) * (-h / tau).exp()
         } else {

@@ -200,28 +200,33 @@ struct Trig {
 }
 
 /// The VI flow of the state, input and disturbance of the last tick ([`Plant::normal_force`]),
-/// which is also the first stage of the step that follows it. Keyed by the bits of all three.
+/// which is also the first stage of the step that follows it. Reused only for the same bits
+/// of all three.
 #[derive(Clone, Copy, Debug)]
 struct CachedFlow {
-    key: [u64; 8],
+    state: ContactState<f64>,
+    input: Input<f64>,
+    disturbance: Disturbance<f64>,
     flow: ContactFlow<f64>,
 }
 
-fn flow_key(
-    state: &ContactState<f64>,
-    input: Input<f64>,
-    disturbance: Disturbance<f64>,
-) -> [u64; 8] {
-    [
-        state.theta.to_bits(),
-        state.thetadot.to_bits(),
-        state.beta.to_bits(),
-        state.betadot.to_bits(),
-        input.thrust.to_bits(),
-        input.flap.to_bits(),
-        disturbance.x.to_bits(),
-        disturbance.z.to_bits(),
-    ]
+impl CachedFlow {
+    fn holds(
+        &self,
+        state: &ContactState<f64>,
+        input: Input<f64>,
+        disturbance: Disturbance<f64>,
+    ) -> bool {
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+        same(self.state.theta, state.theta)
+            & same(self.state.thetadot, state.thetadot)
+            & same(self.state.beta, state.beta)
+            & same(self.state.betadot, state.betadot)
+            & same(self.input.thrust, input.thrust)
+            & same(self.input.flap, input.flap)
+            & same(self.disturbance.x, disturbance.x)
+            & same(self.disturbance.z, disturbance.z)
+    }
 }
 
 /// The hybrid plant.
@@ -354,7 +359,9 @@ impl Plant {
                 let plant = ContactPlant::new(&self.params, self.fidelity);
                 let flow = self.contact_flow(&plant, &state, input, disturbance).ok()?;
                 self.flow.set(Some(CachedFlow {
-                    key: flow_key(&state, input, disturbance),
+                    state,
+                    input,
+                    disturbance,
                     flow,
                 }));
                 Some(flow.normal_force)
@@ -571,9 +578,8 @@ impl Plant {
         // The wall force now: a negative one (a new command at a tick) releases at once. The
         // flow evaluated here is also the first RK4 stage of the step and of every sub-step;
         // at a tick it is the one the tick's telemetry evaluated.
-        let key = flow_key(state, input, disturbance);
         let first = match self.flow.take() {
-            Some(cached) if cached.key == key => cached.flow,
+            Some(cached) if cached.holds(state, input, disturbance) => cached.flow,
             _ => self.contact_flow(&plant, state, input, disturbance)?,
         };
         if !held && first.normal_force < 0.0 {

@@ -20,8 +20,9 @@ use crate::sim::MAX_PHASES;
 pub(crate) enum Onboard {
     /// Double precision (the default): no conversion at all.
     F64(Box<FlightComputer<f64, MAX_PHASES>>),
-    /// Single precision: frames narrowed before, commands widened after.
-    F32(Box<FlightComputer<f32, MAX_PHASES>>),
+    /// Single precision: frames narrowed before, commands widened after, with the last
+    /// evaluation's telemetry widened.
+    F32(Box<FlightComputer<f32, MAX_PHASES>>, Box<Telemetry<f64>>),
     /// Over a link, with the telemetry of its last answer.
     Remote(Box<dyn RemoteComputer>, Box<Telemetry<f64>>),
 }
@@ -34,10 +35,10 @@ impl Onboard {
     ) -> Result<Self, dfmav_control::ConfigError> {
         Ok(match precision {
             Precision::F64 => Self::F64(Box::new(FlightComputer::new(config)?)),
-            Precision::F32 => Self::F32(Box::new(FlightComputer::new(&config_as::<
-                f32,
-                MAX_PHASES,
-            >(config))?)),
+            Precision::F32 => Self::F32(
+                Box::new(FlightComputer::new(&config_as::<f32, MAX_PHASES>(config))?),
+                Box::default(),
+            ),
         })
     }
 
@@ -50,8 +51,16 @@ impl Onboard {
         Ok(match (self, interrupt) {
             (Self::F64(computer), false) => computer.tick(frame),
             (Self::F64(computer), true) => computer.interrupt(frame),
-            (Self::F32(computer), false) => widen_command(computer.tick(&narrow_frame(frame))),
-            (Self::F32(computer), true) => widen_command(computer.interrupt(&narrow_frame(frame))),
+            (Self::F32(computer, last), interrupt) => {
+                let narrow = narrow_frame(frame);
+                let command = if interrupt {
+                    computer.interrupt(&narrow)
+                } else {
+                    computer.tick(&narrow)
+                };
+                **last = widen_telemetry(computer.telemetry());
+                widen_command(command)
+            }
             (Self::Remote(remote, last), _) => {
                 **last = remote.evaluate(frame, interrupt)?;
                 last.command
@@ -59,12 +68,11 @@ impl Onboard {
         })
     }
 
-    /// The last evaluation's telemetry, in `f64` (exact).
-    pub(crate) fn telemetry(&self) -> Telemetry<f64> {
+    /// The last evaluation's telemetry, in `f64` (exact), borrowed: a tick copies none.
+    pub(crate) fn telemetry(&self) -> &Telemetry<f64> {
         match self {
-            Self::F64(computer) => *computer.telemetry(),
-            Self::F32(computer) => widen_telemetry(computer.telemetry()),
-            Self::Remote(_, last) => **last,
+            Self::F64(computer) => computer.telemetry(),
+            Self::F32(_, last) | Self::Remote(_, last) => last,
         }
     }
 
@@ -72,7 +80,7 @@ impl Onboard {
     pub(crate) fn faults(&self) -> FaultFlags {
         match self {
             Self::F64(computer) => computer.supervisor().faults(),
-            Self::F32(computer) => computer.supervisor().faults(),
+            Self::F32(computer, _) => computer.supervisor().faults(),
             Self::Remote(_, last) => last.faults,
         }
     }
@@ -81,7 +89,7 @@ impl Onboard {
     pub(crate) fn remote(&mut self) -> Option<&mut dyn RemoteComputer> {
         match self {
             Self::Remote(remote, _) => Some(remote.as_mut()),
-            Self::F64(_) | Self::F32(_) => None,
+            Self::F64(_) | Self::F32(..) => None,
         }
     }
 }
@@ -126,6 +134,6 @@ mod tests {
         let command = onboard.evaluate(&frame, false).unwrap();
         let expected = direct.tick(&narrow_frame(&frame));
         assert_eq!(command, widen_command(expected));
-        assert_eq!(onboard.telemetry(), widen_telemetry(direct.telemetry()));
+        assert_eq!(*onboard.telemetry(), widen_telemetry(direct.telemetry()));
     }
 }

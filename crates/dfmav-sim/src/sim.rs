@@ -365,6 +365,8 @@ pub struct Simulation {
     /// The true state and the frame sensed for the next tick ([`Simulation::sense`]).
     sensed: Option<(State<f64>, SensorFrame<f64>)>,
     outcome: Option<Outcome>,
+    /// The telemetry of the last tick whose command came from outside.
+    external: Telemetry<f64>,
 }
 
 /// Where the command of a controller tick comes from ([`Simulation::step`]).
@@ -459,6 +461,7 @@ impl Simulation {
             finite: true,
             sensed: None,
             outcome: None,
+            external: Telemetry::default(),
         })
     }
 
@@ -503,7 +506,7 @@ impl Simulation {
     /// flight computer).
     #[must_use]
     pub fn telemetry(&self) -> Telemetry<f64> {
-        self.computer.telemetry()
+        *self.computer.telemetry()
     }
 
     /// Runs to the end (or to a plant failure), feeding `recorder`: [`Simulation::step`] with
@@ -653,7 +656,7 @@ impl Simulation {
         let mut observed = None;
         if tick {
             let (truth, frame) = self.take_sensed();
-            let telemetry = match controller {
+            match controller {
                 Controller::Builtin => {
                     let evaluated = self.computer.evaluate(&frame, false);
                     self.link_events(t, recorder)?;
@@ -665,20 +668,27 @@ impl Simulation {
                                 .map(Some);
                         }
                     }
-                    let telemetry = self.computer.telemetry();
-                    self.controller_events(t, &telemetry, recorder)?;
-                    telemetry
+                    controller_events(
+                        &mut self.last_phase,
+                        t,
+                        self.computer.telemetry(),
+                        recorder,
+                    )?;
                 }
                 Controller::External(command) => {
                     self.command = command;
-                    external_telemetry(&frame, self.config.plan.start, command)
+                    self.external = external_telemetry(&frame, self.config.plan.start, command);
                 }
-            };
-            observed = Some((truth, frame, telemetry));
+            }
+            observed = Some((truth, frame));
         }
         let mut command = self.command;
         let mut applied = self.actuators.apply(&params, command, h);
-        if let Some((truth, frame, telemetry)) = observed {
+        if let Some((truth, frame)) = observed {
+            let telemetry = match controller {
+                Controller::Builtin => self.computer.telemetry(),
+                Controller::External(_) => &self.external,
+            };
             recorder.tick(&TickSample {
                 time_nanos,
                 truth,
@@ -693,7 +703,7 @@ impl Simulation {
                     applied,
                 ),
                 normal_force: self.plant.normal_force(applied, disturbance),
-                telemetry: &telemetry,
+                telemetry,
             })?;
         }
         if last {
@@ -740,8 +750,12 @@ impl Simulation {
                             }
                         };
                         self.command = command;
-                        let telemetry = self.computer.telemetry();
-                        self.controller_events(at, &telemetry, recorder)?;
+                        controller_events(
+                            &mut self.last_phase,
+                            at,
+                            self.computer.telemetry(),
+                            recorder,
+                        )?;
                     }
                     // The new command drives the rest of the step (through the lag and rate
                     // limit, if any, from where the actuators are).
@@ -816,39 +830,6 @@ impl Simulation {
         Ok(())
     }
 
-    fn controller_events(
-        &mut self,
-        t: f64,
-        telemetry: &Telemetry<f64>,
-        recorder: &mut dyn Recorder,
-    ) -> Result<(), crate::SimError> {
-        if let Some(kind) = telemetry.new_fault {
-            recorder.event(&SimEvent::Fault { t, kind })?;
-        }
-        // Every phase entered, also those passed through inside one evaluation (a rebound and
-        // a docking in the same tick), so the log does not depend on where the ticks fall.
-        let entered = telemetry.entered;
-        let count = usize::from(telemetry.transitions).min(entered.len());
-        for &to in entered.iter().take(count) {
-            recorder.event(&SimEvent::PhaseChange {
-                t,
-                from: self.last_phase,
-                to,
-            })?;
-            self.last_phase = to;
-        }
-        if telemetry.phase != self.last_phase {
-            // More changes than the record holds (a fault after a full chain).
-            recorder.event(&SimEvent::PhaseChange {
-                t,
-                from: self.last_phase,
-                to: telemetry.phase,
-            })?;
-            self.last_phase = telemetry.phase;
-        }
-        Ok(())
-    }
-
     fn plant_event(
         &mut self,
         event: &PlantEvent,
@@ -901,6 +882,40 @@ impl Simulation {
         }
         Ok(contact_after)
     }
+}
+
+/// The fault and phase changes of the evaluation whose telemetry this is.
+fn controller_events(
+    last_phase: &mut u8,
+    t: f64,
+    telemetry: &Telemetry<f64>,
+    recorder: &mut dyn Recorder,
+) -> Result<(), crate::SimError> {
+    if let Some(kind) = telemetry.new_fault {
+        recorder.event(&SimEvent::Fault { t, kind })?;
+    }
+    // Every phase entered, also those passed through inside one evaluation (a rebound and
+    // a docking in the same tick), so the log does not depend on where the ticks fall.
+    let entered = telemetry.entered;
+    let count = usize::from(telemetry.transitions).min(entered.len());
+    for &to in entered.iter().take(count) {
+        recorder.event(&SimEvent::PhaseChange {
+            t,
+            from: *last_phase,
+            to,
+        })?;
+        *last_phase = to;
+    }
+    if telemetry.phase != *last_phase {
+        // More changes than the record holds (a fault after a full chain).
+        recorder.event(&SimEvent::PhaseChange {
+            t,
+            from: *last_phase,
+            to: telemetry.phase,
+        })?;
+        *last_phase = telemetry.phase;
+    }
+    Ok(())
 }
 
 #[cfg(test)]
