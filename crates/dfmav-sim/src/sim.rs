@@ -604,9 +604,8 @@ impl Simulation {
             let k = self.next_step;
             let ended = self.integration_step(k, controller, recorder)?;
             self.next_step += 1;
-            if let Some(outcome) = ended {
-                self.outcome = Some(outcome);
-                return Ok(Some(outcome));
+            if ended {
+                return Ok(self.outcome);
             }
             if self.next_step % steps_per_tick == 0 {
                 return Ok(None);
@@ -615,14 +614,13 @@ impl Simulation {
     }
 
     /// Integration step `k`, with the controller tick at its start when it falls on the tick
-    /// grid. Returns the outcome when the run ends.
+    /// grid. Returns whether the run ended (its outcome is then in `self.outcome`).
     fn integration_step(
         &mut self,
         k: i64,
         controller: Controller,
         recorder: &mut dyn Recorder,
-    ) -> Result<Option<Outcome>, crate::SimError> {
-        let params = self.config.params;
+    ) -> Result<bool, crate::SimError> {
         let step = self.config.step_nanos;
         let steps_per_tick = self.steps_per_tick;
         let total_steps = self.total_steps;
@@ -639,7 +637,7 @@ impl Simulation {
             let t = time_nanos as f64 * 1e-9;
             return self
                 .finish(t, Termination::Interrupted(signal), recorder)
-                .map(Some);
+                .map(|outcome| self.ended(outcome));
         }
         if k % PROGRESS_EVERY == 0
             && let Some(progress) = self.progress.as_mut()
@@ -651,10 +649,12 @@ impl Simulation {
         let disturbance = self.wind.at(t, h);
         let tick = k % steps_per_tick == 0;
         if last && !tick {
-            return self.complete(recorder).map(Some);
+            return self.complete(recorder).map(|outcome| self.ended(outcome));
         }
-        let mut observed = None;
-        if tick {
+        // The command held over the step and the applied input; at a tick the controller
+        // evaluates first and the recorder sees the tick (all inside this branch, so that the
+        // sensed state and frame are not moved around).
+        let applied = if tick {
             let (truth, frame) = self.take_sensed();
             match controller {
                 Controller::Builtin => {
@@ -665,7 +665,7 @@ impl Simulation {
                         Err(failure) => {
                             return self
                                 .finish(t, Termination::Link(failure), recorder)
-                                .map(Some);
+                                .map(|outcome| self.ended(outcome));
                         }
                     }
                     controller_events(
@@ -680,15 +680,12 @@ impl Simulation {
                     self.external = external_telemetry(&frame, self.config.plan.start, command);
                 }
             }
-            observed = Some((truth, frame));
-        }
-        let mut command = self.command;
-        let mut applied = self.actuators.apply(&params, command, h);
-        if let Some((truth, frame)) = observed {
+            let applied = self.actuators.apply(&self.config.params, self.command, h);
             let telemetry = match controller {
                 Controller::Builtin => self.computer.telemetry(),
                 Controller::External(_) => &self.external,
             };
+            let params = &self.config.params;
             recorder.tick(&TickSample {
                 time_nanos,
                 truth,
@@ -696,23 +693,28 @@ impl Simulation {
                 in_contact: frame.contact,
                 impact_count: frame.impact_count,
                 applied,
-                contact_point_x: truth.contact_point_x_at(&params, self.plant.arm_of(truth.theta)),
+                contact_point_x: truth.contact_point_x_at(params, self.plant.arm_of(truth.theta)),
                 lateral_force: dfmav_model::lateral_force_at(
-                    &params,
+                    params,
                     self.plant.pitch_of(truth.theta),
                     applied,
                 ),
                 normal_force: self.plant.normal_force(applied, disturbance),
                 telemetry,
             })?;
-        }
+            applied
+        } else {
+            self.actuators.apply(&self.config.params, self.command, h)
+        };
+        let mut applied = applied;
+        let mut command = self.command;
         if last {
-            return self.complete(recorder).map(Some);
+            return self.complete(recorder).map(|outcome| self.ended(outcome));
         }
         let mut segment_start = t;
         let mut done = false;
         for _ in 0..=MAX_EVENTS_PER_STEP {
-            self.input_box_ok &= applied.is_inside_box(&params);
+            self.input_box_ok &= applied.is_inside_box(&self.config.params);
             let was_contact = self.plant.in_contact();
             self.events.clear();
             let advance =
@@ -746,7 +748,7 @@ impl Simulation {
                             Err(failure) => {
                                 return self
                                     .finish(at, Termination::Link(failure), recorder)
-                                    .map(Some);
+                                    .map(|outcome| self.ended(outcome));
                             }
                         };
                         self.command = command;
@@ -759,29 +761,36 @@ impl Simulation {
                     }
                     // The new command drives the rest of the step (through the lag and rate
                     // limit, if any, from where the actuators are).
-                    applied = self.actuators.apply(&params, command, end - at);
+                    applied = self.actuators.apply(&self.config.params, command, end - at);
                     segment_start = at;
                 }
                 Advance::Failed(at, failure) => {
                     return self
                         .finish(at, Termination::Plant(failure), recorder)
-                        .map(Some);
+                        .map(|outcome| self.ended(outcome));
                 }
             }
         }
         if !done {
             return self
                 .finish(end, Termination::Plant(PlantFailure::Zeno), recorder)
-                .map(Some);
+                .map(|outcome| self.ended(outcome));
         }
         let state = self.plant.state();
         self.finite &= state.is_finite() && command.thrust.is_finite() && command.flap.is_finite();
         if !state.is_finite() {
             return self
                 .finish(end, Termination::Plant(PlantFailure::NonFinite), recorder)
-                .map(Some);
+                .map(|outcome| self.ended(outcome));
         }
-        Ok(None)
+        Ok(false)
+    }
+
+    /// Keeps the outcome of the run that just ended (the step's result is only whether it
+    /// did: a small value on the hot path).
+    fn ended(&mut self, outcome: Outcome) -> bool {
+        self.outcome = Some(outcome);
+        true
     }
 
     /// The run reached its duration.
