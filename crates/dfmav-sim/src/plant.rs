@@ -725,6 +725,138 @@ mod tests {
         *events.first().expect("an event inside the step")
     }
 
+    /// The pitch and flow caches reuse a value only for the same bits: whatever was asked
+    /// before (another input, another disturbance, another state's pitch), a step gives the
+    /// same state as a plant that never cached anything.
+    #[test]
+    fn cached_trigonometry_and_flows_never_leak_into_another_evaluation() {
+        let params = Params::<f64>::paper();
+        let docked = dock_reset(
+            &params,
+            &State {
+                x: params.wall_position - 0.5 * core::f64::consts::FRAC_1_SQRT_2,
+                xdot: 0.2,
+                z: 3.0,
+                theta: 0.05,
+                ..State::default()
+            },
+        );
+        let contact = |state: &State<f64>| {
+            let mut plant = Plant::new(
+                params,
+                Fidelity::Paper,
+                ReboundModel::Translational,
+                ZenoSettings::default(),
+                *state,
+            );
+            plant.mode = Mode::Contact {
+                state: state.to_contact(&params),
+                held: false,
+            };
+            plant
+        };
+        let push = Input {
+            thrust: 16.0,
+            flap: 0.1,
+        };
+        let gust = Disturbance { x: 0.3, z: -0.1 };
+        let step = |plant: &mut Plant, input: Input<f64>, disturbance: Disturbance<f64>| {
+            let mut events = Vec::new();
+            let advance = plant.advance(0.0, 1e-3, input, disturbance, &mut events);
+            (advance, plant.mode(), events)
+        };
+        let mut fresh = contact(&docked);
+        let expected = step(&mut fresh, push, gust);
+        // Warm the caches with a flow that differs in one number only (each of the input's and
+        // the disturbance's), or with another pitch.
+        let nudge = |v: f64| v + 1e-3;
+        let others = [
+            (
+                Input {
+                    thrust: nudge(push.thrust),
+                    ..push
+                },
+                gust,
+            ),
+            (
+                Input {
+                    flap: nudge(push.flap),
+                    ..push
+                },
+                gust,
+            ),
+            (
+                push,
+                Disturbance {
+                    x: nudge(gust.x),
+                    ..gust
+                },
+            ),
+            (
+                push,
+                Disturbance {
+                    z: nudge(gust.z),
+                    ..gust
+                },
+            ),
+        ];
+        for (input, disturbance) in others {
+            let mut warmed = contact(&docked);
+            let _ = warmed.normal_force(input, disturbance);
+            assert_eq!(
+                step(&mut warmed, push, gust),
+                expected,
+                "{input:?} {disturbance:?}"
+            );
+        }
+        let mut warmed = contact(&docked);
+        let _ = warmed.pitch_of(0.3);
+        let _ = warmed.arm_of(-0.2);
+        assert_eq!(step(&mut warmed, push, gust), expected);
+        // And with the same ones, as at a tick: still the same step.
+        let mut ticked = contact(&docked);
+        let _ = ticked.state();
+        let _ = ticked.normal_force(push, gust);
+        assert_eq!(step(&mut ticked, push, gust), expected);
+        // Free flight: the first stage reuses the tick's pitch.
+        let free = |state: &State<f64>| {
+            Plant::new(
+                params,
+                Fidelity::Paper,
+                ReboundModel::Translational,
+                ZenoSettings::default(),
+                *state,
+            )
+        };
+        let flying = State {
+            x: 1.0,
+            xdot: 0.4,
+            z: 3.0,
+            theta: 0.1,
+            thetadot: -0.2,
+            ..State::default()
+        };
+        let expected = step(&mut free(&flying), push, gust);
+        let mut warmed = free(&flying);
+        let _ = warmed.pitch_of(flying.theta + 1e-3);
+        let _ = warmed.arm_of(flying.theta);
+        assert_eq!(step(&mut warmed, push, gust), expected);
+        let Mode::Free(next) = expected.1 else {
+            panic!("still in free flight")
+        };
+        assert_eq!(
+            next,
+            rk4_free_from(
+                &params,
+                &flying,
+                &dfmav_model::free_flight_plant(&params, &flying, push, gust),
+                push,
+                gust,
+                1e-3,
+            )
+        );
+    }
+
     #[test]
     fn the_restitution_law_sees_the_wind_as_the_wall_does() {
         // Level, flap neutral: F_X = 0. Alone that is elastic (nu undershoots); with d_x = 1 N at

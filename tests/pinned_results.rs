@@ -1,0 +1,138 @@
+//! The simulator's results pinned to the bit.
+//!
+//! Every tick (true and measured state, applied input, `alpha_V`, `F_X`, the wall force, the
+//! flight computer's command, references, errors and time-law sample) and every event of a
+//! run is folded into one FNV-1a digest. The digests below were taken at d2d85f3, before the
+//! performance work on the sweep throughput (issue 9), and that work left them unchanged: it
+//! must not change a single bit, because the paper scenario is the reference the project is
+//! checked against (SPEC 11 and the independent implementation).
+//!
+//! A change that is meant to change the numbers (a model correction, a new integrator
+//! setting) updates the digests here, and says so and why in its commit message. A change
+//! that is not meant to (performance, refactoring) must leave them alone.
+
+mod common;
+
+use common::scenario;
+use dfmav_sim::scenario::Override;
+use dfmav_sim::sim::TickSample;
+use dfmav_sim::{Recorder, RunOptions, SimError, SimEvent, run_recorded};
+
+/// FNV-1a over the bits of everything a run reports.
+struct Digest(u64);
+
+impl Digest {
+    fn eat(&mut self, bytes: &[u8]) {
+        for byte in bytes {
+            self.0 ^= u64::from(*byte);
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+
+    fn number(&mut self, value: f64) {
+        self.eat(&value.to_bits().to_le_bytes());
+    }
+
+    fn numbers(&mut self, values: &[f64]) {
+        for value in values {
+            self.number(*value);
+        }
+    }
+}
+
+impl Recorder for Digest {
+    fn tick(&mut self, s: &TickSample<'_>) -> Result<(), SimError> {
+        let t = s.telemetry;
+        self.eat(&s.time_nanos.to_le_bytes());
+        for state in [&s.truth, &s.measured, &t.reference, &t.error] {
+            self.numbers(&[
+                state.x,
+                state.xdot,
+                state.z,
+                state.zdot,
+                state.theta,
+                state.thetadot,
+            ]);
+        }
+        for contact in [&t.contact_reference, &t.contact_error] {
+            self.numbers(&[
+                contact.theta,
+                contact.thetadot,
+                contact.beta,
+                contact.betadot,
+            ]);
+        }
+        self.numbers(&[
+            s.applied.thrust,
+            s.applied.flap,
+            s.contact_point_x,
+            s.lateral_force,
+            s.normal_force.unwrap_or(f64::NAN),
+            t.command.thrust,
+            t.command.flap,
+            t.reference_input.thrust,
+            t.reference_input.flap,
+            t.lateral_force,
+            t.law.value,
+            t.law.rate,
+            t.law.accel,
+            t.law.jerk,
+            t.law.snap,
+        ]);
+        self.eat(&[
+            u8::from(s.in_contact),
+            t.phase,
+            u8::from(t.safe_command),
+            t.transitions,
+        ]);
+        Ok(())
+    }
+
+    fn event(&mut self, event: &SimEvent) -> Result<(), SimError> {
+        // `Debug` prints every f64 in its shortest exact form, so this is the event's bits.
+        self.eat(format!("{event:?}").as_bytes());
+        Ok(())
+    }
+}
+
+fn digest(name: &str, overrides: &[&str]) -> String {
+    let overrides: Vec<Override> = overrides
+        .iter()
+        .map(|o| Override::parse(o).expect("override parses"))
+        .collect();
+    let scenario = scenario(name)
+        .with_overrides(&overrides)
+        .expect("overrides apply");
+    let mut digest = Digest(0xcbf2_9ce4_8422_2325);
+    run_recorded(&scenario, RunOptions::default(), &mut digest).expect("run");
+    format!("{:016x}", digest.0)
+}
+
+#[test]
+fn the_paper_run_is_pinned_to_the_bit() {
+    assert_eq!(digest("paper_dock_undock.toml", &[]), "344f41010b3718dc");
+}
+
+#[test]
+fn the_paper_run_with_the_f32_flight_computer_is_pinned_to_the_bit() {
+    assert_eq!(
+        digest(
+            "paper_dock_undock.toml",
+            &["run.controller_precision=\"f32\""]
+        ),
+        "04b299d091a80324"
+    );
+}
+
+#[test]
+fn the_rigid_plant_is_pinned_to_the_bit() {
+    assert_eq!(
+        digest("paper_dock_undock.toml", &["run.fidelity=\"rigid\""]),
+        "2fde65e0a4d8ca51"
+    );
+}
+
+#[test]
+fn wind_and_sensor_noise_are_pinned_to_the_bit() {
+    assert_eq!(digest("gusty_dock.toml", &[]), "147f2b028dcb9192");
+}
