@@ -142,6 +142,16 @@ impl<W: Write + Seek + Send + 'static> LogRecorder<W> {
         message
             .encode(&mut self.batch.bytes)
             .map_err(|e| SimError::Log(format!("cannot encode a message: {e}")))?;
+        self.record(to, nanos, before)
+    }
+
+    /// Files the message encoded into the batch from `before` on.
+    fn record<M: Encode>(
+        &mut self,
+        to: Typed<M>,
+        nanos: u64,
+        before: usize,
+    ) -> Result<(), SimError> {
         let length = self.batch.bytes.len() - before;
         self.batch.records.push((to.channel, nanos, length));
         if self.batch.records.len() >= BATCH {
@@ -228,7 +238,9 @@ impl<W: Write + Seek + Send + 'static> Recorder for LogRecorder<W> {
         let settings = self.settings;
         if index.is_multiple_of(u64::from(settings.every)) {
             let message = State::of(sample, &self.params);
-            self.push(STATE, nanos, &message)?;
+            let before = self.batch.bytes.len();
+            message.encode_into(&mut self.batch.bytes);
+            self.record(STATE, nanos, before)?;
         }
         if index.is_multiple_of(u64::from(settings.view_every)) {
             let t = &sample.truth;

@@ -187,6 +187,89 @@ impl State {
     }
 }
 
+impl State {
+    /// The largest encoding: every field present, the varints at their longest.
+    pub const MAX_ENCODED_LEN: usize = 9 + 2 * 11 + 36 * 6 + 6 + 3 + 2 * 7;
+
+    /// Appends the message's protobuf encoding to `buf`: the same bytes as the derived
+    /// [`Encode::encode`] (proto3, the fields in declaration order numbered from 1, `None` left
+    /// out), without its length pass and its capacity check at every field. This message is
+    /// encoded at every tick, so the logged run is paced by it.
+    pub fn encode_into(&self, buf: &mut Vec<u8>) {
+        fn tag(buf: &mut Vec<u8>, field: u32, wire: u32) {
+            varint(buf, u64::from((field << 3) | wire));
+        }
+        fn varint(buf: &mut Vec<u8>, mut value: u64) {
+            while value >= 0x80 {
+                buf.push((value & 0x7f) as u8 | 0x80);
+                value >>= 7;
+            }
+            buf.push(value as u8);
+        }
+        fn float(buf: &mut Vec<u8>, field: u32, value: f32) {
+            tag(buf, field, 5);
+            buf.extend_from_slice(&value.to_le_bytes());
+        }
+        buf.reserve(Self::MAX_ENCODED_LEN);
+        tag(buf, 1, 1);
+        buf.extend_from_slice(&self.t.to_le_bytes());
+        tag(buf, 2, 0);
+        varint(buf, self.mode as u64);
+        tag(buf, 3, 0);
+        varint(buf, u64::from(self.phase));
+        let floats = [
+            self.x,
+            self.xdot,
+            self.z,
+            self.zdot,
+            self.theta,
+            self.thetadot,
+            self.x_meas,
+            self.xdot_meas,
+            self.z_meas,
+            self.zdot_meas,
+            self.theta_meas,
+            self.thetadot_meas,
+            self.alpha_v,
+            self.beta,
+            self.x_ref,
+            self.xdot_ref,
+            self.z_ref,
+            self.zdot_ref,
+            self.theta_ref,
+            self.thetadot_ref,
+            self.beta_ref,
+            self.betadot_ref,
+            self.thrust_ref,
+            self.flap_ref,
+            self.rho,
+            self.rho_rate,
+            self.rho_accel,
+            self.x_err,
+            self.z_err,
+            self.theta_err,
+            self.beta_err,
+            self.thrust_cmd,
+            self.flap_cmd,
+            self.thrust,
+            self.flap,
+            self.f_x,
+        ];
+        for (field, value) in (4..).zip(floats) {
+            float(buf, field, value);
+        }
+        if let Some(normal) = self.normal_force {
+            float(buf, 40, normal);
+        }
+        tag(buf, 41, 0);
+        buf.push(u8::from(self.safe_command));
+        tag(buf, 42, 0);
+        varint(buf, u64::from(self.impact_count));
+        tag(buf, 43, 0);
+        varint(buf, u64::from(self.faults));
+    }
+}
+
 /// `/dfmav/supervisor`: the supervisor's status (decimated for display, and at every phase
 /// change).
 #[derive(Encode, Clone, Debug, Default, PartialEq)]
@@ -465,4 +548,92 @@ impl Event {
 
 fn fault_text(kind: FaultKind) -> String {
     kind.to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `encode_into` writes what the derived encoder writes, for every kind of value: signed
+    /// zeros, infinities, NaN, subnormals, `None` and `Some` normal forces, both modes, and
+    /// integers whose varints take one to five bytes.
+    #[test]
+    fn the_hand_written_state_encoder_matches_the_derived_one() {
+        let mut rng = crate::rng::Rng::new(7);
+        let specials = [
+            0.0,
+            -0.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            f32::MIN_POSITIVE / 2.0,
+            f32::MAX,
+            1.5,
+        ];
+        let integers = [0, 1, 127, 128, 16_383, 16_384, 2_097_152, u32::MAX];
+        for k in 0..2_000_usize {
+            let mut next = |i: usize| {
+                if (k + i).is_multiple_of(5) {
+                    specials[(k * 7 + i) % specials.len()]
+                } else {
+                    (rng.normal() * 10.0) as f32
+                }
+            };
+            let message = State {
+                t: k as f64 * 1e-3,
+                mode: if k.is_multiple_of(2) {
+                    Mode::FreeFlight
+                } else {
+                    Mode::Contact
+                },
+                phase: integers[k % integers.len()],
+                x: next(1),
+                xdot: next(2),
+                z: next(3),
+                zdot: next(4),
+                theta: next(5),
+                thetadot: next(6),
+                x_meas: next(7),
+                xdot_meas: next(8),
+                z_meas: next(9),
+                zdot_meas: next(10),
+                theta_meas: next(11),
+                thetadot_meas: next(12),
+                alpha_v: next(13),
+                beta: next(14),
+                x_ref: next(15),
+                xdot_ref: next(16),
+                z_ref: next(17),
+                zdot_ref: next(18),
+                theta_ref: next(19),
+                thetadot_ref: next(20),
+                beta_ref: next(21),
+                betadot_ref: next(22),
+                thrust_ref: next(23),
+                flap_ref: next(24),
+                rho: next(25),
+                rho_rate: next(26),
+                rho_accel: next(27),
+                x_err: next(28),
+                z_err: next(29),
+                theta_err: next(30),
+                beta_err: next(31),
+                thrust_cmd: next(32),
+                flap_cmd: next(33),
+                thrust: next(34),
+                flap: next(35),
+                f_x: next(36),
+                normal_force: (!k.is_multiple_of(3)).then(|| next(37)),
+                safe_command: k % 4 == 1,
+                impact_count: integers[(k / 3) % integers.len()],
+                faults: integers[(k / 7) % integers.len()],
+            };
+            let mut derived = vec![0xAA];
+            message.encode(&mut derived).unwrap();
+            let mut ours = vec![0xAA];
+            message.encode_into(&mut ours);
+            assert_eq!(ours, derived, "{message:?}");
+            assert!(ours.len() <= 1 + State::MAX_ENCODED_LEN);
+        }
+    }
 }
