@@ -193,80 +193,108 @@ impl State {
 
     /// Appends the message's protobuf encoding to `buf`: the same bytes as the derived
     /// [`Encode::encode`] (proto3, the fields in declaration order numbered from 1, `None` left
-    /// out), without its length pass and its capacity check at every field. This message is
-    /// encoded at every tick, so the logged run is paced by it.
+    /// out), without its length pass and its capacity check at every field: the bytes are
+    /// assembled in a stack buffer and appended at once. This message is encoded at every tick.
     pub fn encode_into(&self, buf: &mut Vec<u8>) {
-        fn tag(buf: &mut Vec<u8>, field: u32, wire: u32) {
-            varint(buf, u64::from((field << 3) | wire));
+        let mut out = Assembly {
+            bytes: [0; Self::MAX_ENCODED_LEN],
+            len: 0,
+        };
+        out.tag(1, 1);
+        out.put(&self.t.to_le_bytes());
+        out.tag(2, 0);
+        out.varint(self.mode as u64);
+        out.tag(3, 0);
+        out.varint(u64::from(self.phase));
+        macro_rules! floats {
+            ($($field:ident = $number:literal),* $(,)?) => {
+                $(
+                    out.tag($number, 5);
+                    out.put(&self.$field.to_le_bytes());
+                )*
+            };
         }
-        fn varint(buf: &mut Vec<u8>, mut value: u64) {
-            while value >= 0x80 {
-                buf.push((value & 0x7f) as u8 | 0x80);
-                value >>= 7;
-            }
-            buf.push(value as u8);
-        }
-        fn float(buf: &mut Vec<u8>, field: u32, value: f32) {
-            tag(buf, field, 5);
-            buf.extend_from_slice(&value.to_le_bytes());
-        }
-        buf.reserve(Self::MAX_ENCODED_LEN);
-        tag(buf, 1, 1);
-        buf.extend_from_slice(&self.t.to_le_bytes());
-        tag(buf, 2, 0);
-        varint(buf, self.mode as u64);
-        tag(buf, 3, 0);
-        varint(buf, u64::from(self.phase));
-        let floats = [
-            self.x,
-            self.xdot,
-            self.z,
-            self.zdot,
-            self.theta,
-            self.thetadot,
-            self.x_meas,
-            self.xdot_meas,
-            self.z_meas,
-            self.zdot_meas,
-            self.theta_meas,
-            self.thetadot_meas,
-            self.alpha_v,
-            self.beta,
-            self.x_ref,
-            self.xdot_ref,
-            self.z_ref,
-            self.zdot_ref,
-            self.theta_ref,
-            self.thetadot_ref,
-            self.beta_ref,
-            self.betadot_ref,
-            self.thrust_ref,
-            self.flap_ref,
-            self.rho,
-            self.rho_rate,
-            self.rho_accel,
-            self.x_err,
-            self.z_err,
-            self.theta_err,
-            self.beta_err,
-            self.thrust_cmd,
-            self.flap_cmd,
-            self.thrust,
-            self.flap,
-            self.f_x,
-        ];
-        for (field, value) in (4..).zip(floats) {
-            float(buf, field, value);
-        }
+        floats!(
+            x = 4,
+            xdot = 5,
+            z = 6,
+            zdot = 7,
+            theta = 8,
+            thetadot = 9,
+            x_meas = 10,
+            xdot_meas = 11,
+            z_meas = 12,
+            zdot_meas = 13,
+            theta_meas = 14,
+            thetadot_meas = 15,
+            alpha_v = 16,
+            beta = 17,
+            x_ref = 18,
+            xdot_ref = 19,
+            z_ref = 20,
+            zdot_ref = 21,
+            theta_ref = 22,
+            thetadot_ref = 23,
+            beta_ref = 24,
+            betadot_ref = 25,
+            thrust_ref = 26,
+            flap_ref = 27,
+            rho = 28,
+            rho_rate = 29,
+            rho_accel = 30,
+            x_err = 31,
+            z_err = 32,
+            theta_err = 33,
+            beta_err = 34,
+            thrust_cmd = 35,
+            flap_cmd = 36,
+            thrust = 37,
+            flap = 38,
+            f_x = 39,
+        );
         if let Some(normal) = self.normal_force {
-            float(buf, 40, normal);
+            out.tag(40, 5);
+            out.put(&normal.to_le_bytes());
         }
-        tag(buf, 41, 0);
-        buf.push(u8::from(self.safe_command));
-        tag(buf, 42, 0);
-        varint(buf, u64::from(self.impact_count));
-        tag(buf, 43, 0);
-        varint(buf, u64::from(self.faults));
+        out.tag(41, 0);
+        out.put(&[u8::from(self.safe_command)]);
+        out.tag(42, 0);
+        out.varint(u64::from(self.impact_count));
+        out.tag(43, 0);
+        out.varint(u64::from(self.faults));
+        buf.extend_from_slice(out.bytes.get(..out.len).unwrap_or_default());
+    }
+}
+
+/// A message's bytes being assembled ([`State::encode_into`]). Writes past the end are dropped;
+/// the buffer is sized for the longest message, so none are.
+struct Assembly<const N: usize> {
+    bytes: [u8; N],
+    len: usize,
+}
+
+impl<const N: usize> Assembly<N> {
+    #[inline(always)]
+    fn put(&mut self, data: &[u8]) {
+        let end = self.len + data.len();
+        if let Some(slot) = self.bytes.get_mut(self.len..end) {
+            slot.copy_from_slice(data);
+            self.len = end;
+        }
+    }
+
+    #[inline(always)]
+    fn tag(&mut self, field: u32, wire: u32) {
+        self.varint(u64::from((field << 3) | wire));
+    }
+
+    #[inline(always)]
+    fn varint(&mut self, mut value: u64) {
+        while value >= 0x80 {
+            self.put(&[(value & 0x7f) as u8 | 0x80]);
+            value >>= 7;
+        }
+        self.put(&[value as u8]);
     }
 }
 
