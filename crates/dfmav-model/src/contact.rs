@@ -297,10 +297,17 @@ impl<'a, T: Real> ContactPlant<'a, T> {
     /// The plant of `params` in `fidelity`.
     #[must_use]
     pub fn new(params: &'a Params<T>, fidelity: Fidelity) -> Self {
+        Self::with_arms(params, fidelity, ActuatorArms::new(params))
+    }
+
+    /// The plant of `params` in `fidelity`, with the geometry's constants a caller keeps
+    /// (they must be `ActuatorArms::new(params)`).
+    #[must_use]
+    pub fn with_arms(params: &'a Params<T>, fidelity: Fidelity, arms: ActuatorArms<T>) -> Self {
         Self {
             params,
             fidelity,
-            arms: ActuatorArms::new(params),
+            arms,
         }
     }
 

@@ -8,7 +8,14 @@ use crate::{ArmAngle, Params, Real, State};
 #[inline]
 #[must_use]
 pub fn impact_guard<T: Real>(params: &Params<T>, state: &State<T>) -> T {
-    state.contact_point_x(params) - params.wall_position
+    impact_guard_at(params, state, ArmAngle::at(params, state.theta))
+}
+
+/// [`impact_guard`] with the arm angle of `state.theta` already evaluated.
+#[inline]
+#[must_use]
+pub fn impact_guard_at<T: Real>(params: &Params<T>, state: &State<T>, arm: ArmAngle<T>) -> T {
+    state.contact_point_x_at(params, arm) - params.wall_position
 }
 
 /// Outcome of the restitution test of SPEC 5.2.

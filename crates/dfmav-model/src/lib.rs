@@ -32,7 +32,8 @@ pub use free_flight::{
 };
 pub use impact::{
     ImpactKind, ReboundMap, ReboundModel, Restitution, deformation, dock_reset, impact_guard,
-    inelastic_threshold, min_deformation, pendulum_rate, rebound_reset, restitution,
+    impact_guard_at, inelastic_threshold, min_deformation, pendulum_rate, rebound_reset,
+    restitution,
 };
 pub use mat2::{Mat2, Vec2};
 pub use params::{ParamError, ParamErrorKind, Params, SETTLING_BAND, settling_time};

@@ -18,9 +18,9 @@ use std::cell::Cell;
 use std::collections::VecDeque;
 
 use dfmav_model::{
-    ArmAngle, ContactFault, ContactFlow, ContactPlant, ContactState, Disturbance, Fidelity,
-    ImpactKind, Input, Params, Pitch, ReboundMap, ReboundModel, State, dock_reset,
-    free_flight_plant_at, impact_guard, lateral_force, rebound_reset, restitution,
+    ActuatorArms, ArmAngle, ContactFault, ContactFlow, ContactPlant, ContactState, Disturbance,
+    Fidelity, ImpactKind, Input, Params, Pitch, ReboundMap, ReboundModel, State, dock_reset,
+    free_flight_plant_at, impact_guard, impact_guard_at, lateral_force, rebound_reset, restitution,
 };
 use serde::Serialize;
 
@@ -238,6 +238,8 @@ pub struct Plant {
     zeno: ZenoSettings,
     mode: Mode,
     recent_impacts: VecDeque<f64>,
+    /// The constant row of `G(theta)` for the VI plant, evaluated once.
+    arms: ActuatorArms<f64>,
     trig: Cell<Trig>,
     flow: Cell<Option<CachedFlow>>,
 }
@@ -259,13 +261,15 @@ impl Plant {
             zeno,
             mode: Mode::Free(state),
             recent_impacts: VecDeque::with_capacity(zeno.impacts + 1),
-            trig: Cell::new(Trig {
-                theta: 0,
-                pitch: None,
-                arm: None,
-            }),
+            arms: ActuatorArms::new(&params),
+            trig: Cell::new(Trig::default()),
             flow: Cell::new(None),
         }
+    }
+
+    /// The VI plant of these parameters and fidelity.
+    fn contact_model(&self) -> ContactPlant<'_, f64> {
+        ContactPlant::with_arms(&self.params, self.fidelity, self.arms)
     }
 
     /// The cache entry of `theta`, emptied if it held another pitch.
@@ -356,7 +360,7 @@ impl Plant {
         match self.mode {
             Mode::Free(_) => None,
             Mode::Contact { state, .. } => {
-                let plant = ContactPlant::new(&self.params, self.fidelity);
+                let plant = self.contact_model();
                 let flow = self.contact_flow(&plant, &state, input, disturbance).ok()?;
                 self.flow.set(Some(CachedFlow {
                     state,
@@ -447,8 +451,7 @@ impl Plant {
         );
         let next = rk4_free_from(params, state, &first, input, disturbance, h);
         // The arm angle of the step's end is the next tick's too (its `alpha_V`).
-        let guard_end =
-            next.contact_point_x_at(params, self.arm_of(next.theta)) - params.wall_position;
+        let guard_end = impact_guard_at(params, &next, self.arm_of(next.theta));
         if guard_end <= 0.0 {
             return FreeOutcome::Flowed(next);
         }
@@ -495,7 +498,8 @@ impl Plant {
                 RestCause::SlowApproach
             };
             let (after, contact) = rest_reset(params, &before);
-            let normal = ContactPlant::new(params, self.fidelity)
+            let normal = self
+                .contact_model()
                 .flow(&contact, input, disturbance)
                 .map_or(force, |flow| flow.normal_force);
             self.mode = Mode::Contact {
@@ -558,7 +562,7 @@ impl Plant {
         input: Input<f64>,
         disturbance: Disturbance<f64>,
     ) -> Result<ContactOutcome, PlantFailure> {
-        let plant = ContactPlant::new(&self.params, self.fidelity);
+        let plant = self.contact_model();
         let release = |at: f64, contact: &ContactState<f64>, normal: f64| {
             ContactOutcome::Released(
                 at,

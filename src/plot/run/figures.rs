@@ -4,7 +4,7 @@
 use dfmav_model::State;
 
 use super::log::{RunLog, Sample};
-use super::panels::{Column, Dot, Line, Panel, PanelFigure};
+use super::panels::{Column, Dot, Line, Marker, Panel, PanelFigure};
 use super::{CONTACT_BAND, ERROR, FORCE, IMPACT, LIMIT, MEASURED, NORMAL, REFERENCE, WINDOW_BAND};
 
 pub(super) fn degrees(v: f64) -> f64 {
@@ -69,14 +69,7 @@ pub(super) fn free_flight(log: &RunLog, visit: usize) -> PanelFigure {
     ];
     let markers = log.markers(false);
     let bands = log.contact_bands();
-    let column = |panels| Column {
-        x_range,
-        x_label: "time, s".into(),
-        panels,
-        markers: markers.clone(),
-        bands: bands.clone(),
-        band_colour: CONTACT_BAND,
-    };
+    let column = |panels| time_column(x_range, panels, markers.clone(), bands.clone());
     PanelFigure {
         title: log.title(&format!(
             "free-flight phase {name}, {:.2}-{:.2} s: references and tracking errors",
@@ -160,14 +153,7 @@ pub(super) fn contact(log: &RunLog) -> PanelFigure {
     ];
     let markers = log.markers(true);
     let bands = log.contact_bands();
-    let column = |panels| Column {
-        x_range,
-        x_label: "time, s".into(),
-        panels,
-        markers: markers.clone(),
-        bands: bands.clone(),
-        band_colour: CONTACT_BAND,
-    };
+    let column = |panels| time_column(x_range, panels, markers.clone(), bands.clone());
     PanelFigure {
         title: log.title(&format!(
             "wall-contact (VI) phases, {:.2}-{:.2} s: references and tracking errors",
@@ -224,18 +210,16 @@ pub(super) fn inputs(log: &RunLog) -> PanelFigure {
         title: log.title("control inputs against their limits, and the lateral force"),
         note: log.incomplete.clone(),
         band_legend: (!bands.is_empty()).then_some(("wall contact (VI)", CONTACT_BAND)),
-        columns: vec![Column {
+        columns: vec![time_column(
             x_range,
-            x_label: "time, s".into(),
-            panels: vec![
+            vec![
                 Panel::new("thrust u_M", "u_M, N", thrust),
                 Panel::new("flap angle u_F", "u_F, deg", flap),
                 force_panel,
             ],
-            markers: log.markers(true),
+            log.markers(true),
             bands,
-            band_colour: CONTACT_BAND,
-        }],
+        )],
     }
 }
 
@@ -363,14 +347,24 @@ pub(super) fn impact(log: &RunLog, k: usize) -> Option<PanelFigure> {
                 bands: vec![(0.0, 1e3 * window)],
                 band_colour: WINDOW_BAND,
             },
-            Column {
-                x_range,
-                x_label: "time, s".into(),
-                panels: vec![ratio_panel],
-                markers,
-                bands: Vec::new(),
-                band_colour: CONTACT_BAND,
-            },
+            time_column(x_range, vec![ratio_panel], markers, Vec::new()),
         ],
     })
+}
+
+/// A column over the run's time axis, with the wall-contact bands and the event markers.
+fn time_column(
+    x_range: (f64, f64),
+    panels: Vec<Panel>,
+    markers: Vec<Marker>,
+    bands: Vec<(f64, f64)>,
+) -> Column {
+    Column {
+        x_range,
+        x_label: "time, s".into(),
+        panels,
+        markers,
+        bands,
+        band_colour: CONTACT_BAND,
+    }
 }
