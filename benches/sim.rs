@@ -12,7 +12,7 @@ mod common;
 
 use common::PAPER_SCENARIO;
 use dfmav_model::{Disturbance, Fidelity, Input, Params, ReboundModel, State};
-use dfmav_sim::RunOptions;
+use dfmav_scenario::RunOptions;
 use dfmav_sim::integrator::rk4_free;
 use dfmav_sim::plant::{Plant, ZenoSettings};
 
@@ -72,11 +72,11 @@ fn steps(c: &mut Criterion) {
 }
 
 fn scenarios(c: &mut Criterion) {
-    let scenario = dfmav_sim::scenario::parse(PAPER_SCENARIO, "paper_dock_undock.toml".as_ref())
+    let scenario = dfmav_scenario::parse(PAPER_SCENARIO, "paper_dock_undock.toml".as_ref())
         .expect("the paper scenario parses");
     // Both as `dfmav run` does them: with the summary, and with the log written to a file.
     c.bench_function("paper_scenario_nolog", |b| {
-        b.iter(|| black_box(dfmav_sim::run(&scenario, None).expect("runs")));
+        b.iter(|| black_box(dfmav_scenario::run(&scenario, None).expect("runs")));
     });
     let directory = tempfile::tempdir().expect("a temporary directory");
     let path = directory.path().join("paper.mcap");
@@ -88,7 +88,7 @@ fn scenarios(c: &mut Criterion) {
                 log: Some(path.clone()),
                 ..RunOptions::default()
             };
-            black_box(dfmav_sim::run_with(&scenario, options).expect("runs"))
+            black_box(dfmav_scenario::run_with(&scenario, options).expect("runs"))
         });
     });
 }

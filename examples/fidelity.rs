@@ -6,7 +6,7 @@ mod common;
 
 use common::PAPER_SCENARIO;
 use dfmav_model::Fidelity;
-use dfmav_sim::sim::{Both, Recorder, SimEvent, TickSample};
+use dfmav_sim::{Both, Recorder, SimEvent, TickSample};
 use dfmav_sim::{Simulation, SummaryBuilder};
 
 /// Contact forces per phase name.
@@ -46,9 +46,8 @@ impl Recorder for Forces {
 
 fn main() {
     for fidelity in [Fidelity::Paper, Fidelity::Rigid] {
-        let mut scenario =
-            dfmav_sim::scenario::parse(PAPER_SCENARIO, "paper_dock_undock.toml".as_ref())
-                .expect("the paper scenario parses");
+        let mut scenario = dfmav_scenario::parse(PAPER_SCENARIO, "paper_dock_undock.toml".as_ref())
+            .expect("the paper scenario parses");
         scenario.config.fidelity = fidelity;
         let mut simulation = Simulation::new(scenario.config.clone()).expect("configures");
         let mut summary = SummaryBuilder::new(scenario.phase_names.clone());

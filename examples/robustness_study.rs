@@ -7,7 +7,7 @@
 //! speed at that wall (meaningful for the `robust` plan), and every impact (time, elastic or
 //! inelastic, `F_X`, `alpha_V_dot`, ratio).
 
-use dfmav_sim::Scenario;
+use dfmav_scenario::Scenario;
 
 fn main() {
     let mut args = std::env::args().skip(1);
@@ -21,7 +21,7 @@ fn main() {
     let friction: f64 = args
         .next()
         .map_or(1.0, |a| a.parse().expect("friction scale"));
-    let scenario = dfmav_sim::scenario::load(file.as_ref()).expect("scenario");
+    let scenario = dfmav_scenario::load(file.as_ref()).expect("scenario");
     let design = dfmav_control::design_approach(
         &scenario.config.params,
         &dfmav_control::ApproachSpec::standard(),
@@ -40,7 +40,7 @@ fn main() {
         s.config.tick_nanos = tick_ms * 1_000_000;
         s.config.params.ram_drag *= drag;
         s.config.params.coulomb_friction *= friction;
-        let report = dfmav_sim::run(&s, None).expect("run");
+        let report = dfmav_scenario::run(&s, None).expect("run");
         let summary = &report.summary;
         let good = summary.succeeded() && summary.releases.len() == 1;
         ok += usize::from(good);

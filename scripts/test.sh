@@ -22,6 +22,20 @@ step "no_std proof: model and controller link into a freestanding library withou
 cargo build --locked --release --manifest-path nostd-check/Cargo.toml \
     --target-dir "$CARGO_TARGET_DIR/nostd-check"
 
+step "dfmav-sim's tree holds nothing heavy: a plant or firmware user pulls no file, log or socket crate"
+heavy=$(cargo tree --locked -p dfmav-sim --edges normal --prefix none --format '{p}' \
+    | awk '{print $1}' | sort -u \
+    | grep -xE 'mcap|foxglove|prost-reflect|prost|toml|rayon|csv|serialport|zstd|lz4|tokio' || true)
+if [ -n "$heavy" ]; then
+    echo "dfmav-sim depends on: $heavy (move the code that needs it to the crate that owns it)" >&2
+    exit 1
+fi
+
+step "every library crate packs (cargo package: manifest, README, licences, file list)"
+cargo package --locked --allow-dirty --no-verify --quiet \
+    -p dfmav-model -p dfmav-control -p dfmav-link -p dfmav-sim -p dfmav-log \
+    -p dfmav-scenario -p dfmav-sweep -p dfmav-hil
+
 step "cargo test (unit, integration, doc tests, examples)"
 cargo test --workspace --exclude dfmav-py --locked
 

@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Rewrites the range table of docs/scenario.md from `KEY_RANGES`
-# (crates/dfmav-sim/src/scenario/ranges.rs), as the test `the_documentation_shows_the_ranges`
+# (crates/dfmav-scenario/src/ranges.rs), as the test `the_documentation_shows_the_ranges`
 # prints it when the two differ.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-table=$(cargo test -q -p dfmav-sim --lib the_documentation_shows_the_ranges 2>&1 \
+table=$(cargo test -q -p dfmav-scenario --lib the_documentation_shows_the_ranges 2>&1 \
     | sed -n '/put this between the markers:/,/^  left/p' | grep '^|' || true)
 if [ -z "$table" ]; then
     echo "docs/scenario.md is up to date"

@@ -7,11 +7,12 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicUsize;
 use std::time::{Duration, Instant};
 
-use dfmav_sim::error::shorten;
-use dfmav_sim::log::LiveServer;
-use dfmav_sim::output::{PartialFile, check_outputs};
-use dfmav_sim::scenario::{self, Override, Scenario};
-use dfmav_sim::{RunOptions, Signal, SimError, Termination};
+use dfmav_log::LiveServer;
+use dfmav_log::output::{PartialFile, check_outputs};
+use dfmav_scenario::error::shorten;
+use dfmav_scenario::{self as scenario, Override, Scenario};
+use dfmav_scenario::{RunError, RunOptions};
+use dfmav_sim::{Signal, Termination};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// The longest message line the CLI prints, bytes.
@@ -130,7 +131,7 @@ pub fn default_log(scenario: &Path) -> PathBuf {
 
 /// A progress bar that appears only when stderr is a terminal and the run looks like it will
 /// take more than about 2 s of wall time.
-fn progress(quiet: bool) -> Option<dfmav_sim::sim::Progress> {
+fn progress(quiet: bool) -> Option<dfmav_sim::Progress> {
     if quiet || !std::io::stderr().is_terminal() {
         return None;
     }
@@ -212,7 +213,7 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
             .unwrap_or_else(|| default_log(&args.scenario))
     });
     if log.is_some()
-        && let Err(e) = dfmav_sim::run::check_log_size(&scenario)
+        && let Err(e) = dfmav_scenario::run::check_log_size(&scenario)
     {
         error(e);
         return ExitCode::from(INVALID);
@@ -315,10 +316,10 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
         },
         live,
     };
-    let report = match dfmav_sim::run_with(&scenario, options) {
+    let report = match dfmav_scenario::run_with(&scenario, options) {
         Ok(report) => report,
         Err(e) => {
-            let code = if matches!(e, SimError::Output(_)) {
+            let code = if matches!(e, RunError::Output(_)) {
                 INVALID
             } else {
                 1
@@ -404,7 +405,7 @@ fn exit_on_signal() {
                 if let Some(signal) =
                     Signal::from_number(flag.load(std::sync::atomic::Ordering::Relaxed))
                 {
-                    dfmav_sim::output::remove_partials_of_this_process();
+                    dfmav_log::output::remove_partials_of_this_process();
                     eprintln!("stopped by {}", signal.name());
                     std::process::exit(i32::from(signal.exit_code()));
                 }
@@ -425,9 +426,9 @@ pub fn recover_command(input: &Path, output: Option<PathBuf>, force: bool) -> Ex
         return ExitCode::from(INVALID);
     }
     exit_on_signal();
-    let output = output.unwrap_or_else(|| dfmav_sim::recover::default_output(input));
-    let options = dfmav_sim::recover::RecoverOptions { force };
-    match dfmav_sim::recover::recover_with(input, &output, &options) {
+    let output = output.unwrap_or_else(|| dfmav_log::recover::default_output(input));
+    let options = dfmav_log::recover::RecoverOptions { force };
+    match dfmav_log::recover::recover_with(input, &output, &options) {
         Ok(report) => {
             println!("{report}");
             ExitCode::SUCCESS

@@ -8,13 +8,13 @@ use std::process::{Child, ChildStderr, Command, ExitCode, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+use dfmav_hil::RemoteComputer;
+use dfmav_hil::firmware::serve;
+use dfmav_hil::transport::{Pipe, Tcp, Udp};
+use dfmav_hil::{LinkAddress, LinkClient, LinkError, RetryPolicy, Transport};
 use dfmav_link::Precision;
-use dfmav_sim::Scenario;
-use dfmav_sim::link::client::RemoteComputer;
-use dfmav_sim::link::firmware::serve;
-use dfmav_sim::link::transport::{Pipe, Tcp, Udp};
-use dfmav_sim::link::{LinkAddress, LinkClient, LinkError, RetryPolicy, Transport};
-use dfmav_sim::precision::config_as;
+use dfmav_link::config_as;
+use dfmav_scenario::Scenario;
 
 use crate::cli::{INVALID, error, load};
 use crate::hil_qemu::QemuLink;
@@ -105,7 +105,7 @@ fn open_server(address: &LinkAddress) -> Result<Box<dyn Transport>, LinkError> {
         LinkAddress::Stdio => {
             Box::new(Pipe::stdio().map_err(io_error("cannot use stdin/stdout".into()))?)
         }
-        LinkAddress::Serial { path, baud } => dfmav_sim::link::transport::open_serial(path, *baud)?,
+        LinkAddress::Serial { path, baud } => dfmav_hil::transport::open_serial(path, *baud)?,
     })
 }
 
@@ -365,7 +365,7 @@ fn open_client(
                 "--hil stdio: the simulator prints its timeline on stdout; stdio is the flight computer's side (`dfmav fc --link stdio`), use --hil-spawn=stdio to run one on pipes".into(),
             ));
         }
-        LinkAddress::Serial { path, baud } => dfmav_sim::link::transport::open_serial(path, *baud)?,
+        LinkAddress::Serial { path, baud } => dfmav_hil::transport::open_serial(path, *baud)?,
     })
 }
 

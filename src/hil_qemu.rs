@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use dfmav_sim::link::Transport;
-use dfmav_sim::link::transport::{Pipe, Tcp};
+use dfmav_hil::Transport;
+use dfmav_hil::transport::{Pipe, Tcp};
 
 /// The flight image's file name, in the firmware's target directory.
 pub const IMAGE_NAME: &str = "dfmav-firmware-link";

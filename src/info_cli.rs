@@ -5,7 +5,8 @@ use std::io::Write as _;
 use std::path::Path;
 use std::process::ExitCode;
 
-use dfmav_sim::review::{LogReview, review};
+use dfmav_log::review::LogReview;
+use dfmav_scenario::review;
 
 use crate::cli::{INVALID, error};
 

@@ -55,7 +55,7 @@ enum Command {
         quiet: bool,
         /// Serve the run live to the Foxglove app (WebSocket, default 127.0.0.1:8765), paced
         /// to real time.
-        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = dfmav_sim::log::DEFAULT_ADDRESS)]
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = dfmav_log::DEFAULT_ADDRESS)]
         live: Option<String>,
         /// With `--live`: simulated seconds per wall-clock second.
         #[arg(long, default_value_t = 1.0, requires = "live")]

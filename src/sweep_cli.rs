@@ -6,9 +6,9 @@ use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
+use dfmav_log::output::{PartialFile, check_outputs};
 use dfmav_sim::Signal;
-use dfmav_sim::output::{PartialFile, check_outputs};
-use dfmav_sim::sweep::{self, Shard, Sweep, SweepOptions};
+use dfmav_sweep::{self as sweep, Shard, Sweep, SweepOptions};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::cli::{INVALID, error, signals};

@@ -5,11 +5,11 @@ mod common;
 use std::collections::BTreeMap;
 
 use common::{field, protobuf_fields, scenario};
-use dfmav_sim::log::Channel;
+use dfmav_log::Channel;
 
 fn run_to(dir: &std::path::Path, name: &str, file: &str) -> (Vec<u8>, String) {
     let path = dir.join(file);
-    let report = dfmav_sim::run(&scenario(name), Some(&path)).unwrap();
+    let report = dfmav_scenario::run(&scenario(name), Some(&path)).unwrap();
     assert_eq!(report.log.as_deref(), Some(path.as_path()));
     let summary = serde_json::to_string(&report.summary).unwrap();
     (std::fs::read(&path).unwrap(), summary)
@@ -29,13 +29,13 @@ fn two_runs_give_byte_identical_logs_and_summaries() {
     let count = |bytes: &[u8]| mcap::MessageStream::new(bytes).unwrap().count();
     for compression in ["lz4", "zstd"] {
         let setting = format!("run.log_compression={compression}");
-        let overrides = [dfmav_sim::scenario::Override::parse(&setting).unwrap()];
+        let overrides = [dfmav_scenario::Override::parse(&setting).unwrap()];
         let s = scenario("paper_dock_undock.toml")
             .with_overrides(&overrides)
             .unwrap();
         let read = |file: &str| {
             let path = dir.path().join(file);
-            dfmav_sim::run(&s, Some(&path)).unwrap();
+            dfmav_scenario::run(&s, Some(&path)).unwrap();
             std::fs::read(path).unwrap()
         };
         let a = read(&format!("{compression}.a.mcap"));
@@ -59,8 +59,8 @@ fn two_runs_give_byte_identical_logs_and_summaries() {
     // A different seed changes a noisy run.
     let mut noisy = scenario("gusty_dock.toml");
     noisy.config.seed += 1;
-    let other = dfmav_sim::run(&noisy, None).unwrap();
-    let base = dfmav_sim::run(&scenario("gusty_dock.toml"), None).unwrap();
+    let other = dfmav_scenario::run(&noisy, None).unwrap();
+    let base = dfmav_scenario::run(&scenario("gusty_dock.toml"), None).unwrap();
     assert_ne!(
         serde_json::to_string(&other.summary).unwrap(),
         serde_json::to_string(&base.summary).unwrap()
@@ -182,13 +182,13 @@ fn a_failed_run_keeps_a_finished_log_and_never_overwrites() {
     let text = common::paper_with_run("duration = 16.0") + "max_rebounds = 1\n";
     let scenario = common::parse(&text).unwrap();
     // An existing output is refused before anything runs.
-    let refused = dfmav_sim::run(&scenario, Some(&output)).unwrap_err();
+    let refused = dfmav_scenario::run(&scenario, Some(&output)).unwrap_err();
     assert!(
-        matches!(&refused, dfmav_sim::SimError::Output(_)),
+        matches!(&refused, dfmav_scenario::RunError::Output(_)),
         "{refused}"
     );
     std::fs::remove_file(&output).unwrap();
-    let report = dfmav_sim::run(&scenario, Some(&output)).unwrap();
+    let report = dfmav_scenario::run(&scenario, Some(&output)).unwrap();
     assert!(!report.summary.succeeded());
     let failed = report.log.unwrap();
     assert_eq!(failed, dir.path().join("run.failed.1.mcap"));

@@ -132,7 +132,7 @@ fn single_precision_flight_computer_flies_the_paper_plan() {
     let kinds: Vec<_> = s.impacts.iter().map(|i| i.kind).collect();
     assert_eq!(kinds, ["elastic", "inelastic"], "{:#?}", s.impacts);
     assert_eq!(s.releases.len(), 1);
-    let phases = |r: &dfmav_sim::RunReport| -> Vec<String> {
+    let phases = |r: &dfmav_scenario::RunReport| -> Vec<String> {
         r.summary.phases.iter().map(|p| p.phase.clone()).collect()
     };
     assert_eq!(phases(&single), phases(&double));

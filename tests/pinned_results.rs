@@ -14,9 +14,10 @@
 mod common;
 
 use common::scenario;
-use dfmav_sim::scenario::Override;
-use dfmav_sim::sim::TickSample;
-use dfmav_sim::{Recorder, RunOptions, SimError, SimEvent, run_recorded};
+use dfmav_scenario::Override;
+use dfmav_scenario::{RunOptions, run_recorded};
+use dfmav_sim::TickSample;
+use dfmav_sim::{Recorder, SimError, SimEvent};
 
 /// FNV-1a over the bits of everything a run reports.
 struct Digest(u64);

@@ -5,7 +5,7 @@
 
 mod common;
 
-use dfmav_sim::Scenario;
+use dfmav_scenario::Scenario;
 
 /// What a run's summary says, read in one place (the summary's shape may change).
 #[derive(Debug)]

@@ -6,7 +6,7 @@ use std::process::{Command, Output};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use dfmav_sim::sweep::{self, OUTCOME_COLUMNS, Shard, Sweep, SweepError, SweepOptions};
+use dfmav_sweep::{self as sweep, OUTCOME_COLUMNS, Shard, Sweep, SweepError, SweepOptions};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -490,7 +490,7 @@ grid = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
 
 #[test]
 fn a_sweep_built_without_a_file_runs_as_its_file_does() {
-    use dfmav_sim::scenario::{self, Override};
+    use dfmav_scenario::{self as scenario, Override};
     use sweep::{BuildError, Cell, CellKind, OUTCOME_KINDS, Values, Variation, VariationError};
 
     let dir = tempfile::tempdir().unwrap();

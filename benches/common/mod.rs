@@ -9,7 +9,7 @@
 
 use dfmav_control::{Config, FlightComputer, PAPER_PHASES, PaperPlan, SensorFrame};
 use dfmav_model::Real;
-use dfmav_sim::sim::{Recorder, SimEvent, TickSample};
+use dfmav_sim::{Recorder, SimEvent, TickSample};
 
 /// The paper scenario, embedded so the benchmarks run from any directory.
 pub(crate) const PAPER_SCENARIO: &str = include_str!("../../scenarios/paper_dock_undock.toml");
@@ -49,7 +49,7 @@ impl Recorder for Frames {
 /// If the embedded scenario does not parse or run (a bug).
 #[must_use]
 pub(crate) fn paper_recording() -> Recording {
-    let scenario = dfmav_sim::scenario::parse(PAPER_SCENARIO, "paper_dock_undock.toml".as_ref())
+    let scenario = dfmav_scenario::parse(PAPER_SCENARIO, "paper_dock_undock.toml".as_ref())
         .expect("the embedded paper scenario is valid");
     let mut simulation =
         dfmav_sim::Simulation::new(scenario.config).expect("the paper scenario configures");

@@ -4,7 +4,7 @@
 //!
 //! Text is drawn with the bundled DejaVu Sans (`assets/fonts`, Bitstream Vera licence), so the
 //! figures render the same on a machine without system fonts. Figures are written through the
-//! project's output rules (`dfmav_sim::output`): never over an input, never over an existing
+//! project's output rules (`dfmav_log::output`): never over an input, never over an existing
 //! file without `--force`, and atomically.
 
 pub mod outcome;
@@ -70,7 +70,7 @@ fn render(figure: &impl Figure) -> Result<(Vec<u8>, String), String> {
 fn write_file(path: &Path, bytes: &[u8], force: bool) -> Result<PathBuf, String> {
     use std::io::Write as _;
     let (partial, mut file) =
-        dfmav_sim::output::PartialFile::create(path, force).map_err(|e| e.to_string())?;
+        dfmav_log::output::PartialFile::create(path, force).map_err(|e| e.to_string())?;
     file.write_all(bytes)
         .and_then(|()| file.sync_all())
         .map_err(|e| format!("cannot write {}: {e}", partial.path().display()))?;

@@ -284,7 +284,7 @@ pub fn outcome_map(
         .collect();
     let png = directory.join(format!("{stem}.png"));
     let svg = directory.join(format!("{stem}.svg"));
-    dfmav_sim::output::check_outputs(&[&map.results], &[&png, &svg], force)
+    dfmav_log::output::check_outputs(&[&map.results], &[&png, &svg], force)
         .map_err(|e| e.to_string())?;
     std::fs::create_dir_all(directory)
         .map_err(|e| format!("cannot create {}: {e}", directory.display()))?;
@@ -327,7 +327,7 @@ pub(super) fn outcome_command(
     };
     let envelope = match envelope {
         None => None,
-        Some(path) => match dfmav_sim::scenario::load(path) {
+        Some(path) => match dfmav_scenario::load(path) {
             Ok(s) => {
                 let p = s.config.params;
                 let Some(threshold) = dfmav_model::inelastic_threshold(&p) else {

@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use dfmav_sim::{RunReport, Scenario};
+use dfmav_scenario::{RunReport, Scenario};
 
 /// A file of the repository.
 pub fn repo(path: &str) -> PathBuf {
@@ -13,17 +13,17 @@ pub fn repo(path: &str) -> PathBuf {
 
 /// Loads a scenario of `scenarios/`.
 pub fn scenario(name: &str) -> Scenario {
-    dfmav_sim::scenario::load(&repo(&format!("scenarios/{name}"))).expect("scenario parses")
+    dfmav_scenario::load(&repo(&format!("scenarios/{name}"))).expect("scenario parses")
 }
 
 /// Parses scenario text (errors report `test.toml`).
-pub fn parse(text: &str) -> Result<Scenario, dfmav_sim::ScenarioError> {
-    dfmav_sim::scenario::parse(text, "test.toml".as_ref())
+pub fn parse(text: &str) -> Result<Scenario, dfmav_scenario::ScenarioError> {
+    dfmav_scenario::parse(text, "test.toml".as_ref())
 }
 
 /// Runs without a log.
 pub fn run(scenario: &Scenario) -> RunReport {
-    dfmav_sim::run(scenario, None).expect("run")
+    dfmav_scenario::run(scenario, None).expect("run")
 }
 
 /// The paper scenario's text with `[run]` settings replaced.

@@ -244,6 +244,25 @@ impl<T: Copy, const N: usize> Plan<T, N> {
         self
     }
 
+    /// The same plan at capacity `M`: every phase, the special phases and the settings. A plan
+    /// with more phases than `M` records an overflow that [`Plan::validate`] reports.
+    #[must_use]
+    pub fn resized<const M: usize>(&self) -> Plan<T, M> {
+        let mut plan = Plan::<T, M>::new();
+        for phase in self.phases() {
+            plan = plan.with(*phase);
+        }
+        plan.overflow |= self.overflow;
+        plan.start = self.start;
+        plan.recovery = self.recovery;
+        plan.safe_free_flight = self.safe_free_flight;
+        plan.safe_contact = self.safe_contact;
+        plan.docked = self.docked;
+        plan.min_dwell_nanos = self.min_dwell_nanos;
+        plan.max_rebounds = self.max_rebounds;
+        plan
+    }
+
     /// Appends a phase and returns its id.
     ///
     /// # Errors

@@ -594,3 +594,38 @@ fn a_docked_phase_must_exist_and_be_on_the_wall() {
         Err(PlanErrorKind::SpecialShape(_))
     ));
 }
+
+#[test]
+fn a_resized_plan_keeps_everything_and_a_too_small_capacity_is_reported() {
+    let paper = dfmav_control::PAPER_PLAN_F64;
+    let wide = paper.resized::<32>();
+    assert_eq!(wide.len(), paper.len());
+    assert!(wide.phases().eq(paper.phases()));
+    assert_eq!(
+        (
+            wide.start,
+            wide.recovery,
+            wide.safe_free_flight,
+            wide.safe_contact,
+            wide.docked
+        ),
+        (
+            paper.start,
+            paper.recovery,
+            paper.safe_free_flight,
+            paper.safe_contact,
+            paper.docked
+        )
+    );
+    assert_eq!(
+        (wide.min_dwell_nanos, wide.max_rebounds),
+        (paper.min_dwell_nanos, paper.max_rebounds)
+    );
+    assert_eq!(wide.validate(), Ok(()));
+    assert_eq!(wide.resized::<{ dfmav_control::PAPER_PHASES }>(), paper);
+    let narrow = paper.resized::<2>();
+    assert_eq!(
+        narrow.validate().map_err(|e| e.kind),
+        Err(dfmav_control::PlanErrorKind::TooManyPhases)
+    );
+}

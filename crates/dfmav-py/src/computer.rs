@@ -2,7 +2,7 @@
 //! Python.
 
 use dfmav_control::{SensorFrame, Telemetry};
-use dfmav_sim::sim::MAX_PHASES;
+use dfmav_sim::MAX_PHASES;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;

@@ -15,8 +15,8 @@ pyo3::create_exception!(
      where."
 );
 
-/// A [`dfmav_sim::ScenarioError`] as a Python [`ScenarioError`].
-pub(crate) fn scenario_error(py: Python<'_>, e: &dfmav_sim::ScenarioError) -> PyErr {
+/// A [`dfmav_scenario::ScenarioError`] as a Python [`ScenarioError`].
+pub(crate) fn scenario_error(py: Python<'_>, e: &dfmav_scenario::ScenarioError) -> PyErr {
     let err = ScenarioError::new_err(e.to_string());
     let place = |n: usize| (n > 0).then_some(n);
     let value = err.value(py);
@@ -36,13 +36,21 @@ pub(crate) fn scenario_error(py: Python<'_>, e: &dfmav_sim::ScenarioError) -> Py
 }
 
 /// A simulator error as the Python exception that fits it.
-pub(crate) fn sim_error(py: Python<'_>, e: &dfmav_sim::SimError) -> PyErr {
+pub(crate) fn sim_error(_py: Python<'_>, e: &dfmav_sim::SimError) -> PyErr {
     use dfmav_sim::SimError;
     match e {
-        SimError::Scenario(e) => scenario_error(py, e),
-        SimError::Output(_) | SimError::Io { .. } | SimError::Log(_) => {
-            PyOSError::new_err(e.to_string())
-        }
+        SimError::Io { .. } | SimError::Log(_) => PyOSError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// A run's error as the Python exception that fits it.
+pub(crate) fn run_error(py: Python<'_>, e: &dfmav_scenario::RunError) -> PyErr {
+    use dfmav_scenario::RunError;
+    match e {
+        RunError::Scenario(e) => scenario_error(py, e),
+        RunError::Sim(e) => sim_error(py, e),
+        RunError::Output(_) => PyOSError::new_err(e.to_string()),
         _ => PyValueError::new_err(e.to_string()),
     }
 }

@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use std::collections::hash_map::Entry;
 use std::path::PathBuf;
 
-use dfmav_sim::scenario::{self, Override};
+use dfmav_scenario::{self as scenario, Override};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -461,8 +461,8 @@ fn decode(path: &std::path::Path) -> PyResult<Decoded> {
     let mut columns = Columns::with_capacity(usize::try_from(ticks).unwrap_or(0));
     let mut events = Vec::new();
     let mut schemas: HashMap<u16, (Descriptors, HashMap<u32, Slot>)> = HashMap::new();
-    let topic_state = dfmav_sim::log::Channel::State.topic();
-    let topic_events = dfmav_sim::log::Channel::Events.topic();
+    let topic_state = dfmav_log::Channel::State.topic();
+    let topic_events = dfmav_log::Channel::Events.topic();
     for message in mcap::MessageStream::new(&bytes).map_err(invalid)? {
         let message = message.map_err(invalid)?;
         let channel = &message.channel;

@@ -3,9 +3,10 @@
 
 use std::path::PathBuf;
 
-use dfmav_sim::log::messages::{Event, EventKind, Six};
-use dfmav_sim::sim::TickSample;
-use dfmav_sim::{Recorder, RunOptions, SimError, SimEvent, Summary};
+use dfmav_log::messages::{Event, EventKind, Six};
+use dfmav_scenario::RunOptions;
+use dfmav_sim::TickSample;
+use dfmav_sim::{Recorder, SimError, SimEvent, Summary};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::exceptions::PyValueError;
@@ -13,11 +14,11 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::convert::to_python;
-use crate::errors::sim_error;
+use crate::errors::run_error;
 use crate::scenario::Scenario;
 
 /// Most ticks one `Run` holds (as many as one log may hold: about 1 GB of arrays).
-pub(crate) const MAX_TICKS: u64 = dfmav_sim::run::MAX_LOGGED_TICKS;
+pub(crate) const MAX_TICKS: u64 = dfmav_scenario::run::MAX_LOGGED_TICKS;
 
 /// Every tick of a run as columns (row-major `n x k` blocks), and every event.
 #[derive(Clone, Debug, Default)]
@@ -86,7 +87,7 @@ impl Recorder for Columns {
 }
 
 /// The ticks a scenario's run will have, refused above [`MAX_TICKS`].
-pub(crate) fn checked_ticks(scenario: &dfmav_sim::Scenario) -> PyResult<usize> {
+pub(crate) fn checked_ticks(scenario: &dfmav_scenario::Scenario) -> PyResult<usize> {
     let config = &scenario.config;
     let ticks = u64::try_from(config.duration_nanos / config.tick_nanos.max(1)).unwrap_or(0) + 1;
     if ticks > MAX_TICKS {
@@ -363,8 +364,8 @@ pub(crate) fn run(
         ..RunOptions::default()
     };
     let report = py
-        .detach(|| dfmav_sim::run_recorded(scenario, options, &mut columns))
-        .map_err(|e| sim_error(py, &e))?;
+        .detach(|| dfmav_scenario::run_recorded(scenario, options, &mut columns))
+        .map_err(|e| run_error(py, &e))?;
     Run::build(
         py,
         columns,

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use dfmav_sim::scenario::{self, Override, PathPart};
+use dfmav_scenario::{self as scenario, Override, PathPart};
 use pyo3::exceptions::{PyKeyError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};

@@ -2,7 +2,7 @@
 //! controller or a command from Python.
 
 use dfmav_model::Input;
-use dfmav_sim::sim::Both;
+use dfmav_sim::Both;
 use dfmav_sim::{Controller, Outcome, Simulation, SummaryBuilder};
 use numpy::PyArray1;
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};

@@ -1,4 +1,4 @@
-//! `dfmav.sweep`: the CLI's sweep engine (`dfmav_sim::sweep`) on a `Scenario` and variations
+//! `dfmav.sweep`: the CLI's sweep engine (`dfmav_sweep`) on a `Scenario` and variations
 //! given as plain data, with the rows as typed columns (a pandas DataFrame, or a dict of NumPy
 //! arrays without pandas).
 
@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Duration;
 
 use dfmav_sim::Signal;
-use dfmav_sim::sweep::{
+use dfmav_sweep::{
     self as engine, BuildError, Cell, CellKind, OUTCOME_KINDS, Row, Shard, Sweep, SweepOptions,
     Values, Variation, VariationError,
 };

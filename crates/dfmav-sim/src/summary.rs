@@ -6,7 +6,7 @@ use dfmav_model::{ImpactKind, State};
 use serde::Serialize;
 
 use crate::plant::PlantEvent;
-use crate::sim::{Outcome, Recorder, SimEvent, Termination, TickSample};
+use crate::record::{Outcome, Recorder, SimEvent, Termination, TickSample};
 
 /// One impact.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -147,7 +147,7 @@ pub struct Summary {
     /// A HIL run's link: requests, retries, corrupted and stale frames, round trips (absent
     /// in process).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub link: Option<crate::link::LinkStats>,
+    pub link: Option<crate::remote::LinkStats>,
 }
 
 impl Summary {
@@ -499,7 +499,6 @@ mod tests {
     use dfmav_model::{Input, State};
 
     use super::*;
-    use crate::sim::Termination;
 
     fn sample(telemetry: &Telemetry<f64>, x: f64) -> TickSample<'_> {
         TickSample {

@@ -3,8 +3,8 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use dfmav_log::review::{self, nested, number, text};
 use dfmav_model::Params;
-use dfmav_sim::review::{self, nested, number, text};
 
 use super::panels::Marker;
 use super::{FAULT, IMPACT, PHASE, RELEASE};
@@ -173,7 +173,7 @@ impl RunLog {
             (None, false) => Some(format!("no termination logged; last state t = {last:.3} s")),
             (None, true) => None,
         };
-        let scenario = review::scenario_of(&contents.metadata);
+        let scenario = dfmav_scenario::scenario_of(&contents.metadata);
         Ok(Self {
             stem: path
                 .file_stem()

@@ -11,7 +11,7 @@
 //! - `<log>_impact_<k>`: each impact's window, the compliance state `nu` of (12) and
 //!   `F_X / alpha_V_dot` against the inelastic threshold (SPEC 5.2).
 //!
-//! The log is read by its embedded schemas through [`dfmav_sim::review::read_log`], the reader
+//! The log is read by its embedded schemas through [`dfmav_log::review::read_log`], the reader
 //! of `dfmav info`, so failed, interrupted, cut and recovered logs give every figure their
 //! messages allow; the command names the figures it could not draw and why.
 
@@ -175,7 +175,7 @@ pub fn run_figures(
         .iter()
         .flat_map(|(png, svg)| [png.as_path(), svg.as_path()])
         .collect();
-    dfmav_sim::output::check_outputs(&[log], &outputs, force).map_err(|e| e.to_string())?;
+    dfmav_log::output::check_outputs(&[log], &outputs, force).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(directory)
         .map_err(|e| format!("cannot create {}: {e}", directory.display()))?;
     let mut written = Vec::new();

@@ -1,0 +1,432 @@
+//! The simulator's side of the link: the handshake, then one sensor frame per evaluation and
+//! a wait for the actuator frame with the same counter, with retries.
+
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+use dfmav_control::{Config, SensorFrame, Telemetry};
+use dfmav_link::{
+    DecodeError, Frame, FrameReader, Hello, MAX_WIRE_LEN, SensorMessage, VERSION, WireReal, encode,
+    narrow_frame, parameter_hash, plan_hash, widen_telemetry,
+};
+
+use dfmav_sim::{LinkEvent, LinkEventKind, LinkFailure, LinkStats, MAX_PHASES, RemoteComputer};
+
+use crate::{LinkError, Transport};
+
+/// How long to wait for an answer and how often to ask again (`docs/hil.md`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RetryPolicy {
+    /// Wait for the actuator frame this long after each send of a sensor frame. Default
+    /// 50 ms: three orders of magnitude above a loopback round trip, short beside a human.
+    pub timeout: Duration,
+    /// Send the same sensor frame (same counter) again this many times before the run ends
+    /// `link_timeout`. Default 10, so a flight computer that stops answering ends the run
+    /// after 0.55 s.
+    pub retries: u32,
+    /// Give up the handshake after this long. Default 10 s (a spawned `dfmav fc` starts in
+    /// well under a second, a board may need to boot).
+    pub handshake_timeout: Duration,
+    /// Send the `Hello` again this often until answered. Default 100 ms.
+    pub handshake_interval: Duration,
+}
+
+impl Default for RetryPolicy {
+    fn default() -> Self {
+        Self {
+            timeout: Duration::from_millis(50),
+            retries: 10,
+            handshake_timeout: Duration::from_secs(10),
+            handshake_interval: Duration::from_millis(100),
+        }
+    }
+}
+
+/// Round-trip time buckets: 1 us wide up to this many us, then one overflow bucket.
+const HISTOGRAM_MICROS: usize = 20_000;
+
+/// The simulator's side of a link to a flight computer of precision `T`.
+pub struct LinkClient<T> {
+    transport: Box<dyn Transport>,
+    policy: RetryPolicy,
+    reader: FrameReader,
+    received: VecDeque<Result<Frame<T>, DecodeError>>,
+    counter: u32,
+    events: Vec<LinkEvent>,
+    stats: LinkStats,
+    histogram: Vec<u64>,
+    overflow_max: Duration,
+    closed: bool,
+}
+
+impl<T> std::fmt::Debug for LinkClient<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LinkClient")
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<T: WireReal> LinkClient<T> {
+    /// Opens a session: sends the `Hello` of `config` (its precision, period, plan and
+    /// parameter hashes) until the flight computer answers, and checks the answer. With
+    /// `full_telemetry` every answer carries the whole telemetry (the log then equals the
+    /// in-process one); without it, only the command, mode, phase, faults and phase changes
+    /// (the run and its events are the same, the logged references and errors are zero).
+    ///
+    /// # Errors
+    /// No answer within the policy's handshake timeout, a refusal (with what differs), another
+    /// protocol version, or a transport error.
+    pub fn connect(
+        transport: Box<dyn Transport>,
+        address: &str,
+        config: &Config<T, MAX_PHASES>,
+        policy: RetryPolicy,
+        full_telemetry: bool,
+    ) -> Result<Self, LinkError> {
+        let hello = Hello {
+            precision: T::PRECISION,
+            session: session_id(),
+            period_nanos: config.period_nanos,
+            plan_hash: plan_hash(&config.plan),
+            parameter_hash: parameter_hash(config),
+            telemetry: full_telemetry,
+        };
+        let mut client = Self {
+            transport,
+            policy,
+            reader: FrameReader::new(),
+            received: VecDeque::new(),
+            counter: 0,
+            events: Vec::new(),
+            stats: LinkStats {
+                address: address.to_owned(),
+                precision: T::PRECISION.name(),
+                ..LinkStats::default()
+            },
+            histogram: vec![0; HISTOGRAM_MICROS + 1],
+            overflow_max: Duration::ZERO,
+            closed: false,
+        };
+        client.handshake(&hello, address)?;
+        Ok(client)
+    }
+
+    fn handshake(&mut self, hello: &Hello, address: &str) -> Result<(), LinkError> {
+        let io = |context: &str| {
+            let context = format!("{context} {address}");
+            move |source| LinkError::Io { context, source }
+        };
+        let mut wire = [0_u8; MAX_WIRE_LEN];
+        let len = encode(&Frame::<T>::Hello(*hello), &mut wire).unwrap_or(0);
+        let start = Instant::now();
+        while start.elapsed() < self.policy.handshake_timeout {
+            self.transport
+                .send(&wire[..len])
+                .map_err(io("cannot send the handshake to"))?;
+            let deadline = Instant::now() + self.policy.handshake_interval;
+            while let Some(result) = self
+                .next_frame(deadline)
+                .map_err(io("the link failed during the handshake with"))?
+            {
+                match result {
+                    Ok(Frame::HelloReply(reply)) if reply.session == hello.session => {
+                        let Some(refusal) = reply.refusal else {
+                            return Ok(());
+                        };
+                        return Err(LinkError::Refused(format!(
+                            "its {} differs from this run's (flight computer: {} precision, tick {} ns, plan hash {:#018x}, parameter hash {:#018x}; simulator: {} precision, tick {} ns, plan hash {:#018x}, parameter hash {:#018x}): run `dfmav fc` with the same scenario, overrides and run.controller_precision",
+                            refusal.describe(),
+                            reply.precision,
+                            reply.period_nanos,
+                            reply.plan_hash,
+                            reply.parameter_hash,
+                            hello.precision,
+                            hello.period_nanos,
+                            hello.plan_hash,
+                            hello.parameter_hash,
+                        )));
+                    }
+                    Ok(Frame::HelloReply(reply)) if reply.refusal.is_some() => {
+                        // A refusal in another version carries no session of ours.
+                        return Err(LinkError::Refused(format!(
+                            "its {} differs",
+                            reply.refusal.map_or("configuration", |r| r.describe())
+                        )));
+                    }
+                    Err(DecodeError::Version { version, .. }) => {
+                        return Err(LinkError::Version {
+                            theirs: version,
+                            ours: VERSION,
+                        });
+                    }
+                    _ => {}
+                }
+            }
+        }
+        Err(LinkError::NoAnswer {
+            address: address.to_owned(),
+            seconds: self.policy.handshake_timeout.as_secs_f64(),
+        })
+    }
+
+    /// The next frame (or rejected bytes) before `deadline`; `None` at the deadline.
+    fn next_frame(
+        &mut self,
+        deadline: Instant,
+    ) -> std::io::Result<Option<Result<Frame<T>, DecodeError>>> {
+        let mut buffer = [0_u8; 4 * MAX_WIRE_LEN];
+        loop {
+            if let Some(result) = self.received.pop_front() {
+                return Ok(Some(result));
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(None);
+            }
+            let n = self.transport.receive(&mut buffer, deadline - now)?;
+            for &byte in &buffer[..n] {
+                if let Some(result) = self.reader.push::<T>(byte) {
+                    self.received.push_back(result);
+                }
+            }
+        }
+    }
+
+    fn note(&mut self, time_nanos: i64, kind: LinkEventKind) -> &mut LinkEvent {
+        match kind {
+            LinkEventKind::Retry => self.stats.retries += 1,
+            LinkEventKind::Corrupted => self.stats.corrupted += 1,
+            LinkEventKind::Stale => self.stats.stale += 1,
+            LinkEventKind::Unexpected => self.stats.unexpected += 1,
+        }
+        self.events.push(LinkEvent {
+            time_nanos,
+            counter: self.counter,
+            kind,
+            reason: None,
+            stale_counter: None,
+        });
+        let last = self.events.len() - 1;
+        &mut self.events[last]
+    }
+
+    fn record_round_trip(&mut self, round_trip: Duration) {
+        let micros = usize::try_from(round_trip.as_micros()).unwrap_or(usize::MAX);
+        let bucket = micros.min(HISTOGRAM_MICROS);
+        self.histogram[bucket] += 1;
+        if bucket == HISTOGRAM_MICROS {
+            self.overflow_max = self.overflow_max.max(round_trip);
+        }
+    }
+
+    fn percentile(&self, fraction: f64) -> Option<f64> {
+        let total: u64 = self.histogram.iter().sum();
+        if total == 0 {
+            return None;
+        }
+        let rank = ((total as f64 * fraction).ceil() as u64).clamp(1, total);
+        let mut seen = 0;
+        for (micros, count) in self.histogram.iter().enumerate() {
+            seen += count;
+            if seen >= rank {
+                return Some(if micros == HISTOGRAM_MICROS {
+                    self.overflow_max.as_secs_f64() * 1e6
+                } else {
+                    micros as f64 + 0.5
+                });
+            }
+        }
+        None
+    }
+}
+
+impl<T: WireReal> RemoteComputer for LinkClient<T> {
+    fn evaluate(
+        &mut self,
+        frame: &SensorFrame<f64>,
+        interrupt: bool,
+    ) -> Result<Telemetry<f64>, LinkFailure> {
+        if self.closed {
+            return Err(LinkFailure::Lost);
+        }
+        let message = Frame::<T>::Sensor(SensorMessage {
+            counter: self.counter,
+            interrupt,
+            frame: narrow_frame(frame),
+        });
+        let mut wire = [0_u8; MAX_WIRE_LEN];
+        let len = encode(&message, &mut wire).map_err(|_| LinkFailure::Lost)?;
+        self.stats.requests += 1;
+        let start = Instant::now();
+        for attempt in 0..=self.policy.retries {
+            if attempt > 0 {
+                self.note(frame.time_nanos, LinkEventKind::Retry);
+            }
+            self.transport
+                .send(&wire[..len])
+                .map_err(|_| LinkFailure::Lost)?;
+            let deadline = Instant::now() + self.policy.timeout;
+            while let Some(result) = self.next_frame(deadline).map_err(|_| LinkFailure::Lost)? {
+                match result {
+                    Ok(Frame::Actuator(answer)) if answer.counter == self.counter => {
+                        self.record_round_trip(start.elapsed());
+                        self.stats.answered += 1;
+                        self.counter = self.counter.wrapping_add(1);
+                        return Ok(widen_telemetry(&answer.telemetry));
+                    }
+                    Ok(Frame::Actuator(answer)) => {
+                        self.note(frame.time_nanos, LinkEventKind::Stale)
+                            .stale_counter = Some(answer.counter);
+                    }
+                    Ok(_) => {
+                        self.note(frame.time_nanos, LinkEventKind::Unexpected);
+                    }
+                    Err(reason) => {
+                        self.note(frame.time_nanos, LinkEventKind::Corrupted).reason = Some(reason);
+                    }
+                }
+            }
+        }
+        Err(LinkFailure::Timeout)
+    }
+
+    fn drain_events(&mut self, into: &mut Vec<LinkEvent>) {
+        into.append(&mut self.events);
+    }
+
+    fn stats(&self) -> LinkStats {
+        let max = self.histogram.iter().rposition(|c| *c > 0).map(|micros| {
+            if micros == HISTOGRAM_MICROS {
+                self.overflow_max.as_secs_f64() * 1e6
+            } else {
+                micros as f64 + 1.0
+            }
+        });
+        LinkStats {
+            round_trip_p50_us: self.percentile(0.5),
+            round_trip_p99_us: self.percentile(0.99),
+            round_trip_max_us: max,
+            ..self.stats.clone()
+        }
+    }
+
+    fn close(&mut self) {
+        if !self.closed {
+            self.closed = true;
+            let mut wire = [0_u8; MAX_WIRE_LEN];
+            if let Ok(len) = encode(&Frame::<T>::Bye, &mut wire) {
+                // Best effort: the run is over either way.
+                let _ = self.transport.send(&wire[..len]);
+            }
+        }
+    }
+}
+
+/// A session number that differs between runs (time and process id): a flight computer that
+/// served an earlier run resets for this one.
+fn session_id() -> u32 {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos() ^ (d.as_secs() as u32));
+    nanos ^ std::process::id().rotate_left(16)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dfmav_link::{HelloReply, MAX_FRAME_LEN, Precision, Refusal};
+
+    /// Answers every send with the next scripted datagram.
+    struct Scripted {
+        replies: VecDeque<Vec<u8>>,
+        ready: Option<Vec<u8>>,
+    }
+
+    impl Transport for Scripted {
+        fn send(&mut self, _bytes: &[u8]) -> std::io::Result<()> {
+            self.ready = self.replies.pop_front();
+            Ok(())
+        }
+        fn receive(&mut self, buffer: &mut [u8], timeout: Duration) -> std::io::Result<usize> {
+            match self.ready.take() {
+                Some(reply) => {
+                    buffer[..reply.len()].copy_from_slice(&reply);
+                    Ok(reply.len())
+                }
+                None => {
+                    std::thread::sleep(timeout);
+                    Ok(0)
+                }
+            }
+        }
+    }
+
+    fn config() -> Config<f64, MAX_PHASES> {
+        let scenario = dfmav_scenario::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../../scenarios/paper_dock_undock.toml"),
+        )
+        .unwrap();
+        scenario.config.controller_config()
+    }
+
+    fn policy() -> RetryPolicy {
+        RetryPolicy {
+            handshake_timeout: Duration::from_millis(300),
+            handshake_interval: Duration::from_millis(20),
+            ..RetryPolicy::default()
+        }
+    }
+
+    fn stuffed(raw: &[u8]) -> Vec<u8> {
+        let mut out = vec![0_u8; MAX_WIRE_LEN];
+        let n = cobs::encode(raw, &mut out);
+        out.truncate(n);
+        out.push(0);
+        out
+    }
+
+    #[test]
+    fn a_flight_computer_of_another_protocol_version_is_refused_with_both_versions() {
+        let reply = Frame::<f64>::HelloReply(HelloReply {
+            precision: Precision::F64,
+            refusal: Some(Refusal::Version),
+            session: 0,
+            period_nanos: 1_000_000,
+            plan_hash: 1,
+            parameter_hash: 2,
+        });
+        let mut raw = [0_u8; MAX_FRAME_LEN];
+        let len = reply.write_raw(&mut raw).unwrap();
+        raw[1] = VERSION + 1;
+        let crc = crc32fast::hash(&raw[..len - 4]);
+        raw[len - 4..len].copy_from_slice(&crc.to_le_bytes());
+        let transport = Scripted {
+            replies: [stuffed(&raw[..len])].into(),
+            ready: None,
+        };
+        let error =
+            LinkClient::<f64>::connect(Box::new(transport), "test", &config(), policy(), true)
+                .unwrap_err();
+        assert!(
+            matches!(error, LinkError::Version { theirs, ours } if theirs == VERSION + 1 && ours == VERSION),
+            "{error}"
+        );
+        assert!(error.to_string().contains("protocol version 2"), "{error}");
+    }
+
+    #[test]
+    fn silence_is_no_answer_after_the_handshake_timeout() {
+        let transport = Scripted {
+            replies: VecDeque::new(),
+            ready: None,
+        };
+        let start = Instant::now();
+        let error =
+            LinkClient::<f64>::connect(Box::new(transport), "test", &config(), policy(), true)
+                .unwrap_err();
+        assert!(matches!(error, LinkError::NoAnswer { .. }), "{error}");
+        assert!(start.elapsed() < Duration::from_secs(2));
+    }
+}

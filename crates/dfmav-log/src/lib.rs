@@ -1,0 +1,17 @@
+#![doc = include_str!("../README.md")]
+
+mod background;
+pub mod channels;
+pub mod live;
+pub mod messages;
+pub mod output;
+pub mod recover;
+pub mod review;
+pub mod settings;
+mod writer;
+
+pub use background::LogRecorder;
+pub use channels::Channel;
+pub use live::{DEFAULT_ADDRESS, LiveServer};
+pub use settings::{LogCompression, LogSettings};
+pub use writer::{CHUNK_SIZE, LogInfo, McapLog, frame_transform, stamp, vehicle_scene, wall_scene};

@@ -1,0 +1,416 @@
+//! Reading a run's log back: [`read_log`], the one reader of logs (`dfmav info` and the run
+//! figures of `dfmav plot` both use it), and [`review`] (`dfmav info`) on it: the `dfmav`
+//! metadata, the channels with their message counts and rates, the event timeline, the
+//! termination, the largest tracking errors of each phase visit and whether the inputs stayed in
+//! the box.
+//!
+//! Messages are decoded by the protobuf schemas embedded in the log itself (`prost-reflect`), so
+//! a log of any version is read by its own field layout. Finished, failed and interrupted logs
+//! and logs rewritten by `dfmav log recover` are complete MCAP files; a file cut short (a run
+//! killed by SIGKILL) is read up to the damage, and the review says where it stopped.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use mcap::read::{ChunkFlattener, Options};
+use mcap::records::Record;
+use prost_reflect::{
+    DescriptorPool, DynamicMessage, MessageDescriptor, ReflectMessage as _, Value,
+};
+use serde::Serialize;
+
+/// A message decoded by its schema, as [`read_log`] hands it over.
+pub use prost_reflect::DynamicMessage as LoggedMessage;
+
+use dfmav_model::Params;
+
+/// One channel of the log.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ChannelStats {
+    /// Topic.
+    pub topic: String,
+    /// Schema name (`state.State`).
+    pub schema: String,
+    /// Messages.
+    pub messages: u64,
+    /// Mean rate between the first and the last message, Hz (0 with fewer than two).
+    pub rate_hz: f64,
+}
+
+/// One event of `/dfmav/events`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EventLine {
+    /// Time, s.
+    pub t: f64,
+    /// Kind (`impact`, `release`, `phase_change`, `fault`, `termination`, ...).
+    pub kind: String,
+    /// Stable name.
+    pub name: String,
+    /// Description.
+    pub description: String,
+}
+
+/// One visit of a phase, from `/dfmav/state`, with its largest tracking errors.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PhaseErrors {
+    /// Phase index.
+    pub phase: u32,
+    /// Phase name (from `/dfmav/supervisor`), or `phase <n>`.
+    pub name: String,
+    /// First state in the visit, s.
+    pub start: f64,
+    /// Last state in the visit, s.
+    pub end: f64,
+    /// Largest `|x - x*|`, m.
+    pub max_error_x: f64,
+    /// Largest `|z - z*|`, m.
+    pub max_error_z: f64,
+    /// Largest `|theta - theta*|`, rad.
+    pub max_error_theta: f64,
+    /// Largest `|beta - beta*|`, m.
+    pub max_error_beta: f64,
+}
+
+/// What a log says about its run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct LogReview {
+    /// The `dfmav` metadata record (name, hash, version, fidelity, rebound, duration,
+    /// scenario, overrides, file).
+    pub metadata: BTreeMap<String, String>,
+    /// Channels in the order the log declares them.
+    pub channels: Vec<ChannelStats>,
+    /// Events in time order.
+    pub events: Vec<EventLine>,
+    /// The termination event's description, if the log has one.
+    pub termination: Option<String>,
+    /// Phase visits with their largest tracking errors.
+    pub phases: Vec<PhaseErrors>,
+    /// Every applied input (`thrust`, `flap` of `/dfmav/state`) inside the box of the scenario in
+    /// the metadata; `None` when the scenario cannot be rebuilt from it.
+    pub inputs_in_box: Option<bool>,
+    /// Time of the last `/dfmav/state`, s.
+    pub last_state_time: Option<f64>,
+    /// `None` for a log read to its end; otherwise why reading stopped early.
+    pub damage: Option<String>,
+}
+
+/// Why a log cannot be reviewed at all.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ReviewError {
+    /// The file cannot be read.
+    #[error("{}: cannot read: {source}", path.display())]
+    Io {
+        /// The log.
+        path: std::path::PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The file is not an MCAP log of a run.
+    #[error("{}: {message}", path.display())]
+    NotALog {
+        /// The log.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+struct ChannelReader {
+    stats: ChannelStats,
+    descriptor: Option<MessageDescriptor>,
+    first: Option<u64>,
+    last: u64,
+}
+
+/// A numeric field of a decoded message as `f64` (`None` when absent or not a number).
+#[must_use]
+pub fn number(message: &DynamicMessage, field: &str) -> Option<f64> {
+    match message.get_field_by_name(field)?.as_ref() {
+        Value::F32(v) => Some(f64::from(*v)),
+        Value::F64(v) => Some(*v),
+        Value::U32(v) => Some(f64::from(*v)),
+        Value::I32(v) => Some(f64::from(*v)),
+        Value::U64(v) => Some(*v as f64),
+        Value::I64(v) => Some(*v as f64),
+        _ => None,
+    }
+}
+
+/// A boolean field of a decoded message (`None` when absent or not a boolean).
+#[must_use]
+pub fn flag(message: &DynamicMessage, field: &str) -> Option<bool> {
+    match message.get_field_by_name(field)?.as_ref() {
+        Value::Bool(v) => Some(*v),
+        _ => None,
+    }
+}
+
+/// A text field of a decoded message; an enum field gives its value's name in snake case
+/// (`PHASE_CHANGE` -> `phase_change`). Empty when absent.
+#[must_use]
+pub fn text(message: &DynamicMessage, field: &str) -> String {
+    let Some(value) = message.get_field_by_name(field) else {
+        return String::new();
+    };
+    match value.as_ref() {
+        Value::String(s) => s.clone(),
+        Value::EnumNumber(n) => message
+            .descriptor()
+            .get_field_by_name(field)
+            .and_then(|f| f.kind().as_enum().cloned())
+            .and_then(|e| e.get_value(*n))
+            .map_or_else(|| n.to_string(), |v| snake_case(v.name())),
+        _ => String::new(),
+    }
+}
+
+/// A sub-message field of a decoded message.
+#[must_use]
+pub fn nested(message: &DynamicMessage, field: &str) -> Option<DynamicMessage> {
+    match message.get_field_by_name(field)?.as_ref() {
+        Value::Message(m) => Some(m.clone()),
+        _ => None,
+    }
+}
+
+/// `PhaseChange` or `PHASE_CHANGE` -> `phase_change`.
+fn snake_case(name: &str) -> String {
+    let mut out = String::with_capacity(name.len() + 4);
+    let mut previous_lower = false;
+    for c in name.chars() {
+        if c.is_ascii_uppercase() && previous_lower {
+            out.push('_');
+        }
+        previous_lower = c.is_ascii_lowercase() || c.is_ascii_digit();
+        out.push(c.to_ascii_lowercase());
+    }
+    out
+}
+
+/// What every read of a log gives, whatever its messages are used for.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LogContents {
+    /// The `dfmav` metadata record.
+    pub metadata: BTreeMap<String, String>,
+    /// Channels in the order the log declares them, with their message counts and rates.
+    pub channels: Vec<ChannelStats>,
+    /// `None` for a log read to its end; otherwise why reading stopped early.
+    pub damage: Option<String>,
+}
+
+/// Reads a log, decoding the messages of `topics` by the log's own embedded schemas and handing
+/// each to `visit` (with its topic) in file order; the messages of other topics are only counted.
+/// This is the one reader of logs: [`review`] (`dfmav info`) and the run figures of `dfmav plot`
+/// both go through it. A file cut short is read up to the damage, which [`LogContents::damage`]
+/// describes.
+///
+/// # Errors
+/// The file cannot be read, or is not an MCAP log of a run (no MCAP magic, no channels).
+pub fn read_log(
+    path: &Path,
+    topics: &[&str],
+    mut visit: impl FnMut(&str, &DynamicMessage),
+) -> Result<LogContents, ReviewError> {
+    let bytes = std::fs::read(path).map_err(|source| ReviewError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let not_a_log = |message: String| ReviewError::NotALog {
+        path: path.to_path_buf(),
+        message,
+    };
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(not_a_log(
+            "not an MCAP file (it does not start with the MCAP magic)".into(),
+        ));
+    }
+    let records = ChunkFlattener::new_with_options(&bytes, Options::IgnoreEndMagic.into())
+        .map_err(|e| not_a_log(e.to_string()))?;
+    let mut contents = LogContents::default();
+    let mut schemas: BTreeMap<u16, (String, Option<DescriptorPool>)> = BTreeMap::new();
+    let mut channels: BTreeMap<u16, ChannelReader> = BTreeMap::new();
+    let mut order = Vec::new();
+    for record in records {
+        let record = match record {
+            Ok(record) => record,
+            Err(e) => {
+                contents.damage = Some(format!("reading stopped at a damaged record: {e}"));
+                break;
+            }
+        };
+        match record {
+            Record::Schema { header, data } => {
+                let pool = DescriptorPool::decode(data.as_ref()).ok();
+                schemas.insert(header.id, (header.name, pool));
+            }
+            Record::Channel(channel) => {
+                // The summary section repeats the channels: keep the first declaration.
+                if channels.contains_key(&channel.id) {
+                    continue;
+                }
+                let wanted = topics.contains(&channel.topic.as_str());
+                let (schema, descriptor) = schemas.get(&channel.schema_id).map_or_else(
+                    || (String::new(), None),
+                    |(name, pool)| {
+                        (
+                            name.clone(),
+                            pool.as_ref()
+                                .filter(|_| wanted)
+                                .and_then(|p| p.get_message_by_name(name)),
+                        )
+                    },
+                );
+                order.push(channel.id);
+                channels.insert(
+                    channel.id,
+                    ChannelReader {
+                        stats: ChannelStats {
+                            topic: channel.topic,
+                            schema,
+                            messages: 0,
+                            rate_hz: 0.0,
+                        },
+                        descriptor,
+                        first: None,
+                        last: 0,
+                    },
+                );
+            }
+            Record::Metadata(metadata) if metadata.name == "dfmav" => {
+                contents.metadata = metadata.metadata;
+            }
+            Record::Message { header, data } => {
+                let Some(channel) = channels.get_mut(&header.channel_id) else {
+                    continue;
+                };
+                channel.stats.messages += 1;
+                channel.first.get_or_insert(header.log_time);
+                channel.last = header.log_time;
+                if let Some(message) = channel
+                    .descriptor
+                    .as_ref()
+                    .and_then(|d| DynamicMessage::decode(d.clone(), data.as_ref()).ok())
+                {
+                    visit(&channel.stats.topic, &message);
+                }
+            }
+            _ => {}
+        }
+    }
+    if channels.is_empty() {
+        return Err(not_a_log("no channels: not a log of a run".into()));
+    }
+    for id in order {
+        if let Some(mut channel) = channels.remove(&id) {
+            if let Some(first) = channel.first
+                && channel.stats.messages > 1
+                && channel.last > first
+            {
+                channel.stats.rate_hz =
+                    (channel.stats.messages - 1) as f64 / ((channel.last - first) as f64 * 1e-9);
+            }
+            contents.channels.push(channel.stats);
+        }
+    }
+    Ok(contents)
+}
+
+/// Reads a log ([`read_log`]) and reviews it; `params_of` gives the vehicle parameters of the
+/// run its metadata describes (`dfmav_scenario::review` rebuilds them from the scenario text),
+/// for the input-box check (`None`: not checked).
+///
+/// # Errors
+/// The file cannot be read, or is not an MCAP log.
+pub fn review(
+    path: &Path,
+    params_of: impl FnOnce(&BTreeMap<String, String>) -> Option<Params<f64>>,
+) -> Result<LogReview, ReviewError> {
+    let mut review = LogReview::default();
+    let mut phase_names: BTreeMap<u32, String> = BTreeMap::new();
+    let mut visit: Option<PhaseErrors> = None;
+    let mut visits = Vec::new();
+    let mut applied = Vec::new();
+    let contents = read_log(
+        path,
+        &["/dfmav/state", "/dfmav/events", "/dfmav/supervisor"],
+        |topic, message| match topic {
+            "/dfmav/state" => {
+                let t = number(message, "t").unwrap_or(f64::NAN);
+                let phase = number(message, "phase").unwrap_or(0.0) as u32;
+                let error = |f: &str| number(message, f).map_or(0.0, f64::abs);
+                let current = match &mut visit {
+                    Some(v) if v.phase == phase => v,
+                    _ => {
+                        if let Some(done) = visit.take() {
+                            visits.push(done);
+                        }
+                        visit.insert(PhaseErrors {
+                            phase,
+                            name: String::new(),
+                            start: t,
+                            end: t,
+                            max_error_x: 0.0,
+                            max_error_z: 0.0,
+                            max_error_theta: 0.0,
+                            max_error_beta: 0.0,
+                        })
+                    }
+                };
+                current.end = t;
+                current.max_error_x = current.max_error_x.max(error("x_err"));
+                current.max_error_z = current.max_error_z.max(error("z_err"));
+                current.max_error_theta = current.max_error_theta.max(error("theta_err"));
+                current.max_error_beta = current.max_error_beta.max(error("beta_err"));
+                review.last_state_time = Some(t);
+                if let (Some(thrust), Some(flap)) =
+                    (number(message, "thrust"), number(message, "flap"))
+                {
+                    applied.push((thrust, flap));
+                }
+            }
+            "/dfmav/events" => {
+                let line = EventLine {
+                    t: number(message, "t").unwrap_or(f64::NAN),
+                    kind: text(message, "kind"),
+                    name: text(message, "name"),
+                    description: text(message, "description"),
+                };
+                if line.kind == "termination" {
+                    review.termination = Some(line.description.clone());
+                }
+                review.events.push(line);
+            }
+            _ => {
+                let phase = number(message, "phase").unwrap_or(0.0) as u32;
+                phase_names
+                    .entry(phase)
+                    .or_insert_with(|| text(message, "phase_name"));
+            }
+        },
+    )?;
+    visits.extend(visit);
+    for v in &mut visits {
+        v.name = phase_names
+            .get(&v.phase)
+            .cloned()
+            .unwrap_or_else(|| format!("phase {}", v.phase));
+    }
+    review.phases = visits;
+    review.events.sort_by(|a, b| a.t.total_cmp(&b.t));
+    review.metadata = contents.metadata;
+    review.channels = contents.channels;
+    review.damage = contents.damage;
+    review.inputs_in_box = params_of(&review.metadata).map(|p| {
+        // The log keeps inputs as f32: compare with the limits rounded the same way.
+        let (low, high, flap) = (
+            f64::from(p.thrust_min as f32),
+            f64::from(p.thrust_max as f32),
+            f64::from(p.flap_max as f32),
+        );
+        applied
+            .iter()
+            .all(|&(u, f)| (low..=high).contains(&u) && f.abs() <= flap)
+    });
+    Ok(review)
+}

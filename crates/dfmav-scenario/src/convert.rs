@@ -1,0 +1,400 @@
+//! Each table checks and converts itself into what the simulator and the controller take.
+
+use dfmav_control::{ContactGains, FreeFlightGains, FreeFlightRecipe, MeasurementLimits};
+use dfmav_model::{ParamErrorKind, Params, State};
+
+use super::check::Checker;
+use super::ranges::MAX_STEPS;
+use super::spec::{ContactSpec, FreeFlightSpec, ImpactSpec, InitialSpec, LimitsSpec, RunSpec};
+use crate::error::ScenarioError;
+use dfmav_log::LogSettings;
+use dfmav_sim::plant::ZenoSettings;
+use dfmav_sim::sensing::{ActuatorSettings, PerState, SensorSettings, WindSettings};
+
+/// The timing of a run, in nanoseconds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Timing {
+    /// Integration step.
+    pub step_nanos: i64,
+    /// Controller period.
+    pub tick_nanos: i64,
+    /// Run length.
+    pub duration_nanos: i64,
+}
+
+impl RunSpec {
+    pub(crate) fn convert(&self, c: &Checker<'_>) -> Result<(Timing, LogSettings), ScenarioError> {
+        let step_nanos = c.nanos("run.step", self.step)?;
+        let tick_nanos = c.nanos("run.tick", self.tick)?;
+        let duration_nanos = c.nanos("run.duration", self.duration)?;
+        let whole = |v: f64, n: i64| (v * 1e9 - n as f64).abs() < 1e-3;
+        if !whole(self.step, step_nanos) {
+            return Err(c.error("run.step", "expected a whole number of nanoseconds"));
+        }
+        if !whole(self.tick, tick_nanos) || tick_nanos % step_nanos != 0 {
+            return Err(c.blame(
+                &["run.tick", "run.step"],
+                format!(
+                    "the controller tick must be a whole multiple of the step `run.step` = {} s, found {} s",
+                    self.step, self.tick
+                ),
+            ));
+        }
+        let steps = self.duration / self.step;
+        if steps > MAX_STEPS {
+            return Err(c.blame(
+                &["run.duration", "run.step"],
+                format!(
+                    "{} s at a step of {} s is {steps:.3e} integration steps, more than the {MAX_STEPS:e} one run may take (about 30 s of wall time): shorten the run or lengthen the step",
+                    self.duration, self.step
+                ),
+            ));
+        }
+        for (key, value) in [
+            ("run.log_every", self.log_every),
+            ("run.view_every", self.view_every),
+            ("run.status_every", self.status_every),
+            ("run.scene_every", self.scene_every),
+        ] {
+            c.count(key, u64::from(value))?;
+        }
+        Ok((
+            Timing {
+                step_nanos,
+                tick_nanos,
+                duration_nanos,
+            },
+            LogSettings {
+                every: self.log_every,
+                view_every: self.view_every,
+                status_every: self.status_every,
+                scene_every: self.scene_every,
+                compression: self.log_compression,
+            },
+        ))
+    }
+}
+
+/// The vehicle's fields by key, for the range checks.
+fn vehicle_fields(p: &Params<f64>) -> [(&'static str, f64); 27] {
+    [
+        ("mass", p.mass),
+        ("gravity", p.gravity),
+        ("inertia", p.inertia),
+        ("arm_length", p.arm_length),
+        ("flap_arm_length", p.flap_arm_length),
+        ("arm_angle", p.arm_angle),
+        ("flap_arm_angle", p.flap_arm_angle),
+        ("flap_lift_gain", p.flap_lift_gain),
+        ("flap_torque_gain", p.flap_torque_gain),
+        ("ram_drag", p.ram_drag),
+        ("ram_drag_nominal", p.ram_drag_nominal),
+        ("wall_friction", p.wall_friction),
+        ("wall_friction_nominal", p.wall_friction_nominal),
+        ("coulomb_friction", p.coulomb_friction),
+        ("coulomb_speed", p.coulomb_speed),
+        ("thrust_min", p.thrust_min),
+        ("thrust_max", p.thrust_max),
+        ("flap_max", p.flap_max),
+        ("wall_position", p.wall_position),
+        ("wall_nominal", p.wall_nominal),
+        ("wall_lower", p.wall_lower),
+        ("wall_upper", p.wall_upper),
+        ("impact_stiffness", p.impact_stiffness),
+        ("impact_damping", p.impact_damping),
+        ("restitution", p.restitution),
+        ("energy_loss", p.energy_loss),
+        ("impact_window", p.impact_window),
+    ]
+}
+
+/// What each derived vehicle value is computed from (most specific first).
+const DERIVED: [(&str, &[&str]); 3] = [
+    ("thrust_max", &["vehicle.mass", "vehicle.gravity"]),
+    (
+        "flap_torque_gain",
+        &[
+            "vehicle.flap_lift_gain",
+            "vehicle.arm_length",
+            "vehicle.arm_angle",
+            "vehicle.flap_arm_length",
+            "vehicle.flap_arm_angle",
+        ],
+    ),
+    (
+        "impact_window",
+        &["vehicle.impact_stiffness", "vehicle.impact_damping"],
+    ),
+];
+
+/// The keys to blame for a vehicle field: the field itself, then what it is derived from when
+/// the file does not set it.
+fn vehicle_blame(c: &Checker<'_>, field: &str) -> Vec<String> {
+    let key = format!("vehicle.{field}");
+    let mut keys = vec![key.clone()];
+    if !c.written(&key)
+        && let Some((_, sources)) = DERIVED.iter().find(|(f, _)| *f == field)
+    {
+        keys.extend(sources.iter().map(|s| (*s).to_owned()));
+    }
+    keys
+}
+
+pub(crate) fn convert_vehicle(
+    vehicle: &Params<f64>,
+    c: &Checker<'_>,
+) -> Result<Params<f64>, ScenarioError> {
+    let mut params = *vehicle;
+    // The inputs of the derived values first, so a bad mass is named as the mass.
+    for (field, value) in vehicle_fields(&params) {
+        c.number(&format!("vehicle.{field}"), value)?;
+    }
+    if !c.written("vehicle.thrust_max") {
+        // The paper's limit is twice the weight: follow the mass and gravity the file sets.
+        params.thrust_max = 2.0 * params.mass * params.gravity;
+    }
+    if !c.written("vehicle.flap_torque_gain") {
+        params.flap_torque_gain = params.derived_flap_torque_gain();
+    }
+    if !c.written("vehicle.impact_window") {
+        match params.derived_impact_window() {
+            Some(window) => params.impact_window = window,
+            None => {
+                return Err(c.blame(
+                    &["vehicle.impact_stiffness", "vehicle.impact_damping"],
+                    "the impact window cannot be derived from these impact dynamics: set `vehicle.impact_window`",
+                ));
+            }
+        }
+    }
+    for (field, value) in vehicle_fields(&params) {
+        let key = format!("vehicle.{field}");
+        if c.written(&key) {
+            continue;
+        }
+        if let Err(e) = c.number(&key, value) {
+            let keys = vehicle_blame(c, field);
+            let keys: Vec<&str> = keys.iter().map(String::as_str).collect();
+            return Err(c.blame(
+                &keys,
+                format!("the derived `{key}` = {value:.6}: {}", e.message),
+            ));
+        }
+    }
+    params.validate().map_err(|e| {
+        // Point at a key the file sets: `thrust_min = 40` breaks the default `thrust_max`, and a
+        // tiny `mass` breaks the derived one.
+        let mut keys = vehicle_blame(c, e.field);
+        if let ParamErrorKind::NotAbove(other)
+        | ParamErrorKind::NotBelow(other)
+        | ParamErrorKind::Exceeds(other) = e.kind
+        {
+            keys.push(format!("vehicle.{other}"));
+        }
+        let keys: Vec<&str> = keys.iter().map(String::as_str).collect();
+        let mut message = e.to_string();
+        let field = format!("vehicle.{}", e.field);
+        if let Some((_, sources)) = DERIVED.iter().find(|(f, _)| *f == e.field)
+            && !c.written(&field)
+        {
+            let value = vehicle_fields(&params)
+                .iter()
+                .find(|(f, _)| *f == e.field)
+                .map_or(f64::NAN, |(_, v)| *v);
+            message.push_str(&format!(
+                " (`{}` = {value:.4} is derived from {}: set it, or change them)",
+                e.field,
+                sources
+                    .iter()
+                    .map(|s| format!("`{s}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+        c.blame(&keys, message)
+    })?;
+    Ok(params)
+}
+
+impl InitialSpec {
+    pub(crate) fn convert(
+        &self,
+        params: &Params<f64>,
+        c: &Checker<'_>,
+    ) -> Result<State<f64>, ScenarioError> {
+        let state: State<f64> = (*self).into();
+        for (key, value) in [
+            ("initial.x", self.x),
+            ("initial.xdot", self.xdot),
+            ("initial.z", self.z),
+            ("initial.zdot", self.zdot),
+            ("initial.theta", self.theta),
+            ("initial.thetadot", self.thetadot),
+        ] {
+            c.number(key, value)?;
+        }
+        let alpha = state.contact_point_x(params);
+        if alpha >= params.wall_position {
+            return Err(c.blame(
+                &[
+                    "initial.x",
+                    "vehicle.wall_position",
+                    "initial.theta",
+                    "vehicle.arm_length",
+                    "vehicle.arm_angle",
+                ],
+                format!(
+                    "the contact point starts at or beyond the wall (alpha_V = {alpha:.4} m >= wall_position = {} m); start in free flight",
+                    params.wall_position
+                ),
+            ));
+        }
+        Ok(state)
+    }
+}
+
+impl FreeFlightSpec {
+    pub(crate) fn convert(&self, c: &Checker<'_>) -> Result<FreeFlightGains<f64>, ScenarioError> {
+        let key = |field: &str| format!("controller.free_flight.{field}");
+        let recipe = FreeFlightRecipe {
+            eps: c.number(&key("eps"), self.eps)?,
+            attitude_gain: c.number(&key("attitude_gain"), self.attitude_gain)?,
+            attitude_rate_weight: c
+                .number(&key("attitude_rate_weight"), self.attitude_rate_weight)?,
+            l: c.number(&key("l"), self.l)?,
+            position_level: c.number(&key("position_level"), self.position_level)?,
+            vertical_gain: c.number(&key("vertical_gain"), self.vertical_gain)?,
+        };
+        let mut gains = recipe.gains();
+        if let Some(v) = c.optional(&key("velocity_level"), self.velocity_level)? {
+            gains.velocity_level = v;
+        }
+        if let Some(v) = c.optional(&key("position_gain"), self.position_gain)? {
+            gains.position_gain = v;
+        }
+        if let Some(v) = c.optional(&key("velocity_gain"), self.velocity_gain)? {
+            gains.velocity_gain = v;
+        }
+        if !gains.is_valid() {
+            return Err(c.blame(
+                &[&key("eps"), &key("l"), &key("position_level")],
+                "the recipe gives a gain that is not finite and positive",
+            ));
+        }
+        Ok(gains)
+    }
+}
+
+impl ContactSpec {
+    pub(crate) fn convert(
+        &self,
+        params: &Params<f64>,
+        c: &Checker<'_>,
+    ) -> Result<ContactGains<f64>, ScenarioError> {
+        let gains = ContactGains {
+            stiffness: c.number("controller.contact.stiffness", self.stiffness)?,
+            rate_weight: c.number("controller.contact.rate_weight", self.rate_weight)?,
+            pitch_margin: c.number("controller.contact.pitch_margin", self.pitch_margin)?,
+        };
+        if gains.pitch_margin >= params.arm_angle.min(params.flap_arm_angle) {
+            return Err(c.blame(
+                &[
+                    "controller.contact.pitch_margin",
+                    "vehicle.arm_angle",
+                    "vehicle.flap_arm_angle",
+                ],
+                format!(
+                    "expected a pitch margin smaller than the arm angles ({:.4} rad), found {}",
+                    params.arm_angle.min(params.flap_arm_angle),
+                    gains.pitch_margin
+                ),
+            ));
+        }
+        Ok(gains)
+    }
+}
+
+impl LimitsSpec {
+    pub(crate) fn convert(&self, c: &Checker<'_>) -> Result<MeasurementLimits<f64>, ScenarioError> {
+        Ok(MeasurementLimits {
+            position: c.number("controller.limits.position", self.position)?,
+            speed: c.number("controller.limits.speed", self.speed)?,
+            pitch: c.number("controller.limits.pitch", self.pitch)?,
+            pitch_rate: c.number("controller.limits.pitch_rate", self.pitch_rate)?,
+        })
+    }
+}
+
+fn check_per_state(c: &Checker<'_>, group: &str, values: &PerState) -> Result<(), ScenarioError> {
+    for (name, value) in [
+        ("x", values.x),
+        ("xdot", values.xdot),
+        ("z", values.z),
+        ("zdot", values.zdot),
+        ("theta", values.theta),
+        ("thetadot", values.thetadot),
+    ] {
+        c.number(&format!("sensors.{group}.{name}"), value)?;
+    }
+    Ok(())
+}
+
+pub(crate) fn check_sensors(s: &SensorSettings, c: &Checker<'_>) -> Result<(), ScenarioError> {
+    check_per_state(c, "noise", &s.noise)?;
+    check_per_state(c, "bias", &s.bias)?;
+    check_per_state(c, "quantization", &s.quantization)?;
+    c.count("sensors.latency_ticks", u64::from(s.latency_ticks))?;
+    Ok(())
+}
+
+pub(crate) fn check_actuators(a: &ActuatorSettings, c: &Checker<'_>) -> Result<(), ScenarioError> {
+    c.number("actuators.thrust_time_constant", a.thrust_time_constant)?;
+    c.number("actuators.flap_rate_limit", a.flap_rate_limit)?;
+    Ok(())
+}
+
+pub(crate) fn check_wind(w: &WindSettings, c: &Checker<'_>) -> Result<(), ScenarioError> {
+    c.number("wind.x", w.x)?;
+    c.number("wind.z", w.z)?;
+    c.length("wind.steps", w.steps.len())?;
+    let mut previous = f64::NEG_INFINITY;
+    for (k, step) in w.steps.iter().enumerate() {
+        let t = c.number(&format!("wind.steps[{k}].t"), step.t)?;
+        if t < previous {
+            return Err(c.error(
+                &format!("wind.steps[{k}].t"),
+                format!("steps must be in time order: {t} s comes after {previous} s"),
+            ));
+        }
+        previous = t;
+        c.number(&format!("wind.steps[{k}].x"), step.x)?;
+        c.number(&format!("wind.steps[{k}].z"), step.z)?;
+    }
+    c.length("wind.gusts", w.gusts.len())?;
+    for (k, gust) in w.gusts.iter().enumerate() {
+        c.number(&format!("wind.gusts[{k}].start"), gust.start)?;
+        c.number(&format!("wind.gusts[{k}].duration"), gust.duration)?;
+        c.number(&format!("wind.gusts[{k}].x"), gust.x)?;
+        c.number(&format!("wind.gusts[{k}].z"), gust.z)?;
+    }
+    c.number("wind.turbulence", w.turbulence)?;
+    let time = c.number("wind.turbulence_time", w.turbulence_time)?;
+    if w.turbulence > 0.0 && time <= 0.0 {
+        return Err(c.blame(
+            &["wind.turbulence_time", "wind.turbulence"],
+            "turbulence needs a correlation time greater than 0",
+        ));
+    }
+    Ok(())
+}
+
+impl ImpactSpec {
+    pub(crate) fn convert(&self, c: &Checker<'_>) -> Result<ZenoSettings, ScenarioError> {
+        let impacts = c.count("impact.zeno_impacts", u64::from(self.zeno_impacts))?;
+        Ok(ZenoSettings {
+            impacts: usize::try_from(impacts).unwrap_or(usize::MAX),
+            window: c.number("impact.zeno_window", self.zeno_window)?,
+            rest_speed: c.number("impact.rest_speed", self.rest_speed)?,
+        })
+    }
+}

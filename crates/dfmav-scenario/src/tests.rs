@@ -1,0 +1,168 @@
+//! One source of truth: the scenario's defaults are the owning crates' defaults, every numeric
+//! key has a range, and the documentation shows the same ranges.
+
+use dfmav_control::{Config, ContactGains, FreeFlightGains, MeasurementLimits, PAPER_PLAN_F64};
+use dfmav_model::{Params, State};
+
+use super::ranges::{KEY_RANGES, range_of, ranges_markdown};
+use super::*;
+use dfmav_sim::plant::ZenoSettings;
+use dfmav_sim::sensing::{Gust, WindStep};
+
+#[test]
+fn the_default_scenario_is_the_owning_crates_defaults() {
+    let s = parse("", "empty.toml".as_ref()).unwrap();
+    let standard = Config::standard(PAPER_PLAN_F64, 1_000_000);
+    assert_eq!(s.config.params, Params::default());
+    assert_eq!(s.config.params, standard.params);
+    assert_eq!(s.config.free_flight, standard.free_flight);
+    assert_eq!(s.config.free_flight, FreeFlightGains::standard());
+    assert_eq!(s.config.contact, standard.contact);
+    assert_eq!(s.config.contact, ContactGains::standard());
+    assert_eq!(s.config.limits, MeasurementLimits::default());
+    assert_eq!(s.config.limits, standard.limits);
+    assert_eq!(s.config.initial, State::paper_initial());
+    assert_eq!(s.config.zeno, ZenoSettings::default());
+    assert_eq!(s.config.tick_nanos, standard.period_nanos);
+    assert_eq!(s.phase_names.len(), PAPER_PLAN_F64.phases().count());
+}
+
+/// Every leaf of a document: (key path with `[]` for array elements, is a number).
+fn leaves(value: &toml::Value, path: &str, out: &mut Vec<(String, bool)>) {
+    match value {
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let p = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                };
+                leaves(v, &p, out);
+            }
+        }
+        toml::Value::Array(items) => {
+            out.push((path.to_owned(), true));
+            for item in items {
+                leaves(item, &format!("{path}[]"), out);
+            }
+        }
+        toml::Value::Integer(_) | toml::Value::Float(_) => out.push((path.to_owned(), true)),
+        _ => out.push((path.to_owned(), false)),
+    }
+}
+
+#[test]
+fn every_numeric_key_has_a_range() {
+    let mut spec = ScenarioSpec::default();
+    spec.controller.free_flight.velocity_level = Some(0.1);
+    spec.controller.free_flight.position_gain = Some(0.1);
+    spec.controller.free_flight.velocity_gain = Some(0.1);
+    spec.wind.steps.push(WindStep::default());
+    spec.wind.gusts.push(Gust::default());
+    spec.plan.approach = Some(ApproachKeys {
+        margin: Some(1.25),
+        max_contact_speed: Some(0.5),
+        near_contact_speed: Some(0.2),
+    });
+    let trigger = |f: fn(&mut TriggerSpec)| {
+        let mut t = TriggerSpec::default();
+        f(&mut t);
+        t
+    };
+    spec.plan.phase.push(PhaseSpec {
+        name: "a".into(),
+        shape: ShapeSpec::Lateral,
+        constant: SourceSpec::Value(1.0),
+        value: SourceSpec::Value(1.0),
+        rate: SourceSpec::Value(1.0),
+        law: LawSpec {
+            kind: LawKind::Trapezoid,
+            accel: Some(1.0),
+            until_rate: Some(1.0),
+            peak_rate: Some(1.0),
+            duration: Some(1.0),
+            gain: Some(1.0),
+        },
+        triggers: vec![
+            trigger(|t| t.elapsed = Some(1.0)),
+            trigger(|t| t.at = Some(1.0)),
+            trigger(|t| t.wall_distance_below = Some(1.0)),
+            trigger(|t| t.value_below = Some(1.0)),
+            trigger(|t| t.value_above = Some(1.0)),
+        ],
+    });
+    let value = toml::Value::try_from(&spec).unwrap();
+    let mut all = Vec::new();
+    leaves(&value, "", &mut all);
+    let numeric: Vec<&String> = all.iter().filter(|(_, n)| *n).map(|(k, _)| k).collect();
+    assert!(numeric.len() > 100, "{}", numeric.len());
+    for key in &numeric {
+        assert!(
+            range_of(key).is_some(),
+            "`{key}` has no range in KEY_RANGES"
+        );
+    }
+    // And no range is stale.
+    for r in KEY_RANGES {
+        assert!(
+            numeric
+                .iter()
+                .any(|k| range_of(k).is_some_and(|f| f.key == r.key)),
+            "`{}` is not a key",
+            r.key
+        );
+    }
+}
+
+#[test]
+fn the_documentation_shows_the_ranges() {
+    let docs = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../docs/scenario.md"
+    ))
+    .unwrap();
+    let begin = "<!-- ranges:begin (generated: a test checks it) -->\n";
+    let end = "<!-- ranges:end -->";
+    let table = docs
+        .split_once(begin)
+        .and_then(|(_, rest)| rest.split_once(end))
+        .map(|(table, _)| table)
+        .unwrap_or("");
+    assert_eq!(
+        table,
+        ranges_markdown(),
+        "docs/scenario.md's range table is stale; put this between the markers:\n{}",
+        ranges_markdown()
+    );
+}
+
+#[test]
+fn defaults_lie_inside_their_ranges() {
+    // The default scenario validates: every default is inside its range.
+    assert!(parse("", "empty.toml".as_ref()).is_ok());
+}
+
+#[test]
+fn overrides_apply_in_order_and_are_hashed() {
+    let text = "[vehicle]\nmass = 1.5\n";
+    let a = Override::parse("vehicle.mass=1.6").unwrap();
+    let b = Override::parse("vehicle.mass=1.7").unwrap();
+    let s = parse_with(text, "t.toml".as_ref(), &[a.clone(), b.clone()]).unwrap();
+    assert_eq!(s.config.params.mass, 1.7);
+    // thrust_max follows the overridden mass.
+    assert_eq!(s.config.params.thrust_max, 2.0 * 1.7 * 9.81);
+    let plain = parse(text, "t.toml".as_ref()).unwrap();
+    assert_ne!(s.hash(), plain.hash());
+    assert_eq!(s.hash(), plain.with_overrides(&[a, b]).unwrap().hash());
+}
+
+#[test]
+fn wind_steps_must_be_in_time_order() {
+    let e = parse(
+        "[wind]\nsteps = [{ t = 2.0, x = 1.0 }, { t = 1.0, x = 1.0 }]\n",
+        "t.toml".as_ref(),
+    )
+    .unwrap_err();
+    assert_eq!(e.key, "wind.steps[1].t");
+    assert!(e.message.contains("time order"), "{e}");
+}

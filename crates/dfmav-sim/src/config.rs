@@ -1,0 +1,72 @@
+//! What a run needs, already validated: the bottom floor every other crate builds on (the
+//! scenario files convert into it, the loop runs it).
+
+use dfmav_control::{Config, ContactGains, FreeFlightGains, MeasurementLimits, Plan};
+use dfmav_link::Precision;
+use dfmav_model::{Fidelity, Params, ReboundModel, State};
+
+use crate::plant::ZenoSettings;
+use crate::sensing::{ActuatorSettings, SensorSettings, WindSettings};
+
+/// Capacity of plans built from scenario files.
+pub const MAX_PHASES: usize = 32;
+
+/// Everything a run needs, already validated (`dfmav-scenario` converts scenario files into it).
+#[derive(Clone, Debug)]
+pub struct SimConfig {
+    /// Vehicle, wall and impact parameters. The plant uses the true values; the controller
+    /// reads only the nominal ones.
+    pub params: Params<f64>,
+    /// VI plant fidelity.
+    pub fidelity: Fidelity,
+    /// Rebound reset model.
+    pub rebound: ReboundModel,
+    /// Zeno guard.
+    pub zeno: ZenoSettings,
+    /// Integration step, ns.
+    pub step_nanos: i64,
+    /// Controller period, ns (a multiple of the step).
+    pub tick_nanos: i64,
+    /// Run length, ns.
+    pub duration_nanos: i64,
+    /// Initial state.
+    pub initial: State<f64>,
+    /// Seed of every random stream.
+    pub seed: u64,
+    /// FF gains.
+    pub free_flight: FreeFlightGains<f64>,
+    /// VI gains.
+    pub contact: ContactGains<f64>,
+    /// Measurement plausibility limits of the controller.
+    pub limits: MeasurementLimits<f64>,
+    /// The plan.
+    pub plan: Plan<f64, MAX_PHASES>,
+    /// The flight computer's float precision (`run.controller_precision`). `F32` runs the
+    /// flight computer on the configuration rounded to `f32` ([`dfmav_link::config_as`]),
+    /// each sensor frame narrowed before the tick or interrupt and the command widened after
+    /// ([`dfmav_link::narrow_frame`], [`dfmav_link::widen_command`]).
+    pub controller_precision: Precision,
+    /// Sensors.
+    pub sensors: SensorSettings,
+    /// Actuators.
+    pub actuators: ActuatorSettings,
+    /// Wind.
+    pub wind: WindSettings,
+}
+
+impl SimConfig {
+    /// The flight computer's configuration: what the controller is allowed to know of this
+    /// run (the nominal parameters, the gains, the plan, the tick period, the limits), in
+    /// `f64`; [`dfmav_link::config_as`] rounds it to the controller's precision.
+    #[must_use]
+    pub fn controller_config(&self) -> Config<f64, MAX_PHASES> {
+        Config {
+            params: self.params,
+            free_flight: self.free_flight,
+            contact: self.contact,
+            plan: self.plan,
+            period_nanos: self.tick_nanos,
+            limits: self.limits,
+        }
+    }
+}

@@ -1,0 +1,327 @@
+//! Running a sweep: runs in parallel (`rayon`), rows written in run order.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc;
+
+use rayon::prelude::*;
+
+use super::error::SweepError;
+use super::outcome::{OUTCOME_COLUMNS, RunOutcome, Status};
+use super::spec::{RunPoint, Sweep, Values};
+use super::stats::Rate;
+use dfmav_scenario::{RunOptions, run_with};
+use dfmav_sim::Termination;
+
+/// The `K`-th of `N` disjoint slices of a sweep: runs `i` with `i % N == K - 1`, so every slice
+/// mixes the whole grid and takes about as long as the others.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// `K - 1`, from 0.
+    pub index: u64,
+    /// `N`, at least 1.
+    pub count: u64,
+}
+
+impl Default for Shard {
+    fn default() -> Self {
+        Self { index: 0, count: 1 }
+    }
+}
+
+impl Shard {
+    /// Parses `K/N` (1-based `K`).
+    ///
+    /// # Errors
+    /// Not two whole numbers with `1 <= K <= N`.
+    ///
+    /// # Example
+    /// ```
+    /// use dfmav_sweep::Shard;
+    /// assert_eq!(Shard::parse("2/4").unwrap(), Shard { index: 1, count: 4 });
+    /// assert!(Shard::parse("5/4").is_err());
+    /// ```
+    pub fn parse(text: &str) -> Result<Self, SweepError> {
+        let bad = || SweepError::Shard(text.to_owned());
+        let (k, n) = text.split_once('/').ok_or_else(bad)?;
+        let k: u64 = k.trim().parse().map_err(|_| bad())?;
+        let n: u64 = n.trim().parse().map_err(|_| bad())?;
+        if k == 0 || k > n {
+            return Err(bad());
+        }
+        Ok(Self {
+            index: k - 1,
+            count: n,
+        })
+    }
+
+    /// The run indices of this slice of a sweep of `runs` runs.
+    pub fn indices(self, runs: u64) -> impl Iterator<Item = u64> {
+        (self.index..runs).step_by(usize::try_from(self.count).unwrap_or(usize::MAX))
+    }
+}
+
+/// How to run a sweep.
+#[derive(Default)]
+pub struct SweepOptions {
+    /// Worker threads; 0 = one per core.
+    pub jobs: usize,
+    /// The slice to run.
+    pub shard: Shard,
+    /// Stops the sweep once it holds a signal number: no new run starts, the runs under way are
+    /// stopped and left out, and the finished rows before the first stopped run are written, so
+    /// that the output is a prefix of the uninterrupted sweep's (a run that finished after a
+    /// stopped one, at most `jobs - 1` of them, is left out).
+    pub stop: Option<Arc<AtomicUsize>>,
+    /// Called after each finished run with (finished, total in this slice).
+    pub progress: Option<Box<dyn Fn(u64, u64) + Send>>,
+}
+
+/// One finished run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    /// The run's values and seed.
+    pub point: RunPoint,
+    /// Its outcome.
+    pub outcome: RunOutcome,
+}
+
+/// What a sweep did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SweepReport {
+    /// Runs in this slice.
+    pub planned: u64,
+    /// Rows written.
+    pub finished: u64,
+    /// `true` when the stop flag ended the sweep early.
+    pub interrupted: bool,
+    /// Every written row, in run order.
+    pub rows: Vec<Row>,
+}
+
+/// The CSV header of a sweep: `run`, `seed`, the varied keys, then [`OUTCOME_COLUMNS`].
+#[must_use]
+pub fn header(sweep: &Sweep) -> Vec<String> {
+    let mut columns = vec!["run".to_owned(), "seed".to_owned()];
+    columns.extend(sweep.variations.iter().map(|v| v.key.clone()));
+    columns.extend(OUTCOME_COLUMNS.iter().map(|c| (*c).to_owned()));
+    columns
+}
+
+/// A TOML value as a CSV cell: numbers in their shortest round-trip form, strings bare.
+#[must_use]
+pub fn cell(value: &toml::Value) -> String {
+    match value {
+        toml::Value::String(s) => s.clone(),
+        toml::Value::Float(f) => format!("{f}"),
+        toml::Value::Integer(i) => i.to_string(),
+        toml::Value::Boolean(b) => b.to_string(),
+        other => serde_json::to_string(other).unwrap_or_default(),
+    }
+}
+
+impl Row {
+    /// The CSV record, in the order of [`header`].
+    #[must_use]
+    pub fn record(&self) -> Vec<String> {
+        let mut out = vec![self.point.index.to_string(), self.point.seed.to_string()];
+        out.extend(self.point.values.iter().map(cell));
+        out.extend(self.outcome.columns());
+        out
+    }
+}
+
+/// Runs one point of a sweep. A fault, an invalid draw, a simulator error or a panic is an
+/// outcome; `None` only when `stop` interrupted the run.
+#[must_use]
+pub fn run_point(
+    sweep: &Sweep,
+    point: &RunPoint,
+    stop: Option<&Arc<AtomicUsize>>,
+) -> Option<RunOutcome> {
+    let scenario = match sweep.scenario(point) {
+        Ok(s) => s,
+        Err(error) => {
+            return Some(RunOutcome {
+                status: Status::Invalid,
+                summary: None,
+                error,
+            });
+        }
+    };
+    let options = RunOptions {
+        stop: stop.cloned(),
+        ..RunOptions::default()
+    };
+    let result = catch_unwind(AssertUnwindSafe(|| run_with(&scenario, options)));
+    let outcome = match result {
+        Ok(Ok(report)) => {
+            if matches!(report.summary.termination, Termination::Interrupted(_)) {
+                return None;
+            }
+            RunOutcome {
+                status: if report.summary.succeeded() {
+                    Status::Ok
+                } else {
+                    Status::Failed
+                },
+                summary: Some(report.summary),
+                error: String::new(),
+            }
+        }
+        Ok(Err(error)) => RunOutcome {
+            status: Status::Error,
+            summary: None,
+            error: error.to_string(),
+        },
+        Err(panic) => RunOutcome {
+            status: Status::Error,
+            summary: None,
+            error: format!(
+                "the simulator panicked: {}",
+                panic
+                    .downcast_ref::<&str>()
+                    .map(|s| (*s).to_owned())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_default()
+            ),
+        },
+    };
+    Some(outcome)
+}
+
+/// Runs a sweep's slice on `jobs` threads and writes its CSV (header, then one row per finished
+/// run in run order) to `out`. The rows do not depend on the number of jobs: each run's values
+/// and seed are a function of the sweep and the run's index only.
+///
+/// # Errors
+/// Writing fails (`name` is the file, for the message), or the thread pool cannot start.
+pub fn run_sweep<W: Write>(
+    sweep: &Sweep,
+    options: SweepOptions,
+    out: W,
+    name: &std::path::Path,
+) -> Result<SweepReport, SweepError> {
+    let write_error = |e: &dyn std::fmt::Display| SweepError::Write {
+        file: name.to_path_buf(),
+        message: e.to_string(),
+    };
+    let mut writer = csv::Writer::from_writer(out);
+    writer
+        .write_record(header(sweep))
+        .map_err(|e| write_error(&e))?;
+    let indices: Vec<u64> = options.shard.indices(sweep.len()).collect();
+    let planned = indices.len() as u64;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.jobs)
+        .build()
+        .map_err(|e| write_error(&e))?;
+    let stop = options.stop.clone();
+    let stopped = || {
+        stop.as_ref()
+            .is_some_and(|s| s.load(Ordering::Relaxed) != 0)
+    };
+    let (sender, receiver) = mpsc::channel::<(usize, Option<Row>)>();
+    let mut rows = Vec::with_capacity(indices.len());
+    let mut pending: BTreeMap<usize, Option<Row>> = BTreeMap::new();
+    let mut next = 0usize;
+    let mut gap = false;
+    let mut done = 0u64;
+    let mut failure = None;
+    std::thread::scope(|scope| {
+        let indices = &indices;
+        let stop = stop.as_ref();
+        scope.spawn(move || {
+            pool.install(|| {
+                indices
+                    .par_iter()
+                    .enumerate()
+                    .for_each_with(sender, |sender, (slot, &index)| {
+                        let stopped = stop.is_some_and(|s| s.load(Ordering::Relaxed) != 0);
+                        let row = if stopped {
+                            None
+                        } else {
+                            let point = sweep.point(index);
+                            run_point(sweep, &point, stop).map(|outcome| Row { point, outcome })
+                        };
+                        let _ = sender.send((slot, row));
+                    });
+            });
+        });
+        // Rows are written as soon as every earlier one is in, so the file grows in run order.
+        for (slot, row) in receiver {
+            if row.is_some() {
+                done += 1;
+                if let Some(progress) = &options.progress {
+                    progress(done, planned);
+                }
+            }
+            pending.insert(slot, row);
+            while let Some(row) = pending.remove(&next) {
+                next += 1;
+                match row {
+                    // A run that finished after one that was stopped is left out: the file
+                    // stays a prefix, in run order, of the uninterrupted sweep's.
+                    Some(_) if gap => {}
+                    Some(row) => {
+                        if failure.is_none()
+                            && let Err(e) = writer.write_record(row.record())
+                        {
+                            failure = Some(write_error(&e));
+                        }
+                        rows.push(row);
+                    }
+                    None => gap = true,
+                }
+            }
+        }
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    writer.flush().map_err(|e| write_error(&e))?;
+    Ok(SweepReport {
+        planned,
+        finished: rows.len() as u64,
+        interrupted: stopped() && (rows.len() as u64) < planned,
+        rows,
+    })
+}
+
+/// The success rates of a sweep's rows, overall and for each value of each grid or choice
+/// variation with at most `max_values` values.
+#[must_use]
+pub fn rates(sweep: &Sweep, rows: &[Row], max_values: usize) -> Vec<(String, Rate, Rate)> {
+    let count = |selected: &dyn Fn(&Row) -> bool| {
+        let mut ok = Rate {
+            successes: 0,
+            trials: 0,
+        };
+        let mut docked = ok;
+        for row in rows.iter().filter(|r| selected(r)) {
+            ok.trials += 1;
+            docked.trials += 1;
+            ok.successes += u64::from(row.outcome.status == Status::Ok);
+            docked.successes += u64::from(row.outcome.docked_first_contact());
+        }
+        (ok, docked)
+    };
+    let (ok, docked) = count(&|_| true);
+    let mut out = vec![("all runs".to_owned(), ok, docked)];
+    for (n, variation) in sweep.variations.iter().enumerate() {
+        let (Values::Grid(values) | Values::Choice(values)) = &variation.values else {
+            continue;
+        };
+        if values.len() < 2 || values.len() > max_values {
+            continue;
+        }
+        for value in values {
+            let (ok, docked) = count(&|r: &Row| r.point.values.get(n) == Some(value));
+            out.push((format!("{} = {}", variation.key, cell(value)), ok, docked));
+        }
+    }
+    out
+}
