@@ -8,7 +8,7 @@ use std::sync::atomic::AtomicUsize;
 use std::time::{Duration, Instant};
 
 use dfmav_log::LiveServer;
-use dfmav_log::output::{PartialFile, check_outputs};
+use dfmav_log::output::{PartialFile, check_outputs, create_parents};
 use dfmav_scenario::error::shorten;
 use dfmav_scenario::{self as scenario, Override, Scenario};
 use dfmav_scenario::{RunError, RunOptions};
@@ -263,14 +263,14 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
         },
         None => None,
     };
-    for parent in outputs.iter().filter_map(|p| p.parent()) {
-        if !parent.as_os_str().is_empty()
-            && let Err(e) = std::fs::create_dir_all(parent)
-        {
-            error(format!("cannot create {}: {e}", parent.display()));
+    // Removed again at the end if nothing was written into them.
+    let _created = match create_parents(&outputs) {
+        Ok(created) => created,
+        Err(e) => {
+            error(e);
             return ExitCode::from(INVALID);
         }
-    }
+    };
     // The summary's file is claimed before the run, so a summary that cannot be written stops
     // the run before it starts; it is filled in and committed at the end.
     let summary_file = match &args.summary_json {

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
-use dfmav_log::output::{PartialFile, check_outputs};
+use dfmav_log::output::{PartialFile, check_outputs, create_parents};
 use dfmav_sim::Signal;
 use dfmav_sweep::{self as sweep, Shard, Sweep, SweepOptions};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -64,14 +64,6 @@ fn progress_bar(quiet: bool) -> Option<Box<dyn Fn(u64, u64) + Send>> {
     }))
 }
 
-fn create_parent(path: &Path) -> Result<(), String> {
-    match path.parent() {
-        Some(parent) if !parent.as_os_str().is_empty() => std::fs::create_dir_all(parent)
-            .map_err(|e| format!("cannot create {}: {e}", parent.display())),
-        _ => Ok(()),
-    }
-}
-
 /// `dfmav sweep`: 0 when every run of the slice finished (whatever their outcomes), 2 invalid
 /// input, 130 / 143 interrupted (the finished rows are kept).
 #[must_use]
@@ -95,13 +87,16 @@ pub fn sweep_command(args: &SweepArgs) -> ExitCode {
         .clone()
         .unwrap_or_else(|| default_results(&args.sweep, shard));
     let inputs = [args.sweep.as_path(), sweep.base.file.as_path()];
-    if let Err(e) = check_outputs(&inputs, &[&output], args.force)
-        .map_err(|e| e.to_string())
-        .and_then(|()| create_parent(&output))
+    // Directories created here are removed again if nothing is written into them.
+    let _created = match check_outputs(&inputs, &[&output], args.force)
+        .and_then(|()| create_parents(&[&output]))
     {
-        error(e);
-        return ExitCode::from(INVALID);
-    }
+        Ok(created) => created,
+        Err(e) => {
+            error(e);
+            return ExitCode::from(INVALID);
+        }
+    };
     let (partial, file) = match PartialFile::create(&output, args.force) {
         Ok(created) => created,
         Err(e) => {
@@ -195,13 +190,14 @@ pub fn sweep_command(args: &SweepArgs) -> ExitCode {
 #[must_use]
 pub fn merge_command(inputs: &[PathBuf], output: &Path, force: bool) -> ExitCode {
     let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
-    if let Err(e) = check_outputs(&inputs, &[output], force)
-        .map_err(|e| e.to_string())
-        .and_then(|()| create_parent(output))
-    {
-        error(e);
-        return ExitCode::from(INVALID);
-    }
+    let _created =
+        match check_outputs(&inputs, &[output], force).and_then(|()| create_parents(&[output])) {
+            Ok(created) => created,
+            Err(e) => {
+                error(e);
+                return ExitCode::from(INVALID);
+            }
+        };
     let (partial, file) = match PartialFile::create(output, force) {
         Ok(created) => created,
         Err(e) => {

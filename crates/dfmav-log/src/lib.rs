@@ -3,6 +3,7 @@
 mod background;
 pub mod channels;
 pub mod live;
+pub mod mcap_read;
 pub mod messages;
 pub mod output;
 pub mod recover;

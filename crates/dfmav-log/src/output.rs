@@ -200,8 +200,11 @@ pub fn check_outputs(inputs: &[&Path], outputs: &[&Path], force: bool) -> Result
     }
     let mut output_identities: Vec<(&Path, Identity)> = Vec::with_capacity(outputs.len());
     for &output in outputs {
-        let entry = inspect(output)?;
-        let identity = identity(output)?;
+        // What the write will reach: through a missing directory (`nodir/../x`), the name
+        // resolved as creating the directory and then opening the name will resolve it.
+        let target = write_target(output)?;
+        let entry = inspect(output, &target)?;
+        let identity = identity(&target)?;
         if let Some((input, _)) = input_identities.iter().find(|(_, i)| *i == identity) {
             return Err(OutputError::SameAsInput {
                 output: output.to_path_buf(),
@@ -222,6 +225,63 @@ pub fn check_outputs(inputs: &[&Path], outputs: &[&Path], force: bool) -> Result
         output_identities.push((output, identity));
     }
     Ok(())
+}
+
+/// Directories created for a command's outputs by [`create_parents`]. Dropped, it removes them
+/// again, deepest first, each only if it is still empty: a command refused or failed after
+/// creating them leaves no empty directory behind, and one that wrote its outputs keeps them
+/// (a directory that holds anything is never removed).
+#[derive(Debug, Default)]
+#[must_use = "dropping CreatedDirs removes the directories it created if they are still empty"]
+pub struct CreatedDirs(Vec<PathBuf>);
+
+impl CreatedDirs {
+    /// The directories created, outermost first.
+    #[must_use]
+    pub fn paths(&self) -> &[PathBuf] {
+        &self.0
+    }
+}
+
+impl Drop for CreatedDirs {
+    fn drop(&mut self) {
+        for dir in self.0.iter().rev() {
+            // Fails, and so keeps the directory, when it is not empty.
+            let _ = fs::remove_dir(dir);
+        }
+    }
+}
+
+/// Creates the missing parent directories of `outputs` (checked by [`check_outputs`] first, so
+/// a refused command creates nothing), remembering each one it created.
+///
+/// # Errors
+/// A directory that cannot be created (the ones created before it are removed again).
+pub fn create_parents(outputs: &[&Path]) -> Result<CreatedDirs, OutputError> {
+    let mut created = CreatedDirs::default();
+    for output in outputs {
+        let mut missing = Vec::new();
+        let mut next = output.parent();
+        while let Some(dir) = next.filter(|d| !d.as_os_str().is_empty()) {
+            match fs::symlink_metadata(dir) {
+                Ok(_) => break,
+                Err(error) if error.kind() == io::ErrorKind::NotFound => {
+                    missing.push(dir);
+                    next = dir.parent();
+                }
+                Err(error) => return Err(OutputError::io(dir, "inspect")(error)),
+            }
+        }
+        for dir in missing.into_iter().rev() {
+            match fs::create_dir(dir) {
+                Ok(()) => created.0.push(dir.to_path_buf()),
+                // `nodir/..` exists once `nodir` does; another process may race us too.
+                Err(error) if error.kind() == io::ErrorKind::AlreadyExists => {}
+                Err(error) => return Err(OutputError::io(dir, "create the directory")(error)),
+            }
+        }
+    }
+    Ok(created)
 }
 
 /// The name a failed run's output gets: `<stem>.failed.<ext>` for `attempt` 0, then
@@ -529,8 +589,21 @@ enum Entry {
     Replaceable,
 }
 
-/// Checks an output's spelling and what it names: `Free`, `Replaceable`, or an error.
-fn inspect(output: &Path) -> Result<Entry, OutputError> {
+/// The path a write to `output` reaches: `output` itself when it names an entry (the kernel
+/// resolves it then); otherwise its deepest existing ancestor resolved, then the remaining
+/// components applied lexically, which is what creating the missing directories and opening
+/// the name will reach (`nodir/../run.toml` is `./run.toml`).
+fn write_target(output: &Path) -> Result<PathBuf, OutputError> {
+    match fs::symlink_metadata(output) {
+        Ok(_) => Ok(output.to_path_buf()),
+        Err(error) if error.kind() == io::ErrorKind::NotFound => resolve_free_name(output),
+        Err(error) => Err(OutputError::io(output, "inspect")(error)),
+    }
+}
+
+/// Checks an output's spelling, then what its write `target` ([`write_target`]) names:
+/// `Free`, `Replaceable`, or an error.
+fn inspect(output: &Path, target: &Path) -> Result<Entry, OutputError> {
     let bytes = output.as_os_str().as_encoded_bytes();
     if bytes.is_empty() {
         return Err(OutputError::Empty);
@@ -541,7 +614,7 @@ fn inspect(output: &Path) -> Result<Entry, OutputError> {
             path: output.to_path_buf(),
         });
     }
-    match fs::metadata(output) {
+    match fs::metadata(target) {
         Ok(metadata) if metadata.is_file() => Ok(Entry::Replaceable),
         Ok(metadata) if metadata.is_dir() => Err(OutputError::Directory {
             path: output.to_path_buf(),
@@ -551,7 +624,7 @@ fn inspect(output: &Path) -> Result<Entry, OutputError> {
             kind: kind_of(metadata.file_type()),
         }),
         Err(error) if error.kind() == io::ErrorKind::NotFound => {
-            match fs::symlink_metadata(output) {
+            match fs::symlink_metadata(target) {
                 Ok(_) => Ok(Entry::Replaceable),
                 Err(error) if error.kind() == io::ErrorKind::NotFound => Ok(Entry::Free),
                 Err(error) => Err(OutputError::io(output, "inspect")(error)),
@@ -727,7 +800,7 @@ mod tests {
     #[test]
     fn spelling_of_a_directory_is_refused() {
         for path in ["", "out/", ".", "..", "logs/.", "logs/..", "/"] {
-            let error = inspect(Path::new(path)).unwrap_err();
+            let error = inspect(Path::new(path), Path::new(path)).unwrap_err();
             assert!(
                 matches!(error, OutputError::Directory { .. } | OutputError::Empty),
                 "{path:?}: {error}"

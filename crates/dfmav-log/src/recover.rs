@@ -27,6 +27,7 @@ use mcap::records::{
 };
 use mcap::{Compression, McapError, WriteOptions, Writer};
 
+use crate::mcap_read::{Fields, MAX_CHUNK_BYTES, MAX_RECORD_BYTES};
 use crate::output::{OutputError, PartialFile, check_outputs, destination_of_partial};
 
 /// Size of the read and write buffers, bytes.
@@ -226,6 +227,17 @@ pub enum RecoverError {
         /// What is wrong.
         reason: &'static str,
     },
+    /// Nothing before the damage makes a log: no channel was declared, so a rewrite would be a
+    /// file `dfmav info` rejects. Nothing is written.
+    #[error(
+        "{}: nothing to recover: no channel is declared before the damage ({tail_bytes} bytes at the end were unreadable)", path.display()
+    )]
+    NothingToRecover {
+        /// The input.
+        path: PathBuf,
+        /// Bytes at the end that could not be read as records.
+        tail_bytes: u64,
+    },
     /// Writing the recovered log failed.
     #[error("{}: cannot write the recovered log: {source}", path.display())]
     Write {
@@ -301,6 +313,13 @@ pub fn recover_with(
         },
         Failure::Write(source) => write_error(source),
     })?;
+    if rewrite.written.channels == 0 {
+        // Dropping `partial` removes the temporary file.
+        return Err(RecoverError::NothingToRecover {
+            path: input.to_path_buf(),
+            tail_bytes: scan.tail_bytes,
+        });
+    }
     let (sink, written) = rewrite.finish().map_err(write_error)?;
     let out_file = sink
         .into_inner()
@@ -405,18 +424,28 @@ fn scan<R: Read, W: Write + Seek>(
         }
         let [opcode, length @ ..] = head;
         let length = u64::from_le_bytes(length);
-        // Only a chunk cut short is worth reading: its complete messages can be salvaged.
-        if let Some(len) = input_len
-            && opcode != op::CHUNK
-            && length > len.saturating_sub(source.position)
+        // Only a chunk cut short is worth reading: its complete messages can be salvaged. A
+        // record larger than any reader accepts ends the scan before anything is allocated.
+        let cap = if opcode == op::CHUNK {
+            MAX_CHUNK_BYTES.saturating_add(1024)
+        } else {
+            MAX_RECORD_BYTES
+        };
+        // An unfinished chunk (a killed run's) declares a placeholder length: read what there
+        // is, up to the cap.
+        let unfinished = opcode == op::CHUNK && length == PLACEHOLDER;
+        if (length > cap && !unfinished)
+            || input_len.is_some_and(|len| {
+                opcode != op::CHUNK && length > len.saturating_sub(source.position)
+            })
         {
-            scan.tail_bytes = len.saturating_sub(start);
+            scan.tail_bytes = input_len.map_or(9, |len| len.saturating_sub(start));
             break;
         }
         body.clear();
         let offset = source.position;
         let read = (&mut source)
-            .take(length)
+            .take(length.min(cap))
             .read_to_end(&mut body)
             .map_err(|source| Failure::Read { offset, source })?;
         if (read as u64) < length {
@@ -537,10 +566,24 @@ fn decode_chunk<W: Write + Seek>(
     uncompressed_size: u64,
     out: &mut Rewrite<W>,
 ) -> Result<Decoded, Failure> {
+    // An unfinished chunk's placeholder size reads what there is, up to the cap; a finished
+    // chunk declaring more than the cap is damaged (a decompression bomb).
+    if uncompressed_size != PLACEHOLDER && uncompressed_size > MAX_CHUNK_BYTES {
+        return Ok(Decoded::default());
+    }
+    let uncompressed_size = uncompressed_size.min(MAX_CHUNK_BYTES);
     let decoder: Box<dyn Read + '_> = match compression {
         "" => Box::new(data),
         "zstd" => match zstd::stream::read::Decoder::with_buffer(data) {
-            Ok(decoder) => Box::new(decoder),
+            Ok(mut decoder) => {
+                if decoder
+                    .window_log_max(crate::mcap_read::ZSTD_WINDOW_LOG_MAX)
+                    .is_err()
+                {
+                    return Ok(Decoded::default());
+                }
+                Box::new(decoder)
+            }
             Err(_) => return Ok(Decoded::default()),
         },
         "lz4" => match lz4::Decoder::new(data) {
@@ -573,6 +616,10 @@ fn decode_chunk<W: Write + Seek>(
         }
         let [opcode, length @ ..] = head;
         let length = u64::from_le_bytes(length);
+        if length > MAX_RECORD_BYTES {
+            decoded.discarded = 9;
+            break false;
+        }
         body.clear();
         let read = (&mut reader).take(length).read_to_end(&mut body);
         match read {
@@ -887,62 +934,6 @@ impl<W: Write + Seek> Rewrite<W> {
         };
         writer.finish()?;
         Ok((writer.into_inner(), self.written))
-    }
-}
-
-/// Fields of a record body, read front to back, every read bounds-checked.
-struct Fields<'a>(&'a [u8]);
-
-impl<'a> Fields<'a> {
-    fn bytes(&mut self, len: usize) -> Option<&'a [u8]> {
-        let (head, rest) = self.0.split_at_checked(len)?;
-        self.0 = rest;
-        Some(head)
-    }
-
-    fn array<const N: usize>(&mut self) -> Option<[u8; N]> {
-        self.bytes(N)?.try_into().ok()
-    }
-
-    fn u16(&mut self) -> Option<u16> {
-        self.array().map(u16::from_le_bytes)
-    }
-
-    fn u32(&mut self) -> Option<u32> {
-        self.array().map(u32::from_le_bytes)
-    }
-
-    fn u64(&mut self) -> Option<u64> {
-        self.array().map(u64::from_le_bytes)
-    }
-
-    /// A byte string prefixed by its length as a u32 (`prefix_u64` false) or u64.
-    fn prefixed(&mut self, prefix_u64: bool) -> Option<&'a [u8]> {
-        let len = if prefix_u64 {
-            self.u64()?
-        } else {
-            u64::from(self.u32()?)
-        };
-        self.bytes(usize::try_from(len).ok()?)
-    }
-
-    fn string(&mut self) -> Option<String> {
-        let bytes = self.prefixed(false)?;
-        std::str::from_utf8(bytes).ok().map(ToOwned::to_owned)
-    }
-
-    /// A map of strings prefixed by its length in bytes (u32); duplicate keys are damage.
-    fn string_map(&mut self) -> Option<BTreeMap<String, String>> {
-        let mut entries = Fields(self.prefixed(false)?);
-        let mut map = BTreeMap::new();
-        while !entries.0.is_empty() {
-            let key = entries.string()?;
-            let value = entries.string()?;
-            if map.insert(key, value).is_some() {
-                return None;
-            }
-        }
-        Some(map)
     }
 }
 

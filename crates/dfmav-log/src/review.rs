@@ -12,8 +12,6 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use mcap::read::{ChunkFlattener, Options};
-use mcap::records::Record;
 use prost_reflect::{
     DescriptorPool, DynamicMessage, MessageDescriptor, ReflectMessage as _, Value,
 };
@@ -23,6 +21,8 @@ use serde::Serialize;
 pub use prost_reflect::DynamicMessage as LoggedMessage;
 
 use dfmav_model::Params;
+
+use crate::mcap_read::{ReadError, Record, read_records};
 
 /// One channel of the log.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -199,107 +199,151 @@ pub struct LogContents {
     pub damage: Option<String>,
 }
 
+/// Runs a decoder of `prost-reflect` on bytes nobody vouches for, turning a panic inside it (a
+/// crafted descriptor can index out of bounds there) into `None`. The panic's message is kept
+/// off the terminal: the caller reports the damage in its own words.
+fn guarded<T>(decode: impl FnOnce() -> Option<T>) -> Option<T> {
+    QUIET_PANICS.with(|quiet| quiet.set(true));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(decode));
+    QUIET_PANICS.with(|quiet| quiet.set(false));
+    result.ok().flatten()
+}
+
+thread_local! {
+    /// Set while [`guarded`] runs: the panic hook stays silent for this thread.
+    static QUIET_PANICS: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Installs (once per process) a panic hook that is silent while [`guarded`] runs on the
+/// panicking thread and otherwise hands over to the hook it replaced.
+fn install_quiet_hook() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !QUIET_PANICS.with(std::cell::Cell::get) {
+                previous(info);
+            }
+        }));
+    });
+}
+
 /// Reads a log, decoding the messages of `topics` by the log's own embedded schemas and handing
 /// each to `visit` (with its topic) in file order; the messages of other topics are only counted.
-/// This is the one reader of logs: [`review`] (`dfmav info`) and the run figures of `dfmav plot`
-/// both go through it. A file cut short is read up to the damage, which [`LogContents::damage`]
-/// describes.
+/// This is the one reader of logs: [`review`] (`dfmav info`), the run figures of `dfmav plot`
+/// and the Python bindings all go through it.
+///
+/// The file is streamed, never read whole, and every size it declares is checked before
+/// anything is allocated for it ([`crate::mcap_read`]): a file cut short or damaged is read up
+/// to the damage, which [`LogContents::damage`] describes (`stopped at byte N: why`). A schema
+/// that does not decode leaves its channel's messages undecoded (counted, not visited).
 ///
 /// # Errors
-/// The file cannot be read, or is not an MCAP log of a run (no MCAP magic, no channels).
+/// The file cannot be opened or read, is not a regular file, or is not an MCAP log of a run (no
+/// MCAP magic, no channels).
 pub fn read_log(
     path: &Path,
     topics: &[&str],
     mut visit: impl FnMut(&str, &DynamicMessage),
 ) -> Result<LogContents, ReviewError> {
-    let bytes = std::fs::read(path).map_err(|source| ReviewError::Io {
+    let io = |source| ReviewError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
     let not_a_log = |message: String| ReviewError::NotALog {
         path: path.to_path_buf(),
         message,
     };
-    if !bytes.starts_with(mcap::MAGIC) {
+    let file = std::fs::File::open(path).map_err(io)?;
+    let metadata = file.metadata().map_err(io)?;
+    if !metadata.is_file() {
         return Err(not_a_log(
-            "not an MCAP file (it does not start with the MCAP magic)".into(),
+            "not a regular file (a log is a file that dfmav run wrote)".into(),
         ));
     }
-    let records = ChunkFlattener::new_with_options(&bytes, Options::IgnoreEndMagic.into())
-        .map_err(|e| not_a_log(e.to_string()))?;
+    install_quiet_hook();
     let mut contents = LogContents::default();
     let mut schemas: BTreeMap<u16, (String, Option<DescriptorPool>)> = BTreeMap::new();
     let mut channels: BTreeMap<u16, ChannelReader> = BTreeMap::new();
     let mut order = Vec::new();
-    for record in records {
-        let record = match record {
-            Ok(record) => record,
-            Err(e) => {
-                contents.damage = Some(format!("reading stopped at a damaged record: {e}"));
-                break;
-            }
-        };
-        match record {
-            Record::Schema { header, data } => {
-                let pool = DescriptorPool::decode(data.as_ref()).ok();
-                schemas.insert(header.id, (header.name, pool));
-            }
-            Record::Channel(channel) => {
-                // The summary section repeats the channels: keep the first declaration.
-                if channels.contains_key(&channel.id) {
-                    continue;
-                }
-                let wanted = topics.contains(&channel.topic.as_str());
-                let (schema, descriptor) = schemas.get(&channel.schema_id).map_or_else(
-                    || (String::new(), None),
-                    |(name, pool)| {
-                        (
-                            name.clone(),
-                            pool.as_ref()
-                                .filter(|_| wanted)
-                                .and_then(|p| p.get_message_by_name(name)),
-                        )
-                    },
-                );
-                order.push(channel.id);
-                channels.insert(
-                    channel.id,
-                    ChannelReader {
-                        stats: ChannelStats {
-                            topic: channel.topic,
-                            schema,
-                            messages: 0,
-                            rate_hz: 0.0,
-                        },
-                        descriptor,
-                        first: None,
-                        last: 0,
-                    },
-                );
-            }
-            Record::Metadata(metadata) if metadata.name == "dfmav" => {
-                contents.metadata = metadata.metadata;
-            }
-            Record::Message { header, data } => {
-                let Some(channel) = channels.get_mut(&header.channel_id) else {
-                    continue;
-                };
-                channel.stats.messages += 1;
-                channel.first.get_or_insert(header.log_time);
-                channel.last = header.log_time;
-                if let Some(message) = channel
-                    .descriptor
-                    .as_ref()
-                    .and_then(|d| DynamicMessage::decode(d.clone(), data.as_ref()).ok())
-                {
-                    visit(&channel.stats.topic, &message);
-                }
-            }
-            _ => {}
+    let reader = std::io::BufReader::with_capacity(1 << 16, file);
+    let stopped = read_records(reader, Some(metadata.len()), |record| match record {
+        Record::Schema { id, name, data } => {
+            let pool = guarded(|| DescriptorPool::decode(data).ok());
+            schemas.insert(id, (name.to_owned(), pool));
         }
-    }
+        Record::Channel {
+            id,
+            schema_id,
+            topic,
+        } => {
+            if channels.contains_key(&id) {
+                return;
+            }
+            let wanted = topics.contains(&topic);
+            let (schema, descriptor) = schemas.get(&schema_id).map_or_else(
+                || (String::new(), None),
+                |(name, pool)| {
+                    let descriptor = pool
+                        .as_ref()
+                        .filter(|_| wanted)
+                        .and_then(|p| guarded(|| p.get_message_by_name(name)));
+                    (name.clone(), descriptor)
+                },
+            );
+            order.push(id);
+            channels.insert(
+                id,
+                ChannelReader {
+                    stats: ChannelStats {
+                        topic: topic.to_owned(),
+                        schema,
+                        messages: 0,
+                        rate_hz: 0.0,
+                    },
+                    descriptor,
+                    first: None,
+                    last: 0,
+                },
+            );
+        }
+        Record::Metadata {
+            name: "dfmav",
+            entries,
+        } => contents.metadata = entries,
+        Record::Metadata { .. } => {}
+        Record::Message {
+            channel_id,
+            log_time,
+            data,
+        } => {
+            let Some(channel) = channels.get_mut(&channel_id) else {
+                return;
+            };
+            channel.stats.messages += 1;
+            channel.first.get_or_insert(log_time);
+            channel.last = log_time;
+            if let Some(message) = channel
+                .descriptor
+                .as_ref()
+                .and_then(|d| guarded(|| DynamicMessage::decode(d.clone(), data).ok()))
+            {
+                visit(&channel.stats.topic, &message);
+            }
+        }
+    })
+    .map_err(|e| match e {
+        ReadError::NotMcap => {
+            not_a_log("not an MCAP file (it does not start with the MCAP magic)".into())
+        }
+        ReadError::Io(source) => io(source),
+    })?;
+    contents.damage = stopped.map(|s| s.to_string());
     if channels.is_empty() {
-        return Err(not_a_log("no channels: not a log of a run".into()));
+        return Err(not_a_log(match &contents.damage {
+            Some(damage) => format!("no channels before the damage ({damage}): not a log of a run"),
+            None => "no channels: not a log of a run".into(),
+        }));
     }
     for id in order {
         if let Some(mut channel) = channels.remove(&id) {

@@ -363,6 +363,7 @@ fn truncations_anywhere_recover_or_fail_cleanly() {
             // Every byte of the magic, header and first records, then evenly spread cuts.
             let len = bytes.len();
             let offsets = (0..100).chain((0..100).map(|k| 100 + k * (len - 100) / 100));
+            let mut recovered_any = false;
             for offset in offsets {
                 match recover_bytes(directory.path(), "cut.mcap", &bytes[..offset]) {
                     Ok((report, recovered)) => {
@@ -370,8 +371,14 @@ fn truncations_anywhere_recover_or_fail_cleanly() {
                         assert_eq!(report.messages as usize, kept);
                         // Every offset is short of the end: no cut file is complete.
                         assert!(!report.input_complete, "cut at {offset}");
+                        recovered_any = true;
                     }
                     Err(RecoverError::NotMcap { .. }) => assert!(offset < 8, "cut at {offset}"),
+                    // Cut before the first channel: nothing is written (a file without
+                    // channels is not a log). A longer prefix never has less.
+                    Err(RecoverError::NothingToRecover { .. }) => {
+                        assert!(!recovered_any, "cut at {offset}");
+                    }
                     Err(error) => panic!("cut at {offset}: {error}"),
                 }
             }

@@ -158,6 +158,19 @@ def test_bad_overrides_raise_clear_exceptions():
         dfmav.run("scenarios/hover.toml")
 
 
+def test_a_log_never_lands_on_its_scenario_file_even_with_force(tmp_path):
+    # Issue 18, item 19: the CLI refuses this; the library refuses it for Python too.
+    scenario = tmp_path / "short.toml"
+    text = '[run]\nduration = 0.2\n[plan]\nbuiltin = "paper"\n'
+    scenario.write_text(text)
+    (tmp_path / "d").mkdir()
+    for log in [scenario, tmp_path / "nodir" / ".." / "short.toml", tmp_path / "d" / ".." / "short.toml"]:
+        with pytest.raises(OSError, match="input"):
+            dfmav.run(dfmav.Scenario.load(scenario), log=log, force=True)
+    assert scenario.read_text() == text
+    assert not (tmp_path / "nodir").exists()
+
+
 def test_a_log_written_from_python_holds_the_runs_state(tmp_path):
     log = tmp_path / "paper.mcap"
     run = dfmav.run(dfmav.Scenario.load(PAPER), log=log)

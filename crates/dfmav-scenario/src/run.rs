@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicUsize;
 
-use dfmav_log::output::{OutputError, PartialFile};
+use dfmav_log::output::{OutputError, PartialFile, check_outputs};
 use dfmav_log::{LiveServer, LogInfo, LogRecorder, McapLog};
 use dfmav_sim::{
     Both, NoRecorder, Outcome, Progress, Recorder, RemoteComputer, SimError, Simulation, Summary,
@@ -251,6 +251,9 @@ pub fn run_recorded(
         });
     };
     check_log_size(scenario)?;
+    // The scenario's own file is an input: a log never lands on it, whatever `force` says
+    // (the CLI checks this too; Python and other callers get it here).
+    check_outputs(&[&scenario.file], &[&output], options.force)?;
     let (partial, file) = PartialFile::create(&output, options.force)?;
     let mcap = McapLog::new(
         BufWriter::with_capacity(64 << 10, file),
