@@ -2,15 +2,15 @@
 //! `dfmav run --hil LINK` / `--hil-spawn` (`docs/hil.md`).
 
 use std::io::{BufRead as _, BufReader, Write as _};
-use std::net::{SocketAddr, TcpListener};
+use std::net::SocketAddr;
 use std::path::Path;
-use std::process::{Child, ChildStderr, Command, ExitCode, Stdio};
+use std::process::{Child, ChildStderr, ExitCode, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use dfmav_hil::RemoteComputer;
-use dfmav_hil::firmware::serve;
-use dfmav_hil::transport::{Pipe, Tcp, Udp};
+use dfmav_hil::firmware::{DEFAULT_IDLE, ServeTimeouts, serve};
+use dfmav_hil::transport::{Pipe, Tcp, TcpServer, Udp};
 use dfmav_hil::{LinkAddress, LinkClient, LinkError, RetryPolicy, Transport};
 use dfmav_link::Precision;
 use dfmav_link::config_as;
@@ -29,6 +29,9 @@ const SPAWN_TIMEOUT: Duration = Duration::from_secs(20);
 const REAP_TIMEOUT: Duration = Duration::from_secs(2);
 /// How long the reaper waits for the child's last stderr lines once it is gone.
 const FORWARD_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// The longest `--idle-timeout`, s (a day).
+const MAX_IDLE_SECONDS: f64 = 86_400.0;
 
 /// A spawned idle `dfmav fc` exits after this long without a frame (so a simulator that dies
 /// without saying `Bye` leaves nothing behind).
@@ -90,17 +93,15 @@ fn open_server(address: &LinkAddress) -> Result<Box<dyn Transport>, LinkError> {
             Box::new(udp)
         }
         LinkAddress::Tcp(at) => {
-            let listener =
-                TcpListener::bind(at).map_err(io_error(format!("cannot listen on {address}")))?;
+            let server =
+                TcpServer::bind(*at).map_err(io_error(format!("cannot listen on {address}")))?;
             announce(
-                listener
+                server
                     .local_addr()
                     .map_err(io_error(format!("cannot listen on {address}")))?,
                 "tcp",
             );
-            Box::new(
-                Tcp::accept(&listener).map_err(io_error(format!("cannot accept on {address}")))?,
-            )
+            Box::new(server)
         }
         LinkAddress::Stdio => {
             Box::new(Pipe::stdio().map_err(io_error("cannot use stdin/stdout".into()))?)
@@ -126,13 +127,14 @@ pub fn fc_command(args: &FcArgs) -> ExitCode {
         }
     };
     let idle = match args.idle_timeout {
-        None => None,
-        Some(seconds) if seconds.is_finite() && seconds > 0.0 => {
+        None => Some(DEFAULT_IDLE),
+        Some(0.0) => None,
+        Some(seconds) if seconds.is_finite() && seconds > 0.0 && seconds <= MAX_IDLE_SECONDS => {
             Some(Duration::from_secs_f64(seconds))
         }
         Some(seconds) => {
             error(format!(
-                "--idle-timeout {seconds}: expected a positive number of seconds"
+                "--idle-timeout {seconds}: expected seconds in (0, {MAX_IDLE_SECONDS}], or 0 to wait for ever"
             ));
             return ExitCode::from(INVALID);
         }
@@ -146,7 +148,12 @@ pub fn fc_command(args: &FcArgs) -> ExitCode {
     };
     let precision = scenario.config.controller_precision;
     let config = scenario.config.controller_config();
-    match serve(&config, precision, transport.as_mut(), idle) {
+    match serve(
+        &config,
+        precision,
+        transport.as_mut(),
+        ServeTimeouts { idle },
+    ) {
         Ok(report) => {
             let s = report.stats;
             if let Some(refusal) = report.refused {
@@ -158,8 +165,13 @@ pub fn fc_command(args: &FcArgs) -> ExitCode {
                 return ExitCode::from(INVALID);
             }
             eprintln!(
-                "dfmav fc: session ended ({precision}): {} evaluated, {} repeated, {} out of sequence, {} rejected",
-                s.evaluated, s.repeated, s.out_of_sequence, s.rejected
+                "dfmav fc: session ended ({precision}): {} evaluated, {} repeated, {} out of sequence, {} rejected, {} of other sessions, {} datagrams from other peers",
+                s.evaluated,
+                s.repeated,
+                s.out_of_sequence,
+                s.rejected,
+                s.foreign,
+                report.dropped_datagrams
             );
             ExitCode::SUCCESS
         }
@@ -252,6 +264,9 @@ struct Spawned {
     label: Option<String>,
 }
 
+/// What `--hil-spawn=KIND` takes.
+const SPAWN_KINDS: [&str; 5] = ["udp", "tcp", "stdio", "qemu", "qemu-semihosting"];
+
 /// Starts `dfmav fc` for `scenario` on a free loopback port (`udp`, `tcp`) or on its pipes
 /// (`stdio`), and waits until it listens. Returns the link to it.
 fn spawn(scenario_path: &Path, set: &[String], kind: &str) -> Result<Spawned, String> {
@@ -269,7 +284,8 @@ fn spawn(scenario_path: &Path, set: &[String], kind: &str) -> Result<Spawned, St
     };
     let exe = std::env::current_exe()
         .map_err(|e| format!("cannot find this program to spawn `dfmav fc`: {e}"))?;
-    let mut command = Command::new(exe);
+    // The child dies with this process (even a SIGKILLed one).
+    let mut command = dfmav_hil::dying_with_parent(exe.as_os_str());
     command
         .arg("fc")
         .arg(scenario_path)
@@ -404,8 +420,21 @@ pub fn connect(
     if let Some(retries) = hil.retries {
         policy.retries = retries;
     }
+    let code = |e: &LinkError| match e {
+        LinkError::Refused(_) | LinkError::Version { .. } | LinkError::Unsupported(_) => INVALID,
+        _ => 1,
+    };
     let (child, address, opened, label) = match (&hil.spawn, &hil.link) {
         (Some(kind), None) => {
+            if !SPAWN_KINDS.contains(&kind.as_str()) {
+                return Err((
+                    format!(
+                        "--hil-spawn={kind}: expected one of {}",
+                        SPAWN_KINDS.join(", ")
+                    ),
+                    INVALID,
+                ));
+            }
             let spawned = spawn(scenario_path, set, kind).map_err(|e| (e, 1))?;
             (
                 Some(spawned.child),
@@ -424,14 +453,10 @@ pub fn connect(
     };
     let transport: Box<dyn Transport> = match opened {
         Some(transport) => transport,
-        None => open_client(&address, &policy).map_err(|e| (e.to_string(), 1))?,
+        None => open_client(&address, &policy).map_err(|e| (e.to_string(), code(&e)))?,
     };
     let config = scenario.config.controller_config();
     let name = label.unwrap_or_else(|| address.to_string());
-    let code = |e: &LinkError| match e {
-        LinkError::Refused(_) | LinkError::Version { .. } | LinkError::Unsupported(_) => INVALID,
-        _ => 1,
-    };
     let remote: Box<dyn RemoteComputer> = match scenario.config.controller_precision {
         Precision::F64 => Box::new(
             LinkClient::<f64>::connect(transport, &name, &config_as(&config), policy, !hil.short)

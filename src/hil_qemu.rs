@@ -95,7 +95,8 @@ pub enum QemuLink {
 /// 45 ms. Semihosting carries the firmware's diagnostics (QEMU's standard error) and its exit.
 #[must_use]
 pub fn command(qemu: &Path, image: &Path, uart: Option<SocketAddr>) -> Command {
-    let mut command = Command::new(qemu);
+    // QEMU dies with this process (even a SIGKILLed one), never left spinning.
+    let mut command = dfmav_hil::dying_with_parent(qemu.as_os_str());
     command
         .args(["-M", "mps2-an386", "-display", "none", "-monitor", "none"])
         .arg("-serial");

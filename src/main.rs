@@ -97,7 +97,8 @@ enum Command {
         link: String,
         #[command(flatten)]
         overrides: Overrides,
-        /// Exit (code 1) after this many seconds without a frame.
+        /// Exit (code 1) after this many seconds without a valid frame of the session (noise
+        /// and strangers' frames do not count); 0: wait for ever. Default 30, at most 86400.
         #[arg(long, value_name = "SECONDS")]
         idle_timeout: Option<f64>,
     },

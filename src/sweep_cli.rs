@@ -110,6 +110,7 @@ pub fn sweep_command(args: &SweepArgs) -> ExitCode {
         shard,
         stop: stop.clone(),
         progress: progress_bar(args.quiet),
+        keep_rows: false,
     };
     let start = Instant::now();
     let mut buffered = std::io::BufWriter::new(file);
@@ -166,7 +167,7 @@ pub fn sweep_command(args: &SweepArgs) -> ExitCode {
         "{:<40} {:<40} docked on first contact",
         "", "succeeded (completed, no fault)"
     );
-    for (label, ok, docked) in sweep::rates(&sweep, &report.rows, 10) {
+    for (label, ok, docked) in &report.rates {
         let _ = writeln!(out, "{label:<40} {:<40} {docked}", ok.to_string());
     }
     let _ = writeln!(out, "results: {}", written.display());

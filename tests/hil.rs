@@ -34,10 +34,14 @@ struct Fc {
 
 impl Fc {
     fn start(args: &[&str]) -> Self {
+        Self::start_on("udp://127.0.0.1:0", args)
+    }
+
+    fn start_on(link: &str, args: &[&str]) -> Self {
         let mut child = Command::new(env!("CARGO_BIN_EXE_dfmav"))
             .arg("fc")
             .arg(repo(PAPER))
-            .args(["--link", "udp://127.0.0.1:0"])
+            .args(["--link", link])
             .args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
@@ -66,7 +70,11 @@ impl Fc {
     }
 
     fn socket(&self) -> SocketAddr {
-        self.address.trim_start_matches("udp://").parse().unwrap()
+        self.address
+            .trim_start_matches("udp://")
+            .trim_start_matches("tcp://")
+            .parse()
+            .unwrap()
     }
 
     /// Waits (bounded) for the process to exit; its code and stderr (every line: the reader
@@ -760,4 +768,394 @@ fn the_short_actuator_frame_flies_the_same_run_with_the_same_events() {
             .collect()
     };
     assert_eq!(events("in.mcap"), events("hil.mcap"));
+}
+
+/// Frames a stranger on the machine can make: every kind, for the paper scenario's own
+/// configuration (so its `Hello` would be accepted by an idle flight computer), with sessions
+/// it picks itself.
+fn stranger_frames() -> Vec<Vec<u8>> {
+    use dfmav_link::{Frame, Hello, Precision, SensorMessage, encode, parameter_hash, plan_hash};
+    let scenario = dfmav_scenario::load(repo(PAPER).as_ref()).unwrap();
+    let config = scenario.config.controller_config();
+    let wire = |frame: &Frame<f64>| {
+        let mut out = [0_u8; dfmav_link::MAX_WIRE_LEN];
+        let len = encode(frame, &mut out).unwrap();
+        out[..len].to_vec()
+    };
+    let hello = |session, plan_hash| Hello {
+        precision: Precision::F64,
+        session,
+        period_nanos: config.period_nanos,
+        plan_hash,
+        parameter_hash: parameter_hash(&config),
+        telemetry: true,
+    };
+    let good = hello(7, plan_hash(&config.plan));
+    let mut frames = vec![
+        wire(&Frame::Hello(good)),
+        wire(&Frame::Hello(hello(8, 1))),
+        wire(&Frame::Bye { session: 7 }),
+        vec![0x01],
+        vec![0x00],
+    ];
+    // A Hello of another protocol version, with a valid CRC.
+    let mut raw = [0_u8; dfmav_link::MAX_FRAME_LEN];
+    let len = Frame::<f64>::Hello(good).write_raw(&mut raw).unwrap();
+    raw[1] = dfmav_link::VERSION + 1;
+    let crc = crc32fast::hash(&raw[..len - 4]);
+    raw[len - 4..len].copy_from_slice(&crc.to_le_bytes());
+    let mut stuffed = vec![0_u8; dfmav_link::MAX_WIRE_LEN];
+    let n = cobs::encode(&raw[..len], &mut stuffed);
+    stuffed.truncate(n);
+    stuffed.push(0);
+    frames.push(stuffed);
+    // Forged sensor frames for the first counters, NaN and shifted, under guessed sessions.
+    for counter in 0..50 {
+        for (session, x) in [(7, f64::NAN), (counter, 3.0)] {
+            let mut frame = dfmav_control::SensorFrame::<f64> {
+                time_nanos: i64::from(counter) * 1_000_000,
+                ..Default::default()
+            };
+            frame.state.x = x;
+            frame.state.z = 2.8;
+            frames.push(wire(&Frame::Sensor(SensorMessage {
+                session,
+                counter,
+                interrupt: false,
+                frame,
+            })));
+        }
+    }
+    frames
+}
+
+/// Sends `frames` round and round to `target` from another socket until `stop`, `pause`
+/// between two, and reports how many it sent and how many answers came back.
+fn harass(
+    target: SocketAddr,
+    frames: Vec<Vec<u8>>,
+    pause: Duration,
+    stop: Arc<AtomicBool>,
+) -> std::thread::JoinHandle<(u64, u64)> {
+    std::thread::spawn(move || {
+        let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+        socket.set_nonblocking(true).unwrap();
+        let (mut sent, mut answers) = (0_u64, 0_u64);
+        let mut buffer = [0_u8; 1024];
+        while !stop.load(Ordering::Relaxed) {
+            for frame in &frames {
+                let _ = socket.send_to(frame, target);
+                sent += 1;
+                std::thread::sleep(pause);
+                if socket.recv(&mut buffer).is_ok() {
+                    answers += 1;
+                }
+            }
+        }
+        (sent, answers)
+    })
+}
+
+#[test]
+fn a_stranger_on_the_machine_cannot_kill_take_over_or_steer_a_udp_session() {
+    // Issue 18, item 1: while a run is in progress, a stranger sends the flight computer a
+    // valid Hello (take over), a refused one and one of another version, Byes (kill), forged
+    // NaN and shifted sensor frames for the first counters (steer), and stray bytes. The run
+    // must be the in-process one, and the stranger must get no answer.
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = repo(PAPER);
+    let local = dfmav(
+        &[
+            "run",
+            &scenario,
+            "--set",
+            "run.duration=10.0",
+            "-q",
+            "-o",
+            "in.mcap",
+        ],
+        dir.path(),
+    );
+    assert_eq!(local.status.code(), Some(0), "{local:?}");
+    let fc = Fc::start(&[]);
+    let run = Command::new(env!("CARGO_BIN_EXE_dfmav"))
+        .args([
+            "run",
+            &scenario,
+            "--set",
+            "run.duration=10.0",
+            "--hil",
+            &fc.address,
+            "-q",
+        ])
+        .args(["-o", "hil.mcap", "--summary-json", "hil.json"])
+        .current_dir(dir.path())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The session opens within milliseconds; a stranger faster than the simulator to an idle
+    // flight computer is the simulator as far as anyone can tell.
+    std::thread::sleep(Duration::from_millis(100));
+    let stop = Arc::new(AtomicBool::new(false));
+    let stranger = harass(
+        fc.socket(),
+        stranger_frames(),
+        Duration::from_micros(20),
+        Arc::clone(&stop),
+    );
+    let hil = run.wait_with_output().unwrap();
+    stop.store(true, Ordering::Relaxed);
+    let (sent, answers) = stranger.join().unwrap();
+    let (code, stderr) = fc.wait();
+    assert_eq!(
+        hil.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&hil.stderr)
+    );
+    assert_eq!(code, Some(0), "{stderr}");
+    let a = std::fs::read(dir.path().join("in.mcap")).unwrap();
+    let b = std::fs::read(dir.path().join("hil.mcap")).unwrap();
+    assert!(
+        messages_without_link(&a) == messages_without_link(&b),
+        "the stranger steered the run"
+    );
+    let (_, link) = summary_without_link(&dir.path().join("hil.json"));
+    assert_eq!(link["foreign"], 0, "{link}");
+    assert!(sent > 1000, "the stranger sent only {sent} frames");
+    assert_eq!(answers, 0, "the stranger was answered");
+    assert!(stderr.contains("datagrams from other peers"), "{stderr}");
+    let dropped: u64 = stderr
+        .rsplit(", ")
+        .find_map(|part| part.strip_suffix(" datagrams from other peers"))
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or(0);
+    assert!(dropped > 100, "{stderr}");
+}
+
+#[test]
+fn a_trickle_of_noise_does_not_defeat_the_idle_timeout_and_durations_have_ranges() {
+    let fc = Fc::start(&["--idle-timeout", "2"]);
+    let target = fc.socket();
+    let start = Instant::now();
+    let stop = Arc::new(AtomicBool::new(false));
+    let trickle = {
+        let stop = Arc::clone(&stop);
+        std::thread::spawn(move || {
+            let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+            while !stop.load(Ordering::Relaxed) {
+                let _ = socket.send_to(&[0x00], target);
+                std::thread::sleep(Duration::from_millis(300));
+            }
+        })
+    };
+    let (code, stderr) = fc.wait();
+    stop.store(true, Ordering::Relaxed);
+    trickle.join().unwrap();
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains("no frame from the simulator for 2 s"),
+        "{stderr}"
+    );
+    assert!(
+        start.elapsed() < Duration::from_secs(10),
+        "{:?}",
+        start.elapsed()
+    );
+    // Durations out of range are refused (exit 2), never a panic.
+    let dir = tempfile::tempdir().unwrap();
+    for bad in ["1e20", "-1", "nan", "inf", "86401"] {
+        let out = dfmav(
+            &[
+                "fc",
+                &repo(PAPER),
+                "--link",
+                "udp://127.0.0.1:0",
+                "--idle-timeout",
+                bad,
+            ],
+            dir.path(),
+        );
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{bad}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+#[test]
+fn a_silent_tcp_client_does_not_hold_the_only_slot() {
+    let fc = Fc::start_on("tcp://127.0.0.1:0", &[]);
+    let silent = std::net::TcpStream::connect(fc.socket()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let hil = dfmav(
+        &[
+            "run",
+            &repo(PAPER),
+            "--set",
+            "run.duration=1.0",
+            "--hil",
+            &fc.address,
+            "-q",
+            "--no-log",
+        ],
+        dir.path(),
+    );
+    drop(silent);
+    let (code, stderr) = fc.wait();
+    assert_eq!(
+        hil.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&hil.stderr)
+    );
+    assert_eq!(code, Some(0), "{stderr}");
+}
+
+#[test]
+fn a_stray_datagram_before_a_frame_does_not_spoil_it() {
+    // A 0x01 datagram from a stranger every millisecond, between the simulator's frames: each
+    // datagram is parsed on its own (and the stranger's are dropped once the session opens),
+    // so no frame is corrupted and no request needs a retry. (A flood that fills the socket's
+    // receive buffer loses datagrams in the kernel; the retry policy covers that.)
+    let fc = Fc::start(&[]);
+    let stop = Arc::new(AtomicBool::new(false));
+    let stranger = harass(
+        fc.socket(),
+        vec![vec![0x01]],
+        Duration::from_millis(1),
+        Arc::clone(&stop),
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let hil = dfmav(
+        &[
+            "run",
+            &repo(PAPER),
+            "--set",
+            "run.duration=1.0",
+            "--hil",
+            &fc.address,
+            "--hil-timeout",
+            "2000",
+            "-q",
+            "--no-log",
+            "--summary-json",
+            "s.json",
+        ],
+        dir.path(),
+    );
+    stop.store(true, Ordering::Relaxed);
+    stranger.join().unwrap();
+    let (code, stderr) = fc.wait();
+    assert_eq!(
+        hil.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&hil.stderr)
+    );
+    assert_eq!(code, Some(0), "{stderr}");
+    let (_, link) = summary_without_link(&dir.path().join("s.json"));
+    assert_eq!(
+        (link["retries"].as_u64(), link["corrupted"].as_u64()),
+        (Some(0), Some(0)),
+        "{link}"
+    );
+}
+
+/// The processes whose parent is `pid` (from `/proc`).
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Some(child) = entry
+            .file_name()
+            .to_str()
+            .and_then(|n| n.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{child}/stat")) else {
+            continue;
+        };
+        // `pid (comm) state ppid ...`; comm may hold spaces, so split after the last ')'.
+        let ppid = stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid == Some(pid) {
+            out.push(child);
+        }
+    }
+    out
+}
+
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
+        !stat
+            .rsplit_once(')')
+            .is_some_and(|(_, rest)| rest.trim_start().starts_with('Z'))
+    })
+}
+
+#[test]
+fn a_spawned_flight_computer_dies_with_a_sigkilled_simulator() {
+    // Issue 18, item 13: SIGKILL leaves no handler to reap the child; the kernel's
+    // parent-death signal does.
+    let dir = tempfile::tempdir().unwrap();
+    let mut run = Command::new(env!("CARGO_BIN_EXE_dfmav"))
+        .args(["run", &repo(PAPER), "--hil-spawn", "-q", "--no-log"])
+        .current_dir(dir.path())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    let fc = loop {
+        if let Some(&child) = children_of(run.id()).first() {
+            break child;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "no child spawned"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    std::thread::sleep(Duration::from_millis(300));
+    run.kill().unwrap();
+    run.wait().unwrap();
+    let killed = Instant::now();
+    while alive(fc) {
+        assert!(
+            killed.elapsed() < Duration::from_secs(5),
+            "the spawned dfmav fc ({fc}) outlived its killed parent"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn link_arguments_a_user_got_wrong_exit_2() {
+    // Issue 18, item 16: invalid input, not a failed link.
+    let dir = tempfile::tempdir().unwrap();
+    for args in [
+        &["--hil", "stdio"][..],
+        &["--hil-spawn=bogus"],
+        &["--hil", "udp://127.0.0.1"],
+        &["--hil-spawn", "--hil-timeout", "0"],
+    ] {
+        let out = dfmav(
+            &[&["run", &repo(PAPER), "-q", "--no-log"][..], args].concat(),
+            dir.path(),
+        );
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
 }

@@ -344,3 +344,53 @@ fn a_failed_log_with_a_fault_at_every_tick_is_drawn_with_one_marker_per_fault() 
     assert_eq!(faults, 1, "one labelled marker for the repeated fault");
     assert!(svg.contains("from here)"));
 }
+
+/// `dfmav plot ARGS` that must end within 30 s (an axis that never finishes its ticks spins).
+fn plot_bounded(args: &[&str], dir: &Path) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_dfmav"))
+        .args(args)
+        .current_dir(dir)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > std::time::Duration::from_secs(30) {
+            let _ = child.kill();
+            panic!("dfmav {args:?} still running after 30 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn an_outcome_map_reads_inf_and_nan_and_refuses_values_it_cannot_draw() {
+    // Issue 18, item 7 and 17: `sweep` writes `inf` and `NaN`; values near 1e308 made the
+    // padding infinite and the axis loop for ever.
+    let dir = tempfile::tempdir().unwrap();
+    let header = "run,seed,a,b,status,docked_first_contact,first_contact\n";
+    let rows = "0,1,0.1,0.2,ok,true,inelastic\n1,2,0.2,inf,ok,true,inelastic\n2,3,NaN,0.3,failed,false,elastic\n3,4,0.3,0.1,failed,false,none\n";
+    std::fs::write(dir.path().join("r.csv"), format!("{header}{rows}")).unwrap();
+    let out = plot_bounded(
+        &["plot", "r.csv", "--x", "a", "--y", "b", "-o", "map"],
+        dir.path(),
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("2 rows with a non-finite"), "{stderr}");
+    assert!(dir.path().join("map").read_dir().unwrap().next().is_some());
+    for extreme in ["1e308", "-1.7976931348623157e308", "1e301"] {
+        let text =
+            format!("{header}0,1,{extreme},0.2,ok,true,inelastic\n1,2,0.5,0.3,ok,true,inelastic\n");
+        std::fs::write(dir.path().join("x.csv"), text).unwrap();
+        let out = plot_bounded(
+            &["plot", "x.csv", "--x", "a", "--y", "b", "-o", "xmap"],
+            dir.path(),
+        );
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{extreme}: {stderr}");
+        assert!(stderr.contains("too large to draw"), "{extreme}: {stderr}");
+    }
+}

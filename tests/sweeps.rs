@@ -21,9 +21,19 @@ fn sweep_file(dir: &Path, name: &str, scenario: &str, body: &str) -> PathBuf {
     path
 }
 
+/// The CSV and the report, with every row kept; the rates counted as the rows were written are
+/// those of the kept rows.
 fn run_to_bytes(sweep: &Sweep, options: SweepOptions) -> (Vec<u8>, sweep::SweepReport) {
     let mut out = Vec::new();
+    let options = SweepOptions {
+        keep_rows: true,
+        ..options
+    };
     let report = sweep::run_sweep(sweep, options, &mut out, "mem.csv".as_ref()).unwrap();
+    assert_eq!(
+        report.rates,
+        sweep::rates(sweep, &report.rows, sweep::RATE_VALUES)
+    );
     (out, report)
 }
 
@@ -194,7 +204,8 @@ fn the_csv_header_is_the_documented_schema() {
 fn a_faulting_run_and_an_invalid_draw_are_rows() {
     let dir = tempfile::tempdir().unwrap();
     // The second grid value trips the speed limit: a controller fault. A normal draw of the
-    // mass with a large deviation lands below zero in some runs: invalid scenarios.
+    // mass with a large deviation (one deviation either side is still a valid mass, as the
+    // sweep's check asks) lands below zero in some runs: invalid scenarios.
     let body = r#"
 seed = 3
 draws = 4
@@ -204,7 +215,7 @@ key = "controller.limits.speed"
 grid = [50.0, 0.05]
 [[vary]]
 key = "vehicle.mass"
-normal = [1.5, 2.0]
+normal = [1.5, 1.0]
 "#;
     let file = sweep_file(dir.path(), "f.toml", "envelope_approach.toml", body);
     let sweep = Sweep::load(&file).unwrap();
@@ -219,7 +230,7 @@ normal = [1.5, 2.0]
         let limited = row.point.values[0].as_float().unwrap() < 1.0;
         match row.outcome.status {
             sweep::Status::Invalid => {
-                assert!(mass <= 0.0, "{mass}");
+                assert!(mass < 0.5, "{mass}");
                 assert!(
                     row.outcome.error.contains("vehicle.mass"),
                     "{}",
@@ -589,4 +600,104 @@ fn a_sweep_built_without_a_file_runs_as_its_file_does() {
         build(vec![vary("vehicle.wall_position", wide)], 3000),
         Err(BuildError::TooManyRuns(12_000_000))
     ));
+}
+
+/// A writer that takes `room` bytes, then fails as a full disk does.
+struct Full {
+    room: usize,
+}
+
+impl std::io::Write for Full {
+    fn write(&mut self, data: &[u8]) -> std::io::Result<usize> {
+        if self.room == 0 {
+            return Err(std::io::Error::from_raw_os_error(28)); // ENOSPC
+        }
+        let n = data.len().min(self.room);
+        self.room -= n;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn the_first_failed_write_stops_the_sweep() {
+    // Issue 18, item 15: a full disk was noticed only at the end, after every run.
+    let dir = tempfile::tempdir().unwrap();
+    let body = "draws = 400\nset = [\"run.duration=0.3\"]\n[[vary]]\nkey = \"vehicle.wall_position\"\nuniform = [4.9, 5.1]\n";
+    let file = sweep_file(dir.path(), "s.toml", "hover.toml", body);
+    let sweep = Sweep::load(&file).unwrap();
+    let started = Arc::new(AtomicUsize::new(0));
+    let counter = Arc::clone(&started);
+    let options = SweepOptions {
+        jobs: 2,
+        progress: Some(Box::new(move |done, _| {
+            counter.store(usize::try_from(done).unwrap(), Ordering::Relaxed);
+        })),
+        ..SweepOptions::default()
+    };
+    // Room for the header and a few rows.
+    let error =
+        sweep::run_sweep(&sweep, options, Full { room: 4000 }, "full.csv".as_ref()).unwrap_err();
+    assert!(matches!(error, SweepError::Write { .. }), "{error}");
+    let runs = started.load(Ordering::Relaxed);
+    assert!(runs < 100, "{runs} of 400 runs ran after the disk was full");
+}
+
+#[test]
+fn jobs_are_capped_a_key_varied_twice_and_a_spread_out_of_range_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let one = "draws = 1\n[[vary]]\nkey = \"vehicle.wall_position\"\ngrid = [5.0]\n";
+    let sweep = Sweep::load(&sweep_file(dir.path(), "one.toml", "hover.toml", one)).unwrap();
+    let jobs = sweep::max_jobs() + 1;
+    let error = sweep::run_sweep(
+        &sweep,
+        SweepOptions {
+            jobs,
+            ..SweepOptions::default()
+        },
+        std::io::sink(),
+        "x.csv".as_ref(),
+    )
+    .unwrap_err();
+    assert!(matches!(error, SweepError::Jobs { .. }), "{error}");
+    assert!(error.to_string().contains(&format!("-j {jobs}")), "{error}");
+    // The same key twice (issue 18, item 8), also spelled differently.
+    let twice = "[[vary]]\nkey = \"vehicle.mass\"\ngrid = [1.0, 2.0]\n[[vary]]\nkey = \"vehicle.mass\"\ngrid = [3.0, 4.0]\n";
+    let error = Sweep::load(&sweep_file(dir.path(), "twice.toml", "hover.toml", twice))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        error.contains("varied twice, by vary[0] and vary[1]"),
+        "{error}"
+    );
+    // The spread is range-checked like the mean (issue 18, item 7).
+    for (values, bad) in [
+        ("normal = [5.0, 4e307]", "4e307"),
+        ("uniform = [4.9, 1e300]", "1e300"),
+    ] {
+        let body = format!("[[vary]]\nkey = \"vehicle.wall_position\"\n{values}\n");
+        let error = Sweep::load(&sweep_file(dir.path(), "spread.toml", "hover.toml", &body))
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("vehicle.wall_position"), "{bad}: {error}");
+    }
+}
+
+#[test]
+fn csv_cells_a_spreadsheet_would_run_as_formulas_are_escaped() {
+    // Issue 18, item 17.
+    for (text, cell) in [
+        ("=HYPERLINK(\"http://x\")", "'=HYPERLINK(\"http://x\")"),
+        ("+1", "'+1"),
+        ("-1", "'-1"),
+        ("@SUM(A1)", "'@SUM(A1)"),
+        ("paper", "paper"),
+    ] {
+        assert_eq!(sweep::cell(&toml::Value::String(text.into())), cell);
+    }
+    // Numbers stay numbers, negative ones too.
+    assert_eq!(sweep::cell(&toml::Value::Float(-0.5)), "-0.5");
+    assert_eq!(sweep::cell(&toml::Value::Integer(-3)), "-3");
 }

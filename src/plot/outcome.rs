@@ -103,6 +103,7 @@ fn read_points(map: &OutcomeMap) -> Result<Vec<Point>, String> {
         column("first_contact")?,
     );
     let mut points = Vec::new();
+    let mut left_out = 0_u64;
     for (n, record) in reader.records().enumerate() {
         let record = record.map_err(|e| format!("{file}: {e}"))?;
         if let Some((column, wanted)) = filter
@@ -110,12 +111,20 @@ fn read_points(map: &OutcomeMap) -> Result<Vec<Point>, String> {
         {
             continue;
         }
+        // `sweep` writes `inf` and `NaN` for values that are not finite: such a row has no
+        // place on the map and is left out (and counted); text that is no number is an error.
         let value = |i: usize, name: &str| {
-            record
+            let v = record
                 .get(i)
                 .and_then(|v| v.parse::<f64>().ok())
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| format!("{file}: row {}: `{name}` is not a number", n + 1))
+                .ok_or_else(|| format!("{file}: row {}: `{name}` is not a number", n + 1))?;
+            if v.is_finite() && v.abs() > MAX_DRAWN {
+                return Err(format!(
+                    "{file}: row {}: `{name}` = {v} is too large to draw (at most {MAX_DRAWN:e} in magnitude)",
+                    n + 1
+                ));
+            }
+            Ok(v)
         };
         let outcome = match (record.get(status), record.get(docked), record.get(first)) {
             (Some("invalid" | "error"), _, _) => Outcome::NotRun,
@@ -124,17 +133,31 @@ fn read_points(map: &OutcomeMap) -> Result<Vec<Point>, String> {
             (_, _, Some("none")) => Outcome::NoContact,
             _ => Outcome::Failed,
         };
+        let (px, py) = (value(x, &map.x)?, value(y, &map.y)?);
+        if !(px.is_finite() && py.is_finite()) {
+            left_out += 1;
+            continue;
+        }
         points.push(Point {
-            x: value(x, &map.x)?,
-            y: value(y, &map.y)?,
+            x: px,
+            y: py,
             outcome,
         });
+    }
+    if left_out > 0 {
+        eprintln!(
+            "note: {file}: {left_out} rows with a non-finite `{}` or `{}` are left out of the map",
+            map.x, map.y
+        );
     }
     if points.is_empty() {
         return Err(format!("{file}: no rows to plot (check --where)"));
     }
     Ok(points)
 }
+
+/// The largest magnitude an axis value may have: its padding and headroom then stay finite.
+const MAX_DRAWN: f64 = 1e300;
 
 fn padded(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
     let low = values.clone().fold(f64::INFINITY, f64::min);

@@ -10,7 +10,10 @@ use dfmav_link::{
     narrow_frame, parameter_hash, plan_hash, widen_telemetry,
 };
 
-use dfmav_sim::{LinkEvent, LinkEventKind, LinkFailure, LinkStats, MAX_PHASES, RemoteComputer};
+use dfmav_sim::{
+    LinkEvent, LinkEventKind, LinkFailure, LinkStats, MAX_LINK_EVENTS_PER_SECOND, MAX_PHASES,
+    RemoteComputer,
+};
 
 use crate::{LinkError, Transport};
 
@@ -42,6 +45,15 @@ impl Default for RetryPolicy {
     }
 }
 
+/// Every kind of link event, in the order of [`LinkClient`]'s suppressed counts.
+const KINDS: [LinkEventKind; 5] = [
+    LinkEventKind::Retry,
+    LinkEventKind::Corrupted,
+    LinkEventKind::Stale,
+    LinkEventKind::Unexpected,
+    LinkEventKind::Foreign,
+];
+
 /// Round-trip time buckets: 1 us wide up to this many us, then one overflow bucket.
 const HISTOGRAM_MICROS: usize = 20_000;
 
@@ -51,8 +63,15 @@ pub struct LinkClient<T> {
     policy: RetryPolicy,
     reader: FrameReader,
     received: VecDeque<Result<Frame<T>, DecodeError>>,
+    /// The session id of the accepted `Hello`, carried by every later frame.
+    session: u32,
     counter: u32,
     events: Vec<LinkEvent>,
+    /// The second of simulated time events are being counted in, and how many were reported.
+    window: i64,
+    reported: u32,
+    /// Events counted but not reported in this window, by kind.
+    suppressed: [u64; KINDS.len()],
     stats: LinkStats,
     histogram: Vec<u64>,
     overflow_max: Duration,
@@ -97,8 +116,12 @@ impl<T: WireReal> LinkClient<T> {
             policy,
             reader: FrameReader::new(),
             received: VecDeque::new(),
+            session: hello.session,
             counter: 0,
             events: Vec::new(),
+            window: 0,
+            reported: 0,
+            suppressed: [0; KINDS.len()],
             stats: LinkStats {
                 address: address.to_owned(),
                 precision: T::PRECISION.name(),
@@ -193,22 +216,63 @@ impl<T: WireReal> LinkClient<T> {
         }
     }
 
-    fn note(&mut self, time_nanos: i64, kind: LinkEventKind) -> &mut LinkEvent {
+    /// Counts an event and reports it, unless this second's budget is spent (then it is
+    /// summarised when the second ends): `None` for a counted, unreported event.
+    fn note(&mut self, time_nanos: i64, kind: LinkEventKind) -> Option<&mut LinkEvent> {
         match kind {
             LinkEventKind::Retry => self.stats.retries += 1,
             LinkEventKind::Corrupted => self.stats.corrupted += 1,
             LinkEventKind::Stale => self.stats.stale += 1,
             LinkEventKind::Unexpected => self.stats.unexpected += 1,
+            LinkEventKind::Foreign => self.stats.foreign += 1,
         }
+        self.roll(time_nanos);
+        if self.reported >= MAX_LINK_EVENTS_PER_SECOND {
+            if let Some(count) = KINDS
+                .iter()
+                .position(|k| *k == kind)
+                .and_then(|i| self.suppressed.get_mut(i))
+            {
+                *count += 1;
+            }
+            return None;
+        }
+        self.reported += 1;
         self.events.push(LinkEvent {
             time_nanos,
             counter: self.counter,
             kind,
             reason: None,
             stale_counter: None,
+            suppressed: 0,
         });
-        let last = self.events.len() - 1;
-        &mut self.events[last]
+        self.events.last_mut()
+    }
+
+    /// Starts the second of `time_nanos` if it is a new one, reporting the last one's
+    /// suppressed events as one summary per kind.
+    fn roll(&mut self, time_nanos: i64) {
+        let window = time_nanos.div_euclid(1_000_000_000);
+        if window != self.window {
+            self.flush_suppressed(time_nanos);
+            self.window = window;
+            self.reported = 0;
+        }
+    }
+
+    fn flush_suppressed(&mut self, time_nanos: i64) {
+        for (kind, count) in KINDS.iter().zip(&mut self.suppressed) {
+            if *count > 0 {
+                self.events.push(LinkEvent {
+                    time_nanos,
+                    counter: self.counter,
+                    kind: *kind,
+                    reason: None,
+                    stale_counter: None,
+                    suppressed: std::mem::take(count),
+                });
+            }
+        }
     }
 
     fn record_round_trip(&mut self, round_trip: Duration) {
@@ -250,7 +314,9 @@ impl<T: WireReal> RemoteComputer for LinkClient<T> {
         if self.closed {
             return Err(LinkFailure::Lost);
         }
+        self.roll(frame.time_nanos);
         let message = Frame::<T>::Sensor(SensorMessage {
+            session: self.session,
             counter: self.counter,
             interrupt,
             frame: narrow_frame(frame),
@@ -269,6 +335,9 @@ impl<T: WireReal> RemoteComputer for LinkClient<T> {
             let deadline = Instant::now() + self.policy.timeout;
             while let Some(result) = self.next_frame(deadline).map_err(|_| LinkFailure::Lost)? {
                 match result {
+                    Ok(Frame::Actuator(answer)) if answer.session != self.session => {
+                        self.note(frame.time_nanos, LinkEventKind::Foreign);
+                    }
                     Ok(Frame::Actuator(answer)) if answer.counter == self.counter => {
                         self.record_round_trip(start.elapsed());
                         self.stats.answered += 1;
@@ -276,14 +345,17 @@ impl<T: WireReal> RemoteComputer for LinkClient<T> {
                         return Ok(widen_telemetry(&answer.telemetry));
                     }
                     Ok(Frame::Actuator(answer)) => {
-                        self.note(frame.time_nanos, LinkEventKind::Stale)
-                            .stale_counter = Some(answer.counter);
+                        if let Some(event) = self.note(frame.time_nanos, LinkEventKind::Stale) {
+                            event.stale_counter = Some(answer.counter);
+                        }
                     }
                     Ok(_) => {
                         self.note(frame.time_nanos, LinkEventKind::Unexpected);
                     }
                     Err(reason) => {
-                        self.note(frame.time_nanos, LinkEventKind::Corrupted).reason = Some(reason);
+                        if let Some(event) = self.note(frame.time_nanos, LinkEventKind::Corrupted) {
+                            event.reason = Some(reason);
+                        }
                     }
                 }
             }
@@ -314,8 +386,13 @@ impl<T: WireReal> RemoteComputer for LinkClient<T> {
     fn close(&mut self) {
         if !self.closed {
             self.closed = true;
+            let last = self.window.saturating_mul(1_000_000_000);
+            self.flush_suppressed(last);
             let mut wire = [0_u8; MAX_WIRE_LEN];
-            if let Ok(len) = encode(&Frame::<T>::Bye, &mut wire) {
+            let bye = Frame::<T>::Bye {
+                session: self.session,
+            };
+            if let Ok(len) = encode(&bye, &mut wire) {
                 // Best effort: the run is over either way.
                 let _ = self.transport.send(&wire[..len]);
             }
@@ -323,13 +400,19 @@ impl<T: WireReal> RemoteComputer for LinkClient<T> {
     }
 }
 
-/// A session number that differs between runs (time and process id): a flight computer that
-/// served an earlier run resets for this one.
+/// A random session number (the standard library's per-process hash keys come from the
+/// operating system's random source), mixed with the time: a flight computer that served an
+/// earlier run resets for this one, and a stranger cannot guess it.
 fn session_id() -> u32 {
+    use std::hash::{BuildHasher as _, Hasher as _};
+    let mut hasher = std::collections::hash_map::RandomState::new().build_hasher();
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos() ^ (d.as_secs() as u32));
-    nanos ^ std::process::id().rotate_left(16)
+        .map_or(0, |d| d.as_nanos());
+    hasher.write_u128(nanos);
+    hasher.write_u32(std::process::id());
+    let bits = hasher.finish();
+    (bits ^ (bits >> 32)) as u32
 }
 
 #[cfg(test)]
@@ -413,7 +496,8 @@ mod tests {
             matches!(error, LinkError::Version { theirs, ours } if theirs == VERSION + 1 && ours == VERSION),
             "{error}"
         );
-        assert!(error.to_string().contains("protocol version 2"), "{error}");
+        let theirs = format!("protocol version {}", VERSION + 1);
+        assert!(error.to_string().contains(&theirs), "{error}");
     }
 
     #[test]
@@ -428,5 +512,90 @@ mod tests {
                 .unwrap_err();
         assert!(matches!(error, LinkError::NoAnswer { .. }), "{error}");
         assert!(start.elapsed() < Duration::from_secs(2));
+    }
+
+    /// Answers every sensor frame with `garbage` corrupted frames, then the right answer.
+    struct Flooding {
+        garbage: usize,
+        queue: VecDeque<Vec<u8>>,
+        reader: FrameReader,
+    }
+
+    impl Transport for Flooding {
+        fn send(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+            for &byte in bytes {
+                if let Some(Ok(frame)) = self.reader.push::<f64>(byte) {
+                    let reply = match frame {
+                        Frame::Hello(hello) => Frame::<f64>::HelloReply(HelloReply {
+                            precision: Precision::F64,
+                            refusal: None,
+                            session: hello.session,
+                            period_nanos: hello.period_nanos,
+                            plan_hash: hello.plan_hash,
+                            parameter_hash: hello.parameter_hash,
+                        }),
+                        Frame::Sensor(m) => {
+                            for _ in 0..self.garbage {
+                                self.queue.push_back(vec![0x02, 0x00]);
+                            }
+                            Frame::Actuator(dfmav_link::ActuatorMessage {
+                                session: m.session,
+                                counter: m.counter,
+                                full: false,
+                                telemetry: Telemetry::default(),
+                            })
+                        }
+                        _ => continue,
+                    };
+                    let mut wire = [0_u8; MAX_WIRE_LEN];
+                    let len = encode(&reply, &mut wire).unwrap();
+                    self.queue.push_back(wire[..len].to_vec());
+                }
+            }
+            Ok(())
+        }
+        fn receive(&mut self, buffer: &mut [u8], _timeout: Duration) -> std::io::Result<usize> {
+            let Some(chunk) = self.queue.pop_front() else {
+                return Ok(0);
+            };
+            buffer[..chunk.len()].copy_from_slice(&chunk);
+            Ok(chunk.len())
+        }
+    }
+
+    #[test]
+    fn a_flood_of_garbage_is_counted_exactly_and_reported_at_a_bounded_rate() {
+        // Issue 18, item 6: a peer answering garbage as fast as it can made one log message
+        // per corrupted frame (11 GB in a minute).
+        let transport = Flooding {
+            garbage: 50,
+            queue: VecDeque::new(),
+            reader: FrameReader::new(),
+        };
+        let mut client =
+            LinkClient::<f64>::connect(Box::new(transport), "flood", &config(), policy(), false)
+                .unwrap();
+        let mut events = Vec::new();
+        let ticks = 2500_u32;
+        for k in 0..ticks {
+            let frame = SensorFrame {
+                time_nanos: i64::from(k) * 1_000_000,
+                ..SensorFrame::default()
+            };
+            client.evaluate(&frame, false).unwrap();
+            client.drain_events(&mut events);
+        }
+        client.close();
+        client.drain_events(&mut events);
+        let corrupted = client.stats().corrupted;
+        assert_eq!(corrupted, u64::from(ticks) * 50);
+        // 2.5 simulated seconds: at most the budget of each started second one by one, and
+        // one summary per second after it.
+        let single = events.iter().filter(|e| e.suppressed == 0).count() as u64;
+        let summaries = events.iter().filter(|e| e.suppressed > 0).count() as u64;
+        assert_eq!(single, 3 * u64::from(MAX_LINK_EVENTS_PER_SECOND));
+        assert_eq!(summaries, 3);
+        let summarised: u64 = events.iter().map(|e| e.suppressed).sum();
+        assert_eq!(single + summarised, corrupted);
     }
 }

@@ -48,13 +48,41 @@ impl ByteIo for TransportIo<'_> {
 pub struct ServeReport {
     /// The server's counts.
     pub stats: ServerStats,
+    /// Datagrams dropped because they came from another address than the session's
+    /// simulator.
+    pub dropped_datagrams: u64,
     /// The refusal that ended the serving (`None`: the session ended with `Bye`).
     pub refused: Option<dfmav_link::Refusal>,
 }
 
+/// How long the serving loop waits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ServeTimeouts {
+    /// End (with [`LinkError::Idle`]) after this long without a valid frame of the session
+    /// (or, before one, without an accepted `Hello`). Bytes that are not a valid frame, and
+    /// frames of other sessions, do not count: a trickle of noise cannot keep it alive.
+    /// `None`: wait for ever.
+    pub idle: Option<Duration>,
+}
+
+impl Default for ServeTimeouts {
+    /// 30 s idle.
+    fn default() -> Self {
+        Self {
+            idle: Some(DEFAULT_IDLE),
+        }
+    }
+}
+
+/// The default idle timeout of `dfmav fc`: 30 s.
+pub const DEFAULT_IDLE: Duration = Duration::from_secs(30);
+
 /// Serves the flight computer of `config` (rounded to `precision`) over `transport` until
-/// the simulator ends the session, a handshake is refused (the report says why), or nothing
-/// arrives for `idle_timeout`.
+/// the simulator ends the session, a handshake is refused (the report says why), or no valid
+/// frame arrives for the idle timeout.
+///
+/// A datagram transport is parsed a datagram at a time, and once a session is accepted it is
+/// bound to the simulator's address ([`Transport::bind_to_peer`]).
 ///
 /// # Errors
 /// A configuration the flight computer rejects, a transport failure, or the idle timeout.
@@ -62,21 +90,42 @@ pub fn serve(
     config: &Config<f64, MAX_PHASES>,
     precision: Precision,
     transport: &mut dyn Transport,
-    idle_timeout: Option<Duration>,
+    timeouts: ServeTimeouts,
 ) -> Result<ServeReport, LinkError> {
     match precision {
-        Precision::F64 => serve_as::<f64>(config_as(config), transport, idle_timeout),
-        Precision::F32 => serve_as::<f32>(config_as(config), transport, idle_timeout),
+        Precision::F64 => serve_as::<f64>(config_as(config), transport, timeouts),
+        Precision::F32 => serve_as::<f32>(config_as(config), transport, timeouts),
+    }
+}
+
+/// Sends through a transport (the write side of the serving loop over datagrams).
+struct SendIo<'a>(&'a mut dyn Transport);
+
+impl ByteIo for SendIo<'_> {
+    type Error = std::io::Error;
+
+    fn read_byte(&mut self) -> Result<Option<u8>, std::io::Error> {
+        Ok(None)
+    }
+
+    fn write_bytes(&mut self, bytes: &[u8]) -> Result<(), std::io::Error> {
+        self.0.send(bytes)
     }
 }
 
 fn serve_as<T: WireReal>(
     config: Config<T, MAX_PHASES>,
     transport: &mut dyn Transport,
-    idle_timeout: Option<Duration>,
+    timeouts: ServeTimeouts,
 ) -> Result<ServeReport, LinkError> {
     let mut server = Server::new(&config).map_err(LinkError::Config)?;
-    let mut io = TransportIo {
+    let failed = |source| LinkError::Io {
+        context: "the link to the simulator failed".into(),
+        source,
+    };
+    let datagrams = transport.is_datagram();
+    let mut datagram = [0_u8; 4 * MAX_WIRE_LEN];
+    let mut stream = TransportIo {
         transport,
         buffer: [0; 4 * MAX_WIRE_LEN],
         at: 0,
@@ -84,33 +133,53 @@ fn serve_as<T: WireReal>(
     };
     let mut last_frame = Instant::now();
     loop {
-        let poll = server.poll(&mut io).map_err(|source| LinkError::Io {
-            context: "the link to the simulator failed".into(),
-            source,
-        })?;
+        let poll = if datagrams {
+            let n = stream
+                .transport
+                .receive(&mut datagram, POLL_INTERVAL)
+                .map_err(failed)?;
+            if n == 0 {
+                Poll::Idle
+            } else {
+                server
+                    .receive(&datagram[..n], &mut SendIo(&mut *stream.transport))
+                    .map_err(failed)?
+            }
+        } else {
+            server.poll(&mut stream).map_err(failed)?
+        };
+        let report =
+            |server: &Server<T, MAX_PHASES>, transport: &dyn Transport, refused| ServeReport {
+                stats: server.stats(),
+                dropped_datagrams: transport.dropped(),
+                refused,
+            };
         match poll {
             Poll::Ended => {
-                return Ok(ServeReport {
-                    stats: server.stats(),
-                    refused: None,
-                });
-            }
-            Poll::Idle => {
-                if let Some(limit) = idle_timeout
-                    && last_frame.elapsed() > limit
-                {
-                    return Err(LinkError::Idle(limit.as_secs_f64()));
-                }
+                stream.transport.bind_to_peer(false);
+                return Ok(report(&server, &*stream.transport, None));
             }
             Poll::Handshake(Some(refusal)) => {
                 // A desktop process stops here and says why; firmware's `Server::serve` keeps
                 // waiting for a simulator it can serve.
-                return Ok(ServeReport {
-                    stats: server.stats(),
-                    refused: Some(refusal),
-                });
+                return Ok(report(&server, &*stream.transport, Some(refusal)));
             }
-            _ => last_frame = Instant::now(),
+            Poll::Handshake(None) => {
+                stream.transport.bind_to_peer(true);
+                last_frame = Instant::now();
+            }
+            Poll::Evaluated(_) | Poll::Repeated(_) => last_frame = Instant::now(),
+            // Noise, strangers and frames out of sequence keep nothing alive.
+            Poll::Idle
+            | Poll::Rejected(_)
+            | Poll::Foreign
+            | Poll::NoSession
+            | Poll::OutOfSequence(_) => {}
+        }
+        if let Some(limit) = timeouts.idle
+            && last_frame.elapsed() > limit
+        {
+            return Err(LinkError::Idle(limit.as_secs_f64()));
         }
     }
 }

@@ -10,6 +10,51 @@ pub use client::{LinkClient, RetryPolicy};
 pub use dfmav_sim::{LinkEvent, LinkEventKind, LinkFailure, LinkStats, RemoteComputer};
 pub use transport::Transport;
 
+/// A command for `program` that the kernel kills (SIGKILL) when the thread that spawns it
+/// dies, however it dies (SIGKILL included): the child is started through util-linux's
+/// `setpriv --pdeathsig KILL` where that is installed (every Debian and most Linux systems),
+/// which sets the parent-death signal and then executes `program` in the same process. Without
+/// `setpriv` the command is plain, and the child's own idle timeout or the link's end stops it.
+#[must_use]
+pub fn dying_with_parent(program: &std::ffi::OsStr) -> std::process::Command {
+    // A program that is not there is spawned plainly, so that spawning fails with "not found"
+    // (through `setpriv` it would start and exit 127).
+    match setpriv().filter(|_| exists(program)) {
+        Some(setpriv) => {
+            let mut command = std::process::Command::new(setpriv);
+            command.args(["--pdeathsig", "KILL", "--"]).arg(program);
+            command
+        }
+        None => std::process::Command::new(program),
+    }
+}
+
+/// `setpriv` on the `PATH`, if any (Linux only).
+fn setpriv() -> Option<std::path::PathBuf> {
+    if !cfg!(target_os = "linux") {
+        return None;
+    }
+    on_path(std::ffi::OsStr::new("setpriv"))
+}
+
+/// The file `name` names on the `PATH`.
+fn on_path(name: &std::ffi::OsStr) -> Option<std::path::PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .map(|dir| dir.join(name))
+        .find(|candidate| candidate.is_file())
+}
+
+/// Whether `program` names a file: a path (with a `/`) that is one, or a name on the `PATH`.
+fn exists(program: &std::ffi::OsStr) -> bool {
+    let path = std::path::Path::new(program);
+    if path.components().count() > 1 {
+        path.is_file()
+    } else {
+        on_path(program).is_some()
+    }
+}
+
 /// Errors that stop a link before a run starts (or a `dfmav fc` process).
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]

@@ -23,6 +23,19 @@ pub trait Transport: Send {
     /// # Errors
     /// The link is gone.
     fn receive(&mut self, buffer: &mut [u8], timeout: Duration) -> io::Result<usize>;
+    /// Whether each [`Transport::receive`] returns one whole datagram (UDP): the serving loop
+    /// then parses each on its own. Default `false` (a byte stream).
+    fn is_datagram(&self) -> bool {
+        false
+    }
+    /// Binds the transport to the peer of the last datagram received (`true`), or frees it
+    /// (`false`): while bound, a datagram from any other address is dropped and counted
+    /// ([`Transport::dropped`]). No-op for point-to-point transports.
+    fn bind_to_peer(&mut self, _bound: bool) {}
+    /// Datagrams dropped because they came from another peer than the bound one.
+    fn dropped(&self) -> u64 {
+        0
+    }
 }
 
 /// The shortest timeout set on a socket (a zero timeout means "block forever" to the OS).
@@ -37,12 +50,16 @@ fn timed_out(error: &io::Error) -> bool {
 
 /// UDP: one frame per datagram. The simulator's side is connected to the flight computer
 /// (so an ICMP "port unreachable" after the flight computer's process ended is an error: the
-/// link is lost); the flight computer's side answers whoever sent the last datagram.
+/// link is lost, and the kernel delivers no datagram from anyone else); the flight computer's
+/// side answers the sender of the last datagram until a session binds it to its simulator
+/// ([`Transport::bind_to_peer`]), and then drops every datagram from any other address.
 #[derive(Debug)]
 pub struct Udp {
     socket: UdpSocket,
     connected: bool,
     peer: Option<SocketAddr>,
+    bound: bool,
+    dropped: u64,
     timeout: Option<Duration>,
 }
 
@@ -69,6 +86,8 @@ impl Udp {
             socket,
             connected: true,
             peer: Some(address),
+            bound: true,
+            dropped: 0,
             timeout: None,
         })
     }
@@ -82,6 +101,8 @@ impl Udp {
             socket: UdpSocket::bind(address)?,
             connected: false,
             peer: None,
+            bound: false,
+            dropped: 0,
             timeout: None,
         })
     }
@@ -120,16 +141,37 @@ impl Transport for Udp {
         let result = if self.connected {
             self.socket.recv(buffer)
         } else {
-            self.socket.recv_from(buffer).map(|(n, from)| {
-                self.peer = Some(from);
-                n
-            })
+            match self.socket.recv_from(buffer) {
+                Ok((_, from)) if self.bound && self.peer != Some(from) => {
+                    self.dropped += 1;
+                    Ok(0)
+                }
+                Ok((n, from)) => {
+                    self.peer = Some(from);
+                    Ok(n)
+                }
+                Err(e) => Err(e),
+            }
         };
         match result {
             Ok(n) => Ok(n),
             Err(e) if timed_out(&e) => Ok(0),
             Err(e) => Err(e),
         }
+    }
+
+    fn is_datagram(&self) -> bool {
+        true
+    }
+
+    fn bind_to_peer(&mut self, bound: bool) {
+        if !self.connected {
+            self.bound = bound && self.peer.is_some();
+        }
+    }
+
+    fn dropped(&self) -> u64 {
+        self.dropped
     }
 }
 
@@ -194,6 +236,101 @@ impl Transport for Tcp {
             Err(e) if timed_out(&e) => Ok(0),
             Err(e) => Err(e),
         }
+    }
+}
+
+/// TCP, the flight computer's side: a listener and the one connection it serves at a time.
+/// A connection that opens no session within [`SILENT_CLIENT`] is closed and the next one is
+/// accepted, so a silent client cannot hold the only slot; once a session is open
+/// ([`Transport::bind_to_peer`]) the connection is kept until it ends.
+#[derive(Debug)]
+pub struct TcpServer {
+    listener: TcpListener,
+    client: Option<(Tcp, std::time::Instant)>,
+    bound: bool,
+    dropped: u64,
+}
+
+/// How long a TCP client may stay connected without opening a session: 5 s.
+pub const SILENT_CLIENT: Duration = Duration::from_secs(5);
+
+/// How often an idle listener looks for a connection.
+const ACCEPT_INTERVAL: Duration = Duration::from_millis(20);
+
+impl TcpServer {
+    /// Listens on `address` (port 0: a free one).
+    ///
+    /// # Errors
+    /// The address cannot be bound.
+    pub fn bind(address: SocketAddr) -> io::Result<Self> {
+        let listener = TcpListener::bind(address)?;
+        listener.set_nonblocking(true)?;
+        Ok(Self {
+            listener,
+            client: None,
+            bound: false,
+            dropped: 0,
+        })
+    }
+
+    /// The bound address (with the port chosen for port 0).
+    ///
+    /// # Errors
+    /// The OS's.
+    pub fn local_addr(&self) -> io::Result<SocketAddr> {
+        self.listener.local_addr()
+    }
+}
+
+impl Transport for TcpServer {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        match &mut self.client {
+            Some((client, _)) => client.send(bytes),
+            None => Err(io::Error::new(
+                io::ErrorKind::NotConnected,
+                "no simulator is connected",
+            )),
+        }
+    }
+
+    fn receive(&mut self, buffer: &mut [u8], timeout: Duration) -> io::Result<usize> {
+        if !self.bound
+            && self
+                .client
+                .as_ref()
+                .is_some_and(|(_, since)| since.elapsed() > SILENT_CLIENT)
+        {
+            // Silent for too long: the slot goes to the next connection.
+            self.client = None;
+            self.dropped += 1;
+        }
+        let Some((client, _)) = &mut self.client else {
+            match self.listener.accept() {
+                Ok((stream, _)) => {
+                    self.client = Some((Tcp::new(stream)?, std::time::Instant::now()));
+                }
+                Err(e) if timed_out(&e) => std::thread::sleep(timeout.min(ACCEPT_INTERVAL)),
+                Err(e) => return Err(e),
+            }
+            return Ok(0);
+        };
+        match client.receive(buffer, timeout) {
+            // A client gone before it opened a session frees the slot; one gone during its
+            // session is a lost link.
+            Err(e) if !self.bound && e.kind() == io::ErrorKind::UnexpectedEof => {
+                self.client = None;
+                Ok(0)
+            }
+            other => other,
+        }
+    }
+
+    fn bind_to_peer(&mut self, bound: bool) {
+        self.bound = bound && self.client.is_some();
+    }
+
+    fn dropped(&self) -> u64 {
+        self.dropped
     }
 }
 

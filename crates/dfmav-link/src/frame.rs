@@ -15,7 +15,7 @@ use crate::{Precision, WireReal};
 /// First byte of every frame.
 pub const MAGIC: u8 = 0xDF;
 /// The protocol version this crate speaks. Both sides must speak the same one.
-pub const VERSION: u8 = 1;
+pub const VERSION: u8 = 2;
 
 /// Phase changes an actuator frame reports ([`Telemetry::entered`]).
 pub const ENTERED_LEN: usize = dfmav_control::supervisor::MAX_TRANSITIONS_PER_TICK;
@@ -164,6 +164,9 @@ pub struct HelloReply {
 /// One evaluation request: a tick, or the off-grid contact-sensor interrupt (SPEC 7).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SensorMessage<T> {
+    /// The session of the accepted [`Hello`]: the flight computer drops a sensor frame of any
+    /// other session.
+    pub session: u32,
     /// Frame counter: 0 for the first of a session, +1 (wrapping) for each new request, the
     /// same for a retry.
     pub counter: u32,
@@ -176,6 +179,8 @@ pub struct SensorMessage<T> {
 /// The answer to a [`SensorMessage`]: the flight computer's telemetry after the evaluation.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ActuatorMessage<T> {
+    /// The session of the sensor frame answered: the simulator drops an answer of any other.
+    pub session: u32,
     /// The counter of the sensor frame answered.
     pub counter: u32,
     /// `true` when every telemetry field is on the wire; `false` when only the command
@@ -197,14 +202,20 @@ pub enum Frame<T> {
     Sensor(SensorMessage<T>),
     /// [`ActuatorMessage`].
     Actuator(ActuatorMessage<T>),
-    /// The run is over.
-    Bye,
+    /// The run is over: ends the session of this id (a `Bye` of any other is dropped).
+    Bye {
+        /// The session ended.
+        session: u32,
+    },
 }
 
 const HELLO_PAYLOAD: usize = 4 + 8 + 8 + 8 + 1;
 const REPLY_PAYLOAD: usize = 1 + 4 + 8 + 8 + 8;
-const SENSOR_FIXED: usize = 4 + 1 + 8 + 4;
-const ACTUATOR_FIXED: usize = 4 + 1 + 1 + 1 + 1 + ENTERED_LEN + 2 + 1;
+const SENSOR_FIXED: usize = 4 + 4 + 1 + 8 + 4;
+const ACTUATOR_FIXED: usize = 4 + 4 + 1 + 1 + 1 + 1 + ENTERED_LEN + 2 + 1;
+const BYE_PAYLOAD: usize = 4;
+/// Where an actuator frame's flags byte is: after the header, the session and the counter.
+const ACTUATOR_FLAGS_AT: usize = HEADER_LEN + 4 + 4;
 const TELEMETRY_FIXED: usize = 8 + 8 + 8 + 4;
 /// Reals of the full telemetry block: law 5, reference 6, contact reference 4, reference
 /// input 2, error 6, contact error 4, lateral force 1.
@@ -227,11 +238,11 @@ const fn frame_len(kind: Kind, size: usize, full: bool) -> usize {
                         0
                     }
             }
-            Kind::Bye => 0,
+            Kind::Bye => BYE_PAYLOAD,
         }
 }
 
-/// The longest frame before COBS: a full actuator frame in `f64` (291 bytes).
+/// The longest frame before COBS: a full actuator frame in `f64` (295 bytes).
 pub const MAX_FRAME_LEN: usize = frame_len(Kind::Actuator, 8, true);
 /// The longest frame on the wire: COBS adds at most one byte per 254 and one more, then the
 /// delimiter.
@@ -323,6 +334,7 @@ impl<T: WireReal> Frame<T> {
             }
             Self::Sensor(m) => {
                 header(&mut w, Kind::Sensor, T::PRECISION);
+                w.u32(m.session);
                 w.u32(m.counter);
                 let mut flags = 0;
                 if m.frame.contact {
@@ -339,6 +351,7 @@ impl<T: WireReal> Frame<T> {
             Self::Actuator(m) => {
                 let t = &m.telemetry;
                 header(&mut w, Kind::Actuator, T::PRECISION);
+                w.u32(m.session);
                 w.u32(m.counter);
                 let mut flags = 0;
                 for (set, bit) in [
@@ -380,7 +393,10 @@ impl<T: WireReal> Frame<T> {
                     w.real(t.lateral_force);
                 }
             }
-            Self::Bye => header(&mut w, Kind::Bye, T::PRECISION),
+            Self::Bye { session } => {
+                header(&mut w, Kind::Bye, T::PRECISION);
+                w.u32(*session);
+            }
         }
         let len = w.finish()?;
         let crc = CRC.checksum(out.get(..len)?);
@@ -424,7 +440,10 @@ impl<T: WireReal> Frame<T> {
         let kind = Kind::from_byte(kind_byte).ok_or(DecodeError::Kind(kind_byte))?;
         let precision =
             Precision::from_byte(precision_byte).ok_or(DecodeError::Precision(precision_byte))?;
-        let full = kind == Kind::Actuator && bytes.get(8).is_some_and(|f| f & ACT_FULL != 0);
+        let full = kind == Kind::Actuator
+            && bytes
+                .get(ACTUATOR_FLAGS_AT)
+                .is_some_and(|f| f & ACT_FULL != 0);
         let expected = frame_len(kind, precision.float_size(), full);
         if length < expected {
             return Err(DecodeError::Truncated { length, expected });
@@ -469,6 +488,7 @@ impl<T: WireReal> Frame<T> {
                 })
             }
             Kind::Sensor => {
+                let session = r.u32();
                 let counter = r.u32();
                 let flags = r.u8();
                 if flags & !(SENSOR_CONTACT | SENSOR_INTERRUPT) != 0 {
@@ -478,6 +498,7 @@ impl<T: WireReal> Frame<T> {
                 let impact_count = r.u32();
                 let state = read_state(&mut r);
                 Self::Sensor(SensorMessage {
+                    session,
                     counter,
                     interrupt: flags & SENSOR_INTERRUPT != 0,
                     frame: SensorFrame {
@@ -489,7 +510,7 @@ impl<T: WireReal> Frame<T> {
                 })
             }
             Kind::Actuator => Self::Actuator(read_actuator(&mut r)?),
-            Kind::Bye => Self::Bye,
+            Kind::Bye => Self::Bye { session: r.u32() },
         };
         if r.complete() {
             Ok(frame)
@@ -500,6 +521,7 @@ impl<T: WireReal> Frame<T> {
 }
 
 fn read_actuator<T: WireReal>(r: &mut Reader<'_>) -> Result<ActuatorMessage<T>, DecodeError> {
+    let session = r.u32();
     let counter = r.u32();
     let flags = r.u8();
     if flags & !(ACT_FULL | ACT_INTERRUPT | ACT_SAFE | ACT_REBOUND) != 0 {
@@ -583,6 +605,7 @@ fn read_actuator<T: WireReal>(r: &mut Reader<'_>) -> Result<ActuatorMessage<T>, 
         telemetry.lateral_force = r.real();
     }
     Ok(ActuatorMessage {
+        session,
         counter,
         full,
         telemetry,

@@ -1,5 +1,10 @@
 //! The flight computer's side of the link: a loop that answers the simulator, the same on a
 //! desktop process (`dfmav fc`) and on a board.
+//!
+//! A session belongs to the simulator whose `Hello` opened it: every later frame carries its
+//! session id, and a frame of any other session (a stranger's `Hello`, `Bye` or sensor frame)
+//! is dropped and counted ([`Poll::Foreign`]), unanswered. Nothing but the session's own `Bye`
+//! (or the host's [`Server::end_session`], after its idle timeout) ends it.
 
 use dfmav_control::{Config, ConfigError, FlightComputer};
 
@@ -48,6 +53,9 @@ pub enum Poll {
     OutOfSequence(u32),
     /// A sensor frame before any accepted handshake was dropped.
     NoSession,
+    /// A frame of another session (a `Hello` while a session is open, a sensor frame or a
+    /// `Bye` with another session id) was dropped unanswered; the session goes on.
+    Foreign,
     /// Bytes that are not a frame were dropped.
     Rejected(DecodeError),
     /// The simulator ended the session.
@@ -67,6 +75,8 @@ pub struct ServerStats {
     pub rejected: u64,
     /// Handshakes answered.
     pub handshakes: u64,
+    /// Frames of another session dropped unanswered ([`Poll::Foreign`]).
+    pub foreign: u64,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -156,6 +166,47 @@ impl<T: WireReal, const N: usize> Server<T, N> {
         Ok(Poll::Idle)
     }
 
+    /// Handles one datagram: a datagram transport carries one frame a datagram, so the frame
+    /// reader starts afresh (a stray byte in an earlier datagram cannot spoil this frame) and
+    /// anything after the first frame is dropped.
+    ///
+    /// # Errors
+    /// The transport's.
+    pub fn receive<IO: ByteIo>(&mut self, datagram: &[u8], io: &mut IO) -> Result<Poll, IO::Error> {
+        self.reader = FrameReader::new();
+        let mut poll = None;
+        for &byte in datagram {
+            if let Some(result) = self.reader.push::<T>(byte) {
+                poll = Some(result);
+                break;
+            }
+        }
+        self.reader = FrameReader::new();
+        match poll {
+            Some(result) => self.handle(result, io),
+            None => {
+                self.stats.rejected += 1;
+                Ok(Poll::Rejected(DecodeError::Truncated {
+                    length: datagram.len(),
+                    expected: datagram.len() + 1,
+                }))
+            }
+        }
+    }
+
+    /// Ends the session without a `Bye` (the host decided its simulator is gone: an idle
+    /// timeout, a closed connection); the next `Hello` may open a new one.
+    pub fn end_session(&mut self) {
+        self.session = None;
+        self.reader = FrameReader::new();
+    }
+
+    /// Whether a session is open.
+    #[must_use]
+    pub fn in_session(&self) -> bool {
+        self.session.is_some()
+    }
+
     /// Answers frames until the simulator ends the session ([`Poll::Ended`]).
     ///
     /// # Errors
@@ -196,6 +247,13 @@ impl<T: WireReal, const N: usize> Server<T, N> {
     ) -> Result<Poll, IO::Error> {
         let frame = match result {
             Ok(frame) => frame,
+            // A stranger's `Hello` of another version while a session is open: not answered.
+            Err(DecodeError::Version { kind, .. })
+                if kind == Kind::Hello as u8 && self.session.is_some() =>
+            {
+                self.stats.foreign += 1;
+                return Ok(Poll::Foreign);
+            }
             Err(DecodeError::Version { kind, .. }) if kind == Kind::Hello as u8 => {
                 // Refused in this side's version, so the simulator can say which one it is.
                 self.stats.handshakes += 1;
@@ -208,6 +266,12 @@ impl<T: WireReal, const N: usize> Server<T, N> {
             }
         };
         match frame {
+            Frame::Hello(hello) if self.session.is_some_and(|s| s.id != hello.session) => {
+                // Another simulator while a session is open: it learns nothing, and the
+                // session goes on.
+                self.stats.foreign += 1;
+                Ok(Poll::Foreign)
+            }
             Frame::Hello(hello) => {
                 self.stats.handshakes += 1;
                 let refusal = if hello.precision != T::PRECISION {
@@ -237,9 +301,13 @@ impl<T: WireReal, const N: usize> Server<T, N> {
                 Ok(Poll::Handshake(refusal))
             }
             Frame::Sensor(message) => self.sensor(message, io),
-            Frame::Bye => {
+            Frame::Bye { session } if self.session.is_some_and(|s| s.id == session) => {
                 self.session = None;
                 Ok(Poll::Ended)
+            }
+            Frame::Bye { .. } => {
+                self.stats.foreign += 1;
+                Ok(Poll::Foreign)
             }
             Frame::HelloReply(_) | Frame::Actuator(_) => {
                 self.stats.rejected += 1;
@@ -260,6 +328,10 @@ impl<T: WireReal, const N: usize> Server<T, N> {
             self.stats.out_of_sequence += 1;
             return Ok(Poll::NoSession);
         };
+        if message.session != session.id {
+            self.stats.foreign += 1;
+            return Ok(Poll::Foreign);
+        }
         let counter = message.counter;
         match session.last {
             Some(last) if counter == last => {
@@ -283,6 +355,7 @@ impl<T: WireReal, const N: usize> Server<T, N> {
             self.computer.tick(&message.frame);
         }
         let answer = Frame::Actuator(ActuatorMessage {
+            session: session.id,
             counter,
             full: session.telemetry,
             telemetry: *self.computer.telemetry(),

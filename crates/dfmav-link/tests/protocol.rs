@@ -39,7 +39,7 @@ fn state<T: WireReal>(v: &[f64]) -> State<T> {
 
 fn sensor_strategy() -> impl Strategy<Value = SensorMessage<f64>> {
     (
-        any::<u32>(),
+        any::<(u32, u32)>(),
         any::<bool>(),
         any::<i64>(),
         prop::collection::vec(any::<f64>(), 6),
@@ -47,7 +47,8 @@ fn sensor_strategy() -> impl Strategy<Value = SensorMessage<f64>> {
         any::<u32>(),
     )
         .prop_map(
-            |(counter, interrupt, time_nanos, s, contact, impact_count)| SensorMessage {
+            |((session, counter), interrupt, time_nanos, s, contact, impact_count)| SensorMessage {
+                session,
                 counter,
                 interrupt,
                 frame: SensorFrame {
@@ -123,6 +124,7 @@ fn actuator_strategy() -> impl Strategy<Value = ActuatorMessage<f64>> {
                     t.lateral_force = r[29];
                 }
                 ActuatorMessage {
+                    session: counter.rotate_left(7),
                     counter,
                     full,
                     telemetry: t,
@@ -145,7 +147,7 @@ fn frame_strategy() -> impl Strategy<Value = Frame<f64>> {
                 telemetry: t,
             })
         }),
-        Just(Frame::Bye),
+        any::<u32>().prop_map(|session| Frame::Bye { session }),
     ]
 }
 
@@ -153,18 +155,20 @@ fn frame_strategy() -> impl Strategy<Value = Frame<f64>> {
 fn narrowed(frame: &Frame<f64>) -> Frame<f32> {
     match *frame {
         Frame::Sensor(m) => Frame::Sensor(SensorMessage {
+            session: m.session,
             counter: m.counter,
             interrupt: m.interrupt,
             frame: dfmav_link::narrow_frame(&m.frame),
         }),
         Frame::Actuator(m) => Frame::Actuator(ActuatorMessage {
+            session: m.session,
             counter: m.counter,
             full: m.full,
             telemetry: telemetry_f32(&m.telemetry),
         }),
         Frame::Hello(h) => Frame::Hello(h),
         Frame::HelloReply(r) => Frame::HelloReply(r),
-        Frame::Bye => Frame::Bye,
+        Frame::Bye { session } => Frame::Bye { session },
     }
 }
 
@@ -267,7 +271,7 @@ proptest! {
         bytes[i] ^= 1 << bit;
         let result = Frame::<f64>::decode(&bytes);
         prop_assert!(result.is_err(), "{:?}", result);
-        let actuator_flags = matches!(frame, Frame::Actuator(_)) && i == 8;
+        let actuator_flags = matches!(frame, Frame::Actuator(_)) && i == 12;
         if i >= 4 && !actuator_flags {
             // Payload and CRC are covered by the CRC alone.
             prop_assert!(matches!(result, Err(DecodeError::Crc { .. })), "{:?}", result);
@@ -296,21 +300,22 @@ fn crc32(bytes: &[u8]) -> u32 {
 #[test]
 fn frame_sizes_are_the_documented_ones() {
     use Precision::{F32, F64};
-    assert_eq!(frame_size(Kind::Sensor, F64, false), 73);
-    assert_eq!(frame_size(Kind::Sensor, F32, false), 49);
-    assert_eq!(frame_size(Kind::Actuator, F64, false), 39);
-    assert_eq!(frame_size(Kind::Actuator, F32, false), 31);
-    assert_eq!(frame_size(Kind::Actuator, F64, true), 291);
-    assert_eq!(frame_size(Kind::Actuator, F32, true), 171);
+    assert_eq!(frame_size(Kind::Sensor, F64, false), 77);
+    assert_eq!(frame_size(Kind::Sensor, F32, false), 53);
+    assert_eq!(frame_size(Kind::Actuator, F64, false), 43);
+    assert_eq!(frame_size(Kind::Actuator, F32, false), 35);
+    assert_eq!(frame_size(Kind::Actuator, F64, true), 295);
+    assert_eq!(frame_size(Kind::Actuator, F32, true), 175);
     assert_eq!(frame_size(Kind::Hello, F64, false), 37);
     assert_eq!(frame_size(Kind::HelloReply, F64, false), 37);
-    assert_eq!(frame_size(Kind::Bye, F64, false), 8);
-    assert_eq!(MAX_FRAME_LEN, 291);
+    assert_eq!(frame_size(Kind::Bye, F64, false), 12);
+    assert_eq!(MAX_FRAME_LEN, 295);
 }
 
 #[test]
 fn frames_of_another_precision_or_version_are_refused_with_the_reason() {
     let message = SensorMessage {
+        session: 1,
         counter: 7,
         interrupt: false,
         frame: SensorFrame::<f32>::default(),
@@ -374,7 +379,12 @@ fn hello(config: &Config<f64, { dfmav_control::PAPER_PHASES }>, session: u32) ->
 }
 
 fn sensor(counter: u32, time_nanos: i64) -> Frame<f64> {
+    sensor_of(1, counter, time_nanos)
+}
+
+fn sensor_of(session: u32, counter: u32, time_nanos: i64) -> Frame<f64> {
     Frame::Sensor(SensorMessage {
+        session,
         counter,
         interrupt: false,
         frame: SensorFrame {
@@ -439,7 +449,12 @@ fn the_server_evaluates_like_the_flight_computer_and_answers_retries_from_its_ca
     assert_eq!(server.poll(&mut io), Ok(Poll::OutOfSequence(9)));
     // A corrupted frame is dropped with its reason.
     let mut bad = wire(&sensor(3, 3_000_000));
-    bad[10] ^= 0x01;
+    // A flipped bit that leaves no delimiter inside the frame.
+    bad[10] = if bad[10] == 0x01 {
+        0x03
+    } else {
+        bad[10] ^ 0x01
+    };
     io.input.extend(bad);
     assert!(matches!(server.poll(&mut io), Ok(Poll::Rejected(_))));
     let stats = server.stats();
@@ -452,16 +467,81 @@ fn the_server_evaluates_like_the_flight_computer_and_answers_retries_from_its_ca
         ),
         (3, 1, 3, 1)
     );
-    // A repeated Hello of the same session keeps the state; a new session resets it.
+    // A repeated Hello of the same session keeps the state.
     io.input.extend(wire(&hello(&config, 1)));
     assert_eq!(server.poll(&mut io), Ok(Poll::Handshake(None)));
     assert_eq!(server.computer().telemetry().ticks, 3);
+    io.output.clear();
+    // A stranger's Hello, sensor frame or Bye (another session) is dropped unanswered, and
+    // the session goes on.
+    io.input.extend(wire(&hello(&config, 2)));
+    assert_eq!(server.poll(&mut io), Ok(Poll::Foreign));
+    io.input.extend(wire(&sensor_of(2, 3, 3_000_000)));
+    assert_eq!(server.poll(&mut io), Ok(Poll::Foreign));
+    io.input.extend(wire(&Frame::<f64>::Bye { session: 2 }));
+    assert_eq!(server.poll(&mut io), Ok(Poll::Foreign));
+    assert!(io.output.is_empty(), "a stranger was answered");
+    assert_eq!(server.computer().telemetry().ticks, 3);
+    assert_eq!(server.stats().foreign, 3);
+    io.input.extend(wire(&sensor(3, 3_000_000)));
+    assert_eq!(server.poll(&mut io), Ok(Poll::Evaluated(3)));
+    // The session's own Bye ends it; then a new session starts from a reset computer.
+    io.input.extend(wire(&Frame::<f64>::Bye { session: 1 }));
+    assert_eq!(server.poll(&mut io), Ok(Poll::Ended));
+    assert_eq!(server.poll(&mut io), Ok(Poll::Idle));
     io.input.extend(wire(&hello(&config, 2)));
     assert_eq!(server.poll(&mut io), Ok(Poll::Handshake(None)));
     assert_eq!(server.computer().telemetry().ticks, 0);
-    io.input.extend(wire(&Frame::<f64>::Bye));
-    assert_eq!(server.poll(&mut io), Ok(Poll::Ended));
-    assert_eq!(server.poll(&mut io), Ok(Poll::Idle));
+}
+
+#[test]
+fn a_hello_of_another_version_during_a_session_is_not_answered() {
+    let config = paper_config();
+    let mut server = Server::new(&config).unwrap();
+    let mut io = Loop::default();
+    io.input.extend(wire(&hello(&config, 5)));
+    assert_eq!(server.poll(&mut io), Ok(Poll::Handshake(None)));
+    io.output.clear();
+    let mut raw = [0_u8; MAX_FRAME_LEN];
+    let len = hello(&config, 6).write_raw(&mut raw).unwrap();
+    raw[1] = VERSION + 1;
+    let crc = crc32(&raw[..len - 4]);
+    raw[len - 4..len].copy_from_slice(&crc.to_le_bytes());
+    let mut stuffed = vec![0_u8; MAX_WIRE_LEN];
+    let n = cobs::encode(&raw[..len], &mut stuffed);
+    stuffed.truncate(n);
+    stuffed.push(0);
+    io.input.extend(stuffed);
+    assert_eq!(server.poll(&mut io), Ok(Poll::Foreign));
+    assert!(
+        io.output.is_empty(),
+        "the refusal told a stranger the hashes"
+    );
+    assert!(server.in_session());
+}
+
+#[test]
+fn each_datagram_is_parsed_on_its_own() {
+    let config = paper_config();
+    let mut server = Server::new(&config).unwrap();
+    let mut io = Loop::default();
+    // A stray byte in one datagram does not spoil the frame of the next.
+    assert!(matches!(
+        server.receive(&[0x01], &mut io),
+        Ok(Poll::Rejected(_))
+    ));
+    assert_eq!(
+        server.receive(&wire(&hello(&config, 9)), &mut io),
+        Ok(Poll::Handshake(None))
+    );
+    assert!(matches!(
+        server.receive(&[0x01, 0x02], &mut io),
+        Ok(Poll::Rejected(_))
+    ));
+    assert_eq!(
+        server.receive(&wire(&sensor_of(9, 0, 0)), &mut io),
+        Ok(Poll::Evaluated(0))
+    );
 }
 
 #[test]

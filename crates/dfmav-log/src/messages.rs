@@ -397,22 +397,27 @@ pub struct Link {
     pub counter: u32,
     /// Why a corrupted frame was rejected, or the counter of a stale answer.
     pub detail: String,
+    /// A summary: this many events of `kind` in the second that ended were counted but not
+    /// logged one by one (past `dfmav_sim::MAX_LINK_EVENTS_PER_SECOND`). 0 for one event.
+    pub suppressed: u64,
 }
 
 impl Link {
     /// The message of a link event at `t` s.
     #[must_use]
     pub fn of(t: f64, event: &dfmav_sim::LinkEvent) -> Self {
-        let detail = match (event.reason, event.stale_counter) {
-            (Some(reason), _) => reason.to_string(),
-            (None, Some(counter)) => format!("answer to counter {counter}"),
-            (None, None) => String::new(),
+        let detail = match (event.reason, event.stale_counter, event.suppressed) {
+            (_, _, n @ 1..) => format!("{n} more in the second that ended, not logged one by one"),
+            (Some(reason), _, _) => reason.to_string(),
+            (None, Some(counter), _) => format!("answer to counter {counter}"),
+            (None, None, _) => String::new(),
         };
         Self {
             t,
             kind: event.kind.name().to_owned(),
             counter: event.counter,
             detail,
+            suppressed: event.suppressed,
         }
     }
 }

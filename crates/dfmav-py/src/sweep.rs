@@ -198,7 +198,11 @@ fn run(py: Python<'_>, sweep: &Sweep, options: SweepOptions) -> PyResult<Vec<Row
     }
     let report = result
         .map_err(|_| PyRuntimeError::new_err("the sweep's thread panicked"))?
-        .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        .map_err(|e| match e {
+            // The same limit as `dfmav sweep -j`.
+            e @ engine::SweepError::Jobs { .. } => PyValueError::new_err(e.to_string()),
+            e => PyRuntimeError::new_err(e.to_string()),
+        })?;
     Ok(report.rows)
 }
 
@@ -392,6 +396,7 @@ pub(crate) fn sweep<'py>(
     let options = SweepOptions {
         jobs,
         shard,
+        keep_rows: true,
         ..SweepOptions::default()
     };
     let rows = run(py, &sweep, options)?;

@@ -22,14 +22,14 @@ ENVELOPE = SCENARIOS / "envelope_approach.toml"
 FIXED = {"run.duration": 9.0, "wind.turbulence_time": 0.3}
 
 # Short envelope approaches with drawn walls, winds and noise; the second speed limit trips a
-# fault (status `failed`) and the wide normal draw of the mass lands below zero in some runs
-# (status `invalid`, empty outcome cells): every kind of row and every kind of variation.
+# fault (status `failed`) and the wide normal draw of the mass lands below a flyable mass in
+# some runs (status `invalid`, empty outcome cells): every kind of row and every kind of variation.
 VARIATIONS = {
     "plan.phase[1].law.until_rate": {"grid": [0.3, 0.45]},
     "controller.limits.speed": {"grid": [50.0, 0.05]},
     "vehicle.wall_position": {"uniform": (4.95, 5.05)},
     "wind.turbulence": {"uniform": [0.0, 0.1]},
-    "vehicle.mass": {"normal": (1.5, 2.0)},
+    "vehicle.mass": {"normal": (1.5, 1.0)},
     "run.rebound": {"choice": ["paper", "translational"]},
 }
 DRAWS, SEED = 3, 7
@@ -53,7 +53,7 @@ key = "wind.turbulence"
 uniform = [0.0, 0.1]
 [[vary]]
 key = "vehicle.mass"
-normal = [1.5, 2.0]
+normal = [1.5, 1.0]
 [[vary]]
 key = "run.rebound"
 choice = ["paper", "translational"]
@@ -191,6 +191,11 @@ def test_bad_variations_raise_clear_exceptions(base):
         sweep({}, n=2.5)
     with pytest.raises(ValueError, match="jobs must be at least 1"):
         sweep({}, jobs=0)
+    # The CLI's limits (issue 18, item 19): a sane number of threads, the spread checked.
+    with pytest.raises(ValueError, match="at most"):
+        sweep({}, jobs=10**6)
+    with pytest.raises(ValueError, match="vehicle.wall_position"):
+        sweep({"vehicle.wall_position": {"normal": (5.0, 4e307)}})
     with pytest.raises(ValueError, match="seed"):
         sweep({}, seed=-1)
     with pytest.raises(ValueError, match="shard"):

@@ -105,3 +105,72 @@ fn an_external_controller_drives_the_actuators() {
     let second = tape.ticks.get(1).unwrap();
     assert!(second.zdot > 0.0, "full thrust climbs");
 }
+
+/// A flight computer at the other end of a link that commands `command` at every evaluation.
+struct Commanding(Input<f64>);
+
+impl dfmav_sim::RemoteComputer for Commanding {
+    fn evaluate(
+        &mut self,
+        frame: &dfmav_control::SensorFrame<f64>,
+        _interrupt: bool,
+    ) -> Result<dfmav_control::Telemetry<f64>, dfmav_sim::LinkFailure> {
+        Ok(dfmav_control::Telemetry {
+            time_nanos: frame.time_nanos,
+            command: self.0,
+            ..dfmav_control::Telemetry::default()
+        })
+    }
+    fn drain_events(&mut self, _into: &mut Vec<dfmav_sim::LinkEvent>) {}
+    fn stats(&self) -> dfmav_sim::LinkStats {
+        dfmav_sim::LinkStats::default()
+    }
+    fn close(&mut self) {}
+}
+
+#[test]
+fn a_remote_flight_computer_commanding_nan_or_outside_the_box_ends_the_run_failed() {
+    // Issue 18, item 12: a broken or hostile flight computer across a link.
+    let scenario = scenario("hover.toml");
+    let p = scenario.config.params;
+    for (thrust, flap) in [
+        (f64::NAN, 0.0),
+        (p.thrust_max * 2.0, 0.0),
+        (p.thrust_min - 1.0, 0.0),
+        (p.thrust_max, f64::INFINITY),
+        (p.thrust_max, p.flap_max * 1.01),
+    ] {
+        let command = Input { thrust, flap };
+        let mut summary = dfmav_sim::SummaryBuilder::new(scenario.phase_names.clone());
+        let outcome = Simulation::new(scenario.config.clone())
+            .unwrap()
+            .with_remote(Box::new(Commanding(command)))
+            .run(&mut summary)
+            .unwrap();
+        assert_eq!(
+            outcome.termination,
+            dfmav_sim::Termination::Link(dfmav_sim::LinkFailure::InvalidCommand),
+            "{command:?}"
+        );
+        assert_eq!(outcome.termination.name(), "invalid_command");
+        let summary = summary.finish(&outcome);
+        assert!(!summary.succeeded());
+        assert!(
+            summary.final_state.z.is_finite() && outcome.end_time < 0.01,
+            "{outcome:?}"
+        );
+    }
+    // A command at the box's corners flies.
+    let command = Input {
+        thrust: p.thrust_max,
+        flap: -p.flap_max,
+    };
+    let mut simulation = Simulation::new(scenario.config.clone())
+        .unwrap()
+        .with_remote(Box::new(Commanding(command)));
+    let mut tape = Tape::default();
+    assert_eq!(
+        simulation.step(Controller::Builtin, &mut tape).unwrap(),
+        None
+    );
+}

@@ -15,6 +15,8 @@ pub mod summary;
 pub use config::{MAX_PHASES, SimConfig};
 pub use error::SimError;
 pub use record::{Both, NoRecorder, Outcome, Recorder, Signal, SimEvent, Termination, TickSample};
-pub use remote::{LinkEvent, LinkEventKind, LinkFailure, LinkStats, RemoteComputer};
+pub use remote::{
+    LinkEvent, LinkEventKind, LinkFailure, LinkStats, MAX_LINK_EVENTS_PER_SECOND, RemoteComputer,
+};
 pub use sim::{Controller, Progress, Simulation};
 pub use summary::{Summary, SummaryBuilder};

@@ -22,8 +22,37 @@ pub(crate) enum Onboard {
     /// Single precision: frames narrowed before, commands widened after, with the last
     /// evaluation's telemetry widened.
     F32(Box<FlightComputer<f32, MAX_PHASES>>, Box<Telemetry<f64>>),
-    /// Over a link, with the telemetry of its last answer.
-    Remote(Box<dyn RemoteComputer>, Box<Telemetry<f64>>),
+    /// Over a link, with the telemetry of its last answer and the box its commands must lie
+    /// in.
+    Remote(Box<dyn RemoteComputer>, Box<Telemetry<f64>>, CommandBox),
+}
+
+/// The inputs any flight computer of these parameters may command: `u_M` in
+/// `[thrust_min, thrust_max]`, `|u_F| <= flap_max`, each limit widened to its `f32` rounding
+/// when that is larger (a single-precision computer clamps to its own rounded limits).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct CommandBox {
+    thrust: (f64, f64),
+    flap: f64,
+}
+
+impl CommandBox {
+    pub(crate) fn of(params: &dfmav_model::Params<f64>) -> Self {
+        let wide = |v: f64| f64::from(v as f32);
+        Self {
+            thrust: (
+                params.thrust_min.min(wide(params.thrust_min)),
+                params.thrust_max.max(wide(params.thrust_max)),
+            ),
+            flap: params.flap_max.max(wide(params.flap_max)),
+        }
+    }
+
+    /// Whether `command` is finite and inside the box.
+    pub(crate) fn holds(&self, command: &Input<f64>) -> bool {
+        (self.thrust.0..=self.thrust.1).contains(&command.thrust)
+            && (-self.flap..=self.flap).contains(&command.flap)
+    }
 }
 
 impl Onboard {
@@ -60,8 +89,12 @@ impl Onboard {
                 **last = widen_telemetry(computer.telemetry());
                 widen_command(command)
             }
-            (Self::Remote(remote, last), _) => {
+            (Self::Remote(remote, last, limits), _) => {
                 **last = remote.evaluate(frame, interrupt)?;
+                // A NaN is in no range: `holds` refuses it too.
+                if !limits.holds(&last.command) {
+                    return Err(LinkFailure::InvalidCommand);
+                }
                 last.command
             }
         })
@@ -71,7 +104,7 @@ impl Onboard {
     pub(crate) fn telemetry(&self) -> &Telemetry<f64> {
         match self {
             Self::F64(computer) => computer.telemetry(),
-            Self::F32(_, last) | Self::Remote(_, last) => last,
+            Self::F32(_, last) | Self::Remote(_, last, _) => last,
         }
     }
 
@@ -80,14 +113,14 @@ impl Onboard {
         match self {
             Self::F64(computer) => computer.supervisor().faults(),
             Self::F32(computer, _) => computer.supervisor().faults(),
-            Self::Remote(_, last) => last.faults,
+            Self::Remote(_, last, _) => last.faults,
         }
     }
 
     /// The link, if the flight computer is at the other end of one.
     pub(crate) fn remote(&mut self) -> Option<&mut dyn RemoteComputer> {
         match self {
-            Self::Remote(remote, _) => Some(remote.as_mut()),
+            Self::Remote(remote, ..) => Some(remote.as_mut()),
             Self::F64(_) | Self::F32(..) => None,
         }
     }

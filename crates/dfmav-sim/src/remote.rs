@@ -14,6 +14,9 @@ pub enum LinkFailure {
     Lost,
     /// No valid answer within the retry policy.
     Timeout,
+    /// The flight computer commanded something no flight computer may: a non-finite input,
+    /// or one outside the actuators' box (a broken or hostile peer).
+    InvalidCommand,
 }
 
 impl LinkFailure {
@@ -23,6 +26,7 @@ impl LinkFailure {
         match self {
             Self::Lost => "link_lost",
             Self::Timeout => "link_timeout",
+            Self::InvalidCommand => "invalid_command",
         }
     }
 
@@ -32,6 +36,9 @@ impl LinkFailure {
         match self {
             Self::Lost => "the link to the flight computer was lost",
             Self::Timeout => "the flight computer did not answer within the retry policy",
+            Self::InvalidCommand => {
+                "the flight computer commanded a non-finite input or one outside the actuators' box"
+            }
         }
     }
 }
@@ -50,10 +57,12 @@ pub enum LinkEventKind {
     Stale,
     /// A frame of a kind the simulator does not expect here was dropped.
     Unexpected,
+    /// An answer of another session (not this run's flight computer) was dropped.
+    Foreign,
 }
 
 impl LinkEventKind {
-    /// `retry`, `corrupted`, `stale` or `unexpected`.
+    /// `retry`, `corrupted`, `stale`, `unexpected` or `foreign`.
     #[must_use]
     pub const fn name(self) -> &'static str {
         match self {
@@ -61,6 +70,7 @@ impl LinkEventKind {
             Self::Corrupted => "corrupted",
             Self::Stale => "stale",
             Self::Unexpected => "unexpected",
+            Self::Foreign => "foreign",
         }
     }
 }
@@ -79,7 +89,17 @@ pub struct LinkEvent {
     pub reason: Option<DecodeError>,
     /// The counter of a stale answer.
     pub stale_counter: Option<u32>,
+    /// A summary rather than one event: this many events of `kind` in the second that ended
+    /// were counted but not reported one by one (a link that misbehaves faster than
+    /// [`MAX_LINK_EVENTS_PER_SECOND`]). 0 for a single event.
+    pub suppressed: u64,
 }
+
+/// The most link events reported one by one per second of simulated time; past it they are
+/// counted and reported as one summary event per kind and second ([`LinkEvent::suppressed`]),
+/// so that no peer can make the log grow faster than the states do. The counts of
+/// [`LinkStats`] stay exact.
+pub const MAX_LINK_EVENTS_PER_SECOND: u32 = 100;
 
 /// Counts of a link run, for the summary.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
@@ -100,6 +120,8 @@ pub struct LinkStats {
     pub stale: u64,
     /// Frames of an unexpected kind dropped.
     pub unexpected: u64,
+    /// Answers of another session dropped.
+    pub foreign: u64,
     /// Median round trip (send of the first attempt to the valid answer), us.
     pub round_trip_p50_us: Option<f64>,
     /// 99th percentile round trip, us.

@@ -8,7 +8,7 @@ use dfmav_control::{Mode, SensorFrame, Telemetry};
 use dfmav_model::{Input, State};
 
 use crate::config::SimConfig;
-use crate::onboard::Onboard;
+use crate::onboard::{CommandBox, Onboard};
 use crate::plant::{Advance, MAX_EVENTS_PER_STEP, Plant, PlantEvent, PlantFailure};
 use crate::record::{Outcome, Recorder, Signal, SimEvent, Termination, TickSample};
 use crate::remote::{LinkEvent, LinkStats, RemoteComputer};
@@ -155,7 +155,8 @@ impl Simulation {
     /// interrupt goes over it, and a link failure ends the run ([`Termination::Link`]).
     #[must_use]
     pub fn with_remote(mut self, remote: Box<dyn RemoteComputer>) -> Self {
-        self.computer = Onboard::Remote(remote, Box::default());
+        let limits = CommandBox::of(&self.config.params);
+        self.computer = Onboard::Remote(remote, Box::default(), limits);
         self
     }
 
@@ -489,6 +490,8 @@ impl Simulation {
         if let Some(remote) = self.computer.remote() {
             remote.close();
         }
+        // A summary of link events closing left pending.
+        self.link_events(t, recorder)?;
         recorder.event(&SimEvent::Termination {
             t,
             cause: termination,

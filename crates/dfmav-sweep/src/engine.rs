@@ -64,10 +64,24 @@ impl Shard {
     }
 }
 
+/// The most worker threads a sweep takes: this many per core ([`max_jobs`]).
+pub const JOBS_PER_CORE: usize = 4;
+
+/// The most worker threads a sweep takes on this machine: [`JOBS_PER_CORE`] per core (runs
+/// are CPU-bound; more threads only cost memory and time).
+#[must_use]
+pub fn max_jobs() -> usize {
+    std::thread::available_parallelism().map_or(1, std::num::NonZero::get) * JOBS_PER_CORE
+}
+
+/// Grid and choice variations with at most this many values get a line of their own in
+/// [`SweepReport::rates`].
+pub const RATE_VALUES: usize = 10;
+
 /// How to run a sweep.
 #[derive(Default)]
 pub struct SweepOptions {
-    /// Worker threads; 0 = one per core.
+    /// Worker threads; 0 = one per core; at most [`max_jobs`].
     pub jobs: usize,
     /// The slice to run.
     pub shard: Shard,
@@ -78,6 +92,10 @@ pub struct SweepOptions {
     pub stop: Option<Arc<AtomicUsize>>,
     /// Called after each finished run with (finished, total in this slice).
     pub progress: Option<Box<dyn Fn(u64, u64) + Send>>,
+    /// Keep every row in [`SweepReport::rows`] (the Python bindings build their columns from
+    /// them). Without it the report holds only the counts, so memory does not grow with the
+    /// number of runs.
+    pub keep_rows: bool,
 }
 
 /// One finished run.
@@ -98,7 +116,10 @@ pub struct SweepReport {
     pub finished: u64,
     /// `true` when the stop flag ended the sweep early.
     pub interrupted: bool,
-    /// Every written row, in run order.
+    /// The success rates of the written rows ([`rates`], with [`RATE_VALUES`]), counted as
+    /// they were written.
+    pub rates: Vec<(String, Rate, Rate)>,
+    /// Every written row, in run order, with [`SweepOptions::keep_rows`]; empty otherwise.
     pub rows: Vec<Row>,
 }
 
@@ -111,10 +132,15 @@ pub fn header(sweep: &Sweep) -> Vec<String> {
     columns
 }
 
-/// A TOML value as a CSV cell: numbers in their shortest round-trip form, strings bare.
+/// A TOML value as a CSV cell: numbers in their shortest round-trip form, strings bare, except
+/// that a string a spreadsheet would read as a formula (starting with `=`, `+`, `-`, `@`, a tab
+/// or a carriage return) gets a leading `'`, which spreadsheets show as text (`docs/sweeps.md`).
 #[must_use]
 pub fn cell(value: &toml::Value) -> String {
     match value {
+        toml::Value::String(s) if s.starts_with(['=', '+', '-', '@', '\t', '\r']) => {
+            format!("'{s}")
+        }
         toml::Value::String(s) => s.clone(),
         toml::Value::Float(f) => format!("{f}"),
         toml::Value::Integer(i) => i.to_string(),
@@ -209,10 +235,18 @@ pub fn run_sweep<W: Write>(
         file: name.to_path_buf(),
         message: e.to_string(),
     };
+    let max = max_jobs();
+    if options.jobs > max {
+        return Err(SweepError::Jobs {
+            jobs: options.jobs,
+            max,
+        });
+    }
     let mut writer = csv::Writer::from_writer(out);
     writer
         .write_record(header(sweep))
         .map_err(|e| write_error(&e))?;
+    writer.flush().map_err(|e| write_error(&e))?;
     let indices: Vec<u64> = options.shard.indices(sweep.len()).collect();
     let planned = indices.len() as u64;
     let pool = rayon::ThreadPoolBuilder::new()
@@ -224,8 +258,12 @@ pub fn run_sweep<W: Write>(
         stop.as_ref()
             .is_some_and(|s| s.load(Ordering::Relaxed) != 0)
     };
+    // Set by the first failed write: no new run starts, and the sweep ends with the error.
+    let abort = std::sync::atomic::AtomicBool::new(false);
     let (sender, receiver) = mpsc::channel::<(usize, Option<Row>)>();
-    let mut rows = Vec::with_capacity(indices.len());
+    let mut rows = Vec::new();
+    let mut table = RateTable::new(sweep, RATE_VALUES);
+    let mut written = 0_u64;
     let mut pending: BTreeMap<usize, Option<Row>> = BTreeMap::new();
     let mut next = 0usize;
     let mut gap = false;
@@ -234,13 +272,15 @@ pub fn run_sweep<W: Write>(
     std::thread::scope(|scope| {
         let indices = &indices;
         let stop = stop.as_ref();
+        let abort = &abort;
         scope.spawn(move || {
             pool.install(|| {
                 indices
                     .par_iter()
                     .enumerate()
                     .for_each_with(sender, |sender, (slot, &index)| {
-                        let stopped = stop.is_some_and(|s| s.load(Ordering::Relaxed) != 0);
+                        let stopped = stop.is_some_and(|s| s.load(Ordering::Relaxed) != 0)
+                            || abort.load(Ordering::Relaxed);
                         let row = if stopped {
                             None
                         } else {
@@ -266,13 +306,22 @@ pub fn run_sweep<W: Write>(
                     // A run that finished after one that was stopped is left out: the file
                     // stays a prefix, in run order, of the uninterrupted sweep's.
                     Some(_) if gap => {}
+                    Some(_) if failure.is_some() => {}
                     Some(row) => {
-                        if failure.is_none()
-                            && let Err(e) = writer.write_record(row.record())
+                        // Flushed row by row: a full disk stops the sweep at its first row.
+                        if let Err(e) = writer
+                            .write_record(row.record())
+                            .and_then(|()| writer.flush().map_err(csv::Error::from))
                         {
                             failure = Some(write_error(&e));
+                            abort.store(true, Ordering::Relaxed);
+                            continue;
                         }
-                        rows.push(row);
+                        written += 1;
+                        table.add(&row);
+                        if options.keep_rows {
+                            rows.push(row);
+                        }
                     }
                     None => gap = true,
                 }
@@ -285,43 +334,82 @@ pub fn run_sweep<W: Write>(
     writer.flush().map_err(|e| write_error(&e))?;
     Ok(SweepReport {
         planned,
-        finished: rows.len() as u64,
-        interrupted: stopped() && (rows.len() as u64) < planned,
+        finished: written,
+        interrupted: stopped() && written < planned,
+        rates: table.finish(),
         rows,
     })
+}
+
+/// The success rates of rows counted one at a time ([`rates`] without keeping the rows).
+#[derive(Clone, Debug)]
+pub struct RateTable {
+    lines: Vec<RateLine>,
+}
+
+/// A line of a [`RateTable`]: its label, the variation it selects on (`None`: all runs) with
+/// the value, and the success and docked counts.
+type RateLine = (String, Option<(usize, toml::Value)>, Rate, Rate);
+
+impl RateTable {
+    /// An empty table: all runs, then each value of each grid or choice variation with at
+    /// least 2 and at most `max_values` values.
+    #[must_use]
+    pub fn new(sweep: &Sweep, max_values: usize) -> Self {
+        let zero = Rate {
+            successes: 0,
+            trials: 0,
+        };
+        let mut lines = vec![("all runs".to_owned(), None, zero, zero)];
+        for (n, variation) in sweep.variations.iter().enumerate() {
+            let (Values::Grid(values) | Values::Choice(values)) = &variation.values else {
+                continue;
+            };
+            if values.len() < 2 || values.len() > max_values {
+                continue;
+            }
+            for value in values {
+                let label = format!("{} = {}", variation.key, cell(value));
+                lines.push((label, Some((n, value.clone())), zero, zero));
+            }
+        }
+        Self { lines }
+    }
+
+    /// Counts one row.
+    pub fn add(&mut self, row: &Row) {
+        let ok = u64::from(row.outcome.status == Status::Ok);
+        let docked = u64::from(row.outcome.docked_first_contact());
+        for (_, selects, rate, docked_rate) in &mut self.lines {
+            if selects
+                .as_ref()
+                .is_none_or(|(n, value)| row.point.values.get(*n) == Some(value))
+            {
+                rate.trials += 1;
+                rate.successes += ok;
+                docked_rate.trials += 1;
+                docked_rate.successes += docked;
+            }
+        }
+    }
+
+    /// The lines: label, success rate, docked-at-first-contact rate.
+    #[must_use]
+    pub fn finish(self) -> Vec<(String, Rate, Rate)> {
+        self.lines
+            .into_iter()
+            .map(|(label, _, ok, docked)| (label, ok, docked))
+            .collect()
+    }
 }
 
 /// The success rates of a sweep's rows, overall and for each value of each grid or choice
 /// variation with at most `max_values` values.
 #[must_use]
 pub fn rates(sweep: &Sweep, rows: &[Row], max_values: usize) -> Vec<(String, Rate, Rate)> {
-    let count = |selected: &dyn Fn(&Row) -> bool| {
-        let mut ok = Rate {
-            successes: 0,
-            trials: 0,
-        };
-        let mut docked = ok;
-        for row in rows.iter().filter(|r| selected(r)) {
-            ok.trials += 1;
-            docked.trials += 1;
-            ok.successes += u64::from(row.outcome.status == Status::Ok);
-            docked.successes += u64::from(row.outcome.docked_first_contact());
-        }
-        (ok, docked)
-    };
-    let (ok, docked) = count(&|_| true);
-    let mut out = vec![("all runs".to_owned(), ok, docked)];
-    for (n, variation) in sweep.variations.iter().enumerate() {
-        let (Values::Grid(values) | Values::Choice(values)) = &variation.values else {
-            continue;
-        };
-        if values.len() < 2 || values.len() > max_values {
-            continue;
-        }
-        for value in values {
-            let (ok, docked) = count(&|r: &Row| r.point.values.get(n) == Some(value));
-            out.push((format!("{} = {}", variation.key, cell(value)), ok, docked));
-        }
+    let mut table = RateTable::new(sweep, max_values);
+    for row in rows {
+        table.add(row);
     }
-    out
+    table.finish()
 }

@@ -30,6 +30,17 @@ pub enum SweepError {
     /// An output file cannot be used.
     #[error(transparent)]
     Output(#[from] dfmav_log::output::OutputError),
+    /// More worker threads than [`crate::max_jobs`].
+    #[error(
+        "-j {jobs}: at most {max} worker threads on this machine ({} per core)",
+        crate::JOBS_PER_CORE
+    )]
+    Jobs {
+        /// Asked for.
+        jobs: usize,
+        /// The most allowed here.
+        max: usize,
+    },
     /// Writing the results failed.
     #[error("{}: cannot write: {message}", file.display())]
     Write {

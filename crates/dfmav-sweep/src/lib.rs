@@ -8,7 +8,8 @@ mod spec;
 mod stats;
 
 pub use self::engine::{
-    Row, Shard, SweepOptions, SweepReport, cell, header, rates, run_point, run_sweep,
+    JOBS_PER_CORE, RATE_VALUES, RateTable, Row, Shard, SweepOptions, SweepReport, cell, header,
+    max_jobs, rates, run_point, run_sweep,
 };
 pub use self::error::SweepError;
 pub use self::merge::merge;

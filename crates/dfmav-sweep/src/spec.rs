@@ -120,6 +120,17 @@ pub enum BuildError {
     /// More than [`MAX_RUNS`] runs.
     #[error("{0} runs: more than {MAX_RUNS}; split the sweep")]
     TooManyRuns(u64),
+    /// One key varied by two variations (the CSV would have two columns of that name, and the
+    /// later variation would silently win).
+    #[error("{key} is varied twice, by vary[{first}] and vary[{second}]: vary each key once")]
+    Duplicate {
+        /// The key.
+        key: String,
+        /// The first variation of it, from 0.
+        first: usize,
+        /// The second.
+        second: usize,
+    },
 }
 
 impl Variation {
@@ -152,7 +163,9 @@ impl Variation {
                         "normal = [{mean}, {std}]: expected [mean, standard deviation], finite, deviation >= 0"
                     )));
                 }
-                vec![mean.into()]
+                // The spread is checked like the mean: one deviation either side must be a
+                // valid value (a draw further out is then a rare invalid run, not the rule).
+                vec![mean.into(), (mean - std).into(), (mean + std).into()]
             }
         };
         for value in probes {
@@ -269,6 +282,7 @@ impl Sweep {
                 BuildError::Draws => "draws".to_owned(),
                 BuildError::Variation { index, key, .. } => format!("vary[{index}] ({key})"),
                 BuildError::TooManyRuns(_) => "vary".to_owned(),
+                BuildError::Duplicate { second, key, .. } => format!("vary[{second}] ({key})"),
             };
             let message = match e {
                 BuildError::Variation { error, .. } => error.to_string(),
@@ -295,6 +309,19 @@ impl Sweep {
     ) -> Result<Self, BuildError> {
         if draws == 0 {
             return Err(BuildError::Draws);
+        }
+        for (second, variation) in variations.iter().enumerate() {
+            if let Some(first) = variations
+                .iter()
+                .take(second)
+                .position(|v| same_key(&v.key, &variation.key))
+            {
+                return Err(BuildError::Duplicate {
+                    key: variation.key.clone(),
+                    first,
+                    second,
+                });
+            }
         }
         let mut runs = draws;
         for (index, variation) in variations.iter().enumerate() {
@@ -404,4 +431,16 @@ fn line_column(text: &str, offset: usize) -> (usize, usize) {
     let line = before.matches('\n').count() + 1;
     let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
     (line, column)
+}
+
+/// Whether two dotted keys name the same key (`plan.phase[1].law` and `plan.phase[1].law` with
+/// other spacing, say): compared after parsing, so two spellings of one key are caught.
+fn same_key(a: &str, b: &str) -> bool {
+    match (
+        Override::new(a, toml::Value::Boolean(true)),
+        Override::new(b, toml::Value::Boolean(true)),
+    ) {
+        (Ok(a), Ok(b)) => a.path == b.path,
+        _ => a == b,
+    }
 }
