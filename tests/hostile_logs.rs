@@ -305,3 +305,92 @@ fn flipped_bits_and_cuts_never_crash_info_or_recover_within_512_mb() {
         failures.join("\n")
     );
 }
+
+/// `dfmav info --json` of `file` in `dir`: the state messages it reads, and its damage note.
+fn states_read(dir: &Path, file: &str) -> (u64, Option<String>) {
+    let out = limited(&["info", file, "--json"], dir);
+    assert!(
+        out.status.success(),
+        "info {file}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let review: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let states = review["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["topic"] == "/dfmav/state")
+        .map_or(0, |c| c["messages"].as_u64().unwrap());
+    (states, review["damage"].as_str().map(ToOwned::to_owned))
+}
+
+#[test]
+fn recover_resynchronises_after_damaged_framing_and_uses_the_summary() {
+    // Issue 18, item 5: a flipped bit in the header record's length recovered 0 of 2 208
+    // messages; flips in the first zstd chunk lost the channels and every later message.
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/hover.toml");
+    for compression in ["none", "zstd"] {
+        let name = format!("{compression}.mcap");
+        let run = Command::new(env!("CARGO_BIN_EXE_dfmav"))
+            .args([
+                "run",
+                scenario,
+                "-q",
+                "-o",
+                &name,
+                "--set",
+                "run.duration=10.0",
+            ])
+            .args(["--set", &format!("run.log_compression=\"{compression}\"")])
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let bytes = std::fs::read(dir.path().join(&name)).unwrap();
+        let (whole, _) = states_read(dir.path(), &name);
+        assert_eq!(whole, 10_001);
+        // The header record's length (bytes 9-16), one bit of its high byte.
+        let mut header = bytes.clone();
+        header[15] ^= 0x10;
+        let file = format!("{compression}-header.mcap");
+        std::fs::write(dir.path().join(&file), &header).unwrap();
+        let out = limited(
+            &["log", "recover", &file, "-o", &format!("{file}.rec")],
+            dir.path(),
+        );
+        let report = String::from_utf8_lossy(&out.stdout).into_owned()
+            + &String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{report}");
+        assert!(report.contains("resynchronised"), "{report}");
+        assert!(
+            !report.contains("ends without a summary or footer"),
+            "{report}"
+        );
+        let (states, damage) = states_read(dir.path(), &format!("{file}.rec"));
+        assert_eq!((states, damage), (whole, None), "{report}");
+        if compression == "zstd" {
+            // A flipped byte inside the first chunk's compressed data: its messages are lost
+            // from the damage on, but the channels come from the summary and every later chunk
+            // is kept.
+            let mut chunk = bytes.clone();
+            let at = bytes.windows(4).position(|w| w == b"zstd").unwrap() + 40;
+            chunk[at] ^= 0xff;
+            let file = "zstd-chunk.mcap";
+            std::fs::write(dir.path().join(file), &chunk).unwrap();
+            let out = limited(
+                &["log", "recover", file, "-o", "zstd-chunk.rec.mcap"],
+                dir.path(),
+            );
+            let report = String::from_utf8_lossy(&out.stdout).into_owned()
+                + &String::from_utf8_lossy(&out.stderr);
+            assert!(out.status.success(), "{report}");
+            let (states, _) = states_read(dir.path(), "zstd-chunk.rec.mcap");
+            assert!(states > whole / 2, "{states} of {whole}: {report}");
+        }
+    }
+}

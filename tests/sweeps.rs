@@ -159,6 +159,7 @@ fn the_csv_header_is_the_documented_schema() {
         .collect();
     let mut expected = vec!["run", "seed"];
     expected.extend(OUTCOME_COLUMNS);
+    expected.push(sweep::SWEEP_COLUMN);
     assert_eq!(
         documented, expected,
         "docs/sweeps.md and OUTCOME_COLUMNS differ"
@@ -438,8 +439,14 @@ fn ctrl_c_stops_the_sweep_binary_which_keeps_a_prefix_of_its_rows() {
     );
     let (full, _) = run_to_bytes(&Sweep::load(&short).unwrap(), SweepOptions::default());
     let full = String::from_utf8(full).unwrap();
+    // Every cell but the last, the sweep id (the shorter sweep is another sweep).
+    let cells = |text: &str| -> Vec<String> {
+        text.lines()
+            .map(|l| l.rsplit_once(',').map_or(l, |(cells, _)| cells).to_owned())
+            .collect()
+    };
     assert!(
-        full.starts_with(&kept),
+        cells(&full).starts_with(&cells(&kept)),
         "{kept}\nis not a prefix of\n{full}"
     );
 }
@@ -700,4 +707,81 @@ fn csv_cells_a_spreadsheet_would_run_as_formulas_are_escaped() {
     // Numbers stay numbers, negative ones too.
     assert_eq!(sweep::cell(&toml::Value::Float(-0.5)), "-0.5");
     assert_eq!(sweep::cell(&toml::Value::Integer(-3)), "-3");
+}
+
+#[test]
+fn merge_refuses_other_sweeps_missing_or_cut_shards_and_runs_out_of_range() {
+    // Issue 18, item 10: all four were merged with exit 0.
+    let dir = tempfile::tempdir().unwrap();
+    let body = |seed: u64| {
+        format!(
+            "seed = {seed}\nset = [\"run.duration=0.1\"]\n[[vary]]\nkey = \"vehicle.wall_position\"\ngrid = [4.9, 4.95, 5.0, 5.05, 5.1, 5.15]\n"
+        )
+    };
+    let one = sweep_file(dir.path(), "one.toml", "hover.toml", &body(1));
+    let other = sweep_file(dir.path(), "other.toml", "hover.toml", &body(2));
+    let shard = |file: &Path, k: &str, out: &str| {
+        let run = dfmav(
+            &[
+                "sweep",
+                file.to_str().unwrap(),
+                "-q",
+                "--shard",
+                k,
+                "-o",
+                out,
+            ],
+            dir.path(),
+        );
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+    };
+    shard(&one, "1/3", "a1.csv");
+    shard(&one, "2/3", "a2.csv");
+    shard(&one, "3/3", "a3.csv");
+    shard(&other, "3/3", "b3.csv");
+    let merge = |inputs: &[&str]| {
+        let mut args = vec!["sweep", "merge"];
+        args.extend(inputs);
+        args.extend(["-o", "merged.csv", "--force"]);
+        dfmav(&args, dir.path())
+    };
+    let whole = merge(&["a1.csv", "a2.csv", "a3.csv"]);
+    assert!(
+        whole.status.success(),
+        "{}",
+        String::from_utf8_lossy(&whole.stderr)
+    );
+    let refused = |inputs: &[&str], why: &str| {
+        let out = merge(inputs);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{inputs:?}: {stderr}");
+        assert!(stderr.contains(why), "{inputs:?}: {stderr}");
+    };
+    refused(
+        &["a1.csv", "a2.csv", "b3.csv"],
+        "shards of different sweeps",
+    );
+    refused(&["a1.csv", "a2.csv"], "runs 2, 5 are missing");
+    // A shard cut at a line boundary.
+    let text = std::fs::read_to_string(dir.path().join("a3.csv")).unwrap();
+    let cut: Vec<&str> = text.lines().take(2).collect();
+    std::fs::write(dir.path().join("cut.csv"), cut.join("\n") + "\n").unwrap();
+    refused(&["a1.csv", "a2.csv", "cut.csv"], "runs 5 are missing");
+    // A forged row with an enormous run number.
+    let mut lines: Vec<String> = text.lines().map(ToOwned::to_owned).collect();
+    let forged = lines[1].replacen(
+        lines[1].split(',').next().unwrap(),
+        "18446744073709551615",
+        1,
+    );
+    lines.push(forged);
+    std::fs::write(dir.path().join("forged.csv"), lines.join("\n") + "\n").unwrap();
+    refused(
+        &["a1.csv", "a2.csv", "forged.csv"],
+        "run 18446744073709551615, but the sweep has 6 runs",
+    );
 }

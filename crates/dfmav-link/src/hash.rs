@@ -8,18 +8,43 @@ use dfmav_model::Params;
 
 use crate::WireReal;
 
-/// FNV-1a, 64 bit.
-struct Fnv(u64);
+/// FNV-1a, 64 bit: the project's one fingerprint (the handshake's hashes, a scenario's hash,
+/// a sweep's id).
+///
+/// ```
+/// let mut hash = dfmav_link::Fnv1a::new();
+/// hash.bytes(b"a");
+/// assert_eq!(hash.finish(), 0xaf63_dc4c_8601_ec8c);
+/// ```
+#[derive(Clone, Copy, Debug)]
+pub struct Fnv1a(u64);
 
-impl Fnv {
-    const fn new() -> Self {
+impl Default for Fnv1a {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// The hashes below name it by its old, shorter name.
+type Fnv = Fnv1a;
+
+impl Fnv1a {
+    /// The offset basis.
+    #[must_use]
+    pub const fn new() -> Self {
         Self(0xcbf2_9ce4_8422_2325)
     }
-    fn bytes(&mut self, bytes: &[u8]) {
+    /// Folds `bytes` in.
+    pub fn bytes(&mut self, bytes: &[u8]) {
         for &b in bytes {
             self.0 ^= u64::from(b);
             self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
         }
+    }
+    /// The hash so far.
+    #[must_use]
+    pub const fn finish(&self) -> u64 {
+        self.0
     }
     fn u8(&mut self, v: u8) {
         self.bytes(&[v]);

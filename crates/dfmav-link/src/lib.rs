@@ -25,7 +25,7 @@ pub use frame::{
     MAX_WIRE_LEN, Refusal, SensorMessage, VERSION, frame_size,
 };
 pub use framing::{FrameReader, decode, encode};
-pub use hash::{parameter_hash, plan_hash};
+pub use hash::{Fnv1a, parameter_hash, plan_hash};
 pub use precision::{
     Precision, WireReal, config_as, narrow_frame, params_as, widen_command, widen_telemetry,
 };

@@ -7,6 +7,7 @@ pub mod mcap_read;
 pub mod messages;
 pub mod output;
 pub mod recover;
+mod resync;
 pub mod review;
 pub mod settings;
 mod writer;

@@ -12,9 +12,15 @@
 //! input's chunk compression, through [`PartialFile`], so the output appears atomically and
 //! nothing is left behind on error.
 //!
-//! Damage other than a cut end is survived where the record framing allows: a record that does
-//! not parse is skipped, a chunk that fails to decompress keeps the messages decoded before the
-//! failure, and a CRC mismatch is reported (the contents are kept). No input makes it panic.
+//! Damage other than a cut end is survived: a record that does not parse is skipped, a chunk
+//! that fails to decompress keeps the messages decoded before the failure, and a CRC mismatch is
+//! reported (the contents are kept). Where the framing itself is damaged (an unknown opcode, a
+//! length past the end of the file or past the caps), reading resynchronises on the next
+//! plausible record (a chunk whose header parses, a metadata record, the data end or the
+//! footer) and goes on. When the file still ends with its footer, the schemas and channels of
+//! its summary section are kept first, so a damaged first chunk does not lose every channel.
+//! Every size is checked against the file and a cap before anything is allocated
+//! ([`crate::mcap_read`]). No input makes it panic.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
@@ -93,16 +99,26 @@ pub struct RecoverReport {
     /// Compression of the output's chunks: `"zstd"`, `"lz4"` or `""` (none), as in the input's
     /// first chunk.
     pub compression: &'static str,
+    /// Times reading skipped damaged bytes to the next plausible record.
+    pub resynchronised: u64,
+    /// Bytes skipped that way.
+    pub skipped_bytes: u64,
+    /// Schemas and channels taken from the summary section (before the data section's own).
+    pub summary_definitions: u64,
 }
 
 impl fmt::Display for RecoverReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let input = self.input.display();
-        if self.input_complete {
+        let damaged = self.resynchronised + self.chunks_damaged + self.skipped_records > 0
+            || self.crc_mismatches > 0;
+        if self.input_complete && !damaged {
             write!(
                 f,
                 "{input} was already a complete MCAP file; rewrote it anyway: "
             )?;
+        } else if self.input_complete {
+            write!(f, "{input} ends with its footer but is damaged inside: ")?;
         } else {
             write!(f, "{input} ends without a summary or footer: ")?;
         }
@@ -171,6 +187,21 @@ impl fmt::Display for RecoverReport {
                 f,
                 "; {} could not be read and were skipped",
                 plural(self.skipped_records, "record")
+            )?;
+        }
+        if self.resynchronised > 0 {
+            write!(
+                f,
+                "; damaged framing: {} skipped in {} (reading resynchronised on the next record)",
+                plural(self.skipped_bytes, "byte"),
+                plural(self.resynchronised, "place"),
+            )?;
+        }
+        if self.summary_definitions > 0 && damaged {
+            write!(
+                f,
+                "; {} taken from the summary section",
+                plural(self.summary_definitions, "schema and channel record"),
             )?;
         }
         let compression = match self.compression {
@@ -301,6 +332,24 @@ pub fn recover_with(
     };
     let mut rewrite = Rewrite::new(BufWriter::with_capacity(BUFFER_SIZE, out_file));
     let mut reader = BufReader::with_capacity(BUFFER_SIZE, file);
+    let read_error = |offset| {
+        move |source| RecoverError::Read {
+            path: input.to_path_buf(),
+            offset,
+            source,
+        }
+    };
+    let mut summary_definitions = 0;
+    if let Some(len) = input_len {
+        for (opcode, body) in
+            crate::resync::summary_definitions(&mut reader, len).map_err(read_error(len))?
+        {
+            if rewrite.record(opcode, &body).map_err(write_error)? {
+                summary_definitions += 1;
+            }
+        }
+        reader.seek(io::SeekFrom::Start(0)).map_err(read_error(0))?;
+    }
     let scan = scan(&mut reader, input_len, &mut rewrite).map_err(|failure| match failure {
         Failure::Read { offset, source } => RecoverError::Read {
             path: input.to_path_buf(),
@@ -345,6 +394,9 @@ pub fn recover_with(
         tail_messages: scan.tail_messages,
         tail_discarded_decoded_bytes: scan.tail_discarded_decoded_bytes,
         compression: written.compression,
+        resynchronised: scan.resynchronised,
+        skipped_bytes: scan.skipped_bytes,
+        summary_definitions,
     })
 }
 
@@ -374,6 +426,8 @@ impl From<McapError> for Failure {
 #[derive(Debug, Default)]
 struct Scan {
     complete: bool,
+    resynchronised: u64,
+    skipped_bytes: u64,
     chunks_complete: u64,
     chunks_incomplete: u64,
     chunks_damaged: u64,
@@ -388,7 +442,7 @@ struct Scan {
 ///
 /// `input_len` (the file's size, if known) lets a record that runs past the end be skipped
 /// without reading it; without it such a record is read to the end of the input first.
-fn scan<R: Read, W: Write + Seek>(
+fn scan<R: Read + Seek, W: Write + Seek>(
     input: &mut R,
     input_len: Option<u64>,
     out: &mut Rewrite<W>,
@@ -425,7 +479,7 @@ fn scan<R: Read, W: Write + Seek>(
         let [opcode, length @ ..] = head;
         let length = u64::from_le_bytes(length);
         // Only a chunk cut short is worth reading: its complete messages can be salvaged. A
-        // record larger than any reader accepts ends the scan before anything is allocated.
+        // record larger than any reader accepts is damage, found before anything is allocated.
         let cap = if opcode == op::CHUNK {
             MAX_CHUNK_BYTES.saturating_add(1024)
         } else {
@@ -434,13 +488,40 @@ fn scan<R: Read, W: Write + Seek>(
         // An unfinished chunk (a killed run's) declares a placeholder length: read what there
         // is, up to the cap.
         let unfinished = opcode == op::CHUNK && length == PLACEHOLDER;
-        if (length > cap && !unfinished)
+        let damaged = !(op::HEADER..=op::DATA_END).contains(&opcode)
+            || (length > cap && !unfinished)
             || input_len.is_some_and(|len| {
                 opcode != op::CHUNK && length > len.saturating_sub(source.position)
-            })
-        {
-            scan.tail_bytes = input_len.map_or(9, |len| len.saturating_sub(start));
-            break;
+            });
+        if damaged {
+            // Resynchronise on the next plausible record, or end with what is left as a tail.
+            let next = match input_len {
+                Some(len) if !in_summary => {
+                    crate::resync::next_record(source.inner, start + 1, len).map_err(|source| {
+                        Failure::Read {
+                            offset: start,
+                            source,
+                        }
+                    })?
+                }
+                _ => None,
+            };
+            let Some(next) = next else {
+                scan.tail_bytes = input_len.map_or(9, |len| len.saturating_sub(start));
+                break;
+            };
+            source
+                .inner
+                .seek(io::SeekFrom::Start(next))
+                .map_err(|source| Failure::Read {
+                    offset: next,
+                    source,
+                })?;
+            source.position = next;
+            scan.resynchronised += 1;
+            scan.skipped_bytes += next - start;
+            first = false;
+            continue;
         }
         body.clear();
         let offset = source.position;
@@ -1098,7 +1179,11 @@ mod tests {
 
     fn recover_bytes(input: &[u8]) -> Result<(Vec<u8>, Scan, Written), Failure> {
         let mut rewrite = Rewrite::new(Cursor::new(Vec::new()));
-        let scan = scan(&mut &input[..], Some(input.len() as u64), &mut rewrite)?;
+        let scan = scan(
+            &mut Cursor::new(input),
+            Some(input.len() as u64),
+            &mut rewrite,
+        )?;
         let (sink, written) = rewrite.finish()?;
         Ok((sink.into_inner(), scan, written))
     }

@@ -12,13 +12,11 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use prost_reflect::{
-    DescriptorPool, DynamicMessage, MessageDescriptor, ReflectMessage as _, Value,
-};
+use prost_reflect::{DescriptorPool, DynamicMessage, MessageDescriptor, ReflectMessage as _};
 use serde::Serialize;
 
-/// A message decoded by its schema, as [`read_log`] hands it over.
-pub use prost_reflect::DynamicMessage as LoggedMessage;
+/// A message decoded by its schema, as [`read_log`] hands it over, and its field values.
+pub use prost_reflect::{DynamicMessage as LoggedMessage, Value};
 
 use dfmav_model::Params;
 
@@ -121,6 +119,24 @@ struct ChannelReader {
     descriptor: Option<MessageDescriptor>,
     first: Option<u64>,
     last: u64,
+}
+
+/// The field numbers of the message type `message` (its short or full name) of a protobuf
+/// `FileDescriptorSet`, by field name; `None` when the set does not decode or has no such
+/// message. Crafted bytes cannot make it panic.
+#[must_use]
+pub fn schema_fields(schema: &[u8], message: &str) -> Option<Vec<(String, u32)>> {
+    install_quiet_hook();
+    let pool = guarded(|| DescriptorPool::decode(schema).ok())?;
+    let descriptor = pool
+        .all_messages()
+        .find(|m| m.name() == message || m.full_name() == message)?;
+    Some(
+        descriptor
+            .fields()
+            .map(|f| (f.name().to_owned(), f.number()))
+            .collect(),
+    )
 }
 
 /// A numeric field of a decoded message as `f64` (`None` when absent or not a number).

@@ -335,6 +335,9 @@ fn columns<'py>(py: Python<'py>, sweep: &Sweep, rows: &[Row]) -> PyResult<Bound<
             .map(|c| c.get(n).cloned().unwrap_or(Cell::Empty));
         table.set_item(next()?, outcome_column(py, *kind, column)?)?;
     }
+    // The sweep's id, as in every row of the CLI's CSV.
+    let id = PyString::new(py, &sweep.id()).into_any();
+    table.set_item(next()?, text_column(py, vec![id; rows.len()])?)?;
     Ok(table)
 }
 

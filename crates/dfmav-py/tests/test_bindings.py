@@ -227,6 +227,23 @@ def test_read_log_reads_a_cli_log_with_decimation(tmp_path):
         dfmav.read_log(tmp_path / "junk.mcap")
 
 
+def test_read_log_reads_a_cut_log_up_to_the_cut_and_its_recovered_rewrite(tmp_path):
+    # The one reader of logs (`dfmav info`'s): a killed run's log is read up to the damage.
+    log = tmp_path / "hover.mcap"
+    whole = dfmav.read_log(dfmav.run(dfmav.Scenario.load(SCENARIOS / "hover.toml"), log=log).log)
+    data = log.read_bytes()
+    (tmp_path / "cut.mcap").write_bytes(data[: len(data) // 2])
+    cut = dfmav.read_log(tmp_path / "cut.mcap")
+    assert 1000 < len(cut) < len(whole)
+    assert np.array_equal(cut.t, whole.t[: len(cut)])
+    assert np.array_equal(cut.state, whole.state[: len(cut)])
+    out = subprocess.run([cli(), "log", "recover", "cut.mcap", "-o", "recovered.mcap"], cwd=tmp_path, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    recovered = dfmav.read_log(tmp_path / "recovered.mcap")
+    assert len(recovered) >= len(cut) - 1000
+    assert np.array_equal(recovered.state, whole.state[: len(recovered)])
+
+
 def test_the_log_readers_field_numbers_are_the_schemas(tmp_path):
     """read_log looks field numbers up by name in the log's own schema; the official protobuf
     runtime reads the same numbers from that schema."""

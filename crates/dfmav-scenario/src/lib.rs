@@ -53,19 +53,13 @@ impl Scenario {
     /// with the same hash ran the same scenario.
     #[must_use]
     pub fn hash(&self) -> String {
-        let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
-        let mut eat = |bytes: &[u8]| {
-            for b in bytes {
-                hash ^= u64::from(*b);
-                hash = hash.wrapping_mul(0x0100_0000_01b3);
-            }
-        };
-        eat(self.text.as_bytes());
+        let mut hash = dfmav_link::Fnv1a::new();
+        hash.bytes(self.text.as_bytes());
         for o in &self.overrides {
-            eat(b"\n--set ");
-            eat(o.argument.as_bytes());
+            hash.bytes(b"\n--set ");
+            hash.bytes(o.argument.as_bytes());
         }
-        format!("{hash:016x}")
+        format!("{:016x}", hash.finish())
     }
 
     /// The same scenario with more overrides, validated again.

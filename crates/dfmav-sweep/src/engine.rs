@@ -123,12 +123,17 @@ pub struct SweepReport {
     pub rows: Vec<Row>,
 }
 
-/// The CSV header of a sweep: `run`, `seed`, the varied keys, then [`OUTCOME_COLUMNS`].
+/// The last column of a results CSV: the sweep's id ([`Sweep::id`]), the same in every row.
+pub const SWEEP_COLUMN: &str = "sweep";
+
+/// The CSV header of a sweep: `run`, `seed`, the varied keys, [`OUTCOME_COLUMNS`], then
+/// [`SWEEP_COLUMN`].
 #[must_use]
 pub fn header(sweep: &Sweep) -> Vec<String> {
     let mut columns = vec!["run".to_owned(), "seed".to_owned()];
     columns.extend(sweep.variations.iter().map(|v| v.key.clone()));
     columns.extend(OUTCOME_COLUMNS.iter().map(|c| (*c).to_owned()));
+    columns.push(SWEEP_COLUMN.to_owned());
     columns
 }
 
@@ -150,12 +155,14 @@ pub fn cell(value: &toml::Value) -> String {
 }
 
 impl Row {
-    /// The CSV record, in the order of [`header`].
+    /// The CSV record, in the order of [`header`], for the sweep of id `sweep`
+    /// ([`Sweep::id`]).
     #[must_use]
-    pub fn record(&self) -> Vec<String> {
+    pub fn record(&self, sweep: &str) -> Vec<String> {
         let mut out = vec![self.point.index.to_string(), self.point.seed.to_string()];
         out.extend(self.point.values.iter().map(cell));
         out.extend(self.outcome.columns());
+        out.push(sweep.to_owned());
         out
     }
 }
@@ -242,6 +249,7 @@ pub fn run_sweep<W: Write>(
             max,
         });
     }
+    let id = sweep.id();
     let mut writer = csv::Writer::from_writer(out);
     writer
         .write_record(header(sweep))
@@ -310,7 +318,7 @@ pub fn run_sweep<W: Write>(
                     Some(row) => {
                         // Flushed row by row: a full disk stops the sweep at its first row.
                         if let Err(e) = writer
-                            .write_record(row.record())
+                            .write_record(row.record(&id))
                             .and_then(|()| writer.flush().map_err(csv::Error::from))
                         {
                             failure = Some(write_error(&e));

@@ -8,8 +8,8 @@ mod spec;
 mod stats;
 
 pub use self::engine::{
-    JOBS_PER_CORE, RATE_VALUES, RateTable, Row, Shard, SweepOptions, SweepReport, cell, header,
-    max_jobs, rates, run_point, run_sweep,
+    JOBS_PER_CORE, RATE_VALUES, RateTable, Row, SWEEP_COLUMN, Shard, SweepOptions, SweepReport,
+    cell, header, max_jobs, rates, run_point, run_sweep,
 };
 pub use self::error::SweepError;
 pub use self::merge::merge;

@@ -349,6 +349,30 @@ impl Sweep {
         })
     }
 
+    /// The sweep's id, `<16 hex digits>/<runs>`: FNV-1a of the base scenario's effective
+    /// contents (its typed tables after defaults and overrides, however the overrides were
+    /// spelled), the seed, the draws and every variation (key and values), then the number of
+    /// runs. Every row of
+    /// its CSV carries it ([`crate::SWEEP_COLUMN`]), so `merge` can tell the shards of one sweep
+    /// from those of another with the same columns, and knows how many runs make it whole.
+    #[must_use]
+    pub fn id(&self) -> String {
+        let mut hash = dfmav_link::Fnv1a::new();
+        hash.bytes(
+            serde_json::to_string(&self.base.spec)
+                .unwrap_or_default()
+                .as_bytes(),
+        );
+        hash.bytes(&self.seed.to_le_bytes());
+        hash.bytes(&self.draws.to_le_bytes());
+        for variation in &self.variations {
+            hash.bytes(b"\n");
+            hash.bytes(variation.key.as_bytes());
+            hash.bytes(format!("={:?}", variation.values).as_bytes());
+        }
+        format!("{:016x}/{}", hash.finish(), self.len())
+    }
+
     /// The number of runs: the product of the grid sizes times `draws`.
     #[must_use]
     pub fn len(&self) -> u64 {
