@@ -187,6 +187,26 @@ fn oversized_declarations_and_non_files_are_refused() {
     );
 }
 
+/// Runs the hover scenario for `duration` s with `compression` into `<compression>.mcap` in
+/// `dir`; the log's name.
+fn hover_log(dir: &Path, compression: &str, duration: &str) -> String {
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/hover.toml");
+    let name = format!("{compression}.mcap");
+    let run = Command::new(env!("CARGO_BIN_EXE_dfmav"))
+        .args(["run", scenario, "-q", "-o", &name])
+        .args(["--set", &format!("run.duration={duration}")])
+        .args(["--set", &format!("run.log_compression=\"{compression}\"")])
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    name
+}
+
 /// A deterministic stream of pseudo-random numbers (SplitMix64).
 struct Mix(u64);
 
@@ -207,29 +227,9 @@ impl Mix {
 #[test]
 fn flipped_bits_and_cuts_never_crash_info_or_recover_within_512_mb() {
     let dir = tempfile::tempdir().unwrap();
-    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/hover.toml");
     let mut logs = Vec::new();
     for compression in ["none", "zstd", "lz4"] {
-        let name = format!("{compression}.mcap");
-        let run = Command::new(env!("CARGO_BIN_EXE_dfmav"))
-            .args([
-                "run",
-                scenario,
-                "-q",
-                "-o",
-                &name,
-                "--set",
-                "run.duration=0.3",
-            ])
-            .args(["--set", &format!("run.log_compression=\"{compression}\"")])
-            .current_dir(dir.path())
-            .output()
-            .unwrap();
-        assert!(
-            run.status.success(),
-            "{}",
-            String::from_utf8_lossy(&run.stderr)
-        );
+        let name = hover_log(dir.path(), compression, "0.3");
         logs.push(std::fs::read(dir.path().join(&name)).unwrap());
     }
     // 120 mutants of each: one to four flipped bytes, half of them in the first 4 KiB (the
@@ -329,28 +329,8 @@ fn recover_resynchronises_after_damaged_framing_and_uses_the_summary() {
     // Issue 18, item 5: a flipped bit in the header record's length recovered 0 of 2 208
     // messages; flips in the first zstd chunk lost the channels and every later message.
     let dir = tempfile::tempdir().unwrap();
-    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/hover.toml");
     for compression in ["none", "zstd"] {
-        let name = format!("{compression}.mcap");
-        let run = Command::new(env!("CARGO_BIN_EXE_dfmav"))
-            .args([
-                "run",
-                scenario,
-                "-q",
-                "-o",
-                &name,
-                "--set",
-                "run.duration=10.0",
-            ])
-            .args(["--set", &format!("run.log_compression=\"{compression}\"")])
-            .current_dir(dir.path())
-            .output()
-            .unwrap();
-        assert!(
-            run.status.success(),
-            "{}",
-            String::from_utf8_lossy(&run.stderr)
-        );
+        let name = hover_log(dir.path(), compression, "10.0");
         let bytes = std::fs::read(dir.path().join(&name)).unwrap();
         let (whole, _) = states_read(dir.path(), &name);
         assert_eq!(whole, 10_001);

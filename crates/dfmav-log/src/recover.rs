@@ -33,7 +33,7 @@ use mcap::records::{
 };
 use mcap::{Compression, McapError, WriteOptions, Writer};
 
-use crate::mcap_read::{Fields, MAX_CHUNK_BYTES, MAX_RECORD_BYTES};
+use crate::mcap_read::{Fields, MAX_CHUNK_BYTES, MAX_RECORD_BYTES, fill};
 use crate::output::{OutputError, PartialFile, check_outputs, destination_of_partial};
 
 /// Size of the read and write buffers, bytes.
@@ -755,20 +755,6 @@ impl<R: Read> Read for Crc<R> {
         self.hasher.update(buf.get(..read).unwrap_or_default());
         Ok(read)
     }
-}
-
-/// Reads until `buf` is full or `reader` ends; returns how many bytes were read.
-fn fill(reader: &mut impl Read, buf: &mut [u8]) -> io::Result<usize> {
-    let mut filled = 0;
-    while let Some(rest) = buf.get_mut(filled..).filter(|rest| !rest.is_empty()) {
-        match reader.read(rest) {
-            Ok(0) => break,
-            Ok(read) => filled += read,
-            Err(error) if error.kind() == io::ErrorKind::Interrupted => {}
-            Err(error) => return Err(error),
-        }
-    }
-    Ok(filled)
 }
 
 /// What the rewrite kept.

@@ -6,7 +6,7 @@ use std::io::{self, Read, Seek, SeekFrom};
 
 use mcap::records::op;
 
-use crate::mcap_read::{Fields, MAX_CHUNK_BYTES, MAX_RECORD_BYTES};
+use crate::mcap_read::{Fields, MAX_CHUNK_BYTES, MAX_RECORD_BYTES, fill};
 
 /// Bytes of the footer record (opcode, length, summary start, summary offset start, CRC) and
 /// the closing magic.
@@ -174,21 +174,4 @@ fn verified<R: Read + Seek>(input: &mut R, at: u64, opcode: u8, length: u64) -> 
         op::DATA_END | op::FOOTER => Ok(true),
         _ => Ok(false),
     }
-}
-
-/// Reads until `buf` is full or the input ends; the number of bytes read.
-fn fill(reader: &mut impl Read, buf: &mut [u8]) -> io::Result<usize> {
-    let mut filled = 0;
-    while let Some(rest) = buf.get_mut(filled..) {
-        if rest.is_empty() {
-            break;
-        }
-        match reader.read(rest) {
-            Ok(0) => break,
-            Ok(n) => filled += n,
-            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(e),
-        }
-    }
-    Ok(filled)
 }
