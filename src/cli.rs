@@ -286,10 +286,13 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
     // The link opens last, once every input and output has been checked: a spawned flight
     // computer then starts only for a run that will happen.
     if !args.hil.enabled()
-        && (args.hil.timeout_ms.is_some() || args.hil.retries.is_some() || args.hil.short)
+        && (args.hil.timeout_ms.is_some()
+            || args.hil.retries.is_some()
+            || args.hil.short
+            || args.hil.key_file.is_some())
     {
         error(
-            "--hil-timeout, --hil-retries and --hil-short need a link: --hil LINK or --hil-spawn",
+            "--hil-timeout, --hil-retries, --hil-short and --hil-key-file need a link: --hil LINK or --hil-spawn",
         );
         return ExitCode::from(INVALID);
     }
@@ -361,9 +364,11 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
                 return ExitCode::from(1);
             }
         };
+        // The run happened: a summary the disk did not take is a failed output (1), like a
+        // log that could not be written, not invalid input (2).
         if let Err(e) = write_summary(partial, file, &text) {
             error(e);
-            return ExitCode::from(INVALID);
+            return ExitCode::from(1);
         }
     }
     let summary = &report.summary;

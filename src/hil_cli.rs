@@ -48,6 +48,8 @@ pub struct FcArgs {
     pub set: Vec<String>,
     /// `--idle-timeout` seconds.
     pub idle_timeout: Option<f64>,
+    /// `--key-file`: the link key.
+    pub key_file: Option<std::path::PathBuf>,
 }
 
 /// The HIL options of `dfmav run`.
@@ -63,6 +65,8 @@ pub struct HilArgs {
     pub retries: Option<u32>,
     /// `--hil-short`: the short actuator frame, without the full telemetry.
     pub short: bool,
+    /// `--hil-key-file`: the link key.
+    pub key_file: Option<std::path::PathBuf>,
 }
 
 impl HilArgs {
@@ -139,6 +143,18 @@ pub fn fc_command(args: &FcArgs) -> ExitCode {
             return ExitCode::from(INVALID);
         }
     };
+    let key = match args
+        .key_file
+        .as_deref()
+        .map(dfmav_hil::read_key_file)
+        .transpose()
+    {
+        Ok(key) => key,
+        Err(e) => {
+            error(e);
+            return ExitCode::from(INVALID);
+        }
+    };
     let mut transport = match open_server(&address) {
         Ok(transport) => transport,
         Err(e) => {
@@ -153,6 +169,7 @@ pub fn fc_command(args: &FcArgs) -> ExitCode {
         precision,
         transport.as_mut(),
         ServeTimeouts { idle },
+        key,
     ) {
         Ok(report) => {
             let s = report.stats;
@@ -165,12 +182,15 @@ pub fn fc_command(args: &FcArgs) -> ExitCode {
                 return ExitCode::from(INVALID);
             }
             eprintln!(
-                "dfmav fc: session ended ({precision}): {} evaluated, {} repeated, {} out of sequence, {} rejected, {} of other sessions, {} datagrams from other peers",
+                "dfmav fc: session ended ({precision}{}): {} evaluated, {} repeated, {} out of sequence, {} rejected, {} of other sessions, {} unauthenticated, {} replayed, {} datagrams from other peers",
+                if key.is_some() { ", signed" } else { "" },
                 s.evaluated,
                 s.repeated,
                 s.out_of_sequence,
                 s.rejected,
                 s.foreign,
+                s.unauthenticated,
+                s.replayed,
                 report.dropped_datagrams
             );
             ExitCode::SUCCESS
@@ -269,13 +289,18 @@ const SPAWN_KINDS: [&str; 5] = ["udp", "tcp", "stdio", "qemu", "qemu-semihosting
 
 /// Starts `dfmav fc` for `scenario` on a free loopback port (`udp`, `tcp`) or on its pipes
 /// (`stdio`), and waits until it listens. Returns the link to it.
-fn spawn(scenario_path: &Path, set: &[String], kind: &str) -> Result<Spawned, String> {
+fn spawn(
+    scenario_path: &Path,
+    set: &[String],
+    kind: &str,
+    key_file: Option<&Path>,
+) -> Result<Spawned, String> {
     let link = match kind {
         "udp" => "udp://127.0.0.1:0",
         "tcp" => "tcp://127.0.0.1:0",
         "stdio" => "stdio",
-        "qemu" => return spawn_qemu(QemuLink::Uart),
-        "qemu-semihosting" => return spawn_qemu(QemuLink::Semihosting),
+        "qemu" => return spawn_qemu(QemuLink::Uart, key_file),
+        "qemu-semihosting" => return spawn_qemu(QemuLink::Semihosting, key_file),
         other => {
             return Err(format!(
                 "--hil-spawn={other}: expected udp, tcp, stdio, qemu or qemu-semihosting"
@@ -293,6 +318,9 @@ fn spawn(scenario_path: &Path, set: &[String], kind: &str) -> Result<Spawned, St
         .stderr(Stdio::piped());
     for s in set {
         command.arg("--set").arg(s);
+    }
+    if let Some(key_file) = key_file {
+        command.arg("--key-file").arg(key_file);
     }
     if kind == "stdio" {
         command.stdin(Stdio::piped()).stdout(Stdio::piped());
@@ -341,8 +369,8 @@ fn spawn(scenario_path: &Path, set: &[String], kind: &str) -> Result<Spawned, St
 /// Boots the firmware's flight image in QEMU (`crate::hil_qemu`), its link on UART0 over a
 /// loopback TCP connection or on the semihosting pipes; the emulator's messages (and the
 /// firmware's, through semihosting) go to our stderr.
-fn spawn_qemu(link: QemuLink) -> Result<Spawned, String> {
-    let mut booted = crate::hil_qemu::boot(link, SPAWN_TIMEOUT)?;
+fn spawn_qemu(link: QemuLink, key_file: Option<&Path>) -> Result<Spawned, String> {
+    let mut booted = crate::hil_qemu::boot(link, SPAWN_TIMEOUT, key_file)?;
     let forwarder = booted
         .child
         .stderr
@@ -421,9 +449,19 @@ pub fn connect(
         policy.retries = retries;
     }
     let code = |e: &LinkError| match e {
-        LinkError::Refused(_) | LinkError::Version { .. } | LinkError::Unsupported(_) => INVALID,
+        LinkError::Refused(_)
+        | LinkError::Version { .. }
+        | LinkError::Unsupported(_)
+        | LinkError::Key(_) => INVALID,
         _ => 1,
     };
+    // Read before anything is spawned: a bad key file is the user's input.
+    let key = hil
+        .key_file
+        .as_deref()
+        .map(dfmav_hil::read_key_file)
+        .transpose()
+        .map_err(|e| (e.to_string(), code(&e)))?;
     let (child, address, opened, label) = match (&hil.spawn, &hil.link) {
         (Some(kind), None) => {
             if !SPAWN_KINDS.contains(&kind.as_str()) {
@@ -435,7 +473,8 @@ pub fn connect(
                     INVALID,
                 ));
             }
-            let spawned = spawn(scenario_path, set, kind).map_err(|e| (e, 1))?;
+            let spawned =
+                spawn(scenario_path, set, kind, hil.key_file.as_deref()).map_err(|e| (e, 1))?;
             (
                 Some(spawned.child),
                 spawned.address,
@@ -457,15 +496,22 @@ pub fn connect(
     };
     let config = scenario.config.controller_config();
     let name = label.unwrap_or_else(|| address.to_string());
-    let remote: Box<dyn RemoteComputer> = match scenario.config.controller_precision {
-        Precision::F64 => Box::new(
-            LinkClient::<f64>::connect(transport, &name, &config_as(&config), policy, !hil.short)
-                .map_err(|e| (e.to_string(), code(&e)))?,
-        ),
-        Precision::F32 => Box::new(
-            LinkClient::<f32>::connect(transport, &name, &config_as(&config), policy, !hil.short)
-                .map_err(|e| (e.to_string(), code(&e)))?,
-        ),
+    fn client<T: dfmav_link::WireReal + 'static>(
+        transport: Box<dyn Transport>,
+        name: &str,
+        config: &dfmav_control::Config<f64, { dfmav_sim::MAX_PHASES }>,
+        policy: RetryPolicy,
+        full: bool,
+        key: Option<dfmav_link::LinkKey>,
+    ) -> Result<Box<dyn RemoteComputer>, LinkError> {
+        LinkClient::<T>::connect(transport, name, &config_as(config), policy, full, key)
+            .map(|client| Box::new(client) as Box<dyn RemoteComputer>)
+    }
+    let connect = match scenario.config.controller_precision {
+        Precision::F64 => client::<f64>,
+        Precision::F32 => client::<f32>,
     };
+    let remote = connect(transport, &name, &config, policy, !hil.short, key)
+        .map_err(|e| (e.to_string(), code(&e)))?;
     Ok(Connected { remote, child })
 }

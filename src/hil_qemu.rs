@@ -155,19 +155,61 @@ fn start(mut command: Command, qemu: &Path) -> Result<Child, String> {
 ///
 /// # Errors
 /// A message naming what is missing or failed.
-pub fn boot(link: QemuLink, timeout: Duration) -> Result<Booted, String> {
+///
+/// QEMU runs in a fresh directory of its own. With a `key_file`, the key goes to `link.key`
+/// (mode 600) there, where the firmware reads it through semihosting at boot: the
+/// emulator's stand-in for a key provisioned in a board's flash.
+pub fn boot(link: QemuLink, timeout: Duration, key_file: Option<&Path>) -> Result<Booted, String> {
     match link {
         QemuLink::Uart => {
-            let (child, tcp, uart) = boot_uart(timeout)?;
-            Ok(Booted {
-                child,
-                transport: Box::new(tcp),
-                uart: Some(uart),
-                scratch: None,
-            })
+            // A fresh working directory either way: the firmware takes a `link.key` it finds
+            // there, so it must not be whatever directory the user runs in.
+            let scratch = scratch_dir().map_err(|e| format!("--hil-spawn=qemu: {e}"))?;
+            let booted = match key_file {
+                Some(key_file) => {
+                    provision(&scratch, key_file).map_err(|e| format!("--hil-spawn=qemu: {e}"))
+                }
+                None => Ok(()),
+            }
+            .and_then(|()| boot_uart(timeout, &scratch));
+            match booted {
+                Ok((child, tcp, uart)) => Ok(Booted {
+                    child,
+                    transport: Box::new(tcp),
+                    uart: Some(uart),
+                    scratch: Some(scratch),
+                }),
+                Err(e) => {
+                    let _ = std::fs::remove_dir_all(&scratch);
+                    Err(e)
+                }
+            }
         }
-        QemuLink::Semihosting => boot_semihosting(),
+        QemuLink::Semihosting => boot_semihosting(key_file),
     }
+}
+
+/// A fresh private directory for QEMU's working directory.
+fn scratch_dir() -> std::io::Result<PathBuf> {
+    use std::os::unix::fs::DirBuilderExt as _;
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    let scratch = std::env::temp_dir().join(format!("dfmav-qemu-{}-{nanos}", std::process::id()));
+    std::fs::DirBuilder::new().mode(0o700).create(&scratch)?;
+    Ok(scratch)
+}
+
+/// Copies the key file (already checked by `dfmav_hil::read_key_file`) to `scratch/link.key`.
+fn provision(scratch: &Path, key_file: &Path) -> std::io::Result<()> {
+    use std::os::unix::fs::OpenOptionsExt as _;
+    let key = std::fs::read(key_file)?;
+    let mut file = OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(scratch.join("link.key"))?;
+    std::io::Write::write_all(&mut file, &key)
 }
 
 /// The semihosting pipes: `link.in` and `link.out`, FIFOs in a fresh directory that is QEMU's
@@ -176,16 +218,15 @@ pub fn boot(link: QemuLink, timeout: Duration) -> Result<Booted, String> {
 /// consequence: this side never sees the end of `link.out`, so an emulator that dies mid-run
 /// ends the run `link_timeout` (after the retry policy) rather than `link_lost`. The firmware
 /// does see the end of `link.in` when this process exits, however it exits, and stops.
-fn boot_semihosting() -> Result<Booted, String> {
+fn boot_semihosting(key_file: Option<&Path>) -> Result<Booted, String> {
     let image = image()?;
     let qemu = qemu_program();
     let fail = |e: std::io::Error| format!("--hil-spawn=qemu-semihosting: {e}");
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    let scratch = std::env::temp_dir().join(format!("dfmav-qemu-{}-{nanos}", std::process::id()));
-    std::fs::create_dir(&scratch).map_err(fail)?;
+    let scratch = scratch_dir().map_err(fail)?;
     let opened = (|| {
+        if let Some(key_file) = key_file {
+            provision(&scratch, key_file).map_err(fail)?;
+        }
         for name in ["link.in", "link.out"] {
             let status = Command::new("mkfifo")
                 .arg("-m")
@@ -224,7 +265,7 @@ fn boot_semihosting() -> Result<Booted, String> {
 
 /// Boots QEMU with UART0 connected to a listener on a free loopback port and accepts its
 /// connection within `timeout`.
-fn boot_uart(timeout: Duration) -> Result<(Child, Tcp, SocketAddr), String> {
+fn boot_uart(timeout: Duration, working_dir: &Path) -> Result<(Child, Tcp, SocketAddr), String> {
     let image = image()?;
     let qemu = qemu_program();
     let listener = TcpListener::bind(("127.0.0.1", 0))
@@ -235,7 +276,9 @@ fn boot_uart(timeout: Duration) -> Result<(Child, Tcp, SocketAddr), String> {
     listener
         .set_nonblocking(true)
         .map_err(|e| format!("--hil-spawn=qemu: {e}"))?;
-    let mut child = start(command(&qemu, &image, Some(local)), &qemu)?;
+    let mut command = command(&qemu, &image, Some(local));
+    command.current_dir(working_dir);
+    let mut child = start(command, &qemu)?;
     let start = Instant::now();
     loop {
         match listener.accept() {

@@ -84,6 +84,11 @@ enum Command {
         /// links. The run and its events are the same; the log's references and errors are 0.
         #[arg(long)]
         hil_short: bool,
+        /// With a link: sign every frame with the 128-bit key in FILE (32 hex digits, mode
+        /// 600) and accept only frames signed with it (`docs/hil.md`, "Authentication"). A
+        /// spawned `dfmav fc` gets the same key.
+        #[arg(long, value_name = "FILE")]
+        hil_key_file: Option<PathBuf>,
     },
     /// Run the scenario's flight computer as a stand-alone process behind a link, for
     /// `dfmav run --hil` (`docs/hil.md`): the firmware's serving loop, configured from the
@@ -101,6 +106,10 @@ enum Command {
         /// and strangers' frames do not count); 0: wait for ever. Default 30, at most 86400.
         #[arg(long, value_name = "SECONDS")]
         idle_timeout: Option<f64>,
+        /// Accept only frames signed with the 128-bit key in FILE (32 hex digits, mode 600),
+        /// and sign every answer (`docs/hil.md`, "Authentication").
+        #[arg(long, value_name = "FILE")]
+        key_file: Option<PathBuf>,
     },
     /// Check a scenario file without running it.
     Check {
@@ -240,6 +249,7 @@ fn main() -> ExitCode {
             hil_timeout,
             hil_retries,
             hil_short,
+            hil_key_file,
         } => dfmav::run_command(&dfmav::RunArgs {
             scenario,
             output,
@@ -256,6 +266,7 @@ fn main() -> ExitCode {
                 timeout_ms: hil_timeout,
                 retries: hil_retries,
                 short: hil_short,
+                key_file: hil_key_file,
             },
         }),
         Command::Fc {
@@ -263,11 +274,13 @@ fn main() -> ExitCode {
             link,
             overrides,
             idle_timeout,
+            key_file,
         } => dfmav::fc_command(&dfmav::FcArgs {
             scenario,
             link,
             set: overrides.set,
             idle_timeout,
+            key_file,
         }),
         Command::Sweep {
             command:

@@ -336,11 +336,42 @@ struct Relay {
     threads: Vec<std::thread::JoinHandle<()>>,
 }
 
+#[derive(Default)]
 struct Faults {
     drop: f64,
     duplicate: f64,
     corrupt: f64,
     blackhole_after: Option<u64>,
+    /// After a datagram, also send one recorded earlier in the same direction.
+    replay: f64,
+    /// Instead of a datagram, send it with one payload bit flipped and its CRC mended (a
+    /// forger on the path).
+    forge: f64,
+}
+
+/// `datagram` with one bit of its payload flipped and the CRC before its signature mended.
+fn forged(datagram: &[u8], bit: usize) -> Vec<u8> {
+    let wire = datagram.strip_suffix(&[0]).unwrap_or(datagram);
+    let mut raw = vec![0_u8; wire.len()];
+    let Ok(report) = cobs::decode(wire, &mut raw) else {
+        return datagram.to_vec();
+    };
+    raw.truncate(report.frame_size());
+    let signed = raw.get(2).is_some_and(|k| k & dfmav_link::SIGNED != 0);
+    let crc_end = raw.len() - if signed { dfmav_link::SIGNATURE_LEN } else { 0 };
+    if crc_end < 12 {
+        return datagram.to_vec();
+    }
+    // Past the header, before the CRC.
+    let at = 4 + bit % (crc_end - 8);
+    raw[at] ^= 1 << (bit % 8);
+    let crc = crc32fast::hash(&raw[..crc_end - 4]);
+    raw[crc_end - 4..crc_end].copy_from_slice(&crc.to_le_bytes());
+    let mut out = vec![0_u8; raw.len() + raw.len() / 254 + 2];
+    let n = cobs::encode(&raw, &mut out);
+    out.truncate(n);
+    out.push(0);
+    out
 }
 
 impl Relay {
@@ -375,6 +406,7 @@ impl Relay {
                     (state.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1_u64 << 53) as f64
                 };
                 let mut buffer = [0_u8; 2048];
+                let mut recorded: Vec<Vec<u8>> = Vec::new();
                 while !stop.load(Ordering::Relaxed) {
                     let received = if direction == 0 {
                         front.recv_from(&mut buffer).map(|(n, from)| {
@@ -403,11 +435,22 @@ impl Relay {
                         let at = (uniform() * n as f64) as usize % n;
                         datagram[at] ^= 1 << ((uniform() * 8.0) as u32 % 8);
                     }
-                    for _ in 0..copies {
+                    if faults.forge > 0.0 || faults.replay > 0.0 {
+                        recorded.push(datagram.clone());
+                    }
+                    let mut sends = vec![datagram; copies];
+                    if uniform() < faults.forge {
+                        sends[0] = forged(&sends[0], (uniform() * 4096.0) as usize);
+                    }
+                    if uniform() < faults.replay {
+                        let old = (uniform() * recorded.len() as f64) as usize % recorded.len();
+                        sends.push(recorded[old].clone());
+                    }
+                    for datagram in &sends {
                         if direction == 0 {
-                            let _ = back.send(&datagram);
+                            let _ = back.send(datagram);
                         } else if let Some(to) = *client.lock().unwrap() {
-                            let _ = front.send_to(&datagram, to);
+                            let _ = front.send_to(datagram, to);
                         }
                     }
                 }
@@ -431,12 +474,31 @@ impl Drop for Relay {
     }
 }
 
-#[test]
-fn a_lossy_link_gives_the_clean_run_after_retries_and_counts_every_fault() {
+/// What a run through a [`Relay`] left.
+struct Relayed {
+    /// The summary's `link` object.
+    link: serde_json::Value,
+    /// The run's log.
+    log: Vec<u8>,
+    /// `dfmav fc`'s standard error.
+    fc_stderr: String,
+    /// Datagrams the relay forwarded.
+    forwarded: u64,
+}
+
+/// The paper scenario for `duration` through `dfmav fc` (with `fc_args`) behind a relay with
+/// `faults`, with `--hil-timeout 5 --hil-retries 100` (plenty, so that a loaded machine's stall
+/// of one answer is retried, not fatal) and `extra`. Checks that the run succeeds with the
+/// clean in-process run's summary and every message but `/dfmav/link`.
+fn through_relay(
+    duration: &str,
+    fc_args: &[&str],
+    faults: Faults,
+    seed: u64,
+    extra: &[&str],
+) -> Relayed {
     let dir = tempfile::tempdir().unwrap();
     let scenario = repo(PAPER);
-    // Past the first impact (14.9 s) and the recovery.
-    let duration = "run.duration=17";
     let local = dfmav(
         &[
             "run",
@@ -452,50 +514,72 @@ fn a_lossy_link_gives_the_clean_run_after_retries_and_counts_every_fault() {
         dir.path(),
     );
     assert_eq!(local.status.code(), Some(0));
-    let fc = Fc::start(&[]);
-    let relay = Relay::start(
-        fc.socket(),
-        Faults {
-            drop: 0.01,
-            duplicate: 0.01,
-            corrupt: 0.01,
-            blackhole_after: None,
-        },
-        20_261_216,
-    );
+    let fc = Fc::start(fc_args);
+    let relay = Relay::start(fc.socket(), faults, seed);
     let address = format!("udp://{}", relay.address);
     let hil = dfmav(
         &[
-            "run",
-            &scenario,
-            "--set",
-            duration,
-            "--hil",
-            &address,
-            "--hil-timeout",
-            "5",
-            // Plenty, so that a loaded machine's stall of one answer is retried, not fatal.
-            "--hil-retries",
-            "100",
-            "-q",
-            "-o",
-            "hil.mcap",
-            "--summary-json",
-            "hil.json",
-        ],
+            &[
+                "run",
+                &scenario,
+                "--set",
+                duration,
+                "--hil",
+                &address,
+                "--hil-timeout",
+                "5",
+                "--hil-retries",
+                "100",
+                "-q",
+                "-o",
+                "hil.mcap",
+                "--summary-json",
+                "hil.json",
+            ][..],
+            extra,
+        ]
+        .concat(),
         dir.path(),
     );
     let stderr = String::from_utf8_lossy(&hil.stderr);
     assert_eq!(hil.status.code(), Some(0), "{stderr}");
+    let forwarded = relay.forwarded.load(Ordering::Relaxed);
+    drop(relay);
+    let (code, fc_stderr) = fc.wait();
+    assert_eq!(code, Some(0), "{fc_stderr}");
     let (local, _) = summary_without_link(&dir.path().join("in.json"));
     let (remote, link) = summary_without_link(&dir.path().join("hil.json"));
     assert_eq!(local, remote, "identical to the clean run");
     let a = std::fs::read(dir.path().join("in.mcap")).unwrap();
-    let b = std::fs::read(dir.path().join("hil.mcap")).unwrap();
+    let log = std::fs::read(dir.path().join("hil.mcap")).unwrap();
     assert!(
-        messages_without_link(&a) == messages_without_link(&b),
+        messages_without_link(&a) == messages_without_link(&log),
         "every other message identical"
     );
+    Relayed {
+        link,
+        log,
+        fc_stderr,
+        forwarded,
+    }
+}
+
+#[test]
+fn a_lossy_link_gives_the_clean_run_after_retries_and_counts_every_fault() {
+    // Past the first impact (14.9 s) and the recovery.
+    let run = through_relay(
+        "run.duration=17",
+        &[],
+        Faults {
+            drop: 0.01,
+            duplicate: 0.01,
+            corrupt: 0.01,
+            ..Faults::default()
+        },
+        20_261_216,
+        &[],
+    );
+    let link = &run.link;
     let count = |key: &str| link[key].as_u64().unwrap();
     eprintln!("lossy link: {link}");
     assert!(count("retries") > 0, "{link}");
@@ -504,8 +588,8 @@ fn a_lossy_link_gives_the_clean_run_after_retries_and_counts_every_fault() {
     assert_eq!(count("answered"), count("requests"));
     // Every fault the client noticed is one message on /dfmav/link.
     let noticed = count("retries") + count("corrupted") + count("stale") + count("unexpected");
-    assert_eq!(count_topic(&b, "/dfmav/link") as u64, noticed);
-    assert!(relay.forwarded.load(Ordering::Relaxed) > 2 * count("requests"));
+    assert_eq!(count_topic(&run.log, "/dfmav/link") as u64, noticed);
+    assert!(run.forwarded > 2 * count("requests"));
 }
 
 #[test]
@@ -519,6 +603,7 @@ fn a_link_that_goes_silent_ends_link_timeout_with_a_valid_log() {
             duplicate: 0.0,
             corrupt: 0.0,
             blackhole_after: Some(3000),
+            ..Faults::default()
         },
         1,
     );
@@ -1158,4 +1243,157 @@ fn link_arguments_a_user_got_wrong_exit_2() {
             String::from_utf8_lossy(&out.stderr)
         );
     }
+}
+
+/// A private key file in `dir`.
+fn key_file(dir: &Path, name: &str, hex: &str) -> String {
+    use std::os::unix::fs::PermissionsExt as _;
+    let path = dir.join(name);
+    std::fs::write(&path, format!("{hex}\n")).unwrap();
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).unwrap();
+    path.display().to_string()
+}
+
+/// A count from `dfmav fc`'s session line: `N LABEL`.
+fn fc_count(stderr: &str, label: &str) -> u64 {
+    stderr
+        .split(", ")
+        .flat_map(|part| part.split(": "))
+        .find_map(|part| part.strip_suffix(label))
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no `{label}` in {stderr}"))
+}
+
+#[test]
+fn a_signed_link_flies_the_in_process_run_through_a_forger_and_a_replayer_on_the_path() {
+    // Issue 18: a keyed MAC over every frame with a timestamp against replay. A relay between
+    // the simulator and the flight computer (where an attacker on a network sits) replays
+    // recorded frames both ways and forges frames (a flipped bit, the CRC mended). Nothing it
+    // does reaches the controller or the run: the run is the in-process one.
+    let dir = tempfile::tempdir().unwrap();
+    let key = key_file(dir.path(), "link.key", "5be1d0c3a7f24e9b8c61302fd4a5e7b9");
+    let run = through_relay(
+        "run.duration=16",
+        &["--key-file", &key],
+        Faults {
+            replay: 0.02,
+            forge: 0.02,
+            ..Faults::default()
+        },
+        20_261_218,
+        &["--hil-key-file", &key],
+    );
+    let (link, fc_stderr) = (&run.link, &run.fc_stderr);
+    eprintln!("signed link through a forger: {link}\n{fc_stderr}");
+    // The flight computer refused the played-back and the forged sensor frames ...
+    assert!(fc_stderr.contains("(f64, signed)"), "{fc_stderr}");
+    assert!(fc_count(fc_stderr, " replayed") > 50, "{fc_stderr}");
+    assert!(fc_count(fc_stderr, " unauthenticated") > 50, "{fc_stderr}");
+    assert_eq!(fc_count(fc_stderr, " rejected"), 0, "{fc_stderr}");
+    assert_eq!(fc_count(fc_stderr, " out of sequence"), 0, "{fc_stderr}");
+    // ... and the simulator the played-back and forged answers, as frames not of its flight
+    // computer; the forged ones lost were asked for again.
+    assert!(link["foreign"].as_u64().unwrap() > 100, "{link}");
+    assert_eq!(link["corrupted"], 0, "{link}");
+    assert_eq!(link["stale"], 0, "{link}");
+    let reasons: Vec<String> = mcap::MessageStream::new(&run.log)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == "/dfmav/link")
+        .map(|m| String::from_utf8_lossy(&m.data).into_owned())
+        .collect();
+    let all = reasons.join("\n");
+    assert!(all.contains("replayed frame"), "{all}");
+    assert!(all.contains("signature does not match"), "{all}");
+}
+
+#[test]
+fn a_link_key_on_one_side_only_or_another_key_is_a_clear_refusal() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = repo(PAPER);
+    let key = key_file(dir.path(), "a.key", "00112233445566778899aabbccddeeff");
+    let other = key_file(dir.path(), "b.key", "ffeeddccbbaa99887766554433221100");
+    // Half a second of the paper scenario over `link` (`--hil ADDRESS` or `--hil-spawn=...`).
+    let over = |link: &[&str], extra: &[&str]| {
+        let base = [
+            "run",
+            &scenario,
+            "--set",
+            "run.duration=0.5",
+            "--no-log",
+            "-q",
+        ];
+        let out = dfmav(&[&base[..], link, extra].concat(), dir.path());
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let run = |address: &str, extra: &[&str]| over(&["--hil", address], extra);
+    // The flight computer signs, the simulator does not: refused, exit 2, and the flight
+    // computer serves the next simulator (a stranger's Hello cannot stop it).
+    let fc = Fc::start(&["--key-file", &key]);
+    let (code, stderr) = run(&fc.address, &[]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("it requires a link key"), "{stderr}");
+    let (code, stderr) = run(&fc.address, &["--hil-key-file", &key]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let (code, fc_stderr) = fc.wait();
+    assert_eq!(code, Some(0), "{fc_stderr}");
+    // The simulator signs, the flight computer does not.
+    let fc = Fc::start(&[]);
+    let (code, stderr) = run(&fc.address, &["--hil-key-file", &key]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("it has no link key and this run has one"),
+        "{stderr}"
+    );
+    drop(fc);
+    // Another key: the flight computer answers nothing at all.
+    let fc = Fc::start(&["--key-file", &other]);
+    let start = Instant::now();
+    let (code, stderr) = run(&fc.address, &["--hil-key-file", &key]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("with this run's link key?"), "{stderr}");
+    assert!(start.elapsed() < Duration::from_secs(30));
+    drop(fc);
+    // Key files a user got wrong: exit 2, before anything is spawned or sent.
+    let open = dir.path().join("open.key");
+    std::fs::write(&open, "00112233445566778899aabbccddeeff").unwrap();
+    for (file, why) in [
+        (open.display().to_string(), "readable by others"),
+        (
+            dir.path().join("none.key").display().to_string(),
+            "cannot open it",
+        ),
+        (dir.path().display().to_string(), "not a regular file"),
+    ] {
+        let (code, stderr) = run("udp://127.0.0.1:9", &["--hil-key-file", &file]);
+        assert_eq!(code, Some(2), "{stderr}");
+        assert!(stderr.contains(why), "{why}: {stderr}");
+        let fc = dfmav(
+            &[
+                "fc",
+                &scenario,
+                "--link",
+                "udp://127.0.0.1:0",
+                "--key-file",
+                &file,
+            ],
+            dir.path(),
+        );
+        assert_eq!(fc.status.code(), Some(2), "{fc:?}");
+        assert!(String::from_utf8_lossy(&fc.stderr).contains(why));
+    }
+    // --hil-key-file without a link.
+    let out = dfmav(
+        &["run", &scenario, "--no-log", "--hil-key-file", &key],
+        dir.path(),
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("need a link"));
+    // A spawned flight computer gets the key.
+    let (code, stderr) = over(&["--hil-spawn=udp"], &["--hil-key-file", &key]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stderr.contains("signed"), "{stderr}");
 }

@@ -119,22 +119,42 @@ fn summary(path: &Path) -> serde_json::Value {
 #[test]
 #[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
 fn two_seconds_of_the_paper_plan_on_the_emulated_mcu_are_bit_identical_to_the_in_process_f32_run() {
-    lockstep_is_bit_identical("qemu", Some("run.duration=2"), 2001);
+    lockstep_is_bit_identical("qemu", Some("run.duration=2"), 2001, false);
 }
 
 #[test]
 #[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
 fn the_whole_paper_scenario_over_the_semihosting_link_is_bit_identical_to_the_in_process_f32_run() {
     // Fast enough for all of it: both impacts, the wall contact, the release interrupt.
-    lockstep_is_bit_identical("qemu-semihosting", None, 45_002);
+    lockstep_is_bit_identical("qemu-semihosting", None, 45_002, false);
+}
+
+#[test]
+#[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
+fn the_paper_scenario_over_a_signed_link_to_the_emulated_mcu_is_bit_identical_too() {
+    // The firmware reads link.key at boot (the emulator's stand-in for a provisioned key), then
+    // checks and signs every frame.
+    lockstep_is_bit_identical("qemu-semihosting", None, 45_002, true);
 }
 
 /// The paper plan (`duration`: a `--set` shortening it) through the firmware in QEMU over
 /// `kind`, against the in-process f32 run: `evaluations` ticks and interrupts, each once.
-fn lockstep_is_bit_identical(kind: &str, duration: Option<&str>, evaluations: u64) {
+fn lockstep_is_bit_identical(kind: &str, duration: Option<&str>, evaluations: u64, signed: bool) {
     let image = require_qemu_and_image();
     let spawn = format!("--hil-spawn={kind}");
     let dir = tempfile::tempdir().unwrap();
+    let key = dir.path().join("link.key");
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        std::fs::write(&key, "9f3a6c01d2e4b58779a0c3e1f24d6b8a\n").unwrap();
+        std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o600)).unwrap();
+    }
+    let key = key.display().to_string();
+    let signing: &[&str] = if signed {
+        &["--hil-key-file", &key]
+    } else {
+        &[]
+    };
     let scenario = repo(PAPER);
     let _one = ONE_AT_A_TIME
         .lock()
@@ -169,6 +189,7 @@ fn lockstep_is_bit_identical(kind: &str, duration: Option<&str>, evaluations: u6
                     "--summary-json",
                     "hil.json",
                 ],
+                signing,
             ]
             .concat(),
             dir.path(),
@@ -182,6 +203,11 @@ fn lockstep_is_bit_identical(kind: &str, duration: Option<&str>, evaluations: u6
         stderr.contains(&format!(
             "dfmav-firmware: session ended: {evaluations} evaluated"
         )),
+        "{stderr}"
+    );
+    assert_eq!(
+        stderr.contains(" replayed (signed link); poll counts"),
+        signed,
         "{stderr}"
     );
     let a = std::fs::read(dir.path().join("in.mcap")).unwrap();

@@ -202,3 +202,38 @@ fn a_command_refused_after_its_checks_leaves_no_directory() {
     );
     assert!(dir.path().join("new/deeper/run.mcap").is_file());
 }
+
+#[test]
+fn a_summary_the_disk_does_not_take_is_a_failed_output_not_invalid_input() {
+    // Issue 18, item 16: a full disk under --summary-json exited 2 ("invalid input") after the
+    // run. A file size limit of 0 (with SIGXFSZ ignored, every write to a file fails with
+    // EFBIG, as on a full disk) stands in for the full disk.
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new("bash")
+        .arg("-c")
+        .arg(r#"trap '' XFSZ; ulimit -f 0; exec "$0" "$@""#)
+        .arg(env!("CARGO_BIN_EXE_dfmav"))
+        .args([
+            "run",
+            concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/scenarios/paper_dock_undock.toml"
+            ),
+            "--set",
+            "run.duration=0.5",
+            "--no-log",
+            "-q",
+            "--summary-json",
+            "summary.json",
+        ])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("cannot write"), "{stderr}");
+    assert!(stderr.contains("File too large"), "{stderr}");
+    // Nothing half-written is left: no summary, no partial file.
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert!(left.is_empty(), "{left:?}");
+}

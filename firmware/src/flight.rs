@@ -142,7 +142,9 @@ where
                 cost.total_counts += u64::from(counts);
                 cost.max_counts = cost.max_counts.max(counts);
             }
-            Ok(_) => idle = 0,
+            // Frames of the session keep it alive; noise, strangers and replays do not.
+            Ok(Poll::Handshake(None) | Poll::Repeated(_)) => idle = 0,
+            Ok(_) => {}
         }
         mark = timer.counts();
     }

@@ -21,9 +21,9 @@
 use cortex_m_rt::entry;
 use dfmav_firmware::board::TickTimer as _;
 use dfmav_firmware::flight::{self, Ending, LinkServer, UartIo};
-use dfmav_firmware::semihosting::{HostPipes, PipeClosed};
+use dfmav_firmware::semihosting::{HostFile, HostPipes, Mode, PipeClosed};
 use dfmav_firmware::{mps2, semihosting};
-use dfmav_link::{ByteIo, Poll};
+use dfmav_link::{ByteIo, LinkKey, Poll};
 
 /// Never reached: `scripts/firmware-bench.sh` checks that the image has no panic path (see
 /// the bench binary's handler).
@@ -68,13 +68,43 @@ fn dfmav_firmware_poll(server: &mut LinkServer, io: &mut Link<'_>) -> Result<Pol
 /// `-append link=semihosting` on QEMU's command line selects the semihosting pipes.
 const SEMIHOSTING_LINK: &[u8] = b"link=semihosting";
 
+/// The link key, if the emulator's working directory holds `link.key` (32 hex digits): the
+/// emulator's stand-in for a key provisioned in flash. `Err` for a file that is not a key.
+fn provisioned_key() -> Result<Option<LinkKey>, ()> {
+    let Some(mut file) = HostFile::open(b"link.key\0", Mode::Read) else {
+        return Ok(None);
+    };
+    // A key, a newline and slack; a longer file is not a key file.
+    let mut text = [0_u8; 129];
+    let mut filled = 0;
+    while let Some(rest) = text.get_mut(filled..) {
+        match file.read(rest) {
+            Some(0) => break,
+            Some(count) if !rest.is_empty() => filled += count,
+            _ => return Err(()),
+        }
+    }
+    LinkKey::from_hex(text.get(..filled).ok_or(())?)
+        .map(Some)
+        .ok_or(())
+}
+
 #[entry]
 fn main() -> ! {
     // SAFETY: the only UART0 and SysTick owners in the program.
     let mut uart = unsafe { mps2::Uart0::new(115_200) };
     // SAFETY: as above.
     let timer = unsafe { mps2::SysTick::new() };
-    let mut server = match LinkServer::new(&flight::config()) {
+    let key = match provisioned_key() {
+        Ok(key) => key,
+        Err(()) => {
+            semihosting::console(
+                b"dfmav-firmware: error: link.key is not a link key (32 hexadecimal digits)\n",
+            );
+            semihosting::exit(false)
+        }
+    };
+    let mut server = match LinkServer::with_key(&flight::config(), key) {
         Ok(server) => server,
         Err(_) => {
             semihosting::console(
@@ -111,7 +141,15 @@ fn main() -> ! {
     line.decimal(stats.out_of_sequence as u32);
     line.push(b" out of sequence, ");
     line.decimal(stats.rejected as u32);
-    line.push(b" rejected; poll counts mean ");
+    line.push(b" rejected, ");
+    line.decimal(stats.unauthenticated as u32);
+    line.push(b" unauthenticated, ");
+    line.decimal(stats.replayed as u32);
+    line.push(if key.is_some() {
+        &b" replayed (signed link); poll counts mean "[..]
+    } else {
+        &b" replayed; poll counts mean "[..]
+    });
     line.decimal(cost.mean_counts());
     line.push(b" max ");
     line.decimal(cost.max_counts);

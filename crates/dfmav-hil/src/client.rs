@@ -6,8 +6,9 @@ use std::time::{Duration, Instant};
 
 use dfmav_control::{Config, SensorFrame, Telemetry};
 use dfmav_link::{
-    DecodeError, Frame, FrameReader, Hello, MAX_WIRE_LEN, SensorMessage, VERSION, WireReal, encode,
-    narrow_frame, parameter_hash, plan_hash, widen_telemetry,
+    DecodeError, EncodeError, Frame, FrameReader, Hello, LinkKey, MAX_WIRE_LEN, Received, Refusal,
+    SensorMessage, Signature, Signer, VERSION, WireReal, encode, encode_signed, narrow_frame,
+    parameter_hash, plan_hash, widen_telemetry,
 };
 
 use dfmav_sim::{
@@ -62,7 +63,9 @@ pub struct LinkClient<T> {
     transport: Box<dyn Transport>,
     policy: RetryPolicy,
     reader: FrameReader,
-    received: VecDeque<Result<Frame<T>, DecodeError>>,
+    received: VecDeque<Result<Received<T>, DecodeError>>,
+    /// With a link key: signs every frame sent, checks every frame received.
+    signer: Option<Signer>,
     /// The session id of the accepted `Hello`, carried by every later frame.
     session: u32,
     counter: u32,
@@ -92,6 +95,8 @@ impl<T: WireReal> LinkClient<T> {
     /// `full_telemetry` every answer carries the whole telemetry (the log then equals the
     /// in-process one); without it, only the command, mode, phase, faults and phase changes
     /// (the run and its events are the same, the logged references and errors are zero).
+    /// With a `key`, every frame is signed and only frames signed with it, each later than the
+    /// last, are accepted (`docs/hil.md`, "Authentication").
     ///
     /// # Errors
     /// No answer within the policy's handshake timeout, a refusal (with what differs), another
@@ -102,6 +107,7 @@ impl<T: WireReal> LinkClient<T> {
         config: &Config<T, MAX_PHASES>,
         policy: RetryPolicy,
         full_telemetry: bool,
+        key: Option<LinkKey>,
     ) -> Result<Self, LinkError> {
         let hello = Hello {
             precision: T::PRECISION,
@@ -116,6 +122,7 @@ impl<T: WireReal> LinkClient<T> {
             policy,
             reader: FrameReader::new(),
             received: VecDeque::new(),
+            signer: key.map(Signer::new),
             session: hello.session,
             counter: 0,
             events: Vec::new(),
@@ -141,9 +148,10 @@ impl<T: WireReal> LinkClient<T> {
             move |source| LinkError::Io { context, source }
         };
         let mut wire = [0_u8; MAX_WIRE_LEN];
-        let len = encode(&Frame::<T>::Hello(*hello), &mut wire).unwrap_or(0);
         let start = Instant::now();
         while start.elapsed() < self.policy.handshake_timeout {
+            // Signed afresh each time: a keyed flight computer takes each timestamp once.
+            let len = self.encode(&Frame::Hello(*hello), &mut wire).unwrap_or(0);
             self.transport
                 .send(&wire[..len])
                 .map_err(io("cannot send the handshake to"))?;
@@ -152,7 +160,37 @@ impl<T: WireReal> LinkClient<T> {
                 .next_frame(deadline)
                 .map_err(io("the link failed during the handshake with"))?
             {
+                let result = match result {
+                    Ok(received) => {
+                        let frame = received.frame;
+                        match self.authenticate(received) {
+                            Ok(frame) => Ok(frame),
+                            Err(_) => {
+                                match frame {
+                                    // The one unsigned answer a keyed side heeds (or a signed
+                                    // one an unkeyed side cannot check): that the other side's
+                                    // key setting differs, for this session.
+                                    Frame::HelloReply(reply)
+                                        if reply.session == hello.session
+                                            && reply.refusal == Some(Refusal::Authentication) =>
+                                    {
+                                        return Err(self.key_mismatch());
+                                    }
+                                    _ => continue,
+                                }
+                            }
+                        }
+                    }
+                    Err(DecodeError::Signature) => continue,
+                    Err(e) => Err(e),
+                };
                 match result {
+                    Ok(Frame::HelloReply(reply))
+                        if reply.session == hello.session
+                            && reply.refusal == Some(Refusal::Authentication) =>
+                    {
+                        return Err(self.key_mismatch());
+                    }
                     Ok(Frame::HelloReply(reply)) if reply.session == hello.session => {
                         let Some(refusal) = reply.refusal else {
                             return Ok(());
@@ -190,14 +228,49 @@ impl<T: WireReal> LinkClient<T> {
         Err(LinkError::NoAnswer {
             address: address.to_owned(),
             seconds: self.policy.handshake_timeout.as_secs_f64(),
+            keyed: self.signer.is_some(),
         })
+    }
+
+    /// Why a flight computer answered `link key`, from this side's setting.
+    fn key_mismatch(&self) -> LinkError {
+        LinkError::Refused(if self.signer.is_some() {
+            "it has no link key and this run has one: start `dfmav fc` with the same --key-file, or run without --hil-key-file".to_owned()
+        } else {
+            "it requires a link key: give this run the flight computer's key with --hil-key-file"
+                .to_owned()
+        })
+    }
+
+    /// `frame` on the wire into `out`, signed with a fresh timestamp if the link has a key.
+    fn encode(&mut self, frame: &Frame<T>, out: &mut [u8]) -> Result<usize, EncodeError> {
+        match self.signer.as_mut() {
+            Some(signer) => {
+                let timestamp = signer.next_timestamp(now_micros());
+                encode_signed(frame, signer.key(), timestamp, out)
+            }
+            None => encode(frame, out),
+        }
+    }
+
+    /// The signature rule: with a key, a frame signed with it and later than the last one
+    /// accepted; without, an unsigned frame.
+    fn authenticate(&mut self, received: Received<T>) -> Result<Frame<T>, DecodeError> {
+        match (received.signature, self.signer.as_mut()) {
+            (Signature::Unsigned, None) => Ok(received.frame),
+            (Signature::Verified(timestamp), Some(signer)) => {
+                signer.accept(timestamp).map(|()| received.frame)
+            }
+            (Signature::Unsigned, Some(_)) => Err(DecodeError::Unsigned),
+            (_, None) | (Signature::Unchecked, Some(_)) => Err(DecodeError::Signed),
+        }
     }
 
     /// The next frame (or rejected bytes) before `deadline`; `None` at the deadline.
     fn next_frame(
         &mut self,
         deadline: Instant,
-    ) -> std::io::Result<Option<Result<Frame<T>, DecodeError>>> {
+    ) -> std::io::Result<Option<Result<Received<T>, DecodeError>>> {
         let mut buffer = [0_u8; 4 * MAX_WIRE_LEN];
         loop {
             if let Some(result) = self.received.pop_front() {
@@ -208,8 +281,9 @@ impl<T: WireReal> LinkClient<T> {
                 return Ok(None);
             }
             let n = self.transport.receive(&mut buffer, deadline - now)?;
+            let key = self.signer.as_ref().map(Signer::key);
             for &byte in &buffer[..n] {
-                if let Some(result) = self.reader.push::<T>(byte) {
+                if let Some(result) = self.reader.push_with::<T>(byte, key) {
                     self.received.push_back(result);
                 }
             }
@@ -322,18 +396,37 @@ impl<T: WireReal> RemoteComputer for LinkClient<T> {
             frame: narrow_frame(frame),
         });
         let mut wire = [0_u8; MAX_WIRE_LEN];
-        let len = encode(&message, &mut wire).map_err(|_| LinkFailure::Lost)?;
         self.stats.requests += 1;
         let start = Instant::now();
         for attempt in 0..=self.policy.retries {
             if attempt > 0 {
                 self.note(frame.time_nanos, LinkEventKind::Retry);
             }
+            // The same counter, signed afresh for a retry.
+            let len = self
+                .encode(&message, &mut wire)
+                .map_err(|_| LinkFailure::Lost)?;
             self.transport
                 .send(&wire[..len])
                 .map_err(|_| LinkFailure::Lost)?;
             let deadline = Instant::now() + self.policy.timeout;
             while let Some(result) = self.next_frame(deadline).map_err(|_| LinkFailure::Lost)? {
+                let result = match result.map(|received| self.authenticate(received)) {
+                    Ok(Ok(frame)) => Ok(frame),
+                    // Not of this run's flight computer: unsigned, another key, played back.
+                    Ok(Err(reason))
+                    | Err(
+                        reason @ (DecodeError::Signature
+                        | DecodeError::Signed
+                        | DecodeError::Unsigned),
+                    ) => {
+                        if let Some(event) = self.note(frame.time_nanos, LinkEventKind::Foreign) {
+                            event.reason = Some(reason);
+                        }
+                        continue;
+                    }
+                    Err(reason) => Err(reason),
+                };
                 match result {
                     Ok(Frame::Actuator(answer)) if answer.session != self.session => {
                         self.note(frame.time_nanos, LinkEventKind::Foreign);
@@ -392,12 +485,19 @@ impl<T: WireReal> RemoteComputer for LinkClient<T> {
             let bye = Frame::<T>::Bye {
                 session: self.session,
             };
-            if let Ok(len) = encode(&bye, &mut wire) {
+            if let Ok(len) = self.encode(&bye, &mut wire) {
                 // Best effort: the run is over either way.
                 let _ = self.transport.send(&wire[..len]);
             }
         }
     }
+}
+
+/// Microseconds since 1970 (a signed frame's timestamp; 0 if the clock is before 1970).
+fn now_micros() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_micros()).unwrap_or(u64::MAX))
 }
 
 /// A random session number (the standard library's per-process hash keys come from the
@@ -454,6 +554,13 @@ mod tests {
         scenario.config.controller_config()
     }
 
+    fn connect(
+        transport: impl Transport + 'static,
+        full: bool,
+    ) -> Result<LinkClient<f64>, LinkError> {
+        LinkClient::connect(Box::new(transport), "test", &config(), policy(), full, None)
+    }
+
     fn policy() -> RetryPolicy {
         RetryPolicy {
             handshake_timeout: Duration::from_millis(300),
@@ -489,9 +596,7 @@ mod tests {
             replies: [stuffed(&raw[..len])].into(),
             ready: None,
         };
-        let error =
-            LinkClient::<f64>::connect(Box::new(transport), "test", &config(), policy(), true)
-                .unwrap_err();
+        let error = connect(transport, true).unwrap_err();
         assert!(
             matches!(error, LinkError::Version { theirs, ours } if theirs == VERSION + 1 && ours == VERSION),
             "{error}"
@@ -507,9 +612,7 @@ mod tests {
             ready: None,
         };
         let start = Instant::now();
-        let error =
-            LinkClient::<f64>::connect(Box::new(transport), "test", &config(), policy(), true)
-                .unwrap_err();
+        let error = connect(transport, true).unwrap_err();
         assert!(matches!(error, LinkError::NoAnswer { .. }), "{error}");
         assert!(start.elapsed() < Duration::from_secs(2));
     }
@@ -572,9 +675,7 @@ mod tests {
             queue: VecDeque::new(),
             reader: FrameReader::new(),
         };
-        let mut client =
-            LinkClient::<f64>::connect(Box::new(transport), "flood", &config(), policy(), false)
-                .unwrap();
+        let mut client = connect(transport, false).unwrap();
         let mut events = Vec::new();
         let ticks = 2500_u32;
         for k in 0..ticks {

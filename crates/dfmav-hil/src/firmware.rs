@@ -4,7 +4,9 @@
 use std::time::{Duration, Instant};
 
 use dfmav_control::Config;
-use dfmav_link::{ByteIo, MAX_WIRE_LEN, Poll, Precision, Server, ServerStats, WireReal};
+use dfmav_link::{
+    ByteIo, LinkKey, MAX_WIRE_LEN, Poll, Precision, Refusal, Server, ServerStats, WireReal,
+};
 
 use dfmav_link::config_as;
 use dfmav_sim::MAX_PHASES;
@@ -77,12 +79,19 @@ impl Default for ServeTimeouts {
 /// The default idle timeout of `dfmav fc`: 30 s.
 pub const DEFAULT_IDLE: Duration = Duration::from_secs(30);
 
+/// How far before its start a keyed `dfmav fc` accepts timestamps: frames recorded earlier are
+/// refused even by its first session; a simulator whose clock is further behind is too.
+pub const CLOCK_TOLERANCE: Duration = Duration::from_secs(60);
+
 /// Serves the flight computer of `config` (rounded to `precision`) over `transport` until
 /// the simulator ends the session, a handshake is refused (the report says why), or no valid
 /// frame arrives for the idle timeout.
 ///
 /// A datagram transport is parsed a datagram at a time, and once a session is accepted it is
-/// bound to the simulator's address ([`Transport::bind_to_peer`]).
+/// bound to the simulator's address ([`Transport::bind_to_peer`]). With a `key`, only frames
+/// signed with it count, each later than the last and than [`CLOCK_TOLERANCE`] before now; a
+/// `Hello` refused for its key (a stranger's, or a simulator without the key) does not end the
+/// serving.
 ///
 /// # Errors
 /// A configuration the flight computer rejects, a transport failure, or the idle timeout.
@@ -91,10 +100,11 @@ pub fn serve(
     precision: Precision,
     transport: &mut dyn Transport,
     timeouts: ServeTimeouts,
+    key: Option<LinkKey>,
 ) -> Result<ServeReport, LinkError> {
     match precision {
-        Precision::F64 => serve_as::<f64>(config_as(config), transport, timeouts),
-        Precision::F32 => serve_as::<f32>(config_as(config), transport, timeouts),
+        Precision::F64 => serve_as::<f64>(config_as(config), transport, timeouts, key),
+        Precision::F32 => serve_as::<f32>(config_as(config), transport, timeouts, key),
     }
 }
 
@@ -117,8 +127,14 @@ fn serve_as<T: WireReal>(
     config: Config<T, MAX_PHASES>,
     transport: &mut dyn Transport,
     timeouts: ServeTimeouts,
+    key: Option<LinkKey>,
 ) -> Result<ServeReport, LinkError> {
-    let mut server = Server::new(&config).map_err(LinkError::Config)?;
+    let mut server = Server::with_key(&config, key).map_err(LinkError::Config)?;
+    let since_1970 = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default()
+        .saturating_sub(CLOCK_TOLERANCE);
+    server.refuse_until(u64::try_from(since_1970.as_micros()).unwrap_or(u64::MAX));
     let failed = |source| LinkError::Io {
         context: "the link to the simulator failed".into(),
         source,
@@ -159,6 +175,8 @@ fn serve_as<T: WireReal>(
                 stream.transport.bind_to_peer(false);
                 return Ok(report(&server, &*stream.transport, None));
             }
+            // Anyone can send a Hello without the key: it is answered, and the serving goes on.
+            Poll::Handshake(Some(Refusal::Authentication)) => {}
             Poll::Handshake(Some(refusal)) => {
                 // A desktop process stops here and says why; firmware's `Server::serve` keeps
                 // waiting for a simulator it can serve.
@@ -173,6 +191,8 @@ fn serve_as<T: WireReal>(
             Poll::Idle
             | Poll::Rejected(_)
             | Poll::Foreign
+            | Poll::Unauthenticated
+            | Poll::Replayed
             | Poll::NoSession
             | Poll::OutOfSequence(_) => {}
         }

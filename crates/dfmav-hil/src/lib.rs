@@ -3,11 +3,13 @@
 pub mod address;
 pub mod client;
 pub mod firmware;
+pub mod key;
 pub mod transport;
 
 pub use address::{AddressError, LinkAddress};
 pub use client::{LinkClient, RetryPolicy};
 pub use dfmav_sim::{LinkEvent, LinkEventKind, LinkFailure, LinkStats, RemoteComputer};
+pub use key::read_key_file;
 pub use transport::Transport;
 
 /// A command for `program` that the kernel kills (SIGKILL) when the thread that spawns it
@@ -69,13 +71,17 @@ pub enum LinkError {
     },
     /// The flight computer did not answer the handshake.
     #[error(
-        "no answer to the handshake from the flight computer at {address} within {seconds} s (is `dfmav fc` running on that link?)"
+        "no answer to the handshake from the flight computer at {address} within {seconds} s (is `dfmav fc` running on that link{}?)",
+        if *keyed { ", with this run's link key" } else { "" }
     )]
     NoAnswer {
         /// The link.
         address: String,
         /// How long the simulator waited.
         seconds: f64,
+        /// Whether the run signs its link (a flight computer with another key, or none,
+        /// stays silent).
+        keyed: bool,
     },
     /// The flight computer refused the session.
     #[error("the flight computer refused the handshake: {0}")]
@@ -99,4 +105,7 @@ pub enum LinkError {
     /// Nothing arrived for too long (`dfmav fc --idle-timeout`).
     #[error("no frame from the simulator for {0} s")]
     Idle(f64),
+    /// A link key file that cannot be used.
+    #[error("{0}")]
+    Key(String),
 }

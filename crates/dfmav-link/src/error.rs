@@ -49,6 +49,20 @@ pub enum DecodeError {
     Precision(u8),
     /// A field holds a value outside its range (a mode, a fault index, a flag bit).
     Field(&'static str),
+    /// A signed frame where this side has no key to check it.
+    Signed,
+    /// An unsigned frame where this side accepts only frames signed with its key.
+    Unsigned,
+    /// The tag does not check with this side's key: another key, or the frame was altered.
+    Signature,
+    /// A signed frame whose timestamp is not after the last one accepted from this peer: a
+    /// recorded frame played back.
+    Replayed {
+        /// The frame's timestamp.
+        timestamp: u64,
+        /// The last timestamp accepted.
+        last: u64,
+    },
 }
 
 impl fmt::Display for DecodeError {
@@ -76,6 +90,13 @@ impl fmt::Display for DecodeError {
             Self::Kind(kind) => write!(f, "unknown frame kind {kind}"),
             Self::Precision(byte) => write!(f, "unexpected precision byte {byte}"),
             Self::Field(name) => write!(f, "field `{name}` out of range"),
+            Self::Signed => f.write_str("a signed frame, and this side has no link key"),
+            Self::Unsigned => f.write_str("an unsigned frame, and this side requires signed ones"),
+            Self::Signature => f.write_str("the signature does not match this side's link key"),
+            Self::Replayed { timestamp, last } => write!(
+                f,
+                "replayed frame: timestamp {timestamp}, not after the last accepted {last}"
+            ),
         }
     }
 }

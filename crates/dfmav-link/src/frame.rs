@@ -9,6 +9,7 @@ use dfmav_control::{FaultFlags, FaultKind, Mode, SensorFrame, Telemetry};
 use dfmav_model::{ContactState, Input, State, TimeLawSample};
 
 use crate::error::DecodeError;
+use crate::sign::{LinkKey, SIGNATURE_LEN, SIGNED, Signature};
 use crate::wire::{Reader, Writer};
 use crate::{Precision, WireReal};
 
@@ -106,6 +107,8 @@ pub enum Refusal {
     Plan,
     /// Other parameters, gains or limits.
     Parameters,
+    /// One side signs the link and the other does not ([`crate::LinkKey`]).
+    Authentication,
 }
 
 impl Refusal {
@@ -116,6 +119,7 @@ impl Refusal {
             Self::Period => 3,
             Self::Plan => 4,
             Self::Parameters => 5,
+            Self::Authentication => 6,
         }
     }
 
@@ -127,6 +131,7 @@ impl Refusal {
             3 => Some(Some(Self::Period)),
             4 => Some(Some(Self::Plan)),
             5 => Some(Some(Self::Parameters)),
+            6 => Some(Some(Self::Authentication)),
             _ => None,
         }
     }
@@ -140,6 +145,7 @@ impl Refusal {
             Self::Period => "tick period",
             Self::Plan => "plan",
             Self::Parameters => "parameters, gains or limits",
+            Self::Authentication => "link key",
         }
     }
 }
@@ -242,16 +248,26 @@ const fn frame_len(kind: Kind, size: usize, full: bool) -> usize {
         }
 }
 
-/// The longest frame before COBS: a full actuator frame in `f64` (295 bytes).
-pub const MAX_FRAME_LEN: usize = frame_len(Kind::Actuator, 8, true);
+/// The longest frame before COBS: a signed full actuator frame in `f64` (311 bytes).
+pub const MAX_FRAME_LEN: usize = frame_len(Kind::Actuator, 8, true) + SIGNATURE_LEN;
 /// The longest frame on the wire: COBS adds at most one byte per 254 and one more, then the
 /// delimiter.
 pub const MAX_WIRE_LEN: usize = MAX_FRAME_LEN + MAX_FRAME_LEN / 254 + 2;
 
-/// Bytes of a frame before COBS, for the documentation and buffer sizes.
+/// Bytes of an unsigned frame before COBS, for the documentation and buffer sizes (a signed
+/// one has [`SIGNATURE_LEN`] more).
 #[must_use]
 pub const fn frame_size(kind: Kind, precision: Precision, full: bool) -> usize {
     frame_len(kind, precision.float_size(), full)
+}
+
+/// A frame as received: the frame, and what its signature says.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Received<T> {
+    /// The frame.
+    pub frame: Frame<T>,
+    /// Its signature.
+    pub signature: Signature,
 }
 
 const ACT_FULL: u8 = 1;
@@ -263,10 +279,10 @@ const SENSOR_INTERRUPT: u8 = 1 << 1;
 
 pub(crate) const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
-fn header(w: &mut Writer<'_>, kind: Kind, precision: Precision) {
+fn header(w: &mut Writer<'_>, kind: Kind, precision: Precision, signed: bool) {
     w.u8(MAGIC);
     w.u8(VERSION);
-    w.u8(kind as u8);
+    w.u8(kind as u8 | if signed { SIGNED } else { 0 });
     w.u8(precision.byte());
 }
 
@@ -314,10 +330,23 @@ impl<T: WireReal> Frame<T> {
     /// `None` if `out` is shorter ([`MAX_FRAME_LEN`] always suffices).
     #[must_use]
     pub fn write_raw(&self, out: &mut [u8]) -> Option<usize> {
+        self.write(out, None)
+    }
+
+    /// The frame signed with `key` at `timestamp` (the header's kind byte with [`SIGNED`],
+    /// payload, CRC, timestamp, tag) into `out`, before COBS. Returns the length; `None` if
+    /// `out` is shorter ([`MAX_FRAME_LEN`] always suffices).
+    #[must_use]
+    pub fn write_signed(&self, out: &mut [u8], key: &LinkKey, timestamp: u64) -> Option<usize> {
+        self.write(out, Some((key, timestamp)))
+    }
+
+    fn write(&self, out: &mut [u8], signature: Option<(&LinkKey, u64)>) -> Option<usize> {
+        let signed = signature.is_some();
         let mut w = Writer::new(out);
         match self {
             Self::Hello(hello) => {
-                header(&mut w, Kind::Hello, hello.precision);
+                header(&mut w, Kind::Hello, hello.precision, signed);
                 w.u32(hello.session);
                 w.i64(hello.period_nanos);
                 w.u64(hello.plan_hash);
@@ -325,7 +354,7 @@ impl<T: WireReal> Frame<T> {
                 w.u8(u8::from(hello.telemetry));
             }
             Self::HelloReply(reply) => {
-                header(&mut w, Kind::HelloReply, reply.precision);
+                header(&mut w, Kind::HelloReply, reply.precision, signed);
                 w.u8(reply.refusal.map_or(0, Refusal::code));
                 w.u32(reply.session);
                 w.i64(reply.period_nanos);
@@ -333,7 +362,7 @@ impl<T: WireReal> Frame<T> {
                 w.u64(reply.parameter_hash);
             }
             Self::Sensor(m) => {
-                header(&mut w, Kind::Sensor, T::PRECISION);
+                header(&mut w, Kind::Sensor, T::PRECISION, signed);
                 w.u32(m.session);
                 w.u32(m.counter);
                 let mut flags = 0;
@@ -350,7 +379,7 @@ impl<T: WireReal> Frame<T> {
             }
             Self::Actuator(m) => {
                 let t = &m.telemetry;
-                header(&mut w, Kind::Actuator, T::PRECISION);
+                header(&mut w, Kind::Actuator, T::PRECISION, signed);
                 w.u32(m.session);
                 w.u32(m.counter);
                 let mut flags = 0;
@@ -394,26 +423,54 @@ impl<T: WireReal> Frame<T> {
                 }
             }
             Self::Bye { session } => {
-                header(&mut w, Kind::Bye, T::PRECISION);
+                header(&mut w, Kind::Bye, T::PRECISION, signed);
                 w.u32(*session);
             }
         }
         let len = w.finish()?;
         let crc = CRC.checksum(out.get(..len)?);
-        out.get_mut(len..len + CRC_LEN)?
+        out.get_mut(len..len.checked_add(CRC_LEN)?)?
             .copy_from_slice(&crc.to_le_bytes());
-        Some(len + CRC_LEN)
+        let len = len + CRC_LEN;
+        let Some((key, timestamp)) = signature else {
+            return Some(len);
+        };
+        let stamped = len.checked_add(8)?;
+        out.get_mut(len..stamped)?
+            .copy_from_slice(&timestamp.to_le_bytes());
+        let tag = key.tag(out.get(..stamped)?);
+        out.get_mut(stamped..stamped.checked_add(8)?)?
+            .copy_from_slice(&tag.to_le_bytes());
+        Some(stamped + 8)
     }
 
-    /// Decodes a frame from its bytes (after COBS, without the delimiter). Checks, in order:
-    /// the length of a header and CRC, the magic byte, the version (a frame of another version
-    /// with a valid CRC is [`DecodeError::Version`]), the kind, the precision byte, the length
-    /// the kind and precision give, the CRC, that sensor and actuator frames are of precision
-    /// `T`, and every field's range.
+    /// Decodes an unsigned frame from its bytes (after COBS, without the delimiter): as
+    /// [`Frame::open`] without a key, and a signed frame is [`DecodeError::Signed`].
     ///
     /// # Errors
-    /// Why the bytes are not a frame.
+    /// Why the bytes are not an unsigned frame.
     pub fn decode(bytes: &[u8]) -> Result<Self, DecodeError> {
+        let received = Self::open(bytes, None)?;
+        match received.signature {
+            Signature::Unsigned => Ok(received.frame),
+            _ => Err(DecodeError::Signed),
+        }
+    }
+
+    /// Decodes a frame from its bytes (after COBS, without the delimiter), checking a signature
+    /// with `key`. Checks, in order: the length of a header and CRC, the magic byte, the
+    /// version (a frame of another version with a valid CRC is [`DecodeError::Version`]), the
+    /// kind, the precision byte, the length the kind, precision and signature give, the CRC,
+    /// the tag (with a key), that sensor and actuator frames are of precision `T`, and every
+    /// field's range. Without a key a signed frame is decoded and said
+    /// [`Signature::Unchecked`]; with one, an unsigned frame is decoded and said
+    /// [`Signature::Unsigned`]: what to accept is the session's rule ([`crate::Server`]).
+    /// Whether a verified timestamp is new is for [`crate::Signer::accept`].
+    ///
+    /// # Errors
+    /// Why the bytes are not a frame, or [`DecodeError::Signature`] for a tag that does not
+    /// check with `key`.
+    pub fn open(bytes: &[u8], key: Option<&LinkKey>) -> Result<Received<T>, DecodeError> {
         let length = bytes.len();
         let (&magic, &version, &kind_byte, &precision_byte) =
             match (bytes.first(), bytes.get(1), bytes.get(2), bytes.get(3)) {
@@ -430,8 +487,13 @@ impl<T: WireReal> Frame<T> {
         if magic != MAGIC {
             return Err(DecodeError::Magic(magic));
         }
+        let signed = kind_byte & SIGNED != 0;
+        let kind_byte = kind_byte & !SIGNED;
+        let tail = if signed { SIGNATURE_LEN } else { 0 };
+        // The frame up to and with its CRC.
+        let body = bytes.get(..length.saturating_sub(tail)).unwrap_or_default();
         if version != VERSION {
-            check_crc(bytes)?;
+            check_crc(body)?;
             return Err(DecodeError::Version {
                 version,
                 kind: kind_byte,
@@ -444,17 +506,23 @@ impl<T: WireReal> Frame<T> {
             && bytes
                 .get(ACTUATOR_FLAGS_AT)
                 .is_some_and(|f| f & ACT_FULL != 0);
-        let expected = frame_len(kind, precision.float_size(), full);
+        let expected = frame_len(kind, precision.float_size(), full) + tail;
         if length < expected {
             return Err(DecodeError::Truncated { length, expected });
         }
         if length > expected {
             return Err(DecodeError::TrailingBytes { length, expected });
         }
-        check_crc(bytes)?;
+        check_crc(body)?;
+        let signature = match (signed, key) {
+            (false, _) => Signature::Unsigned,
+            (true, None) => Signature::Unchecked,
+            (true, Some(key)) => Signature::Verified(verify(bytes, key)?),
+        };
         if matches!(kind, Kind::Sensor | Kind::Actuator | Kind::Bye) && precision != T::PRECISION {
             return Err(DecodeError::Precision(precision_byte));
         }
+        let length = body.len();
         let mut r = Reader::new(bytes.get(HEADER_LEN..length - CRC_LEN).unwrap_or_default());
         let frame = match kind {
             Kind::Hello => {
@@ -513,10 +581,34 @@ impl<T: WireReal> Frame<T> {
             Kind::Bye => Self::Bye { session: r.u32() },
         };
         if r.complete() {
-            Ok(frame)
+            Ok(Received { frame, signature })
         } else {
             Err(DecodeError::Truncated { length, expected })
         }
+    }
+}
+
+/// The timestamp of a signed frame of `bytes` (the whole frame, its length checked) whose tag
+/// checks with `key`.
+fn verify(bytes: &[u8], key: &LinkKey) -> Result<u64, DecodeError> {
+    let tag_at = bytes.len().saturating_sub(8);
+    let stamp_at = tag_at.saturating_sub(8);
+    let word = |range: core::ops::Range<usize>| {
+        bytes
+            .get(range)
+            .and_then(|b| <[u8; 8]>::try_from(b).ok())
+            .map(u64::from_le_bytes)
+            .ok_or(DecodeError::Signature)
+    };
+    let timestamp = word(stamp_at..tag_at)?;
+    let tag = word(tag_at..bytes.len())?;
+    let computed = key.tag(bytes.get(..tag_at).ok_or(DecodeError::Signature)?);
+    // One comparison of the whole word: the time it takes does not tell how many bytes of a
+    // forged tag were right.
+    if (tag ^ computed) == 0 {
+        Ok(timestamp)
+    } else {
+        Err(DecodeError::Signature)
     }
 }
 

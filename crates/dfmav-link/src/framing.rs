@@ -4,7 +4,8 @@
 
 use crate::WireReal;
 use crate::error::{DecodeError, EncodeError};
-use crate::frame::{Frame, MAX_FRAME_LEN, MAX_WIRE_LEN};
+use crate::frame::{Frame, MAX_FRAME_LEN, MAX_WIRE_LEN, Received};
+use crate::sign::LinkKey;
 
 /// `frame` as it goes on the wire (COBS, then the `0x00` delimiter) into `out`; returns the
 /// length. [`MAX_WIRE_LEN`] bytes always suffice.
@@ -12,21 +13,65 @@ use crate::frame::{Frame, MAX_FRAME_LEN, MAX_WIRE_LEN};
 /// # Errors
 /// [`EncodeError::BufferTooSmall`] if `out` is shorter than the encoded frame.
 pub fn encode<T: WireReal>(frame: &Frame<T>, out: &mut [u8]) -> Result<usize, EncodeError> {
+    stuff(frame, None, out)
+}
+
+/// `frame` signed with `key` at `timestamp` ([`Frame::write_signed`]) as it goes on the wire
+/// into `out`; returns the length. [`MAX_WIRE_LEN`] bytes always suffice.
+///
+/// # Errors
+/// [`EncodeError::BufferTooSmall`] if `out` is shorter than the encoded frame.
+pub fn encode_signed<T: WireReal>(
+    frame: &Frame<T>,
+    key: &LinkKey,
+    timestamp: u64,
+    out: &mut [u8],
+) -> Result<usize, EncodeError> {
+    stuff(frame, Some((key, timestamp)), out)
+}
+
+fn stuff<T: WireReal>(
+    frame: &Frame<T>,
+    signature: Option<(&LinkKey, u64)>,
+    out: &mut [u8],
+) -> Result<usize, EncodeError> {
     let mut raw = [0_u8; MAX_FRAME_LEN];
-    let len = frame
-        .write_raw(&mut raw)
-        .ok_or(EncodeError::BufferTooSmall)?;
-    let raw = raw.get(..len).ok_or(EncodeError::BufferTooSmall)?;
+    let len = match signature {
+        None => frame.write_raw(&mut raw),
+        Some((key, timestamp)) => frame.write_signed(&mut raw, key, timestamp),
+    }
+    .ok_or(EncodeError::BufferTooSmall)?;
+    stuff_raw(raw.get(..len).ok_or(EncodeError::BufferTooSmall)?, out)
+}
+
+/// A frame's raw bytes (before COBS) as they go on the wire into `out`; returns the length.
+pub(crate) fn stuff_raw(raw: &[u8], out: &mut [u8]) -> Result<usize, EncodeError> {
     let stuffed = cobs::try_encode(raw, out).map_err(|_| EncodeError::BufferTooSmall)?;
     *out.get_mut(stuffed).ok_or(EncodeError::BufferTooSmall)? = 0;
     Ok(stuffed + 1)
 }
 
-/// Decodes one frame from its wire bytes (COBS, with or without the delimiter).
+/// Decodes one unsigned frame from its wire bytes (COBS, with or without the delimiter).
 ///
 /// # Errors
-/// Why the bytes are not a frame.
+/// Why the bytes are not an unsigned frame ([`DecodeError::Signed`] for a signed one).
 pub fn decode<T: WireReal>(wire: &[u8]) -> Result<Frame<T>, DecodeError> {
+    let received = decode_with(wire, None)?;
+    match received.signature {
+        crate::Signature::Unsigned => Ok(received.frame),
+        _ => Err(DecodeError::Signed),
+    }
+}
+
+/// Decodes one frame from its wire bytes (COBS, with or without the delimiter), checking its
+/// signature with `key` ([`Frame::open`]).
+///
+/// # Errors
+/// Why the bytes are not a frame, or a tag that does not check with `key`.
+pub fn decode_with<T: WireReal>(
+    wire: &[u8],
+    key: Option<&LinkKey>,
+) -> Result<Received<T>, DecodeError> {
     let wire = match wire.split_last() {
         Some((0, rest)) => rest,
         _ => wire,
@@ -43,7 +88,10 @@ pub fn decode<T: WireReal>(wire: &[u8]) -> Result<Frame<T>, DecodeError> {
         // A delimiter inside the bytes: two frames, or a frame and noise.
         return Err(DecodeError::Cobs);
     }
-    Frame::decode(raw.get(..report.frame_size()).ok_or(DecodeError::Cobs)?)
+    Frame::open(
+        raw.get(..report.frame_size()).ok_or(DecodeError::Cobs)?,
+        key,
+    )
 }
 
 /// Collects bytes from a stream up to each delimiter. Fixed capacity, no allocation.
@@ -71,9 +119,24 @@ impl FrameReader {
         }
     }
 
-    /// Takes one byte. At a delimiter, returns the frame decoded from the bytes since the
-    /// previous one (or why they are not a frame); `None` otherwise.
+    /// Takes one byte. At a delimiter, returns the unsigned frame decoded from the bytes since
+    /// the previous one (or why they are not one); `None` otherwise.
     pub fn push<T: WireReal>(&mut self, byte: u8) -> Option<Result<Frame<T>, DecodeError>> {
+        let result = self.push_with(byte, None)?;
+        Some(result.and_then(|received| match received.signature {
+            crate::Signature::Unsigned => Ok(received.frame),
+            _ => Err(DecodeError::Signed),
+        }))
+    }
+
+    /// Takes one byte. At a delimiter, returns the frame decoded from the bytes since the
+    /// previous one with its signature checked with `key` ([`decode_with`]), or why they are
+    /// not a frame; `None` otherwise.
+    pub fn push_with<T: WireReal>(
+        &mut self,
+        byte: u8,
+        key: Option<&LinkKey>,
+    ) -> Option<Result<Received<T>, DecodeError>> {
         if byte != 0 {
             match self.buffer.get_mut(self.len) {
                 Some(slot) => {
@@ -87,7 +150,7 @@ impl FrameReader {
         let result = if self.overlong {
             Err(DecodeError::Overlong)
         } else {
-            decode(self.buffer.get(..self.len).unwrap_or_default())
+            decode_with(self.buffer.get(..self.len).unwrap_or_default(), key)
         };
         self.clear();
         Some(result)

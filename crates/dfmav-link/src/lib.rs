@@ -17,16 +17,18 @@ mod framing;
 mod hash;
 mod precision;
 mod server;
+mod sign;
 mod wire;
 
 pub use error::{DecodeError, EncodeError};
 pub use frame::{
     ActuatorMessage, ENTERED_LEN, Frame, Hello, HelloReply, Kind, MAGIC, MAX_FRAME_LEN,
-    MAX_WIRE_LEN, Refusal, SensorMessage, VERSION, frame_size,
+    MAX_WIRE_LEN, Received, Refusal, SensorMessage, VERSION, frame_size,
 };
-pub use framing::{FrameReader, decode, encode};
+pub use framing::{FrameReader, decode, decode_with, encode, encode_signed};
 pub use hash::{Fnv1a, parameter_hash, plan_hash};
 pub use precision::{
     Precision, WireReal, config_as, narrow_frame, params_as, widen_command, widen_telemetry,
 };
 pub use server::{ByteIo, Poll, Server, ServerStats};
+pub use sign::{KEY_LEN, LinkKey, SIGNATURE_LEN, SIGNED, Signature, Signer};

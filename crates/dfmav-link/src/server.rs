@@ -5,16 +5,24 @@
 //! session id, and a frame of any other session (a stranger's `Hello`, `Bye` or sensor frame)
 //! is dropped and counted ([`Poll::Foreign`]), unanswered. Nothing but the session's own `Bye`
 //! (or the host's [`Server::end_session`], after its idle timeout) ends it.
+//!
+//! A keyed server ([`Server::keyed`]) accepts only frames signed with its key, each later than
+//! the last ([`crate::Signer`]), and signs every frame it sends. A frame that fails the rule
+//! is dropped and counted ([`Poll::Unauthenticated`], [`Poll::Replayed`]); only an unsigned
+//! `Hello` while no session is open is answered, with a refusal that carries nothing of this
+//! side's configuration ([`Refusal::Authentication`]).
 
 use dfmav_control::{Config, ConfigError, FlightComputer};
 
 use crate::WireReal;
 use crate::error::DecodeError;
 use crate::frame::{
-    ActuatorMessage, Frame, Hello, HelloReply, Kind, MAX_WIRE_LEN, Refusal, SensorMessage,
+    ActuatorMessage, Frame, Hello, HelloReply, Kind, MAX_FRAME_LEN, MAX_WIRE_LEN, Received,
+    Refusal, SensorMessage,
 };
-use crate::framing::{FrameReader, encode};
+use crate::framing::{FrameReader, encode, encode_signed, stuff_raw};
 use crate::hash::{parameter_hash, plan_hash};
+use crate::sign::{LinkKey, Signature, Signer, restamp};
 
 /// The byte transport under the link: a UART, a USB CDC endpoint, a socket.
 ///
@@ -58,6 +66,11 @@ pub enum Poll {
     Foreign,
     /// Bytes that are not a frame were dropped.
     Rejected(DecodeError),
+    /// A frame that is not signed with this side's key (or is signed, and this side has no
+    /// key) was dropped unanswered.
+    Unauthenticated,
+    /// A signed frame whose timestamp is not after the last one accepted was dropped.
+    Replayed,
     /// The simulator ended the session.
     Ended,
 }
@@ -77,6 +90,10 @@ pub struct ServerStats {
     pub handshakes: u64,
     /// Frames of another session dropped unanswered ([`Poll::Foreign`]).
     pub foreign: u64,
+    /// Frames dropped for their signature ([`Poll::Unauthenticated`]).
+    pub unauthenticated: u64,
+    /// Signed frames dropped as played back ([`Poll::Replayed`]).
+    pub replayed: u64,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -85,7 +102,8 @@ struct Session {
     telemetry: bool,
     /// The counter of the last sensor frame evaluated.
     last: Option<u32>,
-    reply: [u8; MAX_WIRE_LEN],
+    /// Its answer's raw bytes (before COBS; signed if the link is), sent again for a retry.
+    reply: [u8; MAX_FRAME_LEN],
     reply_len: usize,
 }
 
@@ -100,6 +118,7 @@ pub struct Server<T, const N: usize> {
     session: Option<Session>,
     reader: FrameReader,
     stats: ServerStats,
+    signer: Option<Signer>,
 }
 
 /// Bytes one [`Server::poll`] reads at most before returning [`Poll::Idle`], so a stream of
@@ -112,6 +131,23 @@ impl<T: WireReal, const N: usize> Server<T, N> {
     /// # Errors
     /// The configuration's first problem.
     pub fn new(config: &Config<T, N>) -> Result<Self, ConfigError> {
+        Self::with_key(config, None)
+    }
+
+    /// A server for the flight computer of `config` that accepts and sends only frames signed
+    /// with `key` ([`crate::LinkKey`], `docs/hil.md`).
+    ///
+    /// # Errors
+    /// The configuration's first problem.
+    pub fn keyed(config: &Config<T, N>, key: LinkKey) -> Result<Self, ConfigError> {
+        Self::with_key(config, Some(key))
+    }
+
+    /// [`Server::keyed`] with `Some` key, [`Server::new`] with `None`.
+    ///
+    /// # Errors
+    /// The configuration's first problem.
+    pub fn with_key(config: &Config<T, N>, key: Option<LinkKey>) -> Result<Self, ConfigError> {
         let computer = FlightComputer::new(config)?;
         Ok(Self {
             fresh: computer,
@@ -122,7 +158,18 @@ impl<T: WireReal, const N: usize> Server<T, N> {
             session: None,
             reader: FrameReader::new(),
             stats: ServerStats::default(),
+            signer: key.map(Signer::new),
         })
+    }
+
+    /// A keyed server refuses, from now on, every timestamp at or before `floor` (a host with a
+    /// clock gives its time a minute before it started, in the simulator's unit, microseconds
+    /// since 1970: a frame recorded before then is refused even by the first session). Nothing
+    /// for a server without a key.
+    pub fn refuse_until(&mut self, floor: u64) {
+        if let Some(signer) = self.signer.as_mut() {
+            signer.refuse_until(floor);
+        }
     }
 
     /// The flight computer (its telemetry, supervisor).
@@ -159,7 +206,8 @@ impl<T: WireReal, const N: usize> Server<T, N> {
             let Some(byte) = io.read_byte()? else {
                 return Ok(Poll::Idle);
             };
-            if let Some(result) = self.reader.push::<T>(byte) {
+            let key = self.signer.as_ref().map(Signer::key);
+            if let Some(result) = self.reader.push_with::<T>(byte, key) {
                 return self.handle(result, io);
             }
         }
@@ -175,8 +223,9 @@ impl<T: WireReal, const N: usize> Server<T, N> {
     pub fn receive<IO: ByteIo>(&mut self, datagram: &[u8], io: &mut IO) -> Result<Poll, IO::Error> {
         self.reader = FrameReader::new();
         let mut poll = None;
+        let key = self.signer.as_ref().map(Signer::key);
         for &byte in datagram {
-            if let Some(result) = self.reader.push::<T>(byte) {
+            if let Some(result) = self.reader.push_with::<T>(byte, key) {
                 poll = Some(result);
                 break;
             }
@@ -230,23 +279,93 @@ impl<T: WireReal, const N: usize> Server<T, N> {
         })
     }
 
-    fn send<IO: ByteIo>(io: &mut IO, frame: &Frame<T>) -> Result<(), IO::Error> {
+    /// A refusal to a peer that has not shown the key: it says why and nothing else.
+    fn blind_reply(session: u32, refusal: Refusal) -> Frame<T> {
+        Frame::HelloReply(HelloReply {
+            precision: T::PRECISION,
+            refusal: Some(refusal),
+            session,
+            period_nanos: 0,
+            plan_hash: 0,
+            parameter_hash: 0,
+        })
+    }
+
+    /// Sends `frame`, signed if this side has a key and `sign` (not for an answer to a peer
+    /// that has not shown the key).
+    fn send<IO: ByteIo>(
+        &mut self,
+        io: &mut IO,
+        frame: &Frame<T>,
+        sign: bool,
+    ) -> Result<(), IO::Error> {
         let mut out = [0_u8; MAX_WIRE_LEN];
         // Every frame fits MAX_WIRE_LEN; a failure here would be a bug in the layout, and
         // the simulator's retry then times out rather than the firmware stopping.
-        if let Ok(len) = encode(frame, &mut out) {
+        let encoded = match self.signer.as_mut().filter(|_| sign) {
+            Some(signer) => {
+                let timestamp = signer.next_timestamp(0);
+                encode_signed(frame, signer.key(), timestamp, &mut out)
+            }
+            None => encode(frame, &mut out),
+        };
+        if let Ok(len) = encoded {
             io.write_bytes(out.get(..len).unwrap_or_default())?;
         }
         Ok(())
     }
 
+    /// Sends a frame's raw bytes (COBS-stuffed and delimited).
+    fn transmit<IO: ByteIo>(io: &mut IO, raw: &[u8]) -> Result<(), IO::Error> {
+        let mut out = [0_u8; MAX_WIRE_LEN];
+        if let Ok(len) = stuff_raw(raw, &mut out) {
+            io.write_bytes(out.get(..len).unwrap_or_default())?;
+        }
+        Ok(())
+    }
+
+    /// Applies the signature rule to a decoded frame: `Some` of what was done with a frame
+    /// the rule drops (or refuses), `None` for a frame to handle.
+    fn authenticate<IO: ByteIo>(
+        &mut self,
+        received: &Received<T>,
+        io: &mut IO,
+    ) -> Result<Option<Poll>, IO::Error> {
+        match (received.signature, self.signer.as_mut()) {
+            (Signature::Unsigned, None) => Ok(None),
+            (Signature::Verified(timestamp), Some(signer)) => {
+                if signer.accept(timestamp).is_ok() {
+                    Ok(None)
+                } else {
+                    self.stats.replayed += 1;
+                    Ok(Some(Poll::Replayed))
+                }
+            }
+            _ => match received.frame {
+                // Unsigned at a keyed side, or signed at a side without a key: the only answer
+                // is to a `Hello` while no session is open, so that a simulator with the wrong
+                // setting hears why, and learns nothing else.
+                Frame::Hello(hello) if self.session.is_none() => {
+                    self.stats.handshakes += 1;
+                    let refusal = Refusal::Authentication;
+                    self.send(io, &Self::blind_reply(hello.session, refusal), false)?;
+                    Ok(Some(Poll::Handshake(Some(refusal))))
+                }
+                _ => {
+                    self.stats.unauthenticated += 1;
+                    Ok(Some(Poll::Unauthenticated))
+                }
+            },
+        }
+    }
+
     fn handle<IO: ByteIo>(
         &mut self,
-        result: Result<Frame<T>, DecodeError>,
+        result: Result<Received<T>, DecodeError>,
         io: &mut IO,
     ) -> Result<Poll, IO::Error> {
-        let frame = match result {
-            Ok(frame) => frame,
+        let received = match result {
+            Ok(received) => received,
             // A stranger's `Hello` of another version while a session is open: not answered.
             Err(DecodeError::Version { kind, .. })
                 if kind == Kind::Hello as u8 && self.session.is_some() =>
@@ -255,16 +374,31 @@ impl<T: WireReal, const N: usize> Server<T, N> {
                 return Ok(Poll::Foreign);
             }
             Err(DecodeError::Version { kind, .. }) if kind == Kind::Hello as u8 => {
-                // Refused in this side's version, so the simulator can say which one it is.
+                // Refused in this side's version, so the simulator can say which one it is; a
+                // keyed side cannot check the signature of another version, so it says
+                // nothing of its configuration.
                 self.stats.handshakes += 1;
-                Self::send(io, &self.reply(None, Some(Refusal::Version)))?;
+                let reply = if self.signer.is_some() {
+                    Self::blind_reply(0, Refusal::Version)
+                } else {
+                    self.reply(None, Some(Refusal::Version))
+                };
+                self.send(io, &reply, false)?;
                 return Ok(Poll::Handshake(Some(Refusal::Version)));
+            }
+            Err(DecodeError::Signature) => {
+                self.stats.unauthenticated += 1;
+                return Ok(Poll::Unauthenticated);
             }
             Err(error) => {
                 self.stats.rejected += 1;
                 return Ok(Poll::Rejected(error));
             }
         };
+        if let Some(dropped) = self.authenticate(&received, io)? {
+            return Ok(dropped);
+        }
+        let frame = received.frame;
         match frame {
             Frame::Hello(hello) if self.session.is_some_and(|s| s.id != hello.session) => {
                 // Another simulator while a session is open: it learns nothing, and the
@@ -291,13 +425,14 @@ impl<T: WireReal, const N: usize> Server<T, N> {
                         id: hello.session,
                         telemetry: hello.telemetry,
                         last: None,
-                        reply: [0; MAX_WIRE_LEN],
+                        reply: [0; MAX_FRAME_LEN],
                         reply_len: 0,
                     });
                 } else if refusal.is_some() {
                     self.session = None;
                 }
-                Self::send(io, &self.reply(Some(&hello), refusal))?;
+                let reply = self.reply(Some(&hello), refusal);
+                self.send(io, &reply, true)?;
                 Ok(Poll::Handshake(refusal))
             }
             Frame::Sensor(message) => self.sensor(message, io),
@@ -336,7 +471,16 @@ impl<T: WireReal, const N: usize> Server<T, N> {
         match session.last {
             Some(last) if counter == last => {
                 self.stats.repeated += 1;
-                io.write_bytes(session.reply.get(..session.reply_len).unwrap_or_default())?;
+                let reply = session
+                    .reply
+                    .get_mut(..session.reply_len)
+                    .unwrap_or_default();
+                // Signed afresh: the simulator takes each timestamp once.
+                if let Some(signer) = self.signer.as_mut() {
+                    let timestamp = signer.next_timestamp(0);
+                    restamp(reply, signer.key(), timestamp);
+                }
+                Self::transmit(io, reply)?;
                 return Ok(Poll::Repeated(counter));
             }
             Some(last) if counter != last.wrapping_add(1) => {
@@ -361,9 +505,19 @@ impl<T: WireReal, const N: usize> Server<T, N> {
             telemetry: *self.computer.telemetry(),
         });
         session.last = Some(counter);
-        session.reply_len = encode(&answer, &mut session.reply).unwrap_or(0);
+        session.reply_len = match self.signer.as_mut() {
+            Some(signer) => {
+                let timestamp = signer.next_timestamp(0);
+                answer.write_signed(&mut session.reply, signer.key(), timestamp)
+            }
+            None => answer.write_raw(&mut session.reply),
+        }
+        .unwrap_or(0);
         self.stats.evaluated += 1;
-        io.write_bytes(session.reply.get(..session.reply_len).unwrap_or_default())?;
+        Self::transmit(
+            io,
+            session.reply.get(..session.reply_len).unwrap_or_default(),
+        )?;
         Ok(Poll::Evaluated(counter))
     }
 }

@@ -1,15 +1,13 @@
 //! The wire protocol: round trips, rejection reasons, and the firmware-side server.
 
-use std::collections::VecDeque;
-
 use dfmav_control::{
     Config, FaultFlags, FaultKind, FlightComputer, Mode, PAPER_PLAN_F32, PAPER_PLAN_F64,
     SensorFrame, Telemetry,
 };
 use dfmav_link::{
-    ActuatorMessage, ByteIo, DecodeError, Frame, FrameReader, Hello, HelloReply, Kind,
-    MAX_FRAME_LEN, MAX_WIRE_LEN, Poll, Precision, Refusal, SensorMessage, Server, VERSION,
-    WireReal, decode, encode, frame_size, parameter_hash, plan_hash,
+    ActuatorMessage, DecodeError, Frame, FrameReader, Hello, HelloReply, Kind, MAX_FRAME_LEN,
+    MAX_WIRE_LEN, Poll, Precision, Refusal, SensorMessage, Server, VERSION, WireReal, decode,
+    encode, frame_size, parameter_hash, plan_hash,
 };
 use dfmav_model::{ContactState, Input, State, TimeLawSample};
 use proptest::prelude::*;
@@ -309,7 +307,7 @@ fn frame_sizes_are_the_documented_ones() {
     assert_eq!(frame_size(Kind::Hello, F64, false), 37);
     assert_eq!(frame_size(Kind::HelloReply, F64, false), 37);
     assert_eq!(frame_size(Kind::Bye, F64, false), 12);
-    assert_eq!(MAX_FRAME_LEN, 295);
+    assert_eq!(MAX_FRAME_LEN, 295 + dfmav_link::SIGNATURE_LEN);
 }
 
 #[test]
@@ -345,23 +343,8 @@ fn frames_of_another_precision_or_version_are_refused_with_the_reason() {
     assert_eq!(decode::<f64>(&[0x05, 1, 0]), Err(DecodeError::Cobs));
 }
 
-/// A loopback transport: bytes to read, frames written.
-#[derive(Default)]
-struct Loop {
-    input: VecDeque<u8>,
-    output: Vec<Vec<u8>>,
-}
-
-impl ByteIo for Loop {
-    type Error = ();
-    fn read_byte(&mut self) -> Result<Option<u8>, ()> {
-        Ok(self.input.pop_front())
-    }
-    fn write_bytes(&mut self, bytes: &[u8]) -> Result<(), ()> {
-        self.output.push(bytes.to_vec());
-        Ok(())
-    }
-}
+mod common;
+use common::{Loop, sensor_of};
 
 fn paper_config() -> Config<f64, { dfmav_control::PAPER_PHASES }> {
     Config::standard(PAPER_PLAN_F64, 1_000_000)
@@ -380,24 +363,6 @@ fn hello(config: &Config<f64, { dfmav_control::PAPER_PHASES }>, session: u32) ->
 
 fn sensor(counter: u32, time_nanos: i64) -> Frame<f64> {
     sensor_of(1, counter, time_nanos)
-}
-
-fn sensor_of(session: u32, counter: u32, time_nanos: i64) -> Frame<f64> {
-    Frame::Sensor(SensorMessage {
-        session,
-        counter,
-        interrupt: false,
-        frame: SensorFrame {
-            time_nanos,
-            state: State {
-                x: 0.1,
-                z: 2.8,
-                ..State::default()
-            },
-            contact: false,
-            impact_count: 0,
-        },
-    })
 }
 
 fn answer(io: &mut Loop) -> Frame<f64> {
