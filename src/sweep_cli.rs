@@ -131,8 +131,15 @@ pub fn sweep_command(args: &SweepArgs) -> ExitCode {
     }) {
         Ok(report) => report,
         Err(e) => {
+            // A results file the disk does not take (issue 18: "the first failed write stops
+            // the sweep at once, with exit 2"): the sweep's one product cannot be kept.
+            let code = if matches!(e, sweep::SweepError::Write { .. }) {
+                INVALID
+            } else {
+                1
+            };
             error(e);
-            return ExitCode::from(1);
+            return ExitCode::from(code);
         }
     };
     // The rows are kept on every ending, an interrupted sweep's too.

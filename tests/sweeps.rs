@@ -785,3 +785,31 @@ fn merge_refuses_other_sweeps_missing_or_cut_shards_and_runs_out_of_range() {
         "run 18446744073709551615, but the sweep has 6 runs",
     );
 }
+
+#[test]
+fn a_sweep_whose_results_the_disk_does_not_take_exits_2_and_keeps_nothing() {
+    // Issue 18: "the first failed write stops the sweep at once, with exit 2". A file size
+    // limit of 0 (SIGXFSZ ignored: every write to a file fails with EFBIG) stands in for the
+    // full disk.
+    let dir = tempfile::tempdir().unwrap();
+    let body = "draws = 50\nset = [\"run.duration=0.3\"]\n[[vary]]\nkey = \"vehicle.wall_position\"\nuniform = [4.9, 5.1]\n";
+    let file = sweep_file(dir.path(), "s.toml", "hover.toml", body);
+    let out = Command::new("bash")
+        .arg("-c")
+        .arg(r#"trap '' XFSZ; ulimit -f 0; exec "$0" "$@""#)
+        .arg(env!("CARGO_BIN_EXE_dfmav"))
+        .args(["sweep", "-q", "-j", "1", "-o", "results.csv"])
+        .arg(&file)
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("File too large"), "{stderr}");
+    let csv: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|name| name.contains("results"))
+        .collect();
+    assert!(csv.is_empty(), "{csv:?}");
+}
