@@ -13,7 +13,6 @@ use dfmav_hil::firmware::{DEFAULT_IDLE, ServeTimeouts, serve};
 use dfmav_hil::transport::{Pipe, Tcp, TcpServer, Udp};
 use dfmav_hil::{LinkAddress, LinkClient, LinkError, RetryPolicy, Transport};
 use dfmav_link::Precision;
-use dfmav_link::config_as;
 use dfmav_scenario::Scenario;
 
 use crate::cli::{INVALID, error, load};
@@ -504,7 +503,7 @@ pub fn connect(
         full: bool,
         key: Option<dfmav_link::LinkKey>,
     ) -> Result<Box<dyn RemoteComputer>, LinkError> {
-        LinkClient::<T>::connect(transport, name, &config_as(config), policy, full, key)
+        LinkClient::<T>::connect(transport, name, &config.cast(), policy, full, key)
             .map(|client| Box::new(client) as Box<dyn RemoteComputer>)
     }
     let connect = match scenario.config.controller_precision {

@@ -27,7 +27,7 @@ pub use built::{PARAMETER_HASH, PERIOD_NANOS};
 pub const IDLE_SECONDS: u32 = 30;
 
 /// The firmware's configuration, equal bit for bit to the simulator's for the paper scenario
-/// at `run.controller_precision = "f32"`: `dfmav_link::config_as` of the standard `f64`
+/// at `run.controller_precision = "f32"`: `Config::cast` of the standard `f64`
 /// configuration of the paper plan. Everything but the vehicle parameters is built here in
 /// `f32`; the parameters, two of which are derived in `f64`, come from `build.rs`, which
 /// derives them on the host exactly as the simulator does and checks that the rest agrees.

@@ -12,6 +12,7 @@
 )]
 
 pub mod approach;
+mod cast;
 mod computer;
 mod fault;
 mod ff;
@@ -25,6 +26,7 @@ pub use approach::{
     ApproachDesign, ApproachSpec, DesignError, ROBUST_PHASES, design_approach, robust_phase,
     robust_plan,
 };
+pub use cast::Precision;
 pub use computer::{
     ActuatorCommand, Config, ConfigError, FlightComputer, MeasurementLimits, Mode, SensorFrame,
     Telemetry,

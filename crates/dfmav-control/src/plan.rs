@@ -248,9 +248,18 @@ impl<T: Copy, const N: usize> Plan<T, N> {
     /// with more phases than `M` records an overflow that [`Plan::validate`] reports.
     #[must_use]
     pub fn resized<const M: usize>(&self) -> Plan<T, M> {
-        let mut plan = Plan::<T, M>::new();
+        self.map_phases(|phase| *phase)
+    }
+
+    /// The plan at capacity `M` with every phase through `f` and the rest copied: the one copy
+    /// of the plan's header ([`Plan::resized`], [`Plan::cast`]).
+    pub(crate) fn map_phases<U: Copy, const M: usize>(
+        &self,
+        f: impl Fn(&Phase<T>) -> Phase<U>,
+    ) -> Plan<U, M> {
+        let mut plan = Plan::<U, M>::new();
         for phase in self.phases() {
-            plan = plan.with(*phase);
+            plan = plan.with(f(phase));
         }
         plan.overflow |= self.overflow;
         plan.start = self.start;

@@ -8,7 +8,6 @@ use dfmav_link::{
     ByteIo, LinkKey, MAX_WIRE_LEN, Poll, Precision, Refusal, Server, ServerStats, WireReal,
 };
 
-use dfmav_link::config_as;
 use dfmav_sim::MAX_PHASES;
 
 use crate::{LinkError, Transport};
@@ -103,8 +102,8 @@ pub fn serve(
     key: Option<LinkKey>,
 ) -> Result<ServeReport, LinkError> {
     match precision {
-        Precision::F64 => serve_as::<f64>(config_as(config), transport, timeouts, key),
-        Precision::F32 => serve_as::<f32>(config_as(config), transport, timeouts, key),
+        Precision::F64 => serve_as::<f64>(config.cast(), transport, timeouts, key),
+        Precision::F32 => serve_as::<f32>(config.cast(), transport, timeouts, key),
     }
 }
 

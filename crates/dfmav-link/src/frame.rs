@@ -53,24 +53,20 @@ impl Kind {
     }
 }
 
-impl Precision {
-    /// The precision byte of the header: 0 for `f64`, 1 for `f32`.
-    #[must_use]
-    pub const fn byte(self) -> u8 {
-        match self {
-            Self::F64 => 0,
-            Self::F32 => 1,
-        }
+/// The precision byte of the header: 0 for `f64`, 1 for `f32`.
+const fn precision_byte(precision: Precision) -> u8 {
+    match precision {
+        Precision::F64 => 0,
+        Precision::F32 => 1,
     }
+}
 
-    /// The precision of a header byte.
-    #[must_use]
-    pub const fn from_byte(byte: u8) -> Option<Self> {
-        match byte {
-            0 => Some(Self::F64),
-            1 => Some(Self::F32),
-            _ => None,
-        }
+/// The precision of a header byte.
+const fn precision_of_byte(byte: u8) -> Option<Precision> {
+    match byte {
+        0 => Some(Precision::F64),
+        1 => Some(Precision::F32),
+        _ => None,
     }
 }
 
@@ -283,7 +279,7 @@ fn header(w: &mut Writer<'_>, kind: Kind, precision: Precision, signed: bool) {
     w.u8(MAGIC);
     w.u8(VERSION);
     w.u8(kind as u8 | if signed { SIGNED } else { 0 });
-    w.u8(precision.byte());
+    w.u8(precision_byte(precision));
 }
 
 fn fault_code(fault: Option<FaultKind>) -> u8 {
@@ -501,7 +497,7 @@ impl<T: WireReal> Frame<T> {
         }
         let kind = Kind::from_byte(kind_byte).ok_or(DecodeError::Kind(kind_byte))?;
         let precision =
-            Precision::from_byte(precision_byte).ok_or(DecodeError::Precision(precision_byte))?;
+            precision_of_byte(precision_byte).ok_or(DecodeError::Precision(precision_byte))?;
         let full = kind == Kind::Actuator
             && bytes
                 .get(ACTUATOR_FLAGS_AT)

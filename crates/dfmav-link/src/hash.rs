@@ -189,35 +189,8 @@ pub fn plan_hash<T: WireReal, const N: usize>(plan: &Plan<T, N>) -> u64 {
 }
 
 fn params<T: WireReal>(h: &mut Fnv, p: &Params<T>) {
-    for v in [
-        p.mass,
-        p.gravity,
-        p.inertia,
-        p.arm_length,
-        p.flap_arm_length,
-        p.arm_angle,
-        p.flap_arm_angle,
-        p.flap_lift_gain,
-        p.flap_torque_gain,
-        p.ram_drag,
-        p.ram_drag_nominal,
-        p.wall_friction,
-        p.wall_friction_nominal,
-        p.coulomb_friction,
-        p.coulomb_speed,
-        p.thrust_min,
-        p.thrust_max,
-        p.flap_max,
-        p.wall_position,
-        p.wall_nominal,
-        p.wall_lower,
-        p.wall_upper,
-        p.impact_stiffness,
-        p.impact_damping,
-        p.restitution,
-        p.energy_loss,
-        p.impact_window,
-    ] {
+    // Declaration order (`dfmav_model::PARAM_NAMES`): a new field is hashed without more code.
+    for v in p.to_array() {
         h.real(v);
     }
 }

@@ -20,6 +20,9 @@ mod server;
 mod sign;
 mod wire;
 
+/// The precision is the controller's ([`dfmav_control::Precision`]); re-exported for the
+/// wire's users.
+pub use dfmav_control::Precision;
 pub use error::{DecodeError, EncodeError};
 pub use frame::{
     ActuatorMessage, ENTERED_LEN, Frame, Hello, HelloReply, Kind, MAGIC, MAX_FRAME_LEN,
@@ -27,8 +30,6 @@ pub use frame::{
 };
 pub use framing::{FrameReader, decode, decode_with, encode, encode_signed};
 pub use hash::{Fnv1a, parameter_hash, plan_hash};
-pub use precision::{
-    Precision, WireReal, config_as, narrow_frame, params_as, widen_command, widen_telemetry,
-};
+pub use precision::{WireReal, narrow_frame, widen_command, widen_telemetry};
 pub use server::{ByteIo, Poll, Server, ServerStats};
 pub use sign::{KEY_LEN, LinkKey, SIGNATURE_LEN, SIGNED, Signature, Signer};

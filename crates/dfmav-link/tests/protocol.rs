@@ -594,11 +594,10 @@ fn noise_without_delimiters_does_not_hold_the_server() {
 
 #[test]
 fn a_firmware_configuration_rounded_from_f64_hashes_like_the_simulators() {
-    // What the simulator sends for the paper scenario in f32 is `config_as::<f32>` of its f64
+    // What the simulator sends for the paper scenario in f32 is `Config::cast::<f32>` of its f64
     // configuration; a firmware that rounds the same f64 values matches it bit for bit, one
     // that computes its parameters in f32 does not (`impact_window` is derived).
-    let rounded: Config<f32, { dfmav_control::PAPER_PHASES }> =
-        dfmav_link::config_as(&paper_config());
+    let rounded: Config<f32, { dfmav_control::PAPER_PHASES }> = paper_config().cast();
     let computed = Config::standard(PAPER_PLAN_F32, 1_000_000);
     assert_eq!(plan_hash(&rounded.plan), plan_hash(&computed.plan));
     assert_ne!(parameter_hash(&rounded), parameter_hash(&computed));

@@ -36,7 +36,9 @@ pub use impact::{
     restitution,
 };
 pub use mat2::{Mat2, Vec2};
-pub use params::{ParamError, ParamErrorKind, Params, SETTLING_BAND, settling_time};
+pub use params::{
+    PARAM_COUNT, PARAM_NAMES, ParamError, ParamErrorKind, Params, SETTLING_BAND, settling_time,
+};
 pub use real::Real;
 pub use reference::{
     ContactReference, ContactShape, FreeFlightReference, TimeLawSample, contact_reference,

@@ -82,6 +82,106 @@ pub struct Params<T> {
     pub impact_window: T,
 }
 
+/// What [`Params::validate`] asks of one field on its own (the checks between fields follow).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Rule {
+    /// `> 0`.
+    Positive,
+    /// `>= 0`.
+    NonNegative,
+    /// In `(0, pi/2)`.
+    QuarterAngle,
+    /// In `(0, 1]`.
+    Fraction,
+    /// Only the checks between fields (and finiteness).
+    Related,
+}
+
+impl Rule {
+    /// What is wrong with `value` under this rule, if anything.
+    fn broken_by<T: Real>(self, value: T, half_pi: T) -> Option<ParamErrorKind> {
+        use ParamErrorKind as K;
+        match self {
+            Self::Positive if value <= T::ZERO => Some(K::NotPositive),
+            Self::NonNegative if value < T::ZERO => Some(K::Negative),
+            Self::QuarterAngle if value <= T::ZERO || value >= half_pi => {
+                Some(K::AngleOutsideQuarter)
+            }
+            Self::Fraction if value <= T::ZERO || value > T::ONE => Some(K::NotAFraction),
+            _ => None,
+        }
+    }
+}
+
+/// The one list of [`Params`]'s fields, with the rule each obeys on its own: it declares
+/// [`PARAM_COUNT`], [`PARAM_NAMES`], [`Params::to_array`], [`Params::from_array`] and
+/// [`Params::map`], through which validation, the scenario's `[vehicle]` keys and ranges, the
+/// link's parameter hash, narrowing to `f32` and the firmware's build see every field. A field
+/// added to the struct and not here (or the reverse) does not compile.
+macro_rules! fields {
+    ($($name:ident: $rule:ident),* $(,)?) => {
+        /// How many parameters [`Params`] has.
+        pub const PARAM_COUNT: usize = [$(stringify!($name)),*].len();
+
+        /// Every parameter's name, in declaration order: the order of [`Params::to_array`], and
+        /// each one's key in a scenario's `[vehicle]` table.
+        pub const PARAM_NAMES: [&str; PARAM_COUNT] = [$(stringify!($name)),*];
+
+        const RULES: [Rule; PARAM_COUNT] = [$(Rule::$rule),*];
+
+        impl<T: Copy> Params<T> {
+            /// Every parameter, in declaration order ([`PARAM_NAMES`]).
+            #[must_use]
+            pub fn to_array(&self) -> [T; PARAM_COUNT] {
+                [$(self.$name),*]
+            }
+
+            /// The parameters of `values`, in declaration order ([`PARAM_NAMES`]).
+            #[must_use]
+            pub fn from_array(values: [T; PARAM_COUNT]) -> Self {
+                let [$($name),*] = values;
+                Self { $($name),* }
+            }
+
+            /// Every parameter through `f` (a change of precision, say).
+            #[must_use]
+            pub fn map<U>(self, mut f: impl FnMut(T) -> U) -> Params<U> {
+                Params { $($name: f(self.$name)),* }
+            }
+        }
+    };
+}
+
+fields!(
+    mass: Positive,
+    gravity: Positive,
+    inertia: Positive,
+    arm_length: Positive,
+    flap_arm_length: Positive,
+    arm_angle: QuarterAngle,
+    flap_arm_angle: QuarterAngle,
+    flap_lift_gain: Positive,
+    flap_torque_gain: Positive,
+    ram_drag: NonNegative,
+    ram_drag_nominal: NonNegative,
+    wall_friction: NonNegative,
+    wall_friction_nominal: NonNegative,
+    coulomb_friction: NonNegative,
+    coulomb_speed: Positive,
+    thrust_min: Positive,
+    thrust_max: Related,
+    flap_max: Positive,
+    wall_position: Related,
+    wall_nominal: Related,
+    wall_lower: Related,
+    wall_upper: Related,
+    impact_stiffness: Positive,
+    impact_damping: Positive,
+    restitution: Fraction,
+    energy_loss: Fraction,
+    impact_window: Positive,
+);
+
 impl<T: Real> Default for Params<T> {
     fn default() -> Self {
         Self::paper()
@@ -177,91 +277,31 @@ impl<T: Real> Params<T> {
     /// files), and what is wrong with it.
     pub fn validate(&self) -> Result<(), ParamError> {
         use ParamErrorKind as K;
-        let fields: [(&'static str, T); 27] = [
-            ("mass", self.mass),
-            ("gravity", self.gravity),
-            ("inertia", self.inertia),
-            ("arm_length", self.arm_length),
-            ("flap_arm_length", self.flap_arm_length),
-            ("arm_angle", self.arm_angle),
-            ("flap_arm_angle", self.flap_arm_angle),
-            ("flap_lift_gain", self.flap_lift_gain),
-            ("flap_torque_gain", self.flap_torque_gain),
-            ("ram_drag", self.ram_drag),
-            ("ram_drag_nominal", self.ram_drag_nominal),
-            ("wall_friction", self.wall_friction),
-            ("wall_friction_nominal", self.wall_friction_nominal),
-            ("coulomb_friction", self.coulomb_friction),
-            ("coulomb_speed", self.coulomb_speed),
-            ("thrust_min", self.thrust_min),
-            ("thrust_max", self.thrust_max),
-            ("flap_max", self.flap_max),
-            ("wall_position", self.wall_position),
-            ("wall_nominal", self.wall_nominal),
-            ("wall_lower", self.wall_lower),
-            ("wall_upper", self.wall_upper),
-            ("impact_stiffness", self.impact_stiffness),
-            ("impact_damping", self.impact_damping),
-            ("restitution", self.restitution),
-            ("energy_loss", self.energy_loss),
-            ("impact_window", self.impact_window),
-        ];
-        for (field, value) in fields {
+        let values = self.to_array();
+        for (field, value) in PARAM_NAMES.into_iter().zip(values) {
             if !value.is_finite() {
                 return Err(ParamError::new(field, K::NotFinite));
             }
         }
-        let positive = [
-            ("mass", self.mass),
-            ("gravity", self.gravity),
-            ("inertia", self.inertia),
-            ("arm_length", self.arm_length),
-            ("flap_arm_length", self.flap_arm_length),
-            ("flap_lift_gain", self.flap_lift_gain),
-            ("flap_torque_gain", self.flap_torque_gain),
-            ("coulomb_speed", self.coulomb_speed),
-            ("thrust_min", self.thrust_min),
-            ("flap_max", self.flap_max),
-            ("impact_stiffness", self.impact_stiffness),
-            ("impact_damping", self.impact_damping),
-            ("impact_window", self.impact_window),
-        ];
-        for (field, value) in positive {
-            if value <= T::ZERO {
-                return Err(ParamError::new(field, K::NotPositive));
-            }
-        }
-        let non_negative = [
-            ("ram_drag", self.ram_drag),
-            ("ram_drag_nominal", self.ram_drag_nominal),
-            ("wall_friction", self.wall_friction),
-            ("wall_friction_nominal", self.wall_friction_nominal),
-            ("coulomb_friction", self.coulomb_friction),
-        ];
-        for (field, value) in non_negative {
-            if value < T::ZERO {
-                return Err(ParamError::new(field, K::Negative));
-            }
-        }
         let half_pi = T::HALF * T::PI;
-        for (field, value) in [
-            ("arm_angle", self.arm_angle),
-            ("flap_arm_angle", self.flap_arm_angle),
+        // One pass per rule, in this order, so that of two bad fields the one named does not
+        // depend on where they are in the struct.
+        for pass in [
+            Rule::Positive,
+            Rule::NonNegative,
+            Rule::QuarterAngle,
+            Rule::Fraction,
         ] {
-            if value <= T::ZERO || value >= half_pi {
-                return Err(ParamError::new(field, K::AngleOutsideQuarter));
+            for ((field, value), rule) in PARAM_NAMES.into_iter().zip(values).zip(RULES) {
+                if rule == pass
+                    && let Some(kind) = rule.broken_by(value, half_pi)
+                {
+                    return Err(ParamError::new(field, kind));
+                }
             }
         }
         if self.flap_max >= half_pi {
             return Err(ParamError::new("flap_max", K::AngleOutsideQuarter));
-        }
-        for (field, value) in [
-            ("restitution", self.restitution),
-            ("energy_loss", self.energy_loss),
-        ] {
-            if value <= T::ZERO || value > T::ONE {
-                return Err(ParamError::new(field, K::NotAFraction));
-            }
         }
         if self.thrust_max <= self.thrust_min {
             return Err(ParamError::new("thrust_max", K::NotAbove("thrust_min")));
@@ -478,6 +518,34 @@ mod tests {
         assert_eq!(settling_time(1600.0_f64, 0.0, 0.05), None);
         assert_eq!(settling_time(f64::NAN, 50.0, 0.05), None);
         assert_eq!(settling_time(1600.0_f64, 50.0, 1.0), None);
+    }
+
+    #[test]
+    fn the_field_list_round_trips_every_field_in_declaration_order() {
+        // Each field a distinct value, so that a field listed twice or out of order shows.
+        let values: [f64; PARAM_COUNT] = core::array::from_fn(|i| i as f64 + 0.5);
+        let params = Params::from_array(values);
+        assert_eq!(params.to_array(), values);
+        assert_eq!(params.mass, 0.5);
+        assert_eq!(params.impact_window, PARAM_COUNT as f64 - 0.5);
+        assert_eq!(PARAM_NAMES[0], "mass");
+        assert_eq!(PARAM_NAMES[PARAM_COUNT - 1], "impact_window");
+        assert_eq!(params.map(|v| v * 2.0).to_array(), values.map(|v| v * 2.0));
+        for (k, name) in PARAM_NAMES.iter().enumerate() {
+            assert!(
+                PARAM_NAMES[k + 1..].iter().all(|n| n != name),
+                "{name} twice"
+            );
+        }
+        // Every field of the paper's set passes its own rule.
+        let paper = Params::<f64>::paper();
+        for ((name, value), rule) in PARAM_NAMES.into_iter().zip(paper.to_array()).zip(RULES) {
+            assert_eq!(
+                rule.broken_by(value, core::f64::consts::FRAC_PI_2),
+                None,
+                "{name}"
+            );
+        }
     }
 
     #[test]

@@ -163,36 +163,7 @@ fn quintic(coefficients: [f64; 6], t: f64) -> TimeLawSample<Dual> {
 }
 
 fn params_dual() -> Params<Dual> {
-    let p = Params::<f64>::paper();
-    Params {
-        mass: Dual::lit(p.mass),
-        gravity: Dual::lit(p.gravity),
-        inertia: Dual::lit(p.inertia),
-        arm_length: Dual::lit(p.arm_length),
-        flap_arm_length: Dual::lit(p.flap_arm_length),
-        arm_angle: Dual::lit(p.arm_angle),
-        flap_arm_angle: Dual::lit(p.flap_arm_angle),
-        flap_lift_gain: Dual::lit(p.flap_lift_gain),
-        flap_torque_gain: Dual::lit(p.flap_torque_gain),
-        ram_drag: Dual::lit(p.ram_drag),
-        ram_drag_nominal: Dual::lit(p.ram_drag_nominal),
-        wall_friction: Dual::lit(p.wall_friction),
-        wall_friction_nominal: Dual::lit(p.wall_friction_nominal),
-        coulomb_friction: Dual::lit(p.coulomb_friction),
-        coulomb_speed: Dual::lit(p.coulomb_speed),
-        thrust_min: Dual::lit(p.thrust_min),
-        thrust_max: Dual::lit(p.thrust_max),
-        flap_max: Dual::lit(p.flap_max),
-        wall_position: Dual::lit(p.wall_position),
-        wall_nominal: Dual::lit(p.wall_nominal),
-        wall_lower: Dual::lit(p.wall_lower),
-        wall_upper: Dual::lit(p.wall_upper),
-        impact_stiffness: Dual::lit(p.impact_stiffness),
-        impact_damping: Dual::lit(p.impact_damping),
-        restitution: Dual::lit(p.restitution),
-        energy_loss: Dual::lit(p.energy_loss),
-        impact_window: Dual::lit(p.impact_window),
-    }
+    Params::<f64>::paper().map(Dual::lit)
 }
 
 fn close(a: f64, b: f64, tolerance: f64) -> bool {

@@ -1,7 +1,7 @@
 //! Each table checks and converts itself into what the simulator and the controller take.
 
 use dfmav_control::{ContactGains, FreeFlightGains, FreeFlightRecipe, MeasurementLimits};
-use dfmav_model::{ParamErrorKind, Params, State};
+use dfmav_model::{PARAM_NAMES, ParamErrorKind, Params, State};
 
 use super::check::Checker;
 use super::ranges::MAX_STEPS;
@@ -76,36 +76,8 @@ impl RunSpec {
 }
 
 /// The vehicle's fields by key, for the range checks.
-fn vehicle_fields(p: &Params<f64>) -> [(&'static str, f64); 27] {
-    [
-        ("mass", p.mass),
-        ("gravity", p.gravity),
-        ("inertia", p.inertia),
-        ("arm_length", p.arm_length),
-        ("flap_arm_length", p.flap_arm_length),
-        ("arm_angle", p.arm_angle),
-        ("flap_arm_angle", p.flap_arm_angle),
-        ("flap_lift_gain", p.flap_lift_gain),
-        ("flap_torque_gain", p.flap_torque_gain),
-        ("ram_drag", p.ram_drag),
-        ("ram_drag_nominal", p.ram_drag_nominal),
-        ("wall_friction", p.wall_friction),
-        ("wall_friction_nominal", p.wall_friction_nominal),
-        ("coulomb_friction", p.coulomb_friction),
-        ("coulomb_speed", p.coulomb_speed),
-        ("thrust_min", p.thrust_min),
-        ("thrust_max", p.thrust_max),
-        ("flap_max", p.flap_max),
-        ("wall_position", p.wall_position),
-        ("wall_nominal", p.wall_nominal),
-        ("wall_lower", p.wall_lower),
-        ("wall_upper", p.wall_upper),
-        ("impact_stiffness", p.impact_stiffness),
-        ("impact_damping", p.impact_damping),
-        ("restitution", p.restitution),
-        ("energy_loss", p.energy_loss),
-        ("impact_window", p.impact_window),
-    ]
+fn vehicle_fields(p: &Params<f64>) -> impl Iterator<Item = (&'static str, f64)> {
+    PARAM_NAMES.into_iter().zip(p.to_array())
 }
 
 /// What each derived vehicle value is computed from (most specific first).
@@ -198,9 +170,8 @@ pub(crate) fn convert_vehicle(
             && !c.written(&field)
         {
             let value = vehicle_fields(&params)
-                .iter()
                 .find(|(f, _)| *f == e.field)
-                .map_or(f64::NAN, |(_, v)| *v);
+                .map_or(f64::NAN, |(_, v)| v);
             message.push_str(&format!(
                 " (`{}` = {value:.4} is derived from {}: set it, or change them)",
                 e.field,

@@ -243,6 +243,23 @@ mod tests {
     }
 
     #[test]
+    fn every_vehicle_parameter_has_a_range_and_every_vehicle_range_a_parameter() {
+        // A field added to `dfmav_model::Params` (one line in its field list) fails here until
+        // its scenario key has a range.
+        for name in dfmav_model::PARAM_NAMES {
+            let key = format!("vehicle.{name}");
+            assert!(range_of(&key).is_some(), "{key} has no range");
+        }
+        for r in KEY_RANGES.iter().filter(|r| r.key.starts_with("vehicle.")) {
+            assert!(
+                dfmav_model::PARAM_NAMES.contains(&&r.key["vehicle.".len()..]),
+                "{} is no parameter",
+                r.key
+            );
+        }
+    }
+
+    #[test]
     fn ranges_are_ordered_and_unique() {
         for (k, r) in KEY_RANGES.iter().enumerate() {
             assert!(r.min <= r.max, "{}", r.key);

@@ -42,7 +42,7 @@ pub struct SimConfig {
     /// The plan.
     pub plan: Plan<f64, MAX_PHASES>,
     /// The flight computer's float precision (`run.controller_precision`). `F32` runs the
-    /// flight computer on the configuration rounded to `f32` ([`dfmav_link::config_as`]),
+    /// flight computer on the configuration rounded to `f32` ([`dfmav_control::Config::cast`]),
     /// each sensor frame narrowed before the tick or interrupt and the command widened after
     /// ([`dfmav_link::narrow_frame`], [`dfmav_link::widen_command`]).
     pub controller_precision: Precision,
@@ -57,7 +57,7 @@ pub struct SimConfig {
 impl SimConfig {
     /// The flight computer's configuration: what the controller is allowed to know of this
     /// run (the nominal parameters, the gains, the plan, the tick period, the limits), in
-    /// `f64`; [`dfmav_link::config_as`] rounds it to the controller's precision.
+    /// `f64`; [`dfmav_control::Config::cast`] rounds it to the controller's precision.
     #[must_use]
     pub fn controller_config(&self) -> Config<f64, MAX_PHASES> {
         Config {

@@ -1,5 +1,5 @@
 //! The flight computer in the precision of `run.controller_precision`: its configuration
-//! rounded from the scenario's `f64` values ([`config_as`], from `dfmav-link` so that firmware
+//! rounded from the scenario's `f64` values ([`Config::cast`], from `dfmav-control` so that firmware
 //! rounds the same way), and the simulator's side of its evaluations.
 //!
 //! The conversions are exactly those of the link ([`dfmav_link::narrow_frame`] before every
@@ -8,7 +8,6 @@
 
 use dfmav_control::{Config, FaultFlags, FlightComputer, SensorFrame, Telemetry};
 use dfmav_link::{Precision, narrow_frame, widen_command, widen_telemetry};
-pub use dfmav_link::{config_as, params_as};
 use dfmav_model::Input;
 
 use crate::config::MAX_PHASES;
@@ -64,7 +63,7 @@ impl Onboard {
         Ok(match precision {
             Precision::F64 => Self::F64(Box::new(FlightComputer::new(config)?)),
             Precision::F32 => Self::F32(
-                Box::new(FlightComputer::new(&config_as::<f32, MAX_PHASES>(config))?),
+                Box::new(FlightComputer::new(&config.cast::<f32>())?),
                 Box::default(),
             ),
         })
@@ -134,10 +133,10 @@ mod tests {
     #[test]
     fn f64_configuration_is_unchanged_and_f32_is_rounded_once() {
         let config = Config::standard(PAPER_PLAN_F64, 1_000_000);
-        let same: Config<f64, PAPER_PHASES> = config_as(&config);
+        let same: Config<f64, PAPER_PHASES> = config.cast();
         assert_eq!(same.plan, config.plan);
         assert_eq!(same.params, config.params);
-        let single: Config<f32, PAPER_PHASES> = config_as(&config);
+        let single: Config<f32, PAPER_PHASES> = config.cast();
         assert_eq!(single.plan.len(), config.plan.len());
         assert_eq!(single.params.mass, config.params.mass as f32);
         assert_eq!(single.validate(), Ok(()));
@@ -148,7 +147,7 @@ mod tests {
         // The paper plan at the simulator's capacity.
         let config = Config::standard(PAPER_PLAN_F64.resized::<MAX_PHASES>(), 1_000_000);
         let mut onboard = Onboard::new(Precision::F32, &config).unwrap();
-        let mut direct = FlightComputer::new(&config_as::<f32, MAX_PHASES>(&config)).unwrap();
+        let mut direct = FlightComputer::new(&config.cast::<f32>()).unwrap();
         let frame = SensorFrame {
             time_nanos: 0,
             state: dfmav_model::State {
