@@ -3,23 +3,16 @@
 use std::io::IsTerminal as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::AtomicUsize;
 use std::time::{Duration, Instant};
 
 use dfmav_log::LiveServer;
 use dfmav_log::output::{PartialFile, check_outputs, create_parents};
 use dfmav_scenario::error::shorten;
-use dfmav_scenario::{self as scenario, Override, Scenario};
 use dfmav_scenario::{RunError, RunOptions};
 use dfmav_sim::{Signal, Termination};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-/// The longest message line the CLI prints, bytes.
-const MAX_LINE: usize = 2000;
-
-/// Exit code of invalid input.
-pub(crate) const INVALID: u8 = 2;
+use crate::common::{INVALID, Overrides, error, load, signals};
 
 /// The range of `--speed`: slower than a thousandth of real time would take hours a second.
 const MIN_SPEED: f64 = 1e-3;
@@ -50,54 +43,59 @@ fn is_failed_name_of(candidate: &Path, log: &Path) -> bool {
     (rest == extension || numbered) && directory(candidate) == directory(log)
 }
 
-pub(crate) fn error(message: impl std::fmt::Display) {
-    eprintln!("error: {}", shorten(&message.to_string(), MAX_LINE));
-}
-
-/// The arguments of `dfmav run`.
-#[derive(Clone, Debug, Default)]
+/// The arguments of `dfmav run` (its command-line parser, and its library call).
+#[derive(Clone, Debug, Default, clap::Args)]
 pub struct RunArgs {
-    /// The scenario file.
+    /// The scenario file (TOML).
     pub scenario: PathBuf,
-    /// `-o`.
+    /// The MCAP log to write (default: `out/<scenario name>.mcap`).
+    #[arg(short = 'o', long = "output")]
     pub output: Option<PathBuf>,
-    /// `--no-log`.
+    /// Do not write a log.
+    #[arg(long, conflicts_with = "output")]
     pub no_log: bool,
-    /// `--summary-json`.
+    /// Write the machine-readable summary here.
+    #[arg(long)]
     pub summary_json: Option<PathBuf>,
-    /// `--force`.
+    /// Replace existing output files (atomically). Without it an existing file is never
+    /// overwritten.
+    #[arg(long)]
     pub force: bool,
-    /// `--set KEY=VALUE` arguments.
-    pub set: Vec<String>,
-    /// `--quiet`.
+    /// `--set KEY=VALUE`.
+    #[command(flatten)]
+    pub overrides: Overrides,
+    /// No progress bar.
+    #[arg(short, long)]
     pub quiet: bool,
-    /// `--live [ADDR]`.
+    /// Serve the run live to the Foxglove app (WebSocket, default 127.0.0.1:8765), paced
+    /// to real time.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = dfmav_log::DEFAULT_ADDRESS)]
     pub live: Option<String>,
-    /// `--speed`.
+    /// With `--live`: simulated seconds per wall-clock second.
+    #[arg(long, default_value_t = 1.0, requires = "live", value_parser = speed_factor)]
     pub speed: f64,
-    /// `--hil`, `--hil-spawn`, `--hil-timeout`, `--hil-retries`.
+    /// Hardware in the loop.
+    #[command(flatten)]
     pub hil: crate::hil_cli::HilArgs,
 }
 
-/// Parses `--set` arguments.
-///
-/// # Errors
-/// The first that is not `KEY=VALUE` with a dotted key (a message for the user).
-pub fn parse_overrides(set: &[String]) -> Result<Vec<Override>, String> {
-    set.iter()
-        .map(|a| Override::parse(a).map_err(|e| e.to_string()))
-        .collect()
+/// `--speed`: a factor in [`MIN_SPEED`, `MAX_SPEED`].
+fn check_speed(speed: f64) -> Result<f64, String> {
+    if speed.is_finite() && (MIN_SPEED..=MAX_SPEED).contains(&speed) {
+        Ok(speed)
+    } else {
+        Err(format!(
+            "--speed {speed}: expected a factor in [{MIN_SPEED}, {MAX_SPEED}]"
+        ))
+    }
 }
 
-pub(crate) fn load(path: &Path, set: &[String]) -> Result<Scenario, ExitCode> {
-    let overrides = parse_overrides(set).map_err(|e| {
-        error(e);
-        ExitCode::from(INVALID)
-    })?;
-    scenario::load_with(path, &overrides).map_err(|e| {
-        error(e);
-        ExitCode::from(INVALID)
-    })
+/// `--speed`'s parser.
+fn speed_factor(text: &str) -> Result<f64, String> {
+    let speed = text
+        .parse()
+        .map_err(|e: std::num::ParseFloatError| e.to_string())?;
+    check_speed(speed).map_err(|_| format!("expected a factor in [{MIN_SPEED}, {MAX_SPEED}]"))
 }
 
 /// `dfmav check`.
@@ -172,18 +170,6 @@ fn progress(quiet: bool) -> Option<dfmav_sim::Progress> {
     }))
 }
 
-pub(crate) fn signals() -> Option<Arc<AtomicUsize>> {
-    let flag = Arc::new(AtomicUsize::new(0));
-    for signal in Signal::ALL {
-        let number = signal.number();
-        let registered = i32::try_from(number)
-            .ok()
-            .and_then(|n| signal_hook::flag::register_usize(n, Arc::clone(&flag), number).ok());
-        registered?;
-    }
-    Some(flag)
-}
-
 /// Writes the summary JSON into its partial file and claims it atomically.
 fn write_summary(
     partial: PartialFile,
@@ -203,7 +189,7 @@ fn write_summary(
 /// interrupted).
 #[must_use]
 pub fn run_command(args: &RunArgs) -> ExitCode {
-    let scenario = match load(&args.scenario, &args.set) {
+    let scenario = match load(&args.scenario, &args.overrides.set) {
         Ok(scenario) => scenario,
         Err(code) => return code,
     };
@@ -237,11 +223,8 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
         ));
         return ExitCode::from(INVALID);
     }
-    if !(args.speed.is_finite() && (MIN_SPEED..=MAX_SPEED).contains(&args.speed)) {
-        error(format!(
-            "--speed {}: expected a factor in [{MIN_SPEED}, {MAX_SPEED}]",
-            args.speed
-        ));
+    if let Err(e) = check_speed(args.speed) {
+        error(e);
         return ExitCode::from(INVALID);
     }
     let name = shorten(scenario.spec.name.as_deref().unwrap_or("scenario"), 200);
@@ -297,7 +280,7 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
         return ExitCode::from(INVALID);
     }
     let (remote, _child) = if args.hil.enabled() {
-        match crate::hil_cli::connect(&scenario, &args.scenario, &args.set, &args.hil) {
+        match crate::hil_cli::connect(&scenario, &args.scenario, &args.overrides.set, &args.hil) {
             Ok(connected) => (Some(connected.remote), connected.child),
             Err((message, code)) => {
                 error(message);

@@ -15,7 +15,7 @@ use dfmav_hil::{LinkAddress, LinkClient, LinkError, RetryPolicy, Transport};
 use dfmav_link::Precision;
 use dfmav_scenario::Scenario;
 
-use crate::cli::{INVALID, error, load};
+use crate::common::{INVALID, Overrides, error, load};
 use crate::hil_qemu::QemuLink;
 
 /// The line `dfmav fc` prints on stderr once it listens: `dfmav fc: listening on ADDRESS`.
@@ -36,35 +36,97 @@ const MAX_IDLE_SECONDS: f64 = 86_400.0;
 /// without saying `Bye` leaves nothing behind).
 const SPAWN_IDLE_SECONDS: &str = "30";
 
-/// The arguments of `dfmav fc`.
-#[derive(Clone, Debug, Default)]
+/// The arguments of `dfmav fc` (its command-line parser, and its library call).
+#[derive(Clone, Debug, Default, clap::Args)]
 pub struct FcArgs {
-    /// The scenario the flight computer is configured from.
+    /// The scenario file (TOML).
     pub scenario: std::path::PathBuf,
-    /// `--link`.
+    /// Where to serve: `udp://HOST:PORT` (port 0: a free one), `tcp://HOST:PORT`, `stdio`,
+    /// `serial:/dev/ttyX[@BAUD]`. Prints `dfmav fc: listening on ...` on stderr.
+    #[arg(long, value_name = "LINK")]
     pub link: String,
     /// `--set KEY=VALUE`.
-    pub set: Vec<String>,
-    /// `--idle-timeout` seconds.
+    #[command(flatten)]
+    pub overrides: Overrides,
+    /// Exit (code 1) after this many seconds without a valid frame of the session (noise
+    /// and strangers' frames do not count); 0: wait for ever. Default 30, at most 86400.
+    #[arg(long, value_name = "SECONDS", value_parser = idle_seconds)]
     pub idle_timeout: Option<f64>,
-    /// `--key-file`: the link key.
+    /// Accept only frames signed with the 128-bit key in FILE (32 hex digits, mode 600),
+    /// and sign every answer (`docs/hil.md`, "Authentication").
+    #[arg(long, value_name = "FILE")]
     pub key_file: Option<std::path::PathBuf>,
 }
 
+/// The idle timeout of `--idle-timeout SECONDS`: seconds in (0, 86400], or 0 for none.
+fn idle_duration(seconds: f64) -> Result<Option<Duration>, String> {
+    if seconds == 0.0 {
+        Ok(None)
+    } else if seconds > 0.0 && seconds <= MAX_IDLE_SECONDS {
+        Ok(Some(Duration::from_secs_f64(seconds)))
+    } else {
+        Err(format!(
+            "--idle-timeout {seconds}: expected seconds in (0, {MAX_IDLE_SECONDS}], or 0 to wait for ever"
+        ))
+    }
+}
+
+/// `--idle-timeout`'s parser: a number [`idle_duration`] takes.
+fn idle_seconds(text: &str) -> Result<f64, String> {
+    let seconds = text.parse::<f64>().map_err(|e| e.to_string())?;
+    idle_duration(seconds)
+        .map(|_| seconds)
+        .map_err(|_| format!("expected seconds in (0, {MAX_IDLE_SECONDS}], or 0 to wait for ever"))
+}
+
+/// The answer timeout of `--hil-timeout MS`: a positive number of milliseconds.
+fn answer_timeout(ms: u64) -> Result<Duration, String> {
+    if ms == 0 {
+        Err("--hil-timeout 0: expected a positive number of milliseconds".into())
+    } else {
+        Ok(Duration::from_millis(ms))
+    }
+}
+
+/// `--hil-timeout`'s parser: a number [`answer_timeout`] takes.
+fn positive_millis(text: &str) -> Result<u64, String> {
+    let ms = text.parse::<u64>().map_err(|e| e.to_string())?;
+    answer_timeout(ms)
+        .map(|_| ms)
+        .map_err(|_| "expected a positive number of milliseconds".to_owned())
+}
+
 /// The HIL options of `dfmav run`.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, clap::Args)]
 pub struct HilArgs {
-    /// `--hil LINK`.
+    /// Hardware in the loop: drive the flight computer at the other end of this link
+    /// (`udp://HOST:PORT`, `tcp://HOST:PORT`, `serial:/dev/ttyX[@BAUD]`) in lockstep
+    /// (`docs/hil.md`).
+    #[arg(id = "hil", long = "hil", value_name = "LINK", conflicts_with_all = ["hil_spawn", "live"])]
     pub link: Option<String>,
-    /// `--hil-spawn[=udp|tcp|stdio|qemu|qemu-semihosting]`.
+    /// Hardware in the loop with a `dfmav fc` this command starts itself on a free loopback
+    /// port (`udp`, the default, or `tcp`) or on pipes (`stdio`), or with the firmware
+    /// image booted in QEMU's mps2-an386 over its UART (`qemu`: the paper plan in f32 at
+    /// 1 kHz only, `docs/firmware.md`), and reaps at the end.
+    #[arg(id = "hil_spawn", long = "hil-spawn", value_name = "KIND", num_args = 0..=1, default_missing_value = "udp", conflicts_with = "live")]
     pub spawn: Option<String>,
-    /// `--hil-timeout` ms.
+    /// With a link: wait this long for each answer before sending the frame again, ms
+    /// (default 50).
+    #[arg(long = "hil-timeout", value_name = "MS", value_parser = positive_millis)]
     pub timeout_ms: Option<u64>,
-    /// `--hil-retries`.
+    /// With a link: send a frame again at most this many times before the run ends
+    /// `link_timeout` (default 10).
+    #[arg(long = "hil-retries", value_name = "N")]
     pub retries: Option<u32>,
-    /// `--hil-short`: the short actuator frame, without the full telemetry.
+    /// With a link: ask for the short actuator frame (command, mode, phase, faults: 39
+    /// bytes in f64, 31 in f32) instead of the full telemetry (291 / 171), for slow serial
+    /// links. The run and its events are the same; the log's references and errors are 0.
+    #[arg(long = "hil-short")]
     pub short: bool,
-    /// `--hil-key-file`: the link key.
+    /// With a link: sign every frame with the 128-bit key in FILE (32 hex digits, mode
+    /// 600) and accept only frames signed with it (`docs/hil.md`, "Authentication"). A
+    /// spawned `dfmav fc` gets the same key.
+    #[arg(long = "hil-key-file", value_name = "FILE")]
     pub key_file: Option<std::path::PathBuf>,
 }
 
@@ -118,7 +180,7 @@ fn open_server(address: &LinkAddress) -> Result<Box<dyn Transport>, LinkError> {
 /// the link fails.
 #[must_use]
 pub fn fc_command(args: &FcArgs) -> ExitCode {
-    let scenario = match load(&args.scenario, &args.set) {
+    let scenario = match load(&args.scenario, &args.overrides.set) {
         Ok(scenario) => scenario,
         Err(code) => return code,
     };
@@ -129,16 +191,13 @@ pub fn fc_command(args: &FcArgs) -> ExitCode {
             return ExitCode::from(INVALID);
         }
     };
-    let idle = match args.idle_timeout {
-        None => Some(DEFAULT_IDLE),
-        Some(0.0) => None,
-        Some(seconds) if seconds.is_finite() && seconds > 0.0 && seconds <= MAX_IDLE_SECONDS => {
-            Some(Duration::from_secs_f64(seconds))
-        }
-        Some(seconds) => {
-            error(format!(
-                "--idle-timeout {seconds}: expected seconds in (0, {MAX_IDLE_SECONDS}], or 0 to wait for ever"
-            ));
+    let idle = match args
+        .idle_timeout
+        .map_or(Ok(Some(DEFAULT_IDLE)), idle_duration)
+    {
+        Ok(idle) => idle,
+        Err(e) => {
+            error(e);
             return ExitCode::from(INVALID);
         }
     };
@@ -436,13 +495,7 @@ pub fn connect(
         policy.timeout = crate::hil_qemu::ANSWER_TIMEOUT;
     }
     if let Some(ms) = hil.timeout_ms {
-        if ms == 0 {
-            return Err((
-                "--hil-timeout 0: expected a positive number of milliseconds".into(),
-                INVALID,
-            ));
-        }
-        policy.timeout = Duration::from_millis(ms);
+        policy.timeout = answer_timeout(ms).map_err(|e| (e, INVALID))?;
     }
     if let Some(retries) = hil.retries {
         policy.retries = retries;

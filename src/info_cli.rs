@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use dfmav_log::review::LogReview;
 use dfmav_scenario::review;
 
-use crate::cli::{INVALID, error};
+use crate::common::{INVALID, error};
 
 /// The events the text report lists in full; the rest are counted.
 const MAX_EVENTS: usize = 200;

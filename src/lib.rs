@@ -1,6 +1,7 @@
 //! The `dfmav` umbrella package: the CLI's commands ([`cli`]).
 
 pub mod cli;
+pub mod common;
 pub mod hil_cli;
 pub mod hil_qemu;
 pub mod info_cli;

@@ -11,22 +11,27 @@ use dfmav_sim::Signal;
 use dfmav_sweep::{self as sweep, Shard, Sweep, SweepOptions};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::cli::{INVALID, error, signals};
+use crate::common::{INVALID, error, signals};
 
-/// The arguments of `dfmav sweep`.
-#[derive(Clone, Debug, Default)]
+/// The arguments of `dfmav sweep` (its command-line parser, and its library call).
+#[derive(Clone, Debug, Default, clap::Args)]
 pub struct SweepArgs {
-    /// The sweep file.
-    pub sweep: PathBuf,
-    /// `-j`: worker threads (0 = one per core).
+    /// The sweep file (TOML).
+    pub sweep: Option<PathBuf>,
+    /// Worker threads (default: one per core).
+    #[arg(short = 'j', long = "jobs", default_value_t = 0)]
     pub jobs: usize,
-    /// `-o`: the results CSV (default `out/<stem>.csv`).
+    /// The results CSV (default: `out/<sweep name>.csv`).
+    #[arg(short = 'o', long = "output")]
     pub output: Option<PathBuf>,
-    /// `--shard K/N`.
+    /// Run only the K-th of N disjoint slices (runs i with i mod N = K - 1).
+    #[arg(long, value_name = "K/N")]
     pub shard: Option<String>,
-    /// `--force`.
+    /// Replace an existing results file (atomically).
+    #[arg(long)]
     pub force: bool,
-    /// `--quiet`.
+    /// No progress bar.
+    #[arg(short, long)]
     pub quiet: bool,
 }
 
@@ -68,6 +73,10 @@ fn progress_bar(quiet: bool) -> Option<Box<dyn Fn(u64, u64) + Send>> {
 /// input, 130 / 143 interrupted (the finished rows are kept).
 #[must_use]
 pub fn sweep_command(args: &SweepArgs) -> ExitCode {
+    let Some(sweep_file) = args.sweep.as_deref() else {
+        error("name a sweep file: dfmav sweep SWEEP.toml (or dfmav sweep merge)");
+        return ExitCode::from(INVALID);
+    };
     let shard = match args.shard.as_deref().map(Shard::parse).transpose() {
         Ok(shard) => shard.unwrap_or_default(),
         Err(e) => {
@@ -75,7 +84,7 @@ pub fn sweep_command(args: &SweepArgs) -> ExitCode {
             return ExitCode::from(INVALID);
         }
     };
-    let sweep = match Sweep::load(&args.sweep) {
+    let sweep = match Sweep::load(sweep_file) {
         Ok(sweep) => sweep,
         Err(e) => {
             error(e);
@@ -85,8 +94,8 @@ pub fn sweep_command(args: &SweepArgs) -> ExitCode {
     let output = args
         .output
         .clone()
-        .unwrap_or_else(|| default_results(&args.sweep, shard));
-    let inputs = [args.sweep.as_path(), sweep.base.file.as_path()];
+        .unwrap_or_else(|| default_results(sweep_file, shard));
+    let inputs = [sweep_file, sweep.base.file.as_path()];
     // Directories created here are removed again if nothing is written into them.
     let _created = match check_outputs(&inputs, &[&output], args.force)
         .and_then(|()| create_parents(&[&output]))

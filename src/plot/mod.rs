@@ -88,26 +88,35 @@ fn tick(value: &f64) -> String {
     }
 }
 
-/// What `dfmav plot` draws from which input.
-#[derive(Debug, Default)]
+/// What `dfmav plot` draws from which input (its command-line parser, and its library call).
+#[derive(Debug, Default, clap::Args)]
 pub struct PlotArgs {
-    /// The results CSV of `dfmav sweep` or the MCAP log of `dfmav run`.
+    /// The results CSV of `dfmav sweep` (`.csv`) or the log of `dfmav run` (`.mcap`).
     pub input: PathBuf,
-    /// Outcome map: the column on the horizontal axis.
+    /// The column on the horizontal axis (results CSV).
+    #[arg(long)]
     pub x: Option<String>,
-    /// Outcome map: the column on the vertical axis.
+    /// The column on the vertical axis (results CSV).
+    #[arg(long)]
     pub y: Option<String>,
-    /// Outcome map: the horizontal axis's title.
+    /// The horizontal axis's title, with its unit (default: the column name).
+    #[arg(long)]
     pub x_label: Option<String>,
-    /// Outcome map: the vertical axis's title.
+    /// The vertical axis's title, with its unit (default: the column name).
+    #[arg(long)]
     pub y_label: Option<String>,
-    /// Outcome map: only the rows with `KEY=VALUE`.
+    /// Only the rows whose column KEY holds VALUE (e.g. `plan.builtin=robust`).
+    #[arg(long = "where", value_name = "KEY=VALUE")]
     pub filter: Option<String>,
-    /// Outcome map: the scenario whose SPEC 5.2 boundary to draw.
+    /// Draw the SPEC 5.2 docking boundary of this scenario's vehicle (x: contact speed,
+    /// y: push acceleration).
+    #[arg(long, value_name = "SCENARIO")]
     pub envelope: Option<PathBuf>,
-    /// The folder of the figures.
+    /// The folder to write the figures into.
+    #[arg(short = 'o', long = "output", required = true)]
     pub output: PathBuf,
-    /// Replace existing figures.
+    /// Replace existing figures (atomically).
+    #[arg(long)]
     pub force: bool,
 }
 
@@ -115,8 +124,8 @@ pub struct PlotArgs {
 #[must_use]
 pub fn plot_command(args: &PlotArgs) -> ExitCode {
     let invalid = |message: String| {
-        crate::cli::error(message);
-        ExitCode::from(crate::cli::INVALID)
+        crate::common::error(message);
+        ExitCode::from(crate::common::INVALID)
     };
     match args.input.extension().and_then(|e| e.to_str()) {
         Some("csv") => outcome::outcome_command(

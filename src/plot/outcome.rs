@@ -335,8 +335,8 @@ pub(super) fn outcome_command(
     force: bool,
 ) -> std::process::ExitCode {
     let invalid = |message: String| {
-        crate::cli::error(message);
-        ExitCode::from(crate::cli::INVALID)
+        crate::common::error(message);
+        ExitCode::from(crate::common::INVALID)
     };
     let (Some(x), Some(y)) = (x, y) else {
         return invalid("an outcome map needs --x KEY and --y KEY (two columns of the CSV)".into());

@@ -3,8 +3,9 @@
 
 use dfmav_model::State;
 
+use super::Marker;
 use super::log::{RunLog, Sample};
-use super::panels::{Column, Dot, Line, Marker, Panel, PanelFigure};
+use super::panels::{Column, Dot, Line, Panel, PanelFigure};
 use super::{CONTACT_BAND, ERROR, FORCE, IMPACT, LIMIT, MEASURED, NORMAL, REFERENCE, WINDOW_BAND};
 
 pub(super) fn degrees(v: f64) -> f64 {

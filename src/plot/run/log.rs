@@ -6,7 +6,7 @@ use std::path::Path;
 use dfmav_log::review::{self, nested, number, text};
 use dfmav_model::Params;
 
-use super::panels::Marker;
+use super::Marker;
 use super::{FAULT, IMPACT, PHASE, RELEASE};
 
 /// One `/dfmav/state` message, the fields the figures use (SI units, angles in rad).

@@ -32,6 +32,16 @@ use log::RunLog;
 use panels::draw_panels;
 use path::draw_path;
 
+/// A vertical marker with its label in the strip above the panels.
+#[derive(Clone, Debug)]
+pub(super) struct Marker {
+    pub(super) t: f64,
+    pub(super) label: String,
+    pub(super) colour: RGBColor,
+    /// Drawn dotted and light (phase starts), not dashed (events).
+    pub(super) faint: bool,
+}
+
 /// Width and height of every run figure, px (the SVG uses the same units).
 pub const RUN_FIGURE_SIZE: (u32, u32) = (1400, 1000);
 
@@ -202,8 +212,8 @@ pub fn run_command(log: &Path, directory: &Path, force: bool) -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            crate::cli::error(e);
-            ExitCode::from(crate::cli::INVALID)
+            crate::common::error(e);
+            ExitCode::from(crate::common::INVALID)
         }
     }
 }

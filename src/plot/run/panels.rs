@@ -7,22 +7,13 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use super::Marker;
 use super::log::Sample;
 use super::{ERROR, FAULT, GRID, LIMIT};
 
 /// Points kept per line: the min and the max of each of this many time buckets, so that peaks
 /// survive and an SVG stays small.
 const BUCKETS: usize = 1200;
-
-/// A vertical marker with its label in the strip above the panels.
-#[derive(Clone, Debug)]
-pub(super) struct Marker {
-    pub(super) t: f64,
-    pub(super) label: String,
-    pub(super) colour: RGBColor,
-    /// Drawn dotted and light (phase starts), not dashed (events).
-    pub(super) faint: bool,
-}
 
 /// A line of a panel: one or more unbroken segments.
 pub(super) struct Line {

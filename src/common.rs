@@ -1,0 +1,67 @@
+//! What every command of the CLI shares: error printing, the exit code of invalid input,
+//! loading a scenario with its `--set` overrides, and the stopping signals. The bottom floor
+//! of the package: it uses no other module of it.
+
+use std::path::Path;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::AtomicUsize;
+
+use dfmav_scenario::error::shorten;
+use dfmav_scenario::{self as scenario, Override, Scenario};
+use dfmav_sim::Signal;
+
+/// The longest message line the CLI prints, bytes.
+const MAX_LINE: usize = 2000;
+
+/// Exit code of invalid input.
+pub(crate) const INVALID: u8 = 2;
+
+pub(crate) fn error(message: impl std::fmt::Display) {
+    eprintln!("error: {}", shorten(&message.to_string(), MAX_LINE));
+}
+
+/// `--set KEY=VALUE`, shared by the commands that read a scenario.
+#[derive(Clone, Debug, Default, clap::Args)]
+pub struct Overrides {
+    /// Override a scenario key by its dotted path (repeatable), e.g.
+    /// `--set vehicle.wall_position=5.1 --set run.fidelity=rigid`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+/// Parses `--set` arguments.
+///
+/// # Errors
+/// The first that is not `KEY=VALUE` with a dotted key (a message for the user).
+pub fn parse_overrides(set: &[String]) -> Result<Vec<Override>, String> {
+    set.iter()
+        .map(|a| Override::parse(a).map_err(|e| e.to_string()))
+        .collect()
+}
+
+/// The scenario at `path` with the `--set` overrides `set`; prints why not.
+pub(crate) fn load(path: &Path, set: &[String]) -> Result<Scenario, ExitCode> {
+    let overrides = parse_overrides(set).map_err(|e| {
+        error(e);
+        ExitCode::from(INVALID)
+    })?;
+    scenario::load_with(path, &overrides).map_err(|e| {
+        error(e);
+        ExitCode::from(INVALID)
+    })
+}
+
+/// A flag the stopping signals (SIGINT, SIGTERM) set to their number; `None` if they cannot be
+/// caught.
+pub(crate) fn signals() -> Option<Arc<AtomicUsize>> {
+    let flag = Arc::new(AtomicUsize::new(0));
+    for signal in Signal::ALL {
+        let number = signal.number();
+        let registered = i32::try_from(number)
+            .ok()
+            .and_then(|n| signal_hook::flag::register_usize(n, Arc::clone(&flag), number).ok());
+        registered?;
+    }
+    Some(flag)
+}
