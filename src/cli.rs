@@ -2,7 +2,6 @@
 
 use std::io::IsTerminal as _;
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use dfmav_log::LiveServer;
@@ -12,7 +11,7 @@ use dfmav_scenario::{RunError, RunOptions};
 use dfmav_sim::{Signal, Termination};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::common::{INVALID, Overrides, error, load, signals};
+use crate::common::{CliError, CommandResult, Outcome, Overrides, load, signals};
 
 /// The range of `--speed`: slower than a thousandth of real time would take hours a second.
 const MIN_SPEED: f64 = 1e-3;
@@ -99,12 +98,8 @@ fn speed_factor(text: &str) -> Result<f64, String> {
 }
 
 /// `dfmav check`.
-#[must_use]
-pub fn check_command(path: &Path, set: &[String]) -> ExitCode {
-    let s = match load(path, set) {
-        Ok(s) => s,
-        Err(code) => return code,
-    };
+pub fn check_command(path: &Path, set: &[String]) -> CommandResult {
+    let s = load(path, set)?;
     println!(
         "{}: ok ({} phases, {} s at h = {} s, tick {} s, {:?} fidelity, hash {})",
         path.display(),
@@ -115,7 +110,7 @@ pub fn check_command(path: &Path, set: &[String]) -> ExitCode {
         s.spec.run.fidelity,
         s.hash()
     );
-    ExitCode::SUCCESS
+    Ok(Outcome::Success)
 }
 
 /// The default log of a scenario file: `out/<stem>.mcap`.
@@ -187,12 +182,8 @@ fn write_summary(
 
 /// `dfmav run`: returns the process exit code (0 success, 1 fault, 2 invalid input, 130 / 143
 /// interrupted).
-#[must_use]
-pub fn run_command(args: &RunArgs) -> ExitCode {
-    let scenario = match load(&args.scenario, &args.overrides.set) {
-        Ok(scenario) => scenario,
-        Err(code) => return code,
-    };
+pub fn run_command(args: &RunArgs) -> CommandResult {
+    let scenario = load(&args.scenario, &args.overrides.set)?;
     let log = (!args.no_log).then(|| {
         args.output
             .clone()
@@ -201,8 +192,7 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
     if log.is_some()
         && let Err(e) = dfmav_scenario::run::check_log_size(&scenario)
     {
-        error(e);
-        return ExitCode::from(INVALID);
+        return Err(CliError::invalid(e));
     }
     // Nothing runs and nothing is written unless every output is safe to write.
     let outputs: Vec<&Path> = log
@@ -211,21 +201,18 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
         .map(PathBuf::as_path)
         .collect();
     if let Err(e) = check_outputs(&[&args.scenario], &outputs, args.force) {
-        error(e);
-        return ExitCode::from(INVALID);
+        return Err(CliError::invalid(e));
     }
     if let (Some(log), Some(summary)) = (&log, &args.summary_json)
         && is_failed_name_of(summary, log)
     {
-        error(format!(
+        return Err(CliError::invalid(format!(
             "--summary-json {}: a failed run keeps its log under that name; choose another",
             summary.display()
-        ));
-        return ExitCode::from(INVALID);
+        )));
     }
     if let Err(e) = check_speed(args.speed) {
-        error(e);
-        return ExitCode::from(INVALID);
+        return Err(CliError::invalid(e));
     }
     let name = shorten(scenario.spec.name.as_deref().unwrap_or("scenario"), 200);
     // The live server binds before anything is created, so a bad address leaves nothing.
@@ -239,30 +226,21 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
                 );
                 Some((server, args.speed))
             }
-            Err(e) => {
-                error(e);
-                return ExitCode::from(INVALID);
-            }
+            Err(e) => return Err(CliError::invalid(e)),
         },
         None => None,
     };
     // Removed again at the end if nothing was written into them.
     let _created = match create_parents(&outputs) {
         Ok(created) => created,
-        Err(e) => {
-            error(e);
-            return ExitCode::from(INVALID);
-        }
+        Err(e) => return Err(CliError::invalid(e)),
     };
     // The summary's file is claimed before the run, so a summary that cannot be written stops
     // the run before it starts; it is filled in and committed at the end.
     let summary_file = match &args.summary_json {
         Some(path) => match PartialFile::create(path, args.force) {
             Ok(created) => Some(created),
-            Err(e) => {
-                error(e);
-                return ExitCode::from(INVALID);
-            }
+            Err(e) => return Err(CliError::invalid(e)),
         },
         None => None,
     };
@@ -274,18 +252,14 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
             || args.hil.short
             || args.hil.key_file.is_some())
     {
-        error(
+        return Err(CliError::invalid(
             "--hil-timeout, --hil-retries, --hil-short and --hil-key-file need a link: --hil LINK or --hil-spawn",
-        );
-        return ExitCode::from(INVALID);
+        ));
     }
     let (remote, _child) = if args.hil.enabled() {
         match crate::hil_cli::connect(&scenario, &args.scenario, &args.overrides.set, &args.hil) {
             Ok(connected) => (Some(connected.remote), connected.child),
-            Err((message, code)) => {
-                error(message);
-                return ExitCode::from(code);
-            }
+            Err(e) => return Err(e),
         }
     } else {
         (None, None)
@@ -304,15 +278,8 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
     };
     let report = match dfmav_scenario::run_with(&scenario, options) {
         Ok(report) => report,
-        Err(e) => {
-            let code = if matches!(e, RunError::Output(_)) {
-                INVALID
-            } else {
-                1
-            };
-            error(e);
-            return ExitCode::from(code);
-        }
+        Err(e @ RunError::Output(_)) => return Err(CliError::invalid(e)),
+        Err(e) => return Err(CliError::failed(e)),
     };
     println!(
         "{} ({} s, {:?} fidelity)",
@@ -343,15 +310,13 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
         let text = match serde_json::to_string_pretty(&report.summary) {
             Ok(text) => text,
             Err(e) => {
-                error(format!("cannot encode the summary: {e}"));
-                return ExitCode::from(1);
+                return Err(CliError::failed(format!("cannot encode the summary: {e}")));
             }
         };
         // The run happened: a summary the disk did not take is a failed output (1), like a
         // log that could not be written, not invalid input (2).
         if let Err(e) = write_summary(partial, file, &text) {
-            error(e);
-            return ExitCode::from(1);
+            return Err(CliError::failed(e));
         }
     }
     let summary = &report.summary;
@@ -362,20 +327,20 @@ pub fn run_command(args: &RunArgs) -> ExitCode {
                 signal.name(),
                 summary.end_time
             );
-            ExitCode::from(signal.exit_code())
+            Ok(Outcome::Interrupted(signal))
         }
-        _ if summary.succeeded() => ExitCode::SUCCESS,
+        _ if summary.succeeded() => Ok(Outcome::Success),
         Termination::Completed => {
             let faults: Vec<&str> = summary.faults.iter().map(|f| f.kind).collect();
             eprintln!(
                 "run ended in a fault: controller faults {}",
                 faults.join(", ")
             );
-            ExitCode::from(1)
+            Ok(Outcome::Fault)
         }
         termination => {
             eprintln!("run ended in a fault: {}", termination.describe());
-            ExitCode::from(1)
+            Ok(Outcome::Fault)
         }
     }
 }
@@ -404,14 +369,12 @@ fn exit_on_signal() {
 }
 
 /// `dfmav log recover`.
-#[must_use]
-pub fn recover_command(input: &Path, output: Option<PathBuf>, force: bool) -> ExitCode {
+pub fn recover_command(input: &Path, output: Option<PathBuf>, force: bool) -> CommandResult {
     if !std::fs::metadata(input).is_ok_and(|m| m.is_file()) {
-        error(format!(
+        return Err(CliError::invalid(format!(
             "{}: not a regular file (missing, a directory, FIFO or device)",
             input.display()
-        ));
-        return ExitCode::from(INVALID);
+        )));
     }
     exit_on_signal();
     let output = output.unwrap_or_else(|| dfmav_log::recover::default_output(input));
@@ -419,11 +382,8 @@ pub fn recover_command(input: &Path, output: Option<PathBuf>, force: bool) -> Ex
     match dfmav_log::recover::recover_with(input, &output, &options) {
         Ok(report) => {
             println!("{report}");
-            ExitCode::SUCCESS
+            Ok(Outcome::Success)
         }
-        Err(e) => {
-            error(e);
-            ExitCode::from(INVALID)
-        }
+        Err(e) => Err(CliError::invalid(e)),
     }
 }

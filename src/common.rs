@@ -21,6 +21,61 @@ pub(crate) fn error(message: impl std::fmt::Display) {
     eprintln!("error: {}", shorten(&message.to_string(), MAX_LINE));
 }
 
+/// How a command that did its work ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// Exit 0.
+    Success,
+    /// The run (or one of its parts) ended in a fault, which the command has reported: exit 1.
+    Fault,
+    /// Stopped by a signal, what was done kept: exit 128 + its number (130, 143).
+    Interrupted(Signal),
+}
+
+/// Why a command could not do its work.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum CliError {
+    /// Invalid input (the scenario, the arguments, an output that would destroy data, a
+    /// refused handshake): nothing was run or written. Exit 2.
+    Invalid(String),
+    /// A failure while working (a link lost, a file the disk did not take). Exit 1.
+    Failed(String),
+}
+
+impl CliError {
+    /// [`CliError::Invalid`] of a message.
+    pub fn invalid(message: impl std::fmt::Display) -> Self {
+        Self::Invalid(message.to_string())
+    }
+
+    /// [`CliError::Failed`] of a message.
+    pub fn failed(message: impl std::fmt::Display) -> Self {
+        Self::Failed(message.to_string())
+    }
+}
+
+/// What every command returns.
+pub type CommandResult = Result<Outcome, CliError>;
+
+/// The process exit code of a command's result, the one mapping of the CLI: 0 success, 1 a
+/// fault or a failure, 2 invalid input, 128 + N a stopping signal. Prints the error.
+#[must_use]
+pub fn exit_code(result: CommandResult) -> ExitCode {
+    match result {
+        Ok(Outcome::Success) => ExitCode::SUCCESS,
+        Ok(Outcome::Fault) => ExitCode::from(1),
+        Ok(Outcome::Interrupted(signal)) => ExitCode::from(signal.exit_code()),
+        Err(CliError::Invalid(message)) => {
+            error(message);
+            ExitCode::from(INVALID)
+        }
+        Err(CliError::Failed(message)) => {
+            error(message);
+            ExitCode::from(1)
+        }
+    }
+}
+
 /// `--set KEY=VALUE`, shared by the commands that read a scenario.
 #[derive(Clone, Debug, Default, clap::Args)]
 pub struct Overrides {
@@ -41,15 +96,9 @@ pub fn parse_overrides(set: &[String]) -> Result<Vec<Override>, String> {
 }
 
 /// The scenario at `path` with the `--set` overrides `set`; prints why not.
-pub(crate) fn load(path: &Path, set: &[String]) -> Result<Scenario, ExitCode> {
-    let overrides = parse_overrides(set).map_err(|e| {
-        error(e);
-        ExitCode::from(INVALID)
-    })?;
-    scenario::load_with(path, &overrides).map_err(|e| {
-        error(e);
-        ExitCode::from(INVALID)
-    })
+pub(crate) fn load(path: &Path, set: &[String]) -> Result<Scenario, CliError> {
+    let overrides = parse_overrides(set).map_err(CliError::invalid)?;
+    scenario::load_with(path, &overrides).map_err(CliError::invalid)
 }
 
 /// A flag the stopping signals (SIGINT, SIGTERM) set to their number; `None` if they cannot be

@@ -4,7 +4,7 @@
 use std::io::{BufRead as _, BufReader, Write as _};
 use std::net::SocketAddr;
 use std::path::Path;
-use std::process::{Child, ChildStderr, ExitCode, Stdio};
+use std::process::{Child, ChildStderr, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -15,7 +15,7 @@ use dfmav_hil::{LinkAddress, LinkClient, LinkError, RetryPolicy, Transport};
 use dfmav_link::Precision;
 use dfmav_scenario::Scenario;
 
-use crate::common::{INVALID, Overrides, error, load};
+use crate::common::{CliError, CommandResult, Outcome, Overrides, load};
 use crate::hil_qemu::QemuLink;
 
 /// The line `dfmav fc` prints on stderr once it listens: `dfmav fc: listening on ADDRESS`.
@@ -178,28 +178,18 @@ fn open_server(address: &LinkAddress) -> Result<Box<dyn Transport>, LinkError> {
 /// `dfmav fc`: serves the scenario's flight computer over `--link` until the simulator ends
 /// the session. Exit 0 after a session, 2 for invalid input or a refused simulator, 1 when
 /// the link fails.
-#[must_use]
-pub fn fc_command(args: &FcArgs) -> ExitCode {
-    let scenario = match load(&args.scenario, &args.overrides.set) {
-        Ok(scenario) => scenario,
-        Err(code) => return code,
-    };
+pub fn fc_command(args: &FcArgs) -> CommandResult {
+    let scenario = load(&args.scenario, &args.overrides.set)?;
     let address = match LinkAddress::parse(&args.link) {
         Ok(address) => address,
-        Err(e) => {
-            error(e);
-            return ExitCode::from(INVALID);
-        }
+        Err(e) => return Err(CliError::invalid(e)),
     };
     let idle = match args
         .idle_timeout
         .map_or(Ok(Some(DEFAULT_IDLE)), idle_duration)
     {
         Ok(idle) => idle,
-        Err(e) => {
-            error(e);
-            return ExitCode::from(INVALID);
-        }
+        Err(e) => return Err(CliError::invalid(e)),
     };
     let key = match args
         .key_file
@@ -208,17 +198,11 @@ pub fn fc_command(args: &FcArgs) -> ExitCode {
         .transpose()
     {
         Ok(key) => key,
-        Err(e) => {
-            error(e);
-            return ExitCode::from(INVALID);
-        }
+        Err(e) => return Err(CliError::invalid(e)),
     };
     let mut transport = match open_server(&address) {
         Ok(transport) => transport,
-        Err(e) => {
-            error(e);
-            return ExitCode::from(1);
-        }
+        Err(e) => return Err(CliError::failed(e)),
     };
     let precision = scenario.config.controller_precision;
     let config = scenario.config.controller_config();
@@ -232,12 +216,11 @@ pub fn fc_command(args: &FcArgs) -> ExitCode {
         Ok(report) => {
             let s = report.stats;
             if let Some(refusal) = report.refused {
-                eprintln!(
+                return Err(CliError::invalid(format!(
                     "dfmav fc: refused a simulator whose {} differs from {}'s",
                     refusal.describe(),
                     args.scenario.display()
-                );
-                return ExitCode::from(INVALID);
+                )));
             }
             eprintln!(
                 "dfmav fc: session ended ({precision}{}): {} evaluated, {} repeated, {} out of sequence, {} rejected, {} of other sessions, {} unauthenticated, {} replayed, {} datagrams from other peers",
@@ -251,12 +234,9 @@ pub fn fc_command(args: &FcArgs) -> ExitCode {
                 s.replayed,
                 report.dropped_datagrams
             );
-            ExitCode::SUCCESS
+            Ok(Outcome::Success)
         }
-        Err(e) => {
-            error(format!("dfmav fc: {e}"));
-            ExitCode::from(1)
-        }
+        Err(e) => Err(CliError::failed(format!("dfmav fc: {e}"))),
     }
 }
 
@@ -489,23 +469,25 @@ pub fn connect(
     scenario_path: &Path,
     set: &[String],
     hil: &HilArgs,
-) -> Result<Connected, (String, u8)> {
+) -> Result<Connected, CliError> {
     let mut policy = RetryPolicy::default();
     if matches!(hil.spawn.as_deref(), Some("qemu" | "qemu-semihosting")) {
         policy.timeout = crate::hil_qemu::ANSWER_TIMEOUT;
     }
     if let Some(ms) = hil.timeout_ms {
-        policy.timeout = answer_timeout(ms).map_err(|e| (e, INVALID))?;
+        policy.timeout = answer_timeout(ms).map_err(CliError::invalid)?;
     }
     if let Some(retries) = hil.retries {
         policy.retries = retries;
     }
+    // A refusal, another version, a transport this build lacks or a bad key file is the
+    // user's input; anything else is the link failing.
     let code = |e: &LinkError| match e {
         LinkError::Refused(_)
         | LinkError::Version { .. }
         | LinkError::Unsupported(_)
-        | LinkError::Key(_) => INVALID,
-        _ => 1,
+        | LinkError::Key(_) => CliError::invalid(e),
+        _ => CliError::failed(e),
     };
     // Read before anything is spawned: a bad key file is the user's input.
     let key = hil
@@ -513,20 +495,17 @@ pub fn connect(
         .as_deref()
         .map(dfmav_hil::read_key_file)
         .transpose()
-        .map_err(|e| (e.to_string(), code(&e)))?;
+        .map_err(|e| code(&e))?;
     let (child, address, opened, label) = match (&hil.spawn, &hil.link) {
         (Some(kind), None) => {
             if !SPAWN_KINDS.contains(&kind.as_str()) {
-                return Err((
-                    format!(
-                        "--hil-spawn={kind}: expected one of {}",
-                        SPAWN_KINDS.join(", ")
-                    ),
-                    INVALID,
-                ));
+                return Err(CliError::invalid(format!(
+                    "--hil-spawn={kind}: expected one of {}",
+                    SPAWN_KINDS.join(", ")
+                )));
             }
-            let spawned =
-                spawn(scenario_path, set, kind, hil.key_file.as_deref()).map_err(|e| (e, 1))?;
+            let spawned = spawn(scenario_path, set, kind, hil.key_file.as_deref())
+                .map_err(CliError::failed)?;
             (
                 Some(spawned.child),
                 spawned.address,
@@ -536,15 +515,15 @@ pub fn connect(
         }
         (None, Some(link)) => (
             None,
-            LinkAddress::parse(link).map_err(|e| (e.to_string(), INVALID))?,
+            LinkAddress::parse(link).map_err(CliError::invalid)?,
             None,
             None,
         ),
-        _ => return Err(("use one of --hil LINK and --hil-spawn".into(), INVALID)),
+        _ => return Err(CliError::invalid("use one of --hil LINK and --hil-spawn")),
     };
     let transport: Box<dyn Transport> = match opened {
         Some(transport) => transport,
-        None => open_client(&address, &policy).map_err(|e| (e.to_string(), code(&e)))?,
+        None => open_client(&address, &policy).map_err(|e| code(&e))?,
     };
     let config = scenario.config.controller_config();
     let name = label.unwrap_or_else(|| address.to_string());
@@ -563,7 +542,7 @@ pub fn connect(
         Precision::F64 => client::<f64>,
         Precision::F32 => client::<f32>,
     };
-    let remote = connect(transport, &name, &config, policy, !hil.short, key)
-        .map_err(|e| (e.to_string(), code(&e)))?;
+    let remote =
+        connect(transport, &name, &config, policy, !hil.short, key).map_err(|e| code(&e))?;
     Ok(Connected { remote, child })
 }

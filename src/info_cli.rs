@@ -3,12 +3,11 @@
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::Path;
-use std::process::ExitCode;
 
 use dfmav_log::review::LogReview;
 use dfmav_scenario::review;
 
-use crate::common::{INVALID, error};
+use crate::common::{CliError, CommandResult, Outcome};
 
 /// The events the text report lists in full; the rest are counted.
 const MAX_EVENTS: usize = 200;
@@ -97,22 +96,17 @@ fn text_report(path: &Path, r: &LogReview) -> String {
 }
 
 /// `dfmav info`: 0 for a readable log (damaged or not), 2 when the file is not a log.
-#[must_use]
-pub fn info_command(path: &Path, json: bool) -> ExitCode {
+pub fn info_command(path: &Path, json: bool) -> CommandResult {
     let r = match review(path) {
         Ok(r) => r,
-        Err(e) => {
-            error(e);
-            return ExitCode::from(INVALID);
-        }
+        Err(e) => return Err(CliError::invalid(e)),
     };
     if json {
         match serde_json::to_string_pretty(&r) {
             // A closed pipe (`| head`) ends the output quietly.
             Ok(text) => drop(writeln!(std::io::stdout().lock(), "{text}")),
             Err(e) => {
-                error(format!("cannot encode the review: {e}"));
-                return ExitCode::from(1);
+                return Err(CliError::failed(format!("cannot encode the review: {e}")));
             }
         }
     } else {
@@ -122,5 +116,5 @@ pub fn info_command(path: &Path, json: bool) -> ExitCode {
             text_report(path, &r)
         ));
     }
-    ExitCode::SUCCESS
+    Ok(Outcome::Success)
 }

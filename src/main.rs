@@ -106,7 +106,7 @@ fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
-    match cli.command {
+    dfmav::common::exit_code(match cli.command {
         Command::Check {
             scenario,
             overrides,
@@ -136,5 +136,5 @@ fn main() -> ExitCode {
                     force,
                 },
         } => dfmav::recover_command(&input, output, force),
-    }
+    })
 }

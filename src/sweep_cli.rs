@@ -2,7 +2,6 @@
 
 use std::io::{IsTerminal as _, Write as _};
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
@@ -11,7 +10,7 @@ use dfmav_sim::Signal;
 use dfmav_sweep::{self as sweep, Shard, Sweep, SweepOptions};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::common::{INVALID, error, signals};
+use crate::common::{CliError, CommandResult, Outcome, signals};
 
 /// The arguments of `dfmav sweep` (its command-line parser, and its library call).
 #[derive(Clone, Debug, Default, clap::Args)]
@@ -71,25 +70,19 @@ fn progress_bar(quiet: bool) -> Option<Box<dyn Fn(u64, u64) + Send>> {
 
 /// `dfmav sweep`: 0 when every run of the slice finished (whatever their outcomes), 2 invalid
 /// input, 130 / 143 interrupted (the finished rows are kept).
-#[must_use]
-pub fn sweep_command(args: &SweepArgs) -> ExitCode {
+pub fn sweep_command(args: &SweepArgs) -> CommandResult {
     let Some(sweep_file) = args.sweep.as_deref() else {
-        error("name a sweep file: dfmav sweep SWEEP.toml (or dfmav sweep merge)");
-        return ExitCode::from(INVALID);
+        return Err(CliError::invalid(
+            "name a sweep file: dfmav sweep SWEEP.toml (or dfmav sweep merge)",
+        ));
     };
     let shard = match args.shard.as_deref().map(Shard::parse).transpose() {
         Ok(shard) => shard.unwrap_or_default(),
-        Err(e) => {
-            error(e);
-            return ExitCode::from(INVALID);
-        }
+        Err(e) => return Err(CliError::invalid(e)),
     };
     let sweep = match Sweep::load(sweep_file) {
         Ok(sweep) => sweep,
-        Err(e) => {
-            error(e);
-            return ExitCode::from(INVALID);
-        }
+        Err(e) => return Err(CliError::invalid(e)),
     };
     let output = args
         .output
@@ -101,17 +94,11 @@ pub fn sweep_command(args: &SweepArgs) -> ExitCode {
         .and_then(|()| create_parents(&[&output]))
     {
         Ok(created) => created,
-        Err(e) => {
-            error(e);
-            return ExitCode::from(INVALID);
-        }
+        Err(e) => return Err(CliError::invalid(e)),
     };
     let (partial, file) = match PartialFile::create(&output, args.force) {
         Ok(created) => created,
-        Err(e) => {
-            error(e);
-            return ExitCode::from(INVALID);
-        }
+        Err(e) => return Err(CliError::invalid(e)),
     };
     let stop = signals();
     let options = SweepOptions {
@@ -139,25 +126,15 @@ pub fn sweep_command(args: &SweepArgs) -> ExitCode {
         Ok(report)
     }) {
         Ok(report) => report,
-        Err(e) => {
-            // A results file the disk does not take (issue 18: "the first failed write stops
-            // the sweep at once, with exit 2"): the sweep's one product cannot be kept.
-            let code = if matches!(e, sweep::SweepError::Write { .. }) {
-                INVALID
-            } else {
-                1
-            };
-            error(e);
-            return ExitCode::from(code);
-        }
+        // A results file the disk does not take (issue 18: "the first failed write stops the
+        // sweep at once, with exit 2"): the sweep's one product cannot be kept.
+        Err(e @ sweep::SweepError::Write { .. }) => return Err(CliError::invalid(e)),
+        Err(e) => return Err(CliError::failed(e)),
     };
     // The rows are kept on every ending, an interrupted sweep's too.
     let written = match partial.commit() {
         Ok(path) => path,
-        Err(e) => {
-            error(e);
-            return ExitCode::from(1);
-        }
+        Err(e) => return Err(CliError::failed(e)),
     };
     let mut out = std::io::stdout().lock();
     let _ = writeln!(
@@ -198,41 +175,33 @@ pub fn sweep_command(args: &SweepArgs) -> ExitCode {
             report.finished,
             report.planned
         );
-        return ExitCode::from(signal.exit_code());
+        return Ok(Outcome::Interrupted(signal));
     }
-    ExitCode::SUCCESS
+    Ok(Outcome::Success)
 }
 
 /// `dfmav sweep merge`.
-#[must_use]
-pub fn merge_command(inputs: &[PathBuf], output: &Path, force: bool) -> ExitCode {
+pub fn merge_command(inputs: &[PathBuf], output: &Path, force: bool) -> CommandResult {
     let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
     let _created =
         match check_outputs(&inputs, &[output], force).and_then(|()| create_parents(&[output])) {
             Ok(created) => created,
-            Err(e) => {
-                error(e);
-                return ExitCode::from(INVALID);
-            }
+            Err(e) => return Err(CliError::invalid(e)),
         };
     let (partial, file) = match PartialFile::create(output, force) {
         Ok(created) => created,
-        Err(e) => {
-            error(e);
-            return ExitCode::from(INVALID);
-        }
+        Err(e) => return Err(CliError::invalid(e)),
     };
     let mut buffered = std::io::BufWriter::new(file);
     let rows = match sweep::merge(&inputs, &mut buffered, partial.path()) {
         Ok(rows) => rows,
-        Err(e) => {
-            error(e);
-            return ExitCode::from(INVALID);
-        }
+        Err(e) => return Err(CliError::invalid(e)),
     };
     if let Err(e) = buffered.flush() {
-        error(format!("cannot write {}: {e}", partial.path().display()));
-        return ExitCode::from(1);
+        return Err(CliError::failed(format!(
+            "cannot write {}: {e}",
+            partial.path().display()
+        )));
     }
     drop(buffered);
     match partial.commit() {
@@ -242,11 +211,8 @@ pub fn merge_command(inputs: &[PathBuf], output: &Path, force: bool) -> ExitCode
                 inputs.len(),
                 path.display()
             );
-            ExitCode::SUCCESS
+            Ok(Outcome::Success)
         }
-        Err(e) => {
-            error(e);
-            ExitCode::from(1)
-        }
+        Err(e) => Err(CliError::failed(e)),
     }
 }

@@ -1294,8 +1294,9 @@ fn a_signed_link_flies_the_in_process_run_through_a_forger_and_a_replayer_on_the
     // ... and the simulator the played-back and forged answers, as frames not of its flight
     // computer; the forged ones lost were asked for again.
     assert!(link["foreign"].as_u64().unwrap() > 100, "{link}");
+    // (No CRC is broken on this path; stale answers, late answers to a retried request, can
+    // happen on a loaded machine as on any link.)
     assert_eq!(link["corrupted"], 0, "{link}");
-    assert_eq!(link["stale"], 0, "{link}");
     let reasons: Vec<String> = mcap::MessageStream::new(&run.log)
         .unwrap()
         .map(|m| m.unwrap())

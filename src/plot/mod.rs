@@ -11,13 +11,14 @@ pub mod outcome;
 pub mod run;
 
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::ValueFormatter as _;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
+
+use crate::common::{CliError, CommandResult};
 
 pub use outcome::FIGURE_SIZE;
 pub use run::RUN_FIGURE_SIZE;
@@ -121,12 +122,8 @@ pub struct PlotArgs {
 }
 
 /// `dfmav plot INPUT -o DIR`: the outcome map of a `.csv`, the run figures of a `.mcap`.
-#[must_use]
-pub fn plot_command(args: &PlotArgs) -> ExitCode {
-    let invalid = |message: String| {
-        crate::common::error(message);
-        ExitCode::from(crate::common::INVALID)
-    };
+pub fn plot_command(args: &PlotArgs) -> CommandResult {
+    let invalid = |message: String| Err(CliError::Invalid(message));
     match args.input.extension().and_then(|e| e.to_str()) {
         Some("csv") => outcome::outcome_command(
             &args.input,

@@ -1,8 +1,8 @@
 //! `dfmav plot RESULTS.csv --x KEY --y KEY -o DIR`: the outcome map of a sweep over two of its
 //! varied keys, as PNG and SVG, with the SPEC 5.2 boundary when asked (`--envelope SCENARIO`).
 
+use crate::common::{CliError, CommandResult, Outcome as Ended};
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 
 use plotters::prelude::*;
 
@@ -324,7 +324,6 @@ pub fn outcome_map(
 
 /// `dfmav plot RESULTS.csv --x KEY --y KEY [--x-label T] [--y-label T] -o DIR [--envelope
 /// SCENARIO] [--force]`.
-#[must_use]
 pub(super) fn outcome_command(
     input: &Path,
     (x, y): (Option<String>, Option<String>),
@@ -333,11 +332,8 @@ pub(super) fn outcome_command(
     envelope: Option<&Path>,
     directory: &Path,
     force: bool,
-) -> std::process::ExitCode {
-    let invalid = |message: String| {
-        crate::common::error(message);
-        ExitCode::from(crate::common::INVALID)
-    };
+) -> CommandResult {
+    let invalid = |message: String| Err(CliError::Invalid(message));
     let (Some(x), Some(y)) = (x, y) else {
         return invalid("an outcome map needs --x KEY and --y KEY (two columns of the CSV)".into());
     };
@@ -382,7 +378,7 @@ pub(super) fn outcome_command(
             for path in paths {
                 println!("{}", path.display());
             }
-            ExitCode::SUCCESS
+            Ok(Ended::Success)
         }
         Err(e) => invalid(e),
     }

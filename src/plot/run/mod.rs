@@ -21,12 +21,12 @@ mod panels;
 mod path;
 
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::{Figure, register_font, render, tick, write_file};
+use crate::common::{CliError, CommandResult, Outcome};
 use figures::{contact, contact_span, free_flight, impact, inputs};
 use log::RunLog;
 use panels::draw_panels;
@@ -199,8 +199,7 @@ pub fn run_figures(
 
 /// `dfmav plot RUN.mcap -o DIR [--force]`: prints each figure written, then on stderr the
 /// figures the log does not allow; 0 when at least one figure was drawn, 2 otherwise.
-#[must_use]
-pub fn run_command(log: &Path, directory: &Path, force: bool) -> ExitCode {
+pub fn run_command(log: &Path, directory: &Path, force: bool) -> CommandResult {
     match run_figures(log, directory, force) {
         Ok((written, missing)) => {
             for path in written {
@@ -209,11 +208,8 @@ pub fn run_command(log: &Path, directory: &Path, force: bool) -> ExitCode {
             for reason in missing {
                 eprintln!("not drawn: {reason}");
             }
-            ExitCode::SUCCESS
+            Ok(Outcome::Success)
         }
-        Err(e) => {
-            crate::common::error(e);
-            ExitCode::from(crate::common::INVALID)
-        }
+        Err(e) => Err(CliError::Invalid(e)),
     }
 }
