@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use dfmav_log::LiveServer;
-use dfmav_log::output::{PartialFile, check_outputs, create_parents};
+use dfmav_log::output::{PartialFile, check_outputs, create_parents, is_failed_name_of};
 use dfmav_scenario::error::shorten;
 use dfmav_scenario::{RunError, RunOptions};
 use dfmav_sim::{Signal, Termination};
@@ -17,30 +17,6 @@ use crate::common::{CliError, CommandResult, Outcome, Overrides, load, signals};
 const MIN_SPEED: f64 = 1e-3;
 /// Faster than a million times real time is no longer a live view.
 const MAX_SPEED: f64 = 1e6;
-
-/// `true` when `candidate` is one of the names a failed run of `log` keeps its log under
-/// (`<stem>.failed.<ext>`, `<stem>.failed.<n>.<ext>`), in the same directory.
-fn is_failed_name_of(candidate: &Path, log: &Path) -> bool {
-    let directory = |p: &Path| {
-        let parent = p.parent().filter(|d| !d.as_os_str().is_empty());
-        let parent = parent.unwrap_or_else(|| Path::new("."));
-        std::fs::canonicalize(parent).unwrap_or_else(|_| parent.to_path_buf())
-    };
-    let (Some(name), Some(stem)) = (
-        candidate.file_name().and_then(|n| n.to_str()),
-        log.file_stem().and_then(|s| s.to_str()),
-    ) else {
-        return false;
-    };
-    let extension = log.extension().and_then(|e| e.to_str()).unwrap_or("");
-    let Some(rest) = name.strip_prefix(&format!("{stem}.failed.")) else {
-        return false;
-    };
-    let numbered = rest
-        .strip_suffix(&format!(".{extension}"))
-        .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()));
-    (rest == extension || numbered) && directory(candidate) == directory(log)
-}
 
 /// The arguments of `dfmav run` (its command-line parser, and its library call).
 #[derive(Clone, Debug, Default, clap::Args)]

@@ -2,7 +2,6 @@
 //! `dfmav run --hil LINK` / `--hil-spawn` (`docs/hil.md`).
 
 use std::io::{BufRead as _, BufReader, Write as _};
-use std::net::SocketAddr;
 use std::path::Path;
 use std::process::{Child, ChildStderr, Stdio};
 use std::sync::mpsc;
@@ -10,16 +9,13 @@ use std::time::{Duration, Instant};
 
 use dfmav_hil::RemoteComputer;
 use dfmav_hil::firmware::{DEFAULT_IDLE, ServeTimeouts, serve};
-use dfmav_hil::transport::{Pipe, Tcp, TcpServer, Udp};
-use dfmav_hil::{LinkAddress, LinkClient, LinkError, RetryPolicy, Transport};
+use dfmav_hil::transport::Pipe;
+use dfmav_hil::{LISTENING, LinkAddress, LinkClient, LinkError, RetryPolicy, Transport};
 use dfmav_link::Precision;
 use dfmav_scenario::Scenario;
 
 use crate::common::{CliError, CommandResult, Outcome, Overrides, load};
 use crate::hil_qemu::QemuLink;
-
-/// The line `dfmav fc` prints on stderr once it listens: `dfmav fc: listening on ADDRESS`.
-const LISTENING: &str = "dfmav fc: listening on ";
 
 /// How long `--hil-spawn` waits for the child to listen.
 const SPAWN_TIMEOUT: Duration = Duration::from_secs(20);
@@ -138,43 +134,6 @@ impl HilArgs {
     }
 }
 
-fn io_error(context: String) -> impl FnOnce(std::io::Error) -> LinkError {
-    move |source| LinkError::Io { context, source }
-}
-
-/// Opens the flight computer's side of `address`. Prints the `listening` line for sockets.
-fn open_server(address: &LinkAddress) -> Result<Box<dyn Transport>, LinkError> {
-    let announce = |local: SocketAddr, scheme: &str| {
-        eprintln!("{LISTENING}{scheme}://{local}");
-    };
-    Ok(match address {
-        LinkAddress::Udp(at) => {
-            let udp = Udp::bind(*at).map_err(io_error(format!("cannot bind {address}")))?;
-            announce(
-                udp.local_addr()
-                    .map_err(io_error(format!("cannot bind {address}")))?,
-                "udp",
-            );
-            Box::new(udp)
-        }
-        LinkAddress::Tcp(at) => {
-            let server =
-                TcpServer::bind(*at).map_err(io_error(format!("cannot listen on {address}")))?;
-            announce(
-                server
-                    .local_addr()
-                    .map_err(io_error(format!("cannot listen on {address}")))?,
-                "tcp",
-            );
-            Box::new(server)
-        }
-        LinkAddress::Stdio => {
-            Box::new(Pipe::stdio().map_err(io_error("cannot use stdin/stdout".into()))?)
-        }
-        LinkAddress::Serial { path, baud } => dfmav_hil::transport::open_serial(path, *baud)?,
-    })
-}
-
 /// `dfmav fc`: serves the scenario's flight computer over `--link` until the simulator ends
 /// the session. Exit 0 after a session, 2 for invalid input or a refused simulator, 1 when
 /// the link fails.
@@ -200,8 +159,13 @@ pub fn fc_command(args: &FcArgs) -> CommandResult {
         Ok(key) => key,
         Err(e) => return Err(CliError::invalid(e)),
     };
-    let mut transport = match open_server(&address) {
-        Ok(transport) => transport,
+    let mut transport = match dfmav_hil::open_server(&address) {
+        Ok((transport, listening)) => {
+            if let Some(local) = listening {
+                eprintln!("{LISTENING}{local}");
+            }
+            transport
+        }
         Err(e) => return Err(CliError::failed(e)),
     };
     let precision = scenario.config.controller_precision;
@@ -429,28 +393,6 @@ fn spawn_qemu(link: QemuLink, key_file: Option<&Path>) -> Result<Spawned, String
     })
 }
 
-/// Opens the simulator's side of `address`.
-fn open_client(
-    address: &LinkAddress,
-    policy: &RetryPolicy,
-) -> Result<Box<dyn Transport>, LinkError> {
-    Ok(match address {
-        LinkAddress::Udp(at) => {
-            Box::new(Udp::connect(*at).map_err(io_error(format!("cannot open {address}")))?)
-        }
-        LinkAddress::Tcp(at) => Box::new(
-            Tcp::connect(*at, policy.handshake_timeout)
-                .map_err(io_error(format!("cannot connect to {address}")))?,
-        ),
-        LinkAddress::Stdio => {
-            return Err(LinkError::Unsupported(
-                "--hil stdio: the simulator prints its timeline on stdout; stdio is the flight computer's side (`dfmav fc --link stdio`), use --hil-spawn=stdio to run one on pipes".into(),
-            ));
-        }
-        LinkAddress::Serial { path, baud } => dfmav_hil::transport::open_serial(path, *baud)?,
-    })
-}
-
 /// A connected flight computer, and the child process serving it (for `--hil-spawn`).
 pub struct Connected {
     /// The link's client, handshake done.
@@ -523,7 +465,7 @@ pub fn connect(
     };
     let transport: Box<dyn Transport> = match opened {
         Some(transport) => transport,
-        None => open_client(&address, &policy).map_err(|e| code(&e))?,
+        None => dfmav_hil::open_client(&address, policy.handshake_timeout).map_err(|e| code(&e))?,
     };
     let config = scenario.config.controller_config();
     let name = label.unwrap_or_else(|| address.to_string());

@@ -575,6 +575,19 @@ fn review_cases_are_refused_before_the_run() {
         d,
         "a failed run keeps its log under that name",
     );
+    // A log without an extension fails to `notes.failed` (the rule missed it before).
+    refused(
+        &[
+            "run",
+            &hover,
+            "-o",
+            "notes",
+            "--summary-json",
+            "notes.failed",
+        ],
+        d,
+        "a failed run keeps its log under that name",
+    );
     // A summary that cannot be written stops the run before it starts (nothing written).
     std::fs::write(d.join("plain"), b"a file").unwrap();
     refused(

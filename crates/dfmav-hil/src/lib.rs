@@ -4,12 +4,14 @@ pub mod address;
 pub mod client;
 pub mod firmware;
 pub mod key;
+mod open;
 pub mod transport;
 
 pub use address::{AddressError, LinkAddress};
 pub use client::{LinkClient, RetryPolicy};
 pub use dfmav_sim::{LinkEvent, LinkEventKind, LinkFailure, LinkStats, RemoteComputer};
 pub use key::read_key_file;
+pub use open::{LISTENING, open_client, open_server};
 pub use transport::Transport;
 
 /// A command for `program` that the kernel kills (SIGKILL) when the thread that spawns it

@@ -304,6 +304,35 @@ pub fn failed_name(path: &Path, attempt: u32) -> PathBuf {
     path.with_file_name(name)
 }
 
+/// `true` when `candidate` is one of the names [`failed_name`] gives `log` (`<stem>.failed.<ext>`,
+/// `<stem>.failed.<n>.<ext>`), in the same directory: another output must not take one of
+/// them, or a failed run would keep its log over it.
+#[must_use]
+pub fn is_failed_name_of(candidate: &Path, log: &Path) -> bool {
+    let directory = |p: &Path| {
+        let parent = p.parent().filter(|d| !d.as_os_str().is_empty());
+        let parent = parent.unwrap_or_else(|| Path::new("."));
+        std::fs::canonicalize(parent).unwrap_or_else(|_| parent.to_path_buf())
+    };
+    let (Some(name), Some(stem)) = (
+        candidate.file_name().and_then(|n| n.to_str()),
+        log.file_stem().and_then(|s| s.to_str()),
+    ) else {
+        return false;
+    };
+    let Some(rest) = name.strip_prefix(&format!("{stem}.failed")) else {
+        return false;
+    };
+    // What follows `.failed`: the extension (or nothing), after an optional `.<n>`.
+    let rest = match log.extension().and_then(|e| e.to_str()) {
+        Some(extension) => rest.strip_suffix(&format!(".{extension}")),
+        None => Some(rest),
+    };
+    let digits = |n: &str| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit());
+    let named = rest.is_some_and(|r| r.is_empty() || r.strip_prefix('.').is_some_and(digits));
+    named && directory(candidate) == directory(log)
+}
+
 /// The destination a [`PartialFile`]'s temporary file was for, read from its name
 /// (`logs/.run.mcap.partial-<pid>-<n>` -> `logs/run.mcap`), or `None` for any other name.
 #[must_use]
@@ -753,6 +782,30 @@ fn resolve_free_name(path: &Path) -> Result<PathBuf, OutputError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn is_failed_name_of_is_the_inverse_of_failed_name() {
+        for log in ["logs/run.mcap", "run.mcap", "notes", "a.tar.gz"] {
+            let log = Path::new(log);
+            for attempt in [0, 1, 2, 17] {
+                assert!(
+                    is_failed_name_of(&failed_name(log, attempt), log),
+                    "{log:?} {attempt}"
+                );
+            }
+        }
+        let log = Path::new("logs/run.mcap");
+        for other in [
+            "logs/run.mcap",
+            "logs/run.failed.json",
+            "logs/run.failed.x.mcap",
+            "logs/run.failed..mcap",
+            "logs/other.failed.mcap",
+            "elsewhere/run.failed.mcap",
+        ] {
+            assert!(!is_failed_name_of(Path::new(other), log), "{other}");
+        }
+    }
 
     #[test]
     fn failed_names_follow_the_rule() {
