@@ -3,7 +3,6 @@
 pub mod cli;
 pub mod common;
 pub mod hil_cli;
-pub mod hil_qemu;
 pub mod info_cli;
 pub mod plot;
 pub mod sweep_cli;

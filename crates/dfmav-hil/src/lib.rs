@@ -5,6 +5,8 @@ pub mod client;
 pub mod firmware;
 pub mod key;
 mod open;
+pub mod qemu;
+pub mod spawn;
 pub mod transport;
 
 pub use address::{AddressError, LinkAddress};

@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use dfmav_hil::Transport;
-use dfmav_hil::transport::{Pipe, Tcp};
+use crate::Transport;
+use crate::transport::{Pipe, Tcp};
 
 /// The flight image's file name, in the firmware's target directory.
 pub const IMAGE_NAME: &str = "dfmav-firmware-link";
@@ -96,7 +96,7 @@ pub enum QemuLink {
 #[must_use]
 pub fn command(qemu: &Path, image: &Path, uart: Option<SocketAddr>) -> Command {
     // QEMU dies with this process (even a SIGKILLed one), never left spinning.
-    let mut command = dfmav_hil::dying_with_parent(qemu.as_os_str());
+    let mut command = crate::dying_with_parent(qemu.as_os_str());
     command
         .args(["-M", "mps2-an386", "-display", "none", "-monitor", "none"])
         .arg("-serial");
