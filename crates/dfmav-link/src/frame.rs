@@ -290,7 +290,7 @@ fn fault_code(fault: Option<FaultKind>) -> u8 {
 }
 
 fn write_state<T: WireReal>(w: &mut Writer<'_>, s: &State<T>) {
-    for v in [s.x, s.xdot, s.z, s.zdot, s.theta, s.thetadot] {
+    for v in s.to_array() {
         w.real(v);
     }
 }
@@ -302,14 +302,7 @@ fn write_contact<T: WireReal>(w: &mut Writer<'_>, s: &ContactState<T>) {
 }
 
 fn read_state<T: WireReal>(r: &mut Reader<'_>) -> State<T> {
-    State {
-        x: r.real(),
-        xdot: r.real(),
-        z: r.real(),
-        zdot: r.real(),
-        theta: r.real(),
-        thetadot: r.real(),
-    }
+    State::from_array([r.real(), r.real(), r.real(), r.real(), r.real(), r.real()])
 }
 
 fn read_contact<T: WireReal>(r: &mut Reader<'_>) -> ContactState<T> {

@@ -59,14 +59,7 @@ pub fn narrow_frame<T: Real>(frame: &SensorFrame<f64>) -> SensorFrame<T> {
     let s = &frame.state;
     SensorFrame {
         time_nanos: frame.time_nanos,
-        state: State {
-            x: T::lit(s.x),
-            xdot: T::lit(s.xdot),
-            z: T::lit(s.z),
-            zdot: T::lit(s.zdot),
-            theta: T::lit(s.theta),
-            thetadot: T::lit(s.thetadot),
-        },
+        state: s.map(T::lit),
         contact: frame.contact,
         impact_count: frame.impact_count,
     }
@@ -82,14 +75,7 @@ pub fn widen_command<T: Real>(command: Input<T>) -> Input<f64> {
 }
 
 fn widen_state<T: Real>(s: State<T>) -> State<f64> {
-    State {
-        x: s.x.to_f64(),
-        xdot: s.xdot.to_f64(),
-        z: s.z.to_f64(),
-        zdot: s.zdot.to_f64(),
-        theta: s.theta.to_f64(),
-        thetadot: s.thetadot.to_f64(),
-    }
+    s.map(Real::to_f64)
 }
 
 fn widen_contact<T: Real>(s: ContactState<T>) -> ContactState<f64> {

@@ -38,7 +38,7 @@ impl From<bool> for Mode {
 /// `_ref`, `_err` and `_meas` appended for the reference, the error and the measurement, and
 /// the fields of [`Six`]. Readers of logs (the Python bindings, the plots) find them by these
 /// names.
-pub const SIX: [&str; 6] = ["x", "xdot", "z", "zdot", "theta", "thetadot"];
+pub const SIX: [&str; 6] = dfmav_model::STATE_NAMES;
 
 /// `/dfmav/state`: one controller tick, everything a plot needs. Reference values are `_ref`,
 /// tracking errors `_err`, measurements `_meas`; units SI (m, s, rad, N).

@@ -44,4 +44,4 @@ pub use reference::{
     ContactReference, ContactShape, FreeFlightReference, TimeLawSample, contact_reference,
     contact_reference_at, free_flight_reference,
 };
-pub use state::{ArmAngle, ContactState, Disturbance, Input, Pitch, State};
+pub use state::{ArmAngle, ContactState, Disturbance, Input, Pitch, STATE_NAMES, State};

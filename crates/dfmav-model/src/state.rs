@@ -23,6 +23,53 @@ pub struct State<T> {
     pub thetadot: T,
 }
 
+/// Every component's name, in declaration order: the order of [`State::to_array`], and the
+/// field names of the scenario's per-state tables, the log's state messages and Python's
+/// columns.
+pub const STATE_NAMES: [&str; 6] = ["x", "xdot", "z", "zdot", "theta", "thetadot"];
+
+impl<T: Copy> State<T> {
+    /// The components, in declaration order ([`STATE_NAMES`]).
+    #[must_use]
+    pub const fn to_array(&self) -> [T; 6] {
+        [
+            self.x,
+            self.xdot,
+            self.z,
+            self.zdot,
+            self.theta,
+            self.thetadot,
+        ]
+    }
+
+    /// The state of `values`, in declaration order ([`STATE_NAMES`]).
+    #[must_use]
+    pub const fn from_array(values: [T; 6]) -> Self {
+        let [x, xdot, z, zdot, theta, thetadot] = values;
+        Self {
+            x,
+            xdot,
+            z,
+            zdot,
+            theta,
+            thetadot,
+        }
+    }
+
+    /// Every component through `f` (a change of precision, a per-component setting).
+    #[must_use]
+    pub fn map<U>(self, mut f: impl FnMut(T) -> U) -> State<U> {
+        State {
+            x: f(self.x),
+            xdot: f(self.xdot),
+            z: f(self.z),
+            zdot: f(self.zdot),
+            theta: f(self.theta),
+            thetadot: f(self.thetadot),
+        }
+    }
+}
+
 /// Generalised coordinates of the vertical-interaction mode (SPEC 4): the pitch and the height
 /// `beta` of the contact point `P_V1`, which touches the wall.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

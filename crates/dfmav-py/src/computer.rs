@@ -24,14 +24,7 @@ pub(crate) fn state_dict<'py>(
     s: &dfmav_model::State<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    for (name, value) in [
-        ("x", s.x),
-        ("xdot", s.xdot),
-        ("z", s.z),
-        ("zdot", s.zdot),
-        ("theta", s.theta),
-        ("thetadot", s.thetadot),
-    ] {
+    for (name, value) in dfmav_model::STATE_NAMES.into_iter().zip(s.to_array()) {
         d.set_item(name, value)?;
     }
     Ok(d)

@@ -98,15 +98,7 @@ pub(crate) fn to_python<'py>(
 /// # Errors
 /// `ValueError` for another length or shape, `TypeError` for non-numbers.
 pub(crate) fn state_from(what: &str, value: &Bound<'_, PyAny>) -> PyResult<State<f64>> {
-    let [x, xdot, z, zdot, theta, thetadot] = numbers::<6>(what, value)?;
-    Ok(State {
-        x,
-        xdot,
-        z,
-        zdot,
-        theta,
-        thetadot,
-    })
+    Ok(State::from_array(numbers::<6>(what, value)?))
 }
 
 /// `N` numbers from a sequence or a 1-D array.

@@ -36,10 +36,6 @@ pub(crate) struct Columns {
     pub(crate) events: Vec<SimEvent>,
 }
 
-fn six(s: &dfmav_model::State<f64>) -> [f64; 6] {
-    [s.x, s.xdot, s.z, s.zdot, s.theta, s.thetadot]
-}
-
 impl Columns {
     pub(crate) fn with_capacity(ticks: usize) -> Self {
         Self {
@@ -62,15 +58,15 @@ impl Recorder for Columns {
     fn tick(&mut self, sample: &TickSample<'_>) -> Result<(), SimError> {
         let telemetry = sample.telemetry;
         self.t.push(sample.time_nanos as f64 * 1e-9);
-        self.state.extend(six(&sample.truth));
-        self.measured.extend(six(&sample.measured));
+        self.state.extend(sample.truth.to_array());
+        self.measured.extend(sample.measured.to_array());
         self.mode.push(u8::from(sample.in_contact));
         self.phase.push(telemetry.phase);
         self.command
             .extend([telemetry.command.thrust, telemetry.command.flap]);
         self.applied
             .extend([sample.applied.thrust, sample.applied.flap]);
-        self.reference.extend(six(&telemetry.reference));
+        self.reference.extend(telemetry.reference.to_array());
         self.contact.extend([
             sample.lateral_force,
             sample.normal_force.unwrap_or(f64::NAN),

@@ -88,10 +88,7 @@ impl Simulator {
         let d = PyDict::new(py);
         d.set_item("t_ns", frame.time_nanos)?;
         d.set_item("t", frame.time_nanos as f64 * 1e-9)?;
-        d.set_item(
-            "state",
-            PyArray1::from_slice(py, &[s.x, s.xdot, s.z, s.zdot, s.theta, s.thetadot]),
-        )?;
+        d.set_item("state", PyArray1::from_slice(py, &s.to_array()))?;
         d.set_item("contact", frame.contact)?;
         d.set_item("impact_count", frame.impact_count)?;
         Ok(Some(d))

@@ -1,7 +1,7 @@
 //! Each table checks and converts itself into what the simulator and the controller take.
 
 use dfmav_control::{ContactGains, FreeFlightGains, FreeFlightRecipe, MeasurementLimits};
-use dfmav_model::{PARAM_NAMES, ParamErrorKind, Params, State};
+use dfmav_model::{PARAM_NAMES, ParamErrorKind, Params, STATE_NAMES, State};
 
 use super::check::Checker;
 use super::ranges::MAX_STEPS;
@@ -297,14 +297,7 @@ impl LimitsSpec {
 }
 
 fn check_per_state(c: &Checker<'_>, group: &str, values: &PerState) -> Result<(), ScenarioError> {
-    for (name, value) in [
-        ("x", values.x),
-        ("xdot", values.xdot),
-        ("z", values.z),
-        ("zdot", values.zdot),
-        ("theta", values.theta),
-        ("thetadot", values.thetadot),
-    ] {
+    for (name, value) in STATE_NAMES.into_iter().zip(values.to_array()) {
         c.number(&format!("sensors.{group}.{name}"), value)?;
     }
     Ok(())

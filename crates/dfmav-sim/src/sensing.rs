@@ -7,36 +7,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::rng::Rng;
 
-/// Per-component settings for the six measured states `(x, xdot, z, zdot, theta, thetadot)`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct PerState {
-    /// For `x`, m (or m/s, rad... per the quantity).
-    pub x: f64,
-    /// For `xdot`.
-    pub xdot: f64,
-    /// For `z`.
-    pub z: f64,
-    /// For `zdot`.
-    pub zdot: f64,
-    /// For `theta`.
-    pub theta: f64,
-    /// For `thetadot`.
-    pub thetadot: f64,
-}
-
-impl PerState {
-    fn values(&self) -> [f64; 6] {
-        [
-            self.x,
-            self.xdot,
-            self.z,
-            self.zdot,
-            self.theta,
-            self.thetadot,
-        ]
-    }
-}
+/// Per-component settings for the six measured states `(x, xdot, z, zdot, theta, thetadot)`:
+/// the state type itself, so the scenario's tables (`sensors.noise.x`, ...) have its field
+/// names and order ([`dfmav_model::STATE_NAMES`]).
+pub type PerState = State<f64>;
 
 /// Sensor settings. Ideal by default.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -51,22 +25,6 @@ pub struct SensorSettings {
     /// The measured state is this many controller ticks old (the contact sensor and the impact
     /// counter are not delayed: they are switches).
     pub latency_ticks: u32,
-}
-
-fn to_array(s: &State<f64>) -> [f64; 6] {
-    [s.x, s.xdot, s.z, s.zdot, s.theta, s.thetadot]
-}
-
-fn from_array(a: [f64; 6]) -> State<f64> {
-    let [x, xdot, z, zdot, theta, thetadot] = a;
-    State {
-        x,
-        xdot,
-        z,
-        zdot,
-        theta,
-        thetadot,
-    }
 }
 
 /// The sensors: delay line, bias, noise, quantisation.
@@ -91,9 +49,9 @@ impl Sensors {
             settings,
             history: VecDeque::with_capacity(settings.latency_ticks as usize + 1),
             rng: Rng::new(seed),
-            bias: settings.bias.values(),
-            noise: any(settings.noise.values()),
-            quantization: any(settings.quantization.values()),
+            bias: settings.bias.to_array(),
+            noise: any(settings.noise.to_array()),
+            quantization: any(settings.quantization.to_array()),
         }
     }
 
@@ -118,7 +76,7 @@ impl Sensors {
             self.history.front().copied().unwrap_or(*now)
         };
         // Per component: bias, then noise (the draws in component order), then quantisation.
-        let mut out = to_array(&source);
+        let mut out = source.to_array();
         for (value, bias) in out.iter_mut().zip(self.bias) {
             *value += bias;
         }
@@ -136,7 +94,7 @@ impl Sensors {
                 }
             }
         }
-        from_array(out)
+        State::from_array(out)
     }
 }
 
