@@ -301,3 +301,24 @@ impl<T: Real> ContactState<T> {
         self.theta > -params.arm_angle && self.theta < params.flap_arm_angle
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_state_vocabulary_round_trips_in_declaration_order() {
+        let state = State {
+            x: 1.0,
+            xdot: 2.0,
+            z: 3.0,
+            zdot: 4.0,
+            theta: 5.0,
+            thetadot: 6.0,
+        };
+        assert_eq!(state.to_array(), [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        assert_eq!(State::from_array(state.to_array()), state);
+        assert_eq!(state.map(|v| v * 10.0).to_array()[5], 60.0);
+        assert_eq!(STATE_NAMES, ["x", "xdot", "z", "zdot", "theta", "thetadot"]);
+    }
+}
