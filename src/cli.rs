@@ -7,8 +7,8 @@ use std::time::{Duration, Instant};
 use dfmav_log::LiveServer;
 use dfmav_log::output::{PartialFile, check_outputs, create_parents, is_failed_name_of};
 use dfmav_scenario::error::shorten;
-use dfmav_scenario::{RunError, RunOptions};
-use dfmav_sim::{Signal, Termination};
+use dfmav_scenario::{RunError, RunOptions, RunReport, Scenario};
+use dfmav_sim::{Signal, Summary, Termination};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::common::{CliError, CommandResult, Outcome, Overrides, load, signals};
@@ -160,83 +160,31 @@ fn write_summary(
 /// interrupted).
 pub fn run_command(args: &RunArgs) -> CommandResult {
     let scenario = load(&args.scenario, &args.overrides.set)?;
-    let log = (!args.no_log).then(|| {
-        args.output
-            .clone()
-            .unwrap_or_else(|| default_log(&args.scenario))
-    });
-    if log.is_some()
-        && let Err(e) = dfmav_scenario::run::check_log_size(&scenario)
-    {
-        return Err(CliError::invalid(e));
-    }
-    // Nothing runs and nothing is written unless every output is safe to write.
+    let log = checked_log(args, &scenario)?;
     let outputs: Vec<&Path> = log
         .iter()
         .chain(&args.summary_json)
         .map(PathBuf::as_path)
         .collect();
-    if let Err(e) = check_outputs(&[&args.scenario], &outputs, args.force) {
-        return Err(CliError::invalid(e));
-    }
-    if let (Some(log), Some(summary)) = (&log, &args.summary_json)
-        && is_failed_name_of(summary, log)
-    {
-        return Err(CliError::invalid(format!(
-            "--summary-json {}: a failed run keeps its log under that name; choose another",
-            summary.display()
-        )));
-    }
-    if let Err(e) = check_speed(args.speed) {
-        return Err(CliError::invalid(e));
-    }
     let name = shorten(scenario.spec.name.as_deref().unwrap_or("scenario"), 200);
     // The live server binds before anything is created, so a bad address leaves nothing.
-    let live = match &args.live {
-        Some(address) => match LiveServer::start(address, &name) {
-            Ok(server) => {
-                eprintln!(
-                    "live view: ws://{}:{} (Foxglove: open a connection to it)",
-                    address.rsplit_once(':').map_or("127.0.0.1", |(h, _)| h),
-                    server.port()
-                );
-                Some((server, args.speed))
-            }
-            Err(e) => return Err(CliError::invalid(e)),
-        },
-        None => None,
-    };
+    let live = start_live(args, &name)?;
     // Removed again at the end if nothing was written into them.
-    let _created = match create_parents(&outputs) {
-        Ok(created) => created,
-        Err(e) => return Err(CliError::invalid(e)),
-    };
+    let _created = create_parents(&outputs).map_err(CliError::invalid)?;
     // The summary's file is claimed before the run, so a summary that cannot be written stops
     // the run before it starts; it is filled in and committed at the end.
-    let summary_file = match &args.summary_json {
-        Some(path) => match PartialFile::create(path, args.force) {
-            Ok(created) => Some(created),
-            Err(e) => return Err(CliError::invalid(e)),
-        },
-        None => None,
-    };
+    let summary_file = args
+        .summary_json
+        .as_ref()
+        .map(|path| PartialFile::create(path, args.force))
+        .transpose()
+        .map_err(CliError::invalid)?;
     // The link opens last, once every input and output has been checked: a spawned flight
     // computer then starts only for a run that will happen.
-    if !args.hil.enabled()
-        && (args.hil.timeout_ms.is_some()
-            || args.hil.retries.is_some()
-            || args.hil.short
-            || args.hil.key_file.is_some())
-    {
-        return Err(CliError::invalid(
-            "--hil-timeout, --hil-retries, --hil-short and --hil-key-file need a link: --hil LINK or --hil-spawn",
-        ));
-    }
     let (remote, _child) = if args.hil.enabled() {
-        match crate::hil_cli::connect(&scenario, &args.scenario, &args.overrides.set, &args.hil) {
-            Ok(connected) => (Some(connected.remote), connected.child),
-            Err(e) => return Err(e),
-        }
+        let connected =
+            crate::hil_cli::connect(&scenario, &args.scenario, &args.overrides.set, &args.hil)?;
+        (Some(connected.remote), connected.child)
     } else {
         (None, None)
     };
@@ -257,6 +205,74 @@ pub fn run_command(args: &RunArgs) -> CommandResult {
         Err(e @ RunError::Output(_)) => return Err(CliError::invalid(e)),
         Err(e) => return Err(CliError::failed(e)),
     };
+    print_report(&name, &scenario, &report);
+    if let Some((partial, file)) = summary_file {
+        let text = serde_json::to_string_pretty(&report.summary)
+            .map_err(|e| CliError::failed(format!("cannot encode the summary: {e}")))?;
+        // The run happened: a summary the disk did not take is a failed output (1), like a
+        // log that could not be written, not invalid input (2).
+        write_summary(partial, file, &text).map_err(CliError::failed)?;
+    }
+    Ok(outcome_of(&report.summary))
+}
+
+/// The log `dfmav run` writes (`None` with `--no-log`), once every check that needs no file
+/// created has passed: the log's size, the outputs against the inputs and each other, the
+/// summary against the failed run's names, `--speed`, and link options without a link.
+fn checked_log(args: &RunArgs, scenario: &Scenario) -> Result<Option<PathBuf>, CliError> {
+    let log = (!args.no_log).then(|| {
+        args.output
+            .clone()
+            .unwrap_or_else(|| default_log(&args.scenario))
+    });
+    if log.is_some() {
+        dfmav_scenario::run::check_log_size(scenario).map_err(CliError::invalid)?;
+    }
+    // Nothing runs and nothing is written unless every output is safe to write.
+    let outputs: Vec<&Path> = log
+        .iter()
+        .chain(&args.summary_json)
+        .map(PathBuf::as_path)
+        .collect();
+    check_outputs(&[&args.scenario], &outputs, args.force).map_err(CliError::invalid)?;
+    if let (Some(log), Some(summary)) = (&log, &args.summary_json)
+        && is_failed_name_of(summary, log)
+    {
+        return Err(CliError::invalid(format!(
+            "--summary-json {}: a failed run keeps its log under that name; choose another",
+            summary.display()
+        )));
+    }
+    check_speed(args.speed).map_err(CliError::invalid)?;
+    if !args.hil.enabled()
+        && (args.hil.timeout_ms.is_some()
+            || args.hil.retries.is_some()
+            || args.hil.short
+            || args.hil.key_file.is_some())
+    {
+        return Err(CliError::invalid(
+            "--hil-timeout, --hil-retries, --hil-short and --hil-key-file need a link: --hil LINK or --hil-spawn",
+        ));
+    }
+    Ok(log)
+}
+
+/// The live server of `--live`, bound, and the pace.
+fn start_live(args: &RunArgs, name: &str) -> Result<Option<(LiveServer, f64)>, CliError> {
+    let Some(address) = &args.live else {
+        return Ok(None);
+    };
+    let server = LiveServer::start(address, name).map_err(CliError::invalid)?;
+    eprintln!(
+        "live view: ws://{}:{} (Foxglove: open a connection to it)",
+        address.rsplit_once(':').map_or("127.0.0.1", |(h, _)| h),
+        server.port()
+    );
+    Ok(Some((server, args.speed)))
+}
+
+/// The run's report on stdout: its name, the timeline, the link's counts, the log's path.
+fn print_report(name: &str, scenario: &Scenario, report: &RunReport) {
     println!(
         "{} ({} s, {:?} fidelity)",
         name, scenario.spec.run.duration, scenario.spec.run.fidelity
@@ -282,20 +298,10 @@ pub fn run_command(args: &RunArgs) -> CommandResult {
     if let Some(path) = &report.log {
         println!("log: {}", path.display());
     }
-    if let Some((partial, file)) = summary_file {
-        let text = match serde_json::to_string_pretty(&report.summary) {
-            Ok(text) => text,
-            Err(e) => {
-                return Err(CliError::failed(format!("cannot encode the summary: {e}")));
-            }
-        };
-        // The run happened: a summary the disk did not take is a failed output (1), like a
-        // log that could not be written, not invalid input (2).
-        if let Err(e) = write_summary(partial, file, &text) {
-            return Err(CliError::failed(e));
-        }
-    }
-    let summary = &report.summary;
+}
+
+/// How a run ended, said on stderr when it is not a success.
+fn outcome_of(summary: &Summary) -> Outcome {
     match summary.termination {
         Termination::Interrupted(signal) => {
             eprintln!(
@@ -303,20 +309,20 @@ pub fn run_command(args: &RunArgs) -> CommandResult {
                 signal.name(),
                 summary.end_time
             );
-            Ok(Outcome::Interrupted(signal))
+            Outcome::Interrupted(signal)
         }
-        _ if summary.succeeded() => Ok(Outcome::Success),
+        _ if summary.succeeded() => Outcome::Success,
         Termination::Completed => {
             let faults: Vec<&str> = summary.faults.iter().map(|f| f.kind).collect();
             eprintln!(
                 "run ended in a fault: controller faults {}",
                 faults.join(", ")
             );
-            Ok(Outcome::Fault)
+            Outcome::Fault
         }
         termination => {
             eprintln!("run ended in a fault: {}", termination.describe());
-            Ok(Outcome::Fault)
+            Outcome::Fault
         }
     }
 }

@@ -8,7 +8,7 @@ use dfmav_model::Params;
 
 use super::check::Checker;
 use super::spec::{
-    EventSpec, FaultSpec, LawKind, LawSpec, PlanSpec, ShapeSpec, SourceSpec, TriggerSpec,
+    EventSpec, FaultSpec, LawKind, LawSpec, PhaseSpec, PlanSpec, ShapeSpec, SourceSpec, TriggerSpec,
 };
 use crate::error::ScenarioError;
 use dfmav_sim::MAX_PHASES;
@@ -33,34 +33,70 @@ impl PlanSpec {
         let dwell_nanos = c.nanos("plan.min_dwell", self.min_dwell)?;
         c.count("plan.max_rebounds", u64::from(self.max_rebounds))?;
         if let Some(builtin) = &self.builtin {
-            if !self.phase.is_empty() {
-                return Err(c.blame(
-                    &["plan.builtin", "plan.phase"],
-                    "give either `builtin` or phases, not both",
-                ));
-            }
-            if self.approach.is_some() && builtin != "robust" {
-                return Err(c.error(
-                    "plan.approach",
-                    "only `builtin = \"robust\"` has a designed approach",
-                ));
-            }
-            let mut plan = match builtin.as_str() {
-                "paper" => PAPER_PLAN_F64.resized(),
-                // The approach is designed for this file's vehicle and wall interval.
-                "robust" => self.robust(params, c)?.resized(),
-                _ => {
-                    return Err(c.error(
-                        "plan.builtin",
-                        format!("unknown plan `{builtin}`, expected `paper` or `robust`"),
-                    ));
-                }
-            };
+            let mut plan = self.builtin_plan(builtin, params, c)?;
             plan.min_dwell_nanos = dwell_nanos;
             plan.max_rebounds = self.max_rebounds;
             let names = plan.phases().map(|p| p.name.to_owned()).collect();
             return Ok((plan, names));
         }
+        let (mut plan, names) = self.custom_plan(c)?;
+        plan.min_dwell_nanos = dwell_nanos;
+        plan.max_rebounds = self.max_rebounds;
+        plan.validate().map_err(|e| {
+            let key = match e.phase {
+                Some(p) => format!("plan.phase[{p}]"),
+                None => "plan".to_owned(),
+            };
+            let mut message = e.to_string();
+            if let PlanErrorKind::SpecialShape(_) = e.kind {
+                message.push_str(
+                    " (set `plan.recovery`, `plan.safe_free_flight`, `plan.safe_contact` and `plan.docked`)",
+                );
+            }
+            c.error(&key, message)
+        })?;
+        Ok((plan, names))
+    }
+
+    /// `builtin = "paper"` or `"robust"`, alone.
+    fn builtin_plan(
+        &self,
+        builtin: &str,
+        params: &Params<f64>,
+        c: &Checker<'_>,
+    ) -> Result<Plan<f64, MAX_PHASES>, ScenarioError> {
+        if !self.phase.is_empty() {
+            return Err(c.blame(
+                &["plan.builtin", "plan.phase"],
+                "give either `builtin` or phases, not both",
+            ));
+        }
+        if self.approach.is_some() && builtin != "robust" {
+            return Err(c.error(
+                "plan.approach",
+                "only `builtin = \"robust\"` has a designed approach",
+            ));
+        }
+        let plan = match builtin {
+            "paper" => PAPER_PLAN_F64.resized(),
+            // The approach is designed for this file's vehicle and wall interval.
+            "robust" => self.robust(params, c)?.resized(),
+            _ => {
+                return Err(c.error(
+                    "plan.builtin",
+                    format!("unknown plan `{builtin}`, expected `paper` or `robust`"),
+                ));
+            }
+        };
+        Ok(plan)
+    }
+
+    /// The `[[plan.phase]]` tables, their names checked, and the special phases; not yet
+    /// validated as a whole.
+    fn custom_plan(
+        &self,
+        c: &Checker<'_>,
+    ) -> Result<(Plan<f64, MAX_PHASES>, Vec<String>), ScenarioError> {
         if self.phase.is_empty() {
             return Err(c.error(
                 "plan",
@@ -75,30 +111,7 @@ impl PlanSpec {
         }
         c.length("plan.phase", self.phase.len())?;
         let names: Vec<String> = self.phase.iter().map(|p| p.name.clone()).collect();
-        for (k, name) in names.iter().enumerate() {
-            if name.is_empty() {
-                return Err(c.error(
-                    &format!("plan.phase[{k}].name"),
-                    "expected a non-empty name",
-                ));
-            }
-            if name.len() > super::MAX_PHASE_NAME_LEN {
-                return Err(c.error(
-                    &format!("plan.phase[{k}].name"),
-                    format!(
-                        "expected at most {} bytes, found {}",
-                        super::MAX_PHASE_NAME_LEN,
-                        name.len()
-                    ),
-                ));
-            }
-            if names[..k].contains(name) {
-                return Err(c.error(
-                    &format!("plan.phase[{k}].name"),
-                    format!("the phase name `{name}` is used twice"),
-                ));
-            }
-        }
+        check_names(&names, c)?;
         let find = |key: &str, name: &str| -> Result<u8, ScenarioError> {
             names
                 .iter()
@@ -113,38 +126,7 @@ impl PlanSpec {
         };
         let mut plan = Plan::<f64, MAX_PHASES>::new();
         for (k, phase) in self.phase.iter().enumerate() {
-            let base = format!("plan.phase[{k}]");
-            let constant = phase.constant.convert(c, &format!("{base}.constant"))?;
-            let shape = match phase.shape {
-                ShapeSpec::Lateral => Shape::Lateral { height: constant },
-                ShapeSpec::Slide => Shape::Slide { pitch: constant },
-                ShapeSpec::Rotate => Shape::Rotate { height: constant },
-            };
-            let law = phase.law.convert(c, &format!("{base}.law"))?;
-            // `Phase::name` is a `&'static str` (firmware plans are consts); scenario phases
-            // keep their names in `Scenario::phase_names`.
-            let mut built = Phase::new(
-                "scenario",
-                shape,
-                phase.value.convert(c, &format!("{base}.value"))?,
-                phase.rate.convert(c, &format!("{base}.rate"))?,
-                law,
-            );
-            c.length(&format!("{base}.triggers"), phase.triggers.len())?;
-            if phase.triggers.len() > MAX_TRIGGERS {
-                return Err(c.error(
-                    &format!("{base}.triggers"),
-                    format!(
-                        "at most {MAX_TRIGGERS} triggers per phase, found {}",
-                        phase.triggers.len()
-                    ),
-                ));
-            }
-            for (j, trigger) in phase.triggers.iter().enumerate() {
-                let key = format!("{base}.triggers[{j}]");
-                built = built.on(trigger.condition(c, &key)?, trigger.next(c, &key, &find)?);
-            }
-            let _ = plan.try_push(built);
+            let _ = plan.try_push(phase_of(k, phase, c, &find)?);
         }
         let special = |field: &str, value: &Option<String>, default: u8| match value {
             Some(name) => find(&format!("plan.{field}"), name),
@@ -175,23 +157,78 @@ impl PlanSpec {
             Some(name) => Some(find("plan.docked", name)?),
             None => None,
         };
-        plan.min_dwell_nanos = dwell_nanos;
-        plan.max_rebounds = self.max_rebounds;
-        plan.validate().map_err(|e| {
-            let key = match e.phase {
-                Some(p) => format!("plan.phase[{p}]"),
-                None => "plan".to_owned(),
-            };
-            let mut message = e.to_string();
-            if let PlanErrorKind::SpecialShape(_) = e.kind {
-                message.push_str(
-                    " (set `plan.recovery`, `plan.safe_free_flight`, `plan.safe_contact` and `plan.docked`)",
-                );
-            }
-            c.error(&key, message)
-        })?;
         Ok((plan, names))
     }
+}
+
+/// Every phase name non-empty, short enough and used once.
+fn check_names(names: &[String], c: &Checker<'_>) -> Result<(), ScenarioError> {
+    for (k, name) in names.iter().enumerate() {
+        if name.is_empty() {
+            return Err(c.error(
+                &format!("plan.phase[{k}].name"),
+                "expected a non-empty name",
+            ));
+        }
+        if name.len() > super::MAX_PHASE_NAME_LEN {
+            return Err(c.error(
+                &format!("plan.phase[{k}].name"),
+                format!(
+                    "expected at most {} bytes, found {}",
+                    super::MAX_PHASE_NAME_LEN,
+                    name.len()
+                ),
+            ));
+        }
+        if names[..k].contains(name) {
+            return Err(c.error(
+                &format!("plan.phase[{k}].name"),
+                format!("the phase name `{name}` is used twice"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The phase of `[[plan.phase]]` number `k`; `find` resolves a phase name to its index.
+fn phase_of(
+    k: usize,
+    phase: &PhaseSpec,
+    c: &Checker<'_>,
+    find: &dyn Fn(&str, &str) -> Result<u8, ScenarioError>,
+) -> Result<Phase<f64>, ScenarioError> {
+    let base = format!("plan.phase[{k}]");
+    let constant = phase.constant.convert(c, &format!("{base}.constant"))?;
+    let shape = match phase.shape {
+        ShapeSpec::Lateral => Shape::Lateral { height: constant },
+        ShapeSpec::Slide => Shape::Slide { pitch: constant },
+        ShapeSpec::Rotate => Shape::Rotate { height: constant },
+    };
+    let law = phase.law.convert(c, &format!("{base}.law"))?;
+    // `Phase::name` is a `&'static str` (firmware plans are consts); scenario phases
+    // keep their names in `Scenario::phase_names`.
+    let mut built = Phase::new(
+        "scenario",
+        shape,
+        phase.value.convert(c, &format!("{base}.value"))?,
+        phase.rate.convert(c, &format!("{base}.rate"))?,
+        law,
+    );
+    c.length(&format!("{base}.triggers"), phase.triggers.len())?;
+    if phase.triggers.len() > MAX_TRIGGERS {
+        return Err(c.error(
+            &format!("{base}.triggers"),
+            format!(
+                "at most {MAX_TRIGGERS} triggers per phase, found {}",
+                phase.triggers.len()
+            ),
+        ));
+    }
+    for (j, trigger) in phase.triggers.iter().enumerate() {
+        let key = format!("{base}.triggers[{j}]");
+        built = built.on(trigger.condition(c, &key)?, trigger.next(c, &key, find)?);
+    }
+    Ok(built)
 }
 
 impl PlanSpec {
