@@ -13,6 +13,10 @@ use crate::sign::{LinkKey, SIGNATURE_LEN, SIGNED, Signature};
 use crate::wire::{Reader, Writer};
 use crate::{Precision, WireReal};
 
+mod read;
+
+use read::{check_crc, read_actuator, read_hello, read_reply, read_sensor, verify};
+
 /// First byte of every frame.
 pub const MAGIC: u8 = 0xDF;
 /// The protocol version this crate speaks. Both sides must speak the same one.
@@ -301,19 +305,6 @@ fn write_contact<T: WireReal>(w: &mut Writer<'_>, s: &ContactState<T>) {
     }
 }
 
-fn read_state<T: WireReal>(r: &mut Reader<'_>) -> State<T> {
-    State::from_array([r.real(), r.real(), r.real(), r.real(), r.real(), r.real()])
-}
-
-fn read_contact<T: WireReal>(r: &mut Reader<'_>) -> ContactState<T> {
-    ContactState {
-        theta: r.real(),
-        thetadot: r.real(),
-        beta: r.real(),
-        betadot: r.real(),
-    }
-}
-
 impl<T: WireReal> Frame<T> {
     /// The frame's bytes (header, payload, CRC) into `out`, before COBS. Returns the length;
     /// `None` if `out` is shorter ([`MAX_FRAME_LEN`] always suffices).
@@ -514,58 +505,9 @@ impl<T: WireReal> Frame<T> {
         let length = body.len();
         let mut r = Reader::new(bytes.get(HEADER_LEN..length - CRC_LEN).unwrap_or_default());
         let frame = match kind {
-            Kind::Hello => {
-                let session = r.u32();
-                let period_nanos = r.i64();
-                let plan_hash = r.u64();
-                let parameter_hash = r.u64();
-                let telemetry = match r.u8() {
-                    0 => false,
-                    1 => true,
-                    _ => return Err(DecodeError::Field("telemetry")),
-                };
-                Self::Hello(Hello {
-                    precision,
-                    session,
-                    period_nanos,
-                    plan_hash,
-                    parameter_hash,
-                    telemetry,
-                })
-            }
-            Kind::HelloReply => {
-                let refusal = Refusal::from_code(r.u8()).ok_or(DecodeError::Field("refusal"))?;
-                Self::HelloReply(HelloReply {
-                    precision,
-                    refusal,
-                    session: r.u32(),
-                    period_nanos: r.i64(),
-                    plan_hash: r.u64(),
-                    parameter_hash: r.u64(),
-                })
-            }
-            Kind::Sensor => {
-                let session = r.u32();
-                let counter = r.u32();
-                let flags = r.u8();
-                if flags & !(SENSOR_CONTACT | SENSOR_INTERRUPT) != 0 {
-                    return Err(DecodeError::Field("sensor flags"));
-                }
-                let time_nanos = r.i64();
-                let impact_count = r.u32();
-                let state = read_state(&mut r);
-                Self::Sensor(SensorMessage {
-                    session,
-                    counter,
-                    interrupt: flags & SENSOR_INTERRUPT != 0,
-                    frame: SensorFrame {
-                        time_nanos,
-                        state,
-                        contact: flags & SENSOR_CONTACT != 0,
-                        impact_count,
-                    },
-                })
-            }
+            Kind::Hello => Self::Hello(read_hello(&mut r, precision)?),
+            Kind::HelloReply => Self::HelloReply(read_reply(&mut r, precision)?),
+            Kind::Sensor => Self::Sensor(read_sensor(&mut r)?),
             Kind::Actuator => Self::Actuator(read_actuator(&mut r)?),
             Kind::Bye => Self::Bye { session: r.u32() },
         };
@@ -574,143 +516,5 @@ impl<T: WireReal> Frame<T> {
         } else {
             Err(DecodeError::Truncated { length, expected })
         }
-    }
-}
-
-/// The timestamp of a signed frame of `bytes` (the whole frame, its length checked) whose tag
-/// checks with `key`.
-fn verify(bytes: &[u8], key: &LinkKey) -> Result<u64, DecodeError> {
-    let tag_at = bytes.len().saturating_sub(8);
-    let stamp_at = tag_at.saturating_sub(8);
-    let word = |range: core::ops::Range<usize>| {
-        bytes
-            .get(range)
-            .and_then(|b| <[u8; 8]>::try_from(b).ok())
-            .map(u64::from_le_bytes)
-            .ok_or(DecodeError::Signature)
-    };
-    let timestamp = word(stamp_at..tag_at)?;
-    let tag = word(tag_at..bytes.len())?;
-    let computed = key.tag(bytes.get(..tag_at).ok_or(DecodeError::Signature)?);
-    // One comparison of the whole word: the time it takes does not tell how many bytes of a
-    // forged tag were right.
-    if (tag ^ computed) == 0 {
-        Ok(timestamp)
-    } else {
-        Err(DecodeError::Signature)
-    }
-}
-
-fn read_actuator<T: WireReal>(r: &mut Reader<'_>) -> Result<ActuatorMessage<T>, DecodeError> {
-    let session = r.u32();
-    let counter = r.u32();
-    let flags = r.u8();
-    if flags & !(ACT_FULL | ACT_INTERRUPT | ACT_SAFE | ACT_REBOUND) != 0 {
-        return Err(DecodeError::Field("actuator flags"));
-    }
-    let mode = match r.u8() {
-        0 => Mode::FreeFlight,
-        1 => Mode::Contact,
-        _ => return Err(DecodeError::Field("mode")),
-    };
-    let phase = r.u8();
-    let transitions = r.u8();
-    if usize::from(transitions) > ENTERED_LEN {
-        return Err(DecodeError::Field("transitions"));
-    }
-    let mut entered = [0; ENTERED_LEN];
-    for slot in &mut entered {
-        *slot = r.u8();
-    }
-    let bits = r.u16();
-    let mut faults = FaultFlags::NONE;
-    let mut known = 0_u16;
-    for (i, kind) in FaultKind::ALL.iter().enumerate() {
-        let bit = 1_u16
-            .checked_shl(u32::try_from(i).unwrap_or(u32::MAX))
-            .unwrap_or(0);
-        known |= bit;
-        if bits & bit != 0 {
-            faults.insert(*kind);
-        }
-    }
-    if bits & !known != 0 {
-        return Err(DecodeError::Field("faults"));
-    }
-    let new_fault = match r.u8() {
-        0 => None,
-        code => Some(
-            *FaultKind::ALL
-                .get(usize::from(code) - 1)
-                .ok_or(DecodeError::Field("new fault"))?,
-        ),
-    };
-    let command = Input {
-        thrust: r.real(),
-        flap: r.real(),
-    };
-    let full = flags & ACT_FULL != 0;
-    let mut telemetry = Telemetry {
-        interrupt: flags & ACT_INTERRUPT != 0,
-        safe_command: flags & ACT_SAFE != 0,
-        rebound: flags & ACT_REBOUND != 0,
-        mode,
-        phase,
-        transitions,
-        entered,
-        faults,
-        new_fault,
-        command,
-        ..Telemetry::default()
-    };
-    if full {
-        telemetry.time_nanos = r.i64();
-        telemetry.ticks = r.u64();
-        telemetry.phase_entered_nanos = r.i64();
-        telemetry.impacts = r.u32();
-        telemetry.law = TimeLawSample {
-            value: r.real(),
-            rate: r.real(),
-            accel: r.real(),
-            jerk: r.real(),
-            snap: r.real(),
-        };
-        telemetry.reference = read_state(r);
-        telemetry.contact_reference = read_contact(r);
-        telemetry.reference_input = Input {
-            thrust: r.real(),
-            flap: r.real(),
-        };
-        telemetry.error = read_state(r);
-        telemetry.contact_error = read_contact(r);
-        telemetry.lateral_force = r.real();
-    }
-    Ok(ActuatorMessage {
-        session,
-        counter,
-        full,
-        telemetry,
-    })
-}
-
-fn check_crc(bytes: &[u8]) -> Result<(), DecodeError> {
-    let split = bytes.len().saturating_sub(CRC_LEN);
-    let (body, tail) = bytes
-        .split_at_checked(split)
-        .ok_or(DecodeError::Truncated {
-            length: bytes.len(),
-            expected: HEADER_LEN + CRC_LEN,
-        })?;
-    let received = <[u8; CRC_LEN]>::try_from(tail)
-        .map(u32::from_le_bytes)
-        .map_err(|_| DecodeError::Truncated {
-            length: bytes.len(),
-            expected: HEADER_LEN + CRC_LEN,
-        })?;
-    let computed = CRC.checksum(body);
-    if received == computed {
-        Ok(())
-    } else {
-        Err(DecodeError::Crc { received, computed })
     }
 }
