@@ -7,6 +7,50 @@ use std::path::Path;
 use super::engine::SWEEP_COLUMN;
 use super::error::SweepError;
 
+/// Why a shard's header is not that of a results CSV this version writes.
+fn check_header(header: &csv::StringRecord) -> Result<(), String> {
+    if header.get(0) != Some("run") || header.get(1) != Some("seed") {
+        return Err("not a sweep results CSV (its first columns are not run, seed)".into());
+    }
+    if header.iter().next_back() != Some(SWEEP_COLUMN) {
+        return Err(format!(
+            "its last column is not `{SWEEP_COLUMN}` (written by an older dfmav, or edited): merge shards written by this version"
+        ));
+    }
+    Ok(())
+}
+
+/// The run count of a sweep id `HASH/RUNS` (16 hex digits, a slash, a whole number).
+fn runs_of(id: &str) -> Option<u64> {
+    let (hash, runs) = id.split_once('/')?;
+    (hash.len() == 16 && hash.bytes().all(|b| b.is_ascii_hexdigit()))
+        .then(|| runs.parse::<u64>().ok())
+        .flatten()
+}
+
+/// Why `kept` rows (those `has` finds) are not every run of sweep `id`, naming the first
+/// missing runs.
+fn check_complete(
+    id: &str,
+    runs: u64,
+    has: impl Fn(u64) -> bool,
+    kept: usize,
+) -> Result<(), String> {
+    if kept as u64 == runs {
+        return Ok(());
+    }
+    let missing: Vec<String> = (0..runs)
+        .filter(|run| !has(*run))
+        .take(8)
+        .map(|run| run.to_string())
+        .collect();
+    Err(format!(
+        "sweep {id} has {runs} runs, the inputs {kept}: runs {}{} are missing (a shard is missing, or was cut short)",
+        missing.join(", "),
+        if runs - kept as u64 > 8 { ", ..." } else { "" }
+    ))
+}
+
 /// Reads the shards' CSVs and writes one CSV, rows in run order: the same bytes as the
 /// unsharded sweep.
 ///
@@ -29,16 +73,7 @@ pub fn merge<W: Write>(inputs: &[&Path], out: W, name: &Path) -> Result<u64, Swe
         };
         let mut reader = csv::Reader::from_path(input).map_err(|e| fail(e.to_string()))?;
         let this = reader.headers().map_err(|e| fail(e.to_string()))?.clone();
-        if this.get(0) != Some("run") || this.get(1) != Some("seed") {
-            return Err(fail(
-                "not a sweep results CSV (its first columns are not run, seed)".into(),
-            ));
-        }
-        if this.iter().next_back() != Some(SWEEP_COLUMN) {
-            return Err(fail(format!(
-                "its last column is not `{SWEEP_COLUMN}` (written by an older dfmav, or edited): merge shards written by this version"
-            )));
-        }
+        check_header(&this).map_err(fail)?;
         match &header {
             Some((first, file)) if *first != this => {
                 return Err(fail(format!(
@@ -66,16 +101,9 @@ pub fn merge<W: Write>(inputs: &[&Path], out: W, name: &Path) -> Result<u64, Swe
                 }
                 Some((_, runs, _)) => *runs,
                 None => {
-                    let runs = id
-                        .split_once('/')
-                        .and_then(|(hash, runs)| {
-                            (hash.len() == 16 && hash.bytes().all(|b| b.is_ascii_hexdigit()))
-                                .then(|| runs.parse::<u64>().ok())
-                                .flatten()
-                        })
-                        .ok_or_else(|| {
-                            fail(format!("row {row}: `{id}` is not a sweep id (HASH/RUNS)"))
-                        })?;
+                    let runs = runs_of(id).ok_or_else(|| {
+                        fail(format!("row {row}: `{id}` is not a sweep id (HASH/RUNS)"))
+                    })?;
                     sweep = Some((id.to_owned(), runs, input));
                     runs
                 }
@@ -101,26 +129,12 @@ pub fn merge<W: Write>(inputs: &[&Path], out: W, name: &Path) -> Result<u64, Swe
             message: "no rows to merge".into(),
         });
     };
-    if rows.len() as u64 != runs {
-        let missing: Vec<String> = (0..runs)
-            .filter(|run| !rows.contains_key(run))
-            .take(8)
-            .map(|run| run.to_string())
-            .collect();
-        return Err(SweepError::Merge {
+    check_complete(&id, runs, |run| rows.contains_key(&run), rows.len()).map_err(|message| {
+        SweepError::Merge {
             file: name.to_path_buf(),
-            message: format!(
-                "sweep {id} has {runs} runs, the inputs {}: runs {}{} are missing (a shard is missing, or was cut short)",
-                rows.len(),
-                missing.join(", "),
-                if runs - rows.len() as u64 > 8 {
-                    ", ..."
-                } else {
-                    ""
-                }
-            ),
-        });
-    }
+            message,
+        }
+    })?;
     let write_error = |e: csv::Error| SweepError::Write {
         file: name.to_path_buf(),
         message: e.to_string(),
