@@ -1012,12 +1012,10 @@ fn a_stranger_on_the_machine_cannot_kill_take_over_or_steer_a_udp_session() {
     assert!(sent > 1000, "the stranger sent only {sent} frames");
     assert_eq!(answers, 0, "the stranger was answered");
     assert!(stderr.contains("datagrams from other peers"), "{stderr}");
-    let dropped: u64 = stderr
-        .rsplit(", ")
-        .find_map(|part| part.strip_suffix(" datagrams from other peers"))
-        .and_then(|n| n.trim().parse().ok())
-        .unwrap_or(0);
-    assert!(dropped > 100, "{stderr}");
+    assert!(
+        fc_count(&stderr, " datagrams from other peers") > 100,
+        "{stderr}"
+    );
 }
 
 #[test]

@@ -160,37 +160,27 @@ impl<T: WireReal> LinkClient<T> {
                 .next_frame(deadline)
                 .map_err(io("the link failed during the handshake with"))?
             {
+                // The one answer heeded whatever its signature (an unsigned one at a keyed side,
+                // a signed one an unkeyed side cannot check): that the other side's key setting
+                // differs, for this session.
+                if let Ok(Received {
+                    frame: Frame::HelloReply(reply),
+                    ..
+                }) = &result
+                    && reply.session == hello.session
+                    && reply.refusal == Some(Refusal::Authentication)
+                {
+                    return Err(self.key_mismatch());
+                }
                 let result = match result {
-                    Ok(received) => {
-                        let frame = received.frame;
-                        match self.authenticate(received) {
-                            Ok(frame) => Ok(frame),
-                            Err(_) => {
-                                match frame {
-                                    // The one unsigned answer a keyed side heeds (or a signed
-                                    // one an unkeyed side cannot check): that the other side's
-                                    // key setting differs, for this session.
-                                    Frame::HelloReply(reply)
-                                        if reply.session == hello.session
-                                            && reply.refusal == Some(Refusal::Authentication) =>
-                                    {
-                                        return Err(self.key_mismatch());
-                                    }
-                                    _ => continue,
-                                }
-                            }
-                        }
-                    }
+                    Ok(received) => match self.authenticate(received) {
+                        Ok(frame) => Ok(frame),
+                        Err(_) => continue,
+                    },
                     Err(DecodeError::Signature) => continue,
                     Err(e) => Err(e),
                 };
                 match result {
-                    Ok(Frame::HelloReply(reply))
-                        if reply.session == hello.session
-                            && reply.refusal == Some(Refusal::Authentication) =>
-                    {
-                        return Err(self.key_mismatch());
-                    }
                     Ok(Frame::HelloReply(reply)) if reply.session == hello.session => {
                         let Some(refusal) = reply.refusal else {
                             return Ok(());
@@ -494,7 +484,7 @@ impl<T: WireReal> RemoteComputer for LinkClient<T> {
 }
 
 /// Microseconds since 1970 (a signed frame's timestamp; 0 if the clock is before 1970).
-fn now_micros() -> u64 {
+pub(crate) fn now_micros() -> u64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| u64::try_from(d.as_micros()).unwrap_or(u64::MAX))

@@ -129,11 +129,8 @@ fn serve_as<T: WireReal>(
     key: Option<LinkKey>,
 ) -> Result<ServeReport, LinkError> {
     let mut server = Server::with_key(&config, key).map_err(LinkError::Config)?;
-    let since_1970 = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap_or_default()
-        .saturating_sub(CLOCK_TOLERANCE);
-    server.refuse_until(u64::try_from(since_1970.as_micros()).unwrap_or(u64::MAX));
+    let tolerance = u64::try_from(CLOCK_TOLERANCE.as_micros()).unwrap_or(u64::MAX);
+    server.refuse_until(crate::client::now_micros().saturating_sub(tolerance));
     let failed = |source| LinkError::Io {
         context: "the link to the simulator failed".into(),
         source,
