@@ -4,13 +4,13 @@
 use core::fmt;
 
 use dfmav_model::{
-    ActuatorArms, ArmAngle, ContactShape, ContactState, Input, ParamError, Params, Pitch, Real,
-    State, TimeLawSample, contact_reference_at, free_flight_reference, lateral_force_at,
+    ActuatorArms, Attitude, ContactShape, ContactState, Input, ParamError, Params, Real, State,
+    TimeLawSample, Vehicle, contact_reference, free_flight_reference,
 };
 
 use crate::{
     ContactGains, FaultFlags, FaultKind, FreeFlightGains, PhaseId, Plan, PlanError, Shape,
-    Supervisor, contact_control_at, free_flight_control_at,
+    Supervisor, contact_control, free_flight_control,
     supervisor::{Events, MAX_TRANSITIONS_PER_TICK},
 };
 
@@ -371,12 +371,14 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             Mode::FreeFlight
         };
         let mut evaluation = None;
-        // `(sin, cos)` of the measured pitch, for the laws and the telemetry's `F_X`.
-        let pitch = Pitch::at(sensors.state.theta);
+        // The vehicle at the measured pitch, for the laws and the telemetry's `F_X`.
+        let attitude = Vehicle::with_arms(&self.params, self.arms)
+            .at(sensors.state.theta)
+            .with_pitch(dfmav_model::Pitch::at(sensors.state.theta));
         if valid {
             // At most two attempts: the phase's law, then (after a fault) the safe phase's.
             for _ in 0..2 {
-                match self.laws(&sensors.state, pitch, mode, now) {
+                match self.laws(&sensors.state, &attitude, mode, now) {
                     Ok(found) => {
                         evaluation = Some(found);
                         self.laws_failed = None;
@@ -420,7 +422,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             self.safe_command()
         };
         let lateral = if valid {
-            lateral_force_at(&self.params, pitch, command)
+            attitude.lateral_force(command)
         } else {
             T::ZERO
         };
@@ -456,7 +458,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
     fn laws(
         &self,
         state: &State<T>,
-        pitch: Pitch<T>,
+        attitude: &Attitude<'_, T>,
         mode: Mode,
         now: i64,
     ) -> Result<Evaluation<T>, FaultKind> {
@@ -473,8 +475,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
                     ),
                 };
                 let reference = free_flight_reference(params, &x, &z).ok_or(FaultKind::Singular)?;
-                let output =
-                    free_flight_control_at(params, &self.free_flight, &reference, state, pitch);
+                let output = free_flight_control(attitude, &self.free_flight, &reference, state);
                 Ok(Evaluation {
                     law,
                     command: output.command,
@@ -486,8 +487,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
                 })
             }
             (Mode::Contact, shape) => {
-                let arm = ArmAngle::at(params, state.theta);
-                let measured = state.to_contact_at(params, arm);
+                let measured = attitude.to_contact(state);
                 if !self.contact.pitch_allowed(params, measured.theta) {
                     return Err(FaultKind::GeometryLimit);
                 }
@@ -501,26 +501,17 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
                         TimeLawSample::constant(measured.beta),
                     ),
                 };
-                let reference = contact_reference_at(params, &self.arms, contact_shape, &target)
+                let vehicle = Vehicle::with_arms(params, self.arms);
+                let reference = contact_reference(&vehicle, contact_shape, &target)
                     .ok_or(FaultKind::Singular)?;
-                let output = contact_control_at(
-                    params,
-                    &self.arms,
-                    &self.contact,
-                    &reference,
-                    &measured,
-                    pitch,
-                    arm,
-                )
-                .ok_or(FaultKind::Singular)?;
+                let output = contact_control(attitude, &self.contact, &reference, &measured)
+                    .ok_or(FaultKind::Singular)?;
                 Ok(Evaluation {
                     law,
                     command: output.command,
-                    reference: reference.state.to_free_flight_at(
-                        params,
-                        params.wall_nominal,
-                        reference.arm,
-                    ),
+                    reference: reference
+                        .attitude(params)
+                        .to_free_flight(&reference.state, params.wall_nominal),
                     contact_reference: reference.state,
                     reference_input: reference.input,
                     error: State::default(),

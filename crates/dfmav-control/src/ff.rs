@@ -1,6 +1,6 @@
 //! The free-flight controller (17)-(18), as corrected in SPEC 8 / 12.
 
-use dfmav_model::{FreeFlightReference, Input, Params, Pitch, Real, State};
+use dfmav_model::{Attitude, FreeFlightReference, Input, Pitch, Real, State};
 
 /// Gains of the free-flight controller (17)-(18).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -184,25 +184,15 @@ pub struct FreeFlightOutput<T> {
 ///
 /// `u_F` divides by the thrust after clamping, so the flap torque `k_tau u_M u_F` is the one the
 /// law asked for whenever the flap is not saturated. Both outputs are clamped into the box.
+/// `attitude` is the vehicle at the measured pitch `state.theta`.
 #[must_use]
 pub fn free_flight_control<T: Real>(
-    params: &Params<T>,
+    attitude: &Attitude<'_, T>,
     gains: &FreeFlightGains<T>,
     reference: &FreeFlightReference<T>,
     state: &State<T>,
 ) -> FreeFlightOutput<T> {
-    free_flight_control_at(params, gains, reference, state, Pitch::at(state.theta))
-}
-
-/// [`free_flight_control`] with `(sin, cos)` of `state.theta` already evaluated.
-#[must_use]
-pub fn free_flight_control_at<T: Real>(
-    params: &Params<T>,
-    gains: &FreeFlightGains<T>,
-    reference: &FreeFlightReference<T>,
-    state: &State<T>,
-    pitch: Pitch<T>,
-) -> FreeFlightOutput<T> {
+    let params = attitude.params();
     let target = &reference.state;
     let error = State {
         x: state.x - target.x,
@@ -212,7 +202,7 @@ pub fn free_flight_control_at<T: Real>(
         theta: state.theta - target.theta,
         thetadot: state.thetadot - target.thetadot,
     };
-    let Pitch { sin, cos } = pitch;
+    let Pitch { sin, cos } = attitude.pitch();
     let cos = cos.max(T::lit(MIN_COS_PITCH));
     let vertical = reference.input.thrust * reference.pitch_cos
         - gains.height_gain * error.z

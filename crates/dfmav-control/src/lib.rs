@@ -33,8 +33,7 @@ pub use computer::{
 };
 pub use fault::{FaultFlags, FaultKind};
 pub use ff::{
-    FreeFlightGains, FreeFlightOutput, FreeFlightRecipe, free_flight_control,
-    free_flight_control_at, saturation,
+    FreeFlightGains, FreeFlightOutput, FreeFlightRecipe, free_flight_control, saturation,
 };
 pub use paper_plan::{PAPER_PHASES, PAPER_PLAN_F32, PAPER_PLAN_F64, PaperPlan, phase};
 pub use plan::{
@@ -42,4 +41,4 @@ pub use plan::{
 };
 pub use supervisor::Supervisor;
 pub use time_law::{Primitive, TimeLaw};
-pub use vi::{ContactGains, ContactOutput, contact_control, contact_control_at};
+pub use vi::{ContactGains, ContactOutput, contact_control};

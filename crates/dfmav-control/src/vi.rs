@@ -1,9 +1,6 @@
 //! The vertical-interaction controller (22)-(23) (SPEC 8).
 
-use dfmav_model::{
-    ActuatorArms, ArmAngle, ContactReference, ContactState, Input, Params, Pitch, Real, Vec2,
-    thrust_and_lift_from_virtual_at,
-};
+use dfmav_model::{Attitude, ContactReference, ContactState, Input, Params, Real, Vec2};
 
 /// Gains of the VI controller (23).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -68,38 +65,17 @@ pub struct ContactOutput<T> {
 /// (u_M, u_M u_F) = G^-1(theta) L(theta) (F_1, F_2)
 /// ```
 ///
-/// `None` if the measured pitch is outside the margin of the contact geometry or `G` is
-/// singular; the caller then commands its safe fallback.
+/// `attitude` is the vehicle at the measured pitch `state.theta`. `None` if the measured pitch
+/// is outside the margin of the contact geometry or `G` is singular; the caller then commands
+/// its safe fallback.
 #[must_use]
 pub fn contact_control<T: Real>(
-    params: &Params<T>,
+    attitude: &Attitude<'_, T>,
     gains: &ContactGains<T>,
     reference: &ContactReference<T>,
     state: &ContactState<T>,
 ) -> Option<ContactOutput<T>> {
-    contact_control_at(
-        params,
-        &ActuatorArms::new(params),
-        gains,
-        reference,
-        state,
-        Pitch::at(state.theta),
-        ArmAngle::at(params, state.theta),
-    )
-}
-
-/// [`contact_control`] with the geometry's constants and `(sin, cos)` of `state.theta` and of
-/// `state.theta + gamma_M` already evaluated.
-#[must_use]
-pub fn contact_control_at<T: Real>(
-    params: &Params<T>,
-    arms: &ActuatorArms<T>,
-    gains: &ContactGains<T>,
-    reference: &ContactReference<T>,
-    state: &ContactState<T>,
-    pitch: Pitch<T>,
-    arm: ArmAngle<T>,
-) -> Option<ContactOutput<T>> {
+    let params = attitude.params();
     if !gains.pitch_allowed(params, state.theta) {
         return None;
     }
@@ -116,7 +92,7 @@ pub fn contact_control_at<T: Real>(
         reference.virtual_input.y
             - gains.stiffness * (error.beta + gains.rate_weight * error.betadot),
     );
-    let raw = thrust_and_lift_from_virtual_at(params, arms, pitch, arm, virtual_input)?;
+    let raw = attitude.thrust_and_lift_from_virtual(virtual_input)?;
     // Clamp the thrust first, then the flap so the product u_M u_F is the one the law
     // asked for when the flap is not saturated. A law that asks for negative thrust (large
     // errors) saturates at the lower limit like any other.

@@ -4,7 +4,7 @@
 use core::fmt;
 
 use crate::{
-    ArmAngle, ContactState, Disturbance, Input, Mat2, Params, Pitch, Real, Vec2, lateral_force_at,
+    ArmAngle, Attitude, ContactState, Disturbance, Input, Mat2, Params, Pitch, Real, Vec2, Vehicle,
 };
 
 /// Which VI plant the simulator integrates (SPEC 4).
@@ -55,7 +55,7 @@ impl fmt::Display for ContactFault {
 #[inline]
 #[must_use]
 pub fn actuator_matrix<T: Real>(params: &Params<T>, theta: T) -> Mat2<T> {
-    ActuatorArms::new(params).matrix(params, Pitch::at(theta))
+    Attitude::new(params, theta).actuator_matrix()
 }
 
 /// The first row of `G(theta)` (4), `(l_V cos(gamma_M), -k_F d_V sin(gamma_F))`: the geometry's
@@ -151,68 +151,21 @@ pub fn virtual_inputs<T: Real>(params: &Params<T>, theta: T, input: Input<T>) ->
 pub fn thrust_and_lift_from_virtual<T: Real>(
     params: &Params<T>,
     theta: T,
-    arm: ArmAngle<T>,
     virtual_input: Vec2<T>,
 ) -> Option<Vec2<T>> {
-    thrust_and_lift_from_virtual_at(
-        params,
-        &ActuatorArms::new(params),
-        Pitch::at(theta),
-        arm,
-        virtual_input,
-    )
+    Attitude::new(params, theta).thrust_and_lift_from_virtual(virtual_input)
 }
 
-/// [`thrust_and_lift_from_virtual`] with the geometry's constants and `(sin, cos)` of the
-/// pitch and of the arm angle already evaluated.
-#[must_use]
-pub fn thrust_and_lift_from_virtual_at<T: Real>(
-    params: &Params<T>,
-    arms: &ActuatorArms<T>,
-    pitch: Pitch<T>,
-    arm: ArmAngle<T>,
-    virtual_input: Vec2<T>,
-) -> Option<Vec2<T>> {
-    let forces = inertia_matrix(params, arm, T::ZERO) * virtual_input;
-    arms.matrix(params, pitch).try_solve(forces)
-}
-
-/// The actuator inputs that produce given virtual inputs (10). `None` if `G` is singular or the
-/// thrust would not be positive (then `u_F` is undefined).
+/// The actuator inputs that produce given virtual inputs (10)
+/// ([`Attitude::inputs_from_virtual`]). `None` if `G` is singular or the thrust would not be
+/// positive (then `u_F` is undefined).
 #[must_use]
 pub fn inputs_from_virtual<T: Real>(
     params: &Params<T>,
     theta: T,
-    arm: ArmAngle<T>,
     virtual_input: Vec2<T>,
 ) -> Option<Input<T>> {
-    inputs_from_virtual_at(
-        params,
-        &ActuatorArms::new(params),
-        Pitch::at(theta),
-        arm,
-        virtual_input,
-    )
-}
-
-/// [`inputs_from_virtual`] with the geometry's constants and `(sin, cos)` of the pitch and of
-/// the arm angle already evaluated.
-#[must_use]
-pub fn inputs_from_virtual_at<T: Real>(
-    params: &Params<T>,
-    arms: &ActuatorArms<T>,
-    pitch: Pitch<T>,
-    arm: ArmAngle<T>,
-    virtual_input: Vec2<T>,
-) -> Option<Input<T>> {
-    let thrust_and_lift = thrust_and_lift_from_virtual_at(params, arms, pitch, arm, virtual_input)?;
-    if thrust_and_lift.x <= T::EPSILON || !thrust_and_lift.y.is_finite() {
-        return None;
-    }
-    Some(Input {
-        thrust: thrust_and_lift.x,
-        flap: thrust_and_lift.y / thrust_and_lift.x,
-    })
+    Attitude::new(params, theta).inputs_from_virtual(virtual_input)
 }
 
 /// The accelerations `(thetaddot, betaddot)` of the design model (7)/(9) with viscous friction
@@ -288,33 +241,27 @@ pub fn contact_plant<T: Real>(
 /// all its stages with it. Same results as [`contact_plant`], bit for bit.
 #[derive(Clone, Copy, Debug)]
 pub struct ContactPlant<'a, T> {
-    params: &'a Params<T>,
+    vehicle: Vehicle<'a, T>,
     fidelity: Fidelity,
-    arms: ActuatorArms<T>,
 }
 
 impl<'a, T: Real> ContactPlant<'a, T> {
     /// The plant of `params` in `fidelity`.
     #[must_use]
     pub fn new(params: &'a Params<T>, fidelity: Fidelity) -> Self {
-        Self::with_arms(params, fidelity, ActuatorArms::new(params))
+        Self::of(Vehicle::new(params), fidelity)
     }
 
-    /// The plant of `params` in `fidelity`, with the geometry's constants a caller keeps
-    /// (they must be `ActuatorArms::new(params)`).
+    /// The plant of a vehicle a caller keeps, in `fidelity`.
     #[must_use]
-    pub fn with_arms(params: &'a Params<T>, fidelity: Fidelity, arms: ActuatorArms<T>) -> Self {
-        Self {
-            params,
-            fidelity,
-            arms,
-        }
+    pub fn of(vehicle: Vehicle<'a, T>, fidelity: Fidelity) -> Self {
+        Self { vehicle, fidelity }
     }
 
     /// The parameters.
     #[must_use]
     pub fn params(&self) -> &'a Params<T> {
-        self.params
+        self.vehicle.params()
     }
 
     /// One evaluation, as [`contact_plant`].
@@ -328,52 +275,40 @@ impl<'a, T: Real> ContactPlant<'a, T> {
         input: Input<T>,
         disturbance: Disturbance<T>,
     ) -> Result<ContactFlow<T>, ContactFault> {
-        self.flow_at(
-            state,
-            Pitch::at(state.theta),
-            ArmAngle::at(self.params, state.theta),
-            input,
-            disturbance,
-        )
+        let attitude = self
+            .vehicle
+            .at(state.theta)
+            .with_pitch(Pitch::at(state.theta))
+            .with_arm(ArmAngle::at(self.vehicle.params(), state.theta));
+        self.flow_in(&attitude, state, input, disturbance)
     }
 
-    /// [`flow`](Self::flow) with `(sin, cos)` of `state.theta` and of `state.theta + gamma_M`
-    /// already evaluated (they must be those of `state.theta`).
+    /// [`flow`](Self::flow) in a context a caller already holds for `state.theta` (a cache of
+    /// its pitch's trigonometry).
     ///
     /// # Errors
     /// As [`contact_plant`].
-    pub fn flow_at(
+    #[inline]
+    pub fn flow_in(
         &self,
+        attitude: &Attitude<'_, T>,
         state: &ContactState<T>,
-        pitch: Pitch<T>,
-        arm: ArmAngle<T>,
         input: Input<T>,
         disturbance: Disturbance<T>,
     ) -> Result<ContactFlow<T>, ContactFault> {
-        contact_flow(
-            self.params,
-            self.fidelity,
-            &self.arms,
-            state,
-            pitch,
-            arm,
-            input,
-            disturbance,
-        )
+        contact_flow(self.fidelity, attitude, state, input, disturbance)
     }
 }
 
-#[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn contact_flow<T: Real>(
-    params: &Params<T>,
     fidelity: Fidelity,
-    arms: &ActuatorArms<T>,
+    attitude: &Attitude<'_, T>,
     state: &ContactState<T>,
-    pitch: Pitch<T>,
-    arm: ArmAngle<T>,
     input: Input<T>,
     disturbance: Disturbance<T>,
 ) -> Result<ContactFlow<T>, ContactFault> {
+    let params = attitude.params();
     if !state.is_finite() || !input.thrust.is_finite() || !input.flap.is_finite() {
         return Err(ContactFault::NotFinite);
     }
@@ -382,8 +317,9 @@ fn contact_flow<T: Real>(
     }
     let m = params.mass;
     let l = params.arm_length;
-    let lateral = lateral_force_at(params, pitch, input);
-    let actuators = arms.matrix(params, pitch) * Vec2::new(input.thrust, input.thrust * input.flap);
+    let arm = attitude.arm();
+    let lateral = attitude.lateral_force(input);
+    let actuators = attitude.actuator_matrix() * Vec2::new(input.thrust, input.thrust * input.flap);
     // Generalised forces of the disturbance at the centre of mass: dx/dtheta = l s,
     // dz/dtheta = l c, dz/dbeta = 1.
     let wind = Vec2::new(
@@ -520,7 +456,7 @@ mod tests {
         // The static input: zero accelerations, so N must equal F_X exactly.
         let arm = ArmAngle::at(&params, state.theta);
         let hold =
-            inputs_from_virtual(&params, state.theta, arm, Vec2::new(0.0, params.gravity)).unwrap();
+            inputs_from_virtual(&params, state.theta, Vec2::new(0.0, params.gravity)).unwrap();
         let paper = contact_plant(
             &params,
             Fidelity::Paper,

@@ -1,24 +1,20 @@
 //! Free-flight dynamics (mode FF): the full plant (1) and the control-design model (2).
 
-use crate::{Disturbance, Input, Params, Pitch, Real, State};
+use crate::{Attitude, Disturbance, Input, Params, Pitch, Real, State};
 
 /// `F_X = u_M sin(theta) + k_F u_M u_F cos(theta)`, the horizontal resultant of thrust and flap
-/// lift (11), N. Positive pushes towards the wall.
+/// lift (11), N. Positive pushes towards the wall ([`Attitude::lateral_force`]).
 #[inline]
 #[must_use]
 pub fn lateral_force<T: Real>(params: &Params<T>, theta: T, input: Input<T>) -> T {
-    lateral_force_at(params, Pitch::at(theta), input)
-}
-
-/// [`lateral_force`] with `(sin, cos)` of the pitch already evaluated.
-#[inline]
-#[must_use]
-pub fn lateral_force_at<T: Real>(params: &Params<T>, pitch: Pitch<T>, input: Input<T>) -> T {
-    input.thrust * (pitch.sin + params.flap_lift_gain * input.flap * pitch.cos)
+    Attitude::new(params, theta)
+        .with_pitch(Pitch::at(theta))
+        .lateral_force(input)
 }
 
 /// Time derivative of the free-flight state under the full plant (1) (SPEC 3): thrust, flap
-/// lift and flap torque, the true ram drag `lambda_x` and the disturbance forces.
+/// lift and flap torque, the true ram drag `lambda_x` and the disturbance forces
+/// ([`Attitude::free_flight_plant`]).
 ///
 /// # Example
 /// ```
@@ -35,31 +31,9 @@ pub fn free_flight_plant<T: Real>(
     input: Input<T>,
     disturbance: Disturbance<T>,
 ) -> State<T> {
-    free_flight_plant_at(params, state, Pitch::at(state.theta), input, disturbance)
-}
-
-/// [`free_flight_plant`] with `(sin, cos)` of `state.theta` already evaluated.
-#[inline]
-#[must_use]
-pub fn free_flight_plant_at<T: Real>(
-    params: &Params<T>,
-    state: &State<T>,
-    pitch: Pitch<T>,
-    input: Input<T>,
-    disturbance: Disturbance<T>,
-) -> State<T> {
-    let Pitch { sin, cos } = pitch;
-    let lift = params.flap_lift_gain * input.thrust * input.flap;
-    let inverse_mass = T::ONE / params.mass;
-    State {
-        x: state.xdot,
-        xdot: (input.thrust * sin + lift * cos - params.ram_drag * state.xdot + disturbance.x)
-            * inverse_mass,
-        z: state.zdot,
-        zdot: (input.thrust * cos - lift * sin + disturbance.z) * inverse_mass - params.gravity,
-        theta: state.thetadot,
-        thetadot: -params.flap_torque_gain * input.thrust * input.flap / params.inertia,
-    }
+    Attitude::new(params, state.theta)
+        .with_pitch(Pitch::at(state.theta))
+        .free_flight_plant(state, input, disturbance)
 }
 
 /// Time derivative of the free-flight state under the control-design model (2): no flap body

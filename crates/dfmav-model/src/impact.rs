@@ -1,21 +1,16 @@
 //! The hybrid automaton's guards, the compliant-impact restitution law and the reset maps
 //! (SPEC 5).
 
-use crate::{ArmAngle, Params, Real, State};
+use crate::{ArmAngle, Attitude, Params, Real, State};
 
 /// The impact guard in FF: `alpha_V - alpha_bar` (SPEC 5.1), m. An impact happens when it
 /// reaches zero from below with `alpha_V_dot > 0`.
 #[inline]
 #[must_use]
 pub fn impact_guard<T: Real>(params: &Params<T>, state: &State<T>) -> T {
-    impact_guard_at(params, state, ArmAngle::at(params, state.theta))
-}
-
-/// [`impact_guard`] with the arm angle of `state.theta` already evaluated.
-#[inline]
-#[must_use]
-pub fn impact_guard_at<T: Real>(params: &Params<T>, state: &State<T>, arm: ArmAngle<T>) -> T {
-    state.contact_point_x_at(params, arm) - params.wall_position
+    Attitude::new(params, state.theta)
+        .with_arm(ArmAngle::at(params, state.theta))
+        .impact_guard(state)
 }
 
 /// Outcome of the restitution test of SPEC 5.2.

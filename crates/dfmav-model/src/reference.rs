@@ -2,8 +2,7 @@
 //! input references `(xi*, u*)` of each mode.
 
 use crate::{
-    ActuatorArms, ArmAngle, ContactState, Input, Params, Pitch, Real, State, Vec2, design_drift,
-    inputs_from_virtual_at,
+    ArmAngle, Attitude, ContactState, Input, Params, Real, State, Vec2, Vehicle, design_drift,
 };
 
 /// One sample of a time law and its derivatives, `q = (rho, rho', rho'', rho''', rho'''')`.
@@ -153,8 +152,16 @@ pub struct ContactReference<T> {
     /// `u* = (u_M*, u_F*)`.
     pub input: Input<T>,
     /// `(sin, cos)` of `theta* + gamma_M` (to map the reference to free-flight coordinates
-    /// without evaluating them again).
+    /// without evaluating them again, through [`attitude`](Self::attitude)).
     pub arm: ArmAngle<T>,
+}
+
+impl<T: Real> ContactReference<T> {
+    /// The vehicle of `params` at the reference's pitch `theta*`, its arm angle already known.
+    #[must_use]
+    pub fn attitude<'a>(&self, params: &'a Params<T>) -> Attitude<'a, T> {
+        Attitude::new(params, self.state.theta).with_arm(self.arm)
+    }
 }
 
 /// Inverts the design model (9)-(10) with the nominal wall friction `lambda_V0` (SPEC 6, VI):
@@ -165,21 +172,11 @@ pub struct ContactReference<T> {
 /// values.
 #[must_use]
 pub fn contact_reference<T: Real>(
-    params: &Params<T>,
+    vehicle: &Vehicle<'_, T>,
     shape: ContactShape<T>,
     law: &TimeLawSample<T>,
 ) -> Option<ContactReference<T>> {
-    contact_reference_at(params, &ActuatorArms::new(params), shape, law)
-}
-
-/// [`contact_reference`] with the geometry's constants already evaluated.
-#[must_use]
-pub fn contact_reference_at<T: Real>(
-    params: &Params<T>,
-    arms: &ActuatorArms<T>,
-    shape: ContactShape<T>,
-    law: &TimeLawSample<T>,
-) -> Option<ContactReference<T>> {
+    let params = vehicle.params();
     let (state, accel) = match shape {
         ContactShape::Slide { pitch } => (
             ContactState {
@@ -203,7 +200,8 @@ pub fn contact_reference_at<T: Real>(
     if !state.geometry_valid(params) {
         return None;
     }
-    let arm = ArmAngle::at(params, state.theta);
+    let attitude = vehicle.at(state.theta);
+    let arm = attitude.arm();
     let drift = design_drift(
         params,
         arm,
@@ -212,7 +210,7 @@ pub fn contact_reference_at<T: Real>(
         params.wall_friction_nominal,
     )?;
     let virtual_input = Vec2::new(accel.x + drift.x, accel.y + drift.y);
-    let input = inputs_from_virtual_at(params, arms, Pitch::at(state.theta), arm, virtual_input)?;
+    let input = attitude.inputs_from_virtual(virtual_input)?;
     let reference = ContactReference {
         state,
         accel,

@@ -1,6 +1,6 @@
 //! State, input and disturbance types and the contact geometry (SPEC 1, 4).
 
-use crate::{Params, Real};
+use crate::{Attitude, Params, Real};
 
 /// Free-flight state `xi = (x, xdot, z, zdot, theta, thetadot)` of the centre of mass and pitch
 /// (SPEC 1). Inertial frame: `x` horizontal towards the wall, `z` up. Also used for its time
@@ -111,10 +111,9 @@ pub struct ArmAngle<T> {
     pub cos: T,
 }
 
-/// `(sin, cos)` of the pitch `theta` itself. Evaluated once for a state and handed to every
-/// function of that state that needs it ([`lateral_force_at`](crate::lateral_force_at),
-/// [`free_flight_plant_at`](crate::free_flight_plant_at), [`ActuatorArms::matrix`](crate::ActuatorArms::matrix)):
-/// the same bits as evaluating it again, at a fraction of the cost of the transcendental calls.
+/// `(sin, cos)` of the pitch `theta` itself. An [`Attitude`] evaluates it once for every
+/// formula at that pitch: the same bits as evaluating it again, at a fraction of the cost of
+/// the transcendental calls.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pitch<T> {
     /// `sin(theta)`.
@@ -204,19 +203,14 @@ impl<T: Real> State<T> {
             && self.thetadot.is_finite()
     }
 
-    /// `alpha_V = x + l_V cos(theta + gamma_M)`, horizontal position of `P_V1`, m.
+    /// `alpha_V = x + l_V cos(theta + gamma_M)`, horizontal position of `P_V1`, m
+    /// ([`Attitude::contact_point_x`]).
     #[inline]
     #[must_use]
     pub fn contact_point_x(&self, params: &Params<T>) -> T {
-        self.contact_point_x_at(params, ArmAngle::at(params, self.theta))
-    }
-
-    /// [`contact_point_x`](Self::contact_point_x) with the arm angle of this state's pitch
-    /// already evaluated.
-    #[inline]
-    #[must_use]
-    pub fn contact_point_x_at(&self, params: &Params<T>, arm: ArmAngle<T>) -> T {
-        self.x + params.arm_length * arm.cos
+        Attitude::new(params, self.theta)
+            .with_arm(ArmAngle::at(params, self.theta))
+            .contact_point_x(self)
     }
 
     /// `alpha_V_dot = xdot - l_V sin(theta + gamma_M) thetadot`, horizontal speed of `P_V1`, m/s.
@@ -234,23 +228,13 @@ impl<T: Real> State<T> {
     }
 
     /// The VI coordinates of this state (SPEC 4): `beta = z - l_V s`,
-    /// `betadot = zdot - l_V c thetadot`. `x` and `xdot` are dropped: on the wall they follow
-    /// from the constraint.
+    /// `betadot = zdot - l_V c thetadot` ([`Attitude::to_contact`]). `x` and `xdot` are
+    /// dropped: on the wall they follow from the constraint.
     #[must_use]
     pub fn to_contact(&self, params: &Params<T>) -> ContactState<T> {
-        self.to_contact_at(params, ArmAngle::at(params, self.theta))
-    }
-
-    /// [`to_contact`](Self::to_contact) with the arm angle of this state's pitch already
-    /// evaluated.
-    #[must_use]
-    pub fn to_contact_at(&self, params: &Params<T>, arm: ArmAngle<T>) -> ContactState<T> {
-        ContactState {
-            theta: self.theta,
-            thetadot: self.thetadot,
-            beta: self.z - params.arm_length * arm.sin,
-            betadot: self.zdot - params.arm_length * arm.cos * self.thetadot,
-        }
+        Attitude::new(params, self.theta)
+            .with_arm(ArmAngle::at(params, self.theta))
+            .to_contact(self)
     }
 
     /// Kinetic energy `M (xdot^2 + zdot^2) / 2 + J thetadot^2 / 2`, J.
@@ -263,27 +247,13 @@ impl<T: Real> State<T> {
 }
 
 impl<T: Real> ContactState<T> {
-    /// The free-flight state of a vehicle whose `P_V1` touches a wall at `wall` (SPEC 4):
-    /// `x = wall - l_V c`, `xdot = l_V s thetadot`, `z = beta + l_V s`,
-    /// `zdot = betadot + l_V c thetadot`.
+    /// The free-flight state of a vehicle whose `P_V1` touches a wall at `wall` (SPEC 4,
+    /// [`Attitude::to_free_flight`]).
     #[must_use]
     pub fn to_free_flight(&self, params: &Params<T>, wall: T) -> State<T> {
-        self.to_free_flight_at(params, wall, ArmAngle::at(params, self.theta))
-    }
-
-    /// [`to_free_flight`](Self::to_free_flight) with the arm angle of this state's pitch
-    /// already evaluated.
-    #[must_use]
-    pub fn to_free_flight_at(&self, params: &Params<T>, wall: T, arm: ArmAngle<T>) -> State<T> {
-        let l = params.arm_length;
-        State {
-            x: wall - l * arm.cos,
-            xdot: l * arm.sin * self.thetadot,
-            z: self.beta + l * arm.sin,
-            zdot: self.betadot + l * arm.cos * self.thetadot,
-            theta: self.theta,
-            thetadot: self.thetadot,
-        }
+        Attitude::new(params, self.theta)
+            .with_arm(ArmAngle::at(params, self.theta))
+            .to_free_flight(self, wall)
     }
 
     /// `true` when every component is finite.

@@ -6,7 +6,7 @@ use core::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAss
 
 use dfmav_model::{
     ContactShape, ContactState, Disturbance, Fidelity, Input, Params, Real, ReboundModel, State,
-    TimeLawSample, contact_design, contact_plant, contact_reference, dock_reset,
+    TimeLawSample, Vehicle, contact_design, contact_plant, contact_reference, dock_reset,
     free_flight_design, free_flight_plant, free_flight_reference, min_deformation, rebound_reset,
 };
 use proptest::prelude::*;
@@ -238,7 +238,7 @@ proptest! {
         law[2] = law[2].clamp(-1.0, 1.0);
         let params = params_dual();
         let shape = ContactShape::Slide { pitch: Dual::lit(pitch) };
-        let Some(reference) = contact_reference(&params, shape, &quintic(law, t)) else {
+        let Some(reference) = contact_reference(&Vehicle::new(&params), shape, &quintic(law, t)) else {
             // A slide that would need negative thrust has no reference; nothing to check.
             return Ok(());
         };
@@ -257,7 +257,7 @@ proptest! {
         let params = params_dual();
         let shape = ContactShape::Rotate { height: Dual::lit(height) };
         let law = quintic([pitch, rate, accel, 0.0, 0.0, 0.0], t);
-        let Some(reference) = contact_reference(&params, shape, &law) else {
+        let Some(reference) = contact_reference(&Vehicle::new(&params), shape, &law) else {
             return Ok(());
         };
         check_contact(&reference)?;

@@ -5,7 +5,7 @@
 
 use dfmav_control::{FreeFlightGains, free_flight_control};
 use dfmav_model::{
-    Disturbance, Params, State, TimeLawSample, free_flight_plant, free_flight_reference,
+    Attitude, Disturbance, Params, State, TimeLawSample, free_flight_plant, free_flight_reference,
 };
 use nalgebra::SMatrix;
 
@@ -27,7 +27,8 @@ pub fn hover_eigenvalues(gains: &FreeFlightGains<f64>) -> Vec<(f64, f64)> {
             theta: s[4],
             thetadot: s[5],
         };
-        let command = free_flight_control(&params, gains, &reference, &state).command;
+        let attitude = Attitude::new(&params, state.theta);
+        let command = free_flight_control(&attitude, gains, &reference, &state).command;
         let d = free_flight_plant(&params, &state, command, Disturbance::default());
         [d.x, d.xdot, d.z, d.zdot, d.theta, d.thetadot]
     };

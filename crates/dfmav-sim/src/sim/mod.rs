@@ -4,8 +4,12 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use dfmav_control::{Mode, SensorFrame, Telemetry};
-use dfmav_model::{Input, State};
+use dfmav_control::{SensorFrame, Telemetry};
+use dfmav_model::{Disturbance, Input, State};
+
+mod events;
+
+use events::{controller_events, external_telemetry};
 
 use crate::config::SimConfig;
 use crate::onboard::{CommandBox, Onboard};
@@ -13,6 +17,12 @@ use crate::plant::{Advance, MAX_EVENTS_PER_STEP, Plant, PlantEvent, PlantFailure
 use crate::record::{Outcome, Recorder, Signal, SimEvent, Termination, TickSample};
 use crate::remote::{LinkEvent, LinkStats, RemoteComputer};
 use crate::sensing::{Actuators, Sensors, Wind};
+
+/// A progress callback: `(simulated ns so far, total ns)`.
+pub type Progress = Box<dyn FnMut(i64, i64) + Send>;
+
+/// Steps between two progress callbacks.
+const PROGRESS_EVERY: i64 = 1 << 14;
 
 /// A simulation ready to run.
 pub struct Simulation {
@@ -54,29 +64,6 @@ pub enum Controller {
     /// rad, before the actuators' saturation.
     External(Input<f64>),
 }
-
-/// The telemetry recorded for a tick whose command came from outside: the time, the mode the
-/// contact sensor reported, the plan's start phase (the flight computer never leaves it) and
-/// the command; everything else default.
-fn external_telemetry(frame: &SensorFrame<f64>, phase: u8, command: Input<f64>) -> Telemetry<f64> {
-    Telemetry {
-        time_nanos: frame.time_nanos,
-        phase,
-        mode: if frame.contact {
-            Mode::Contact
-        } else {
-            Mode::FreeFlight
-        },
-        command,
-        ..Telemetry::default()
-    }
-}
-
-/// A progress callback: `(simulated ns so far, total ns)`.
-pub type Progress = Box<dyn FnMut(i64, i64) + Send>;
-
-/// Steps between two progress callbacks.
-const PROGRESS_EVERY: i64 = 1 << 14;
 
 impl Simulation {
     /// Builds the plant, the flight computer and the HIL models.
@@ -299,13 +286,11 @@ impl Simulation {
         recorder: &mut dyn Recorder,
     ) -> Result<bool, crate::SimError> {
         let step = self.config.step_nanos;
-        let steps_per_tick = self.steps_per_tick;
-        let total_steps = self.total_steps;
         let h = step as f64 * 1e-9;
         let time_nanos = k * step;
         // The last pass (`k == total_steps`) only observes: the final tick is logged and
         // summarised, and the run ends there.
-        let last = k == total_steps;
+        let last = k == self.total_steps;
         if let Some(signal) = self
             .stop
             .as_ref()
@@ -324,72 +309,101 @@ impl Simulation {
         let t = time_nanos as f64 * 1e-9;
         let end = (time_nanos + step) as f64 * 1e-9;
         let disturbance = self.wind.at(t, h);
-        let tick = k % steps_per_tick == 0;
+        let tick = k % self.steps_per_tick == 0;
         if last && !tick {
             return self.complete(recorder).map(|outcome| self.ended(outcome));
         }
-        // The command held over the step and the applied input; at a tick the controller
-        // evaluates first and the recorder sees the tick (all inside this branch, so that the
-        // sensed state and frame are not moved around).
         let applied = if tick {
-            let (truth, frame) = self.take_sensed();
-            match controller {
-                Controller::Builtin => {
-                    let evaluated = self.computer.evaluate(&frame, false);
-                    self.link_events(t, recorder)?;
-                    match evaluated {
-                        Ok(command) => self.command = command,
-                        Err(failure) => {
-                            return self
-                                .finish(t, Termination::Link(failure), recorder)
-                                .map(|outcome| self.ended(outcome));
-                        }
-                    }
-                    controller_events(
-                        &mut self.last_phase,
-                        t,
-                        self.computer.telemetry(),
-                        recorder,
-                    )?;
-                }
-                Controller::External(command) => {
-                    self.command = command;
-                    self.external = external_telemetry(&frame, self.config.plan.start, command);
-                }
-            }
-            let applied = self.actuators.apply(&self.config.params, self.command, h);
-            let telemetry = match controller {
-                Controller::Builtin => self.computer.telemetry(),
-                Controller::External(_) => &self.external,
+            let Some(applied) = self.tick(time_nanos, h, controller, disturbance, recorder)? else {
+                return Ok(true);
             };
-            let params = &self.config.params;
-            recorder.tick(&TickSample {
-                time_nanos,
-                truth,
-                measured: frame.state,
-                in_contact: frame.contact,
-                impact_count: frame.impact_count,
-                applied,
-                contact_point_x: truth.contact_point_x_at(params, self.plant.arm_of(truth.theta)),
-                lateral_force: dfmav_model::lateral_force_at(
-                    params,
-                    self.plant.pitch_of(truth.theta),
-                    applied,
-                ),
-                normal_force: self.plant.normal_force(applied, disturbance),
-                telemetry,
-            })?;
             applied
         } else {
             self.actuators.apply(&self.config.params, self.command, h)
         };
-        let mut applied = applied;
-        let mut command = self.command;
         if last {
             return self.complete(recorder).map(|outcome| self.ended(outcome));
         }
+        let Some(command) = self.integrate(t, end, applied, disturbance, controller, recorder)?
+        else {
+            return Ok(true);
+        };
+        let state = self.plant.state();
+        self.finite &= state.is_finite() && command.thrust.is_finite() && command.flap.is_finite();
+        if !state.is_finite() {
+            return self
+                .finish(end, Termination::Plant(PlantFailure::NonFinite), recorder)
+                .map(|outcome| self.ended(outcome));
+        }
+        Ok(false)
+    }
+
+    /// The controller tick at `time_nanos`: the controller evaluates the sensed frame, the
+    /// actuators apply its command over the step of `h` s, and the recorder sees the tick.
+    /// Returns the applied input, or `None` when the run ended (a link failure). All inside
+    /// one function, so that the sensed state and frame are not moved around.
+    fn tick(
+        &mut self,
+        time_nanos: i64,
+        h: f64,
+        controller: Controller,
+        disturbance: Disturbance<f64>,
+        recorder: &mut dyn Recorder,
+    ) -> Result<Option<Input<f64>>, crate::SimError> {
+        let t = time_nanos as f64 * 1e-9;
+        let (truth, frame) = self.take_sensed();
+        match controller {
+            Controller::Builtin => {
+                let evaluated = self.computer.evaluate(&frame, false);
+                self.link_events(t, recorder)?;
+                match evaluated {
+                    Ok(command) => self.command = command,
+                    Err(failure) => return self.end_with(t, Termination::Link(failure), recorder),
+                }
+                controller_events(&mut self.last_phase, t, self.computer.telemetry(), recorder)?;
+            }
+            Controller::External(command) => {
+                self.command = command;
+                self.external = external_telemetry(&frame, self.config.plan.start, command);
+            }
+        }
+        let applied = self.actuators.apply(&self.config.params, self.command, h);
+        let telemetry = match controller {
+            Controller::Builtin => self.computer.telemetry(),
+            Controller::External(_) => &self.external,
+        };
+        let attitude = self.plant.attitude(truth.theta);
+        recorder.tick(&TickSample {
+            time_nanos,
+            truth,
+            measured: frame.state,
+            in_contact: frame.contact,
+            impact_count: frame.impact_count,
+            applied,
+            contact_point_x: attitude.contact_point_x(&truth),
+            lateral_force: attitude.lateral_force(applied),
+            normal_force: self.plant.normal_force(applied, disturbance),
+            telemetry,
+        })?;
+        Ok(Some(applied))
+    }
+
+    /// The plant from `t` to `end`, segment by segment with the input held: at a release
+    /// inside the step, the built-in controller evaluates there (the contact-sensor interrupt)
+    /// and its command drives the rest of the step. Returns the command held at the end, or
+    /// `None` when the run ended.
+    fn integrate(
+        &mut self,
+        t: f64,
+        end: f64,
+        applied: Input<f64>,
+        disturbance: Disturbance<f64>,
+        controller: Controller,
+        recorder: &mut dyn Recorder,
+    ) -> Result<Option<Input<f64>>, crate::SimError> {
+        let mut applied = applied;
+        let mut command = self.command;
         let mut segment_start = t;
-        let mut done = false;
         for _ in 0..=MAX_EVENTS_PER_STEP {
             self.input_box_ok &= applied.is_inside_box(&self.config.params);
             let was_contact = self.plant.in_contact();
@@ -404,37 +418,13 @@ impl Simulation {
             }
             self.events = events;
             match advance {
-                Advance::Reached => {
-                    done = true;
-                    break;
-                }
+                Advance::Reached => return Ok(Some(command)),
                 Advance::Released(at) => {
                     if let Controller::Builtin = controller {
-                        // Contact-sensor interrupt: evaluate the controller at the release.
-                        let truth = self.plant.state();
-                        let frame = SensorFrame {
-                            time_nanos: (at * 1e9).round() as i64,
-                            state: self.sensors.measure(&truth),
-                            contact: false,
-                            impact_count: self.impact_count,
+                        let Some(evaluated) = self.release_interrupt(at, recorder)? else {
+                            return Ok(None);
                         };
-                        let evaluated = self.computer.evaluate(&frame, true);
-                        self.link_events(at, recorder)?;
-                        command = match evaluated {
-                            Ok(command) => command,
-                            Err(failure) => {
-                                return self
-                                    .finish(at, Termination::Link(failure), recorder)
-                                    .map(|outcome| self.ended(outcome));
-                            }
-                        };
-                        self.command = command;
-                        controller_events(
-                            &mut self.last_phase,
-                            at,
-                            self.computer.telemetry(),
-                            recorder,
-                        )?;
+                        command = evaluated;
                     }
                     // The new command drives the rest of the step (through the lag and rate
                     // limit, if any, from where the actuators are).
@@ -442,25 +432,54 @@ impl Simulation {
                     segment_start = at;
                 }
                 Advance::Failed(at, failure) => {
-                    return self
-                        .finish(at, Termination::Plant(failure), recorder)
-                        .map(|outcome| self.ended(outcome));
+                    return self.end_with(at, Termination::Plant(failure), recorder);
                 }
             }
         }
-        if !done {
-            return self
-                .finish(end, Termination::Plant(PlantFailure::Zeno), recorder)
-                .map(|outcome| self.ended(outcome));
-        }
-        let state = self.plant.state();
-        self.finite &= state.is_finite() && command.thrust.is_finite() && command.flap.is_finite();
-        if !state.is_finite() {
-            return self
-                .finish(end, Termination::Plant(PlantFailure::NonFinite), recorder)
-                .map(|outcome| self.ended(outcome));
-        }
-        Ok(false)
+        self.end_with(end, Termination::Plant(PlantFailure::Zeno), recorder)
+    }
+
+    /// The contact-sensor interrupt: the controller evaluates at the release at `at`. Returns
+    /// its command, or `None` when the run ended (a link failure).
+    fn release_interrupt(
+        &mut self,
+        at: f64,
+        recorder: &mut dyn Recorder,
+    ) -> Result<Option<Input<f64>>, crate::SimError> {
+        let truth = self.plant.state();
+        let frame = SensorFrame {
+            time_nanos: (at * 1e9).round() as i64,
+            state: self.sensors.measure(&truth),
+            contact: false,
+            impact_count: self.impact_count,
+        };
+        let evaluated = self.computer.evaluate(&frame, true);
+        self.link_events(at, recorder)?;
+        let command = match evaluated {
+            Ok(command) => command,
+            Err(failure) => return self.end_with(at, Termination::Link(failure), recorder),
+        };
+        self.command = command;
+        controller_events(
+            &mut self.last_phase,
+            at,
+            self.computer.telemetry(),
+            recorder,
+        )?;
+        Ok(Some(command))
+    }
+
+    /// Ends the run at `t` for `termination`, for the helpers of a step that return `None` when
+    /// it ended.
+    fn end_with<V>(
+        &mut self,
+        t: f64,
+        termination: Termination,
+        recorder: &mut dyn Recorder,
+    ) -> Result<Option<V>, crate::SimError> {
+        let outcome = self.finish(t, termination, recorder)?;
+        self.ended(outcome);
+        Ok(None)
     }
 
     /// Keeps the outcome of the run that just ended (the step's result is only whether it
@@ -505,103 +524,4 @@ impl Simulation {
             faults: self.computer.faults(),
         })
     }
-
-    /// Records what the link noticed in the last evaluation.
-    fn link_events(&mut self, t: f64, recorder: &mut dyn Recorder) -> Result<(), crate::SimError> {
-        let Some(remote) = self.computer.remote() else {
-            return Ok(());
-        };
-        remote.drain_events(&mut self.link_events);
-        for event in self.link_events.drain(..) {
-            recorder.event(&SimEvent::Link { t, event })?;
-        }
-        Ok(())
-    }
-
-    fn plant_event(
-        &mut self,
-        event: &PlantEvent,
-        was_contact: bool,
-        recorder: &mut dyn Recorder,
-    ) -> Result<bool, crate::SimError> {
-        let mode = |contact: bool| {
-            if contact {
-                Mode::Contact
-            } else {
-                Mode::FreeFlight
-            }
-        };
-        recorder.event(&SimEvent::Plant(*event))?;
-        let (t, contact_after) = match *event {
-            PlantEvent::Impact(impact) => {
-                self.impact_count = self.impact_count.wrapping_add(1);
-                if impact.energy_after > impact.energy_before * (1.0 + 1e-12) {
-                    recorder.event(&SimEvent::EnergyGain {
-                        t: impact.t,
-                        before: impact.energy_before,
-                        after: impact.energy_after,
-                    })?;
-                }
-                (impact.t, impact.kind == dfmav_model::ImpactKind::Inelastic)
-            }
-            PlantEvent::Rest {
-                t,
-                energy_before,
-                energy_after,
-                ..
-            } => {
-                if energy_after > energy_before * (1.0 + 1e-12) {
-                    recorder.event(&SimEvent::EnergyGain {
-                        t,
-                        before: energy_before,
-                        after: energy_after,
-                    })?;
-                }
-                (t, true)
-            }
-            PlantEvent::Release { t, .. } => (t, false),
-        };
-        if contact_after != was_contact {
-            recorder.event(&SimEvent::ModeSwitch {
-                t,
-                from: mode(was_contact),
-                to: mode(contact_after),
-            })?;
-        }
-        Ok(contact_after)
-    }
-}
-
-/// The fault and phase changes of the evaluation whose telemetry this is.
-fn controller_events(
-    last_phase: &mut u8,
-    t: f64,
-    telemetry: &Telemetry<f64>,
-    recorder: &mut dyn Recorder,
-) -> Result<(), crate::SimError> {
-    if let Some(kind) = telemetry.new_fault {
-        recorder.event(&SimEvent::Fault { t, kind })?;
-    }
-    // Every phase entered, also those passed through inside one evaluation (a rebound and
-    // a docking in the same tick), so the log does not depend on where the ticks fall.
-    let entered = telemetry.entered;
-    let count = usize::from(telemetry.transitions).min(entered.len());
-    for &to in entered.iter().take(count) {
-        recorder.event(&SimEvent::PhaseChange {
-            t,
-            from: *last_phase,
-            to,
-        })?;
-        *last_phase = to;
-    }
-    if telemetry.phase != *last_phase {
-        // More changes than the record holds (a fault after a full chain).
-        recorder.event(&SimEvent::PhaseChange {
-            t,
-            from: *last_phase,
-            to: telemetry.phase,
-        })?;
-        *last_phase = telemetry.phase;
-    }
-    Ok(())
 }

@@ -18,13 +18,16 @@ use std::cell::Cell;
 use std::collections::VecDeque;
 
 use dfmav_model::{
-    ActuatorArms, ArmAngle, ContactFault, ContactFlow, ContactPlant, ContactState, Disturbance,
-    Fidelity, ImpactKind, Input, Params, Pitch, ReboundMap, ReboundModel, State, dock_reset,
-    free_flight_plant_at, impact_guard, impact_guard_at, lateral_force, rebound_reset, restitution,
+    ActuatorArms, ArmAngle, Attitude, ContactFault, ContactFlow, ContactPlant, ContactState,
+    Disturbance, Fidelity, ImpactKind, Input, Params, Pitch, ReboundMap, ReboundModel, State,
+    Vehicle,
 };
 use serde::Serialize;
 
-use crate::integrator::{rk4_contact_from, rk4_free_from};
+mod contact;
+mod free;
+
+pub use free::wall_force;
 
 /// Width of the final bracket of a located event, s (SPEC 7).
 pub const TIME_TOLERANCE: f64 = 1e-9;
@@ -267,9 +270,24 @@ impl Plant {
         }
     }
 
+    /// The vehicle of these parameters, its geometry's constants evaluated once.
+    fn vehicle(&self) -> Vehicle<'_, f64> {
+        Vehicle::with_arms(&self.params, self.arms)
+    }
+
     /// The VI plant of these parameters and fidelity.
     fn contact_model(&self) -> ContactPlant<'_, f64> {
-        ContactPlant::with_arms(&self.params, self.fidelity, self.arms)
+        ContactPlant::of(self.vehicle(), self.fidelity)
+    }
+
+    /// The vehicle at `theta`, its trigonometry through the pitch cache: the step's end pitch is
+    /// the next tick's and the next step's start.
+    #[must_use]
+    pub fn attitude(&self, theta: f64) -> Attitude<'_, f64> {
+        self.vehicle()
+            .at(theta)
+            .with_pitch(self.pitch_of(theta))
+            .with_arm(self.arm_of(theta))
     }
 
     /// The cache entry of `theta`, emptied if it held another pitch.
@@ -288,7 +306,7 @@ impl Plant {
 
     /// `(sin, cos)` of `theta`, reused if the last pitch asked for was the same.
     #[must_use]
-    pub fn pitch_of(&self, theta: f64) -> Pitch<f64> {
+    fn pitch_of(&self, theta: f64) -> Pitch<f64> {
         let mut trig = self.trig_of(theta);
         let pitch = *trig.pitch.get_or_insert_with(|| Pitch::at(theta));
         self.trig.set(trig);
@@ -297,7 +315,7 @@ impl Plant {
 
     /// `(sin, cos)` of `theta + gamma_M`, reused if the last pitch asked for was the same.
     #[must_use]
-    pub fn arm_of(&self, theta: f64) -> ArmAngle<f64> {
+    fn arm_of(&self, theta: f64) -> ArmAngle<f64> {
         let mut trig = self.trig_of(theta);
         let arm = *trig
             .arm
@@ -314,13 +332,7 @@ impl Plant {
         input: Input<f64>,
         disturbance: Disturbance<f64>,
     ) -> Result<ContactFlow<f64>, ContactFault> {
-        plant.flow_at(
-            state,
-            self.pitch_of(state.theta),
-            self.arm_of(state.theta),
-            input,
-            disturbance,
-        )
+        plant.flow_in(&self.attitude(state.theta), state, input, disturbance)
     }
 
     /// The parameters.
@@ -346,11 +358,11 @@ impl Plant {
     pub fn state(&self) -> State<f64> {
         match self.mode {
             Mode::Free(state) => state,
-            Mode::Contact { state, .. } => state.to_free_flight_at(
-                &self.params,
-                self.params.wall_position,
-                self.arm_of(state.theta),
-            ),
+            Mode::Contact { state, .. } => self
+                .vehicle()
+                .at(state.theta)
+                .with_arm(self.arm_of(state.theta))
+                .to_free_flight(&state, self.params.wall_position),
         }
     }
 
@@ -432,233 +444,6 @@ impl Plant {
         }
         Advance::Failed(t, PlantFailure::Zeno)
     }
-
-    fn flow_free(
-        &mut self,
-        t: f64,
-        state: &State<f64>,
-        h: f64,
-        input: Input<f64>,
-        disturbance: Disturbance<f64>,
-    ) -> FreeOutcome {
-        let params = &self.params;
-        let first = free_flight_plant_at(
-            params,
-            state,
-            self.pitch_of(state.theta),
-            input,
-            disturbance,
-        );
-        let next = rk4_free_from(params, state, &first, input, disturbance, h);
-        // The arm angle of the step's end is the next tick's too (its `alpha_V`).
-        let guard_end = impact_guard_at(params, &next, self.arm_of(next.theta));
-        if guard_end <= 0.0 {
-            return FreeOutcome::Flowed(next);
-        }
-        let guard_start = impact_guard(params, state);
-        // Crossed (or started on) the wall: locate the crossing.
-        let (offset, before) = if guard_start >= 0.0 {
-            (0.0, *state)
-        } else {
-            let guard = |tau: f64| {
-                impact_guard(
-                    params,
-                    &rk4_free_from(params, state, &first, input, disturbance, tau),
-                )
-            };
-            let offset = bisect(h, guard);
-            let before = if offset > 0.0 {
-                rk4_free_from(params, state, &first, input, disturbance, offset)
-            } else {
-                *state
-            };
-            (offset, before)
-        };
-        let at = t + offset;
-        let speed = before.contact_point_x_rate(params);
-        // The wall feels the whole lateral force, the actuators' F_X and the wind's d_x (SPEC
-        // 5.2): the restitution law, the rest rule, friction and the release guard all use it.
-        let force = wall_force(params, before.theta, input, disturbance);
-        while self
-            .recent_impacts
-            .front()
-            .is_some_and(|first| *first < at - self.zeno.window)
-        {
-            self.recent_impacts.pop_front();
-        }
-        // SPEC 5.5: the `zeno_n`-th impact inside the window is the one that rests.
-        let zeno = self.recent_impacts.len() + 1 >= self.zeno.impacts;
-        // SPEC 5.5: rest after too many impacts, or for a slow approach with F_X >= 0. A touch
-        // without any approach speed cannot be an impact either.
-        if zeno || (speed < self.zeno.rest_speed && force >= 0.0) || speed <= 0.0 {
-            let cause = if zeno {
-                self.recent_impacts.clear();
-                RestCause::Zeno
-            } else {
-                RestCause::SlowApproach
-            };
-            let (after, contact) = rest_reset(params, &before);
-            let normal = self
-                .contact_model()
-                .flow(&contact, input, disturbance)
-                .map_or(force, |flow| flow.normal_force);
-            self.mode = Mode::Contact {
-                state: contact,
-                held: normal < 0.0,
-            };
-            return FreeOutcome::Event(
-                at,
-                PlantEvent::Rest {
-                    t: at,
-                    cause,
-                    lateral_force: force,
-                    contact_speed: speed,
-                    energy_before: before.kinetic_energy(params),
-                    energy_after: after.kinetic_energy(params),
-                },
-            );
-        }
-        self.recent_impacts.push_back(at);
-        let law = restitution(params, force, speed);
-        let energy_before = before.kinetic_energy(params);
-        let (after, map) = match law.kind {
-            ImpactKind::Inelastic => {
-                let after = dock_reset(params, &before);
-                self.mode = Mode::Contact {
-                    state: after.to_contact(params),
-                    held: false,
-                };
-                (after, None)
-            }
-            ImpactKind::Elastic => {
-                let (after, map) = rebound_reset(params, &before, law.coefficient, self.rebound);
-                self.mode = Mode::Free(after);
-                (after, Some(map))
-            }
-        };
-        FreeOutcome::Event(
-            at,
-            PlantEvent::Impact(Impact {
-                t: at,
-                lateral_force: force,
-                contact_speed: speed,
-                restitution: law.coefficient,
-                kind: law.kind,
-                map,
-                energy_before,
-                energy_after: after.kinetic_energy(params),
-                before,
-                after,
-            }),
-        )
-    }
-
-    fn flow_contact(
-        &self,
-        t: f64,
-        state: &ContactState<f64>,
-        held: bool,
-        h: f64,
-        input: Input<f64>,
-        disturbance: Disturbance<f64>,
-    ) -> Result<ContactOutcome, PlantFailure> {
-        let plant = self.contact_model();
-        let release = |at: f64, contact: &ContactState<f64>, normal: f64| {
-            ContactOutcome::Released(
-                at,
-                PlantEvent::Release {
-                    t: at,
-                    theta: contact.theta,
-                    normal_force: normal,
-                },
-                *contact,
-            )
-        };
-        let normal_at = |s: &ContactState<f64>| {
-            plant
-                .flow(s, input, disturbance)
-                .map(|flow| flow.normal_force)
-        };
-        // The wall force now: a negative one (a new command at a tick) releases at once. The
-        // flow evaluated here is also the first RK4 stage of the step and of every sub-step;
-        // at a tick it is the one the tick's telemetry evaluated.
-        let first = match self.flow.take() {
-            Some(cached) if cached.holds(state, input, disturbance) => cached.flow,
-            _ => self.contact_flow(&plant, state, input, disturbance)?,
-        };
-        if !held && first.normal_force < 0.0 {
-            return Ok(release(t, state, first.normal_force));
-        }
-        let sub_step = |tau: f64| rk4_contact_from(&plant, state, &first, input, disturbance, tau);
-        let full = sub_step(h);
-        if held {
-            return full.map(ContactOutcome::Flowed).map_err(Into::into);
-        }
-        // The end of the step is the next tick's state: its pitch and arm angle are kept.
-        if let Ok(next) = full
-            && self
-                .contact_flow(&plant, &next, input, disturbance)?
-                .normal_force
-                >= 0.0
-        {
-            return Ok(ContactOutcome::Flowed(next));
-        }
-        // The contact force turns negative, or the flow fails (geometry, Painleve), inside the
-        // step: locate whichever comes first.
-        let guard = |tau: f64| {
-            sub_step(tau)
-                .and_then(|s| normal_at(&s))
-                .map_or(1.0, |n| -n)
-        };
-        let offset = bisect(h, guard);
-        let before = if offset > 0.0 {
-            sub_step(offset)?
-        } else {
-            *state
-        };
-        let right = (offset + TIME_TOLERANCE).min(h);
-        let released = sub_step(right)
-            .and_then(|s| normal_at(&s))
-            .is_ok_and(|n| n < 0.0);
-        match full {
-            Err(failure) if !released => Err(failure.into()),
-            _ => Ok(release(t + offset, &before, normal_at(&before)?)),
-        }
-    }
-}
-
-/// The lateral force the wall feels at an impact, `F_X + d_x`, N (SPEC 5.2). The controller
-/// knows only its own `F_X`; the plant classifies impacts with the total.
-#[must_use]
-pub fn wall_force(
-    params: &Params<f64>,
-    theta: f64,
-    input: Input<f64>,
-    disturbance: Disturbance<f64>,
-) -> f64 {
-    lateral_force(params, theta, input) + disturbance.x
-}
-
-/// The reset of a resting contact (SPEC 5.5): FF -> VI through the constraint, not through an
-/// impact or rebound map. The VI state keeps `theta`, `thetadot`, `z` and `zdot` (so
-/// `beta = z - l_V s`, `betadot = zdot - l_V c thetadot`), and the constraint gives
-/// `xdot+ = l_V s thetadot`: the contact point's remaining approach speed (below `v_rest`, or the
-/// last of a Zeno burst) is removed. If that would add kinetic energy (the contact point
-/// approached through the pitch rate while the centre of mass moved away), the plastic FF -> VI
-/// map of an inelastic impact is used instead, which never does.
-fn rest_reset(params: &Params<f64>, before: &State<f64>) -> (State<f64>, ContactState<f64>) {
-    let contact = before.to_contact(params);
-    let after = contact.to_free_flight(params, before.contact_point_x(params));
-    let after = State {
-        x: before.x,
-        z: before.z,
-        ..after
-    };
-    if after.kinetic_energy(params) <= before.kinetic_energy(params) {
-        return (after, contact);
-    }
-    let after = dock_reset(params, before);
-    (after, after.to_contact(params))
 }
 
 enum FreeOutcome {
@@ -696,6 +481,8 @@ fn bisect(h: f64, guard: impl Fn(f64) -> f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::integrator::rk4_free_from;
+    use dfmav_model::dock_reset;
 
     /// A plant in free flight with `P_V1` `gap` m before the wall, level, moving at `speed`.
     fn approaching(gap: f64, speed: f64, rebound: ReboundModel) -> Plant {

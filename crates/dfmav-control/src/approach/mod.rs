@@ -45,7 +45,9 @@ use core::fmt;
 
 use dfmav_model::{ArmAngle, Params, Real, inelastic_threshold};
 
-use crate::{FaultKind, Next, Phase, Plan, Primitive, Shape, Source, Trigger};
+mod robust;
+
+pub use robust::{ROBUST_PHASES, robust_phase, robust_plan};
 
 /// What the designed approach must achieve, and the transit that brings the vehicle to it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -237,53 +239,7 @@ pub fn design_approach<T: Real>(
     params: &Params<T>,
     spec: &ApproachSpec<T>,
 ) -> Result<ApproachDesign<T>, DesignError<T>> {
-    let positive = |v: T| v.is_finite() && v > T::ZERO;
-    let checks = [
-        (
-            spec.margin >= T::ONE && spec.margin.is_finite(),
-            "margin must be at least 1",
-        ),
-        (
-            positive(spec.max_contact_speed),
-            "max_contact_speed must be positive",
-        ),
-        (
-            positive(spec.start_rate) && spec.near_contact_speed > spec.start_rate,
-            "near_contact_speed must exceed start_rate > 0",
-        ),
-        (
-            spec.near_contact_speed.is_finite() && spec.near_contact_speed < spec.max_contact_speed,
-            "near_contact_speed must be below max_contact_speed",
-        ),
-        (
-            positive(spec.cruise_rate) && spec.cruise_rate > spec.start_rate,
-            "cruise_rate must exceed start_rate",
-        ),
-        (positive(spec.cruise_accel), "cruise_accel must be positive"),
-        (
-            spec.settle_time.is_finite() && spec.settle_time >= T::ZERO,
-            "settle_time must not be negative",
-        ),
-        (
-            spec.overrun.is_finite() && spec.overrun >= T::ZERO && spec.give_up > spec.overrun,
-            "give_up must exceed overrun >= 0",
-        ),
-        (
-            params.wall_lower.is_finite() && params.wall_upper >= params.wall_lower,
-            "the wall interval is empty",
-        ),
-        (
-            spec.slide_pitch.is_finite()
-                && spec.slide_pitch > -params.arm_angle
-                && spec.slide_pitch < params.flap_arm_angle,
-            "slide_pitch must be inside (-gamma_M, gamma_F)",
-        ),
-    ];
-    for (ok, what) in checks {
-        if !ok {
-            return Err(DesignError::Invalid(what));
-        }
-    }
+    check(params, spec)?;
     let threshold =
         inelastic_threshold(params).ok_or(DesignError::Invalid("no inelastic threshold"))?;
     let target = spec.margin * threshold;
@@ -345,6 +301,70 @@ pub fn design_approach<T: Real>(
             best_max_speed: far.speed,
         });
     }
+    lay_out(params, spec, threshold, gain, (origin, near, far))
+}
+
+/// The spec's and the parameters' own ranges, checked before any design.
+fn check<T: Real>(params: &Params<T>, spec: &ApproachSpec<T>) -> Result<(), DesignError<T>> {
+    let positive = |v: T| v.is_finite() && v > T::ZERO;
+    let checks = [
+        (
+            spec.margin >= T::ONE && spec.margin.is_finite(),
+            "margin must be at least 1",
+        ),
+        (
+            positive(spec.max_contact_speed),
+            "max_contact_speed must be positive",
+        ),
+        (
+            positive(spec.start_rate) && spec.near_contact_speed > spec.start_rate,
+            "near_contact_speed must exceed start_rate > 0",
+        ),
+        (
+            spec.near_contact_speed.is_finite() && spec.near_contact_speed < spec.max_contact_speed,
+            "near_contact_speed must be below max_contact_speed",
+        ),
+        (
+            positive(spec.cruise_rate) && spec.cruise_rate > spec.start_rate,
+            "cruise_rate must exceed start_rate",
+        ),
+        (positive(spec.cruise_accel), "cruise_accel must be positive"),
+        (
+            spec.settle_time.is_finite() && spec.settle_time >= T::ZERO,
+            "settle_time must not be negative",
+        ),
+        (
+            spec.overrun.is_finite() && spec.overrun >= T::ZERO && spec.give_up > spec.overrun,
+            "give_up must exceed overrun >= 0",
+        ),
+        (
+            params.wall_lower.is_finite() && params.wall_upper >= params.wall_lower,
+            "the wall interval is empty",
+        ),
+        (
+            spec.slide_pitch.is_finite()
+                && spec.slide_pitch > -params.arm_angle
+                && spec.slide_pitch < params.flap_arm_angle,
+            "slide_pitch must be inside (-gamma_M, gamma_F)",
+        ),
+    ];
+    for (ok, what) in checks {
+        if !ok {
+            return Err(DesignError::Invalid(what));
+        }
+    }
+    Ok(())
+}
+
+/// The plan's distances and rates from the designed gain and asymptote: where the brake, the
+/// approach and the give-up point sit along the way to the nominal wall.
+fn lay_out<T: Real>(
+    params: &Params<T>,
+    spec: &ApproachSpec<T>,
+    threshold: T,
+    gain: T,
+    (origin, near, far): (T, ImpactPrediction<T>, ImpactPrediction<T>),
+) -> Result<ApproachDesign<T>, DesignError<T>> {
     let far_contact_x = origin + far.speed / gain;
     let until_rate = gain * (far_contact_x + spec.overrun - origin);
     let start_x = origin + spec.start_rate / gain;
@@ -379,278 +399,6 @@ pub fn design_approach<T: Real>(
     } else {
         Err(DesignError::Invalid("the design is not finite"))
     }
-}
-
-/// Capacity of [`robust_plan`].
-pub const ROBUST_PHASES: usize = 14;
-
-/// Phase ids of the `robust` plan.
-pub mod robust_phase {
-    use crate::PhaseId;
-    /// Hover at `(0, 3)` for 10 s.
-    pub const HOVER: PhaseId = 0;
-    /// Accelerate towards the wall to the cruise speed.
-    pub const TRANSIT: PhaseId = 1;
-    /// Brake to the approach's start rate, then coast (settling).
-    pub const BRAKE: PhaseId = 2;
-    /// The designed exponential approach.
-    pub const APPROACH: PhaseId = 3;
-    /// On the wall after docking: rotate away from it, slowly, down to the slide pitch (at once
-    /// if the pitch is already at or below it).
-    pub const LEVEL: PhaseId = 4;
-    /// Slide along the wall (trapezoid, 6 s).
-    pub const SLIDE: PhaseId = 5;
-    /// Hold on the wall for 2 s.
-    pub const HOLD: PhaseId = 6;
-    /// Undock: rotate at -10 rad/s^2 until the contact is lost.
-    pub const ROTATE: PhaseId = 7;
-    /// Depart: `rho'' = -2` until `rho' = -0.5`.
-    pub const DEPART: PhaseId = 8;
-    /// After a rebound: back off about 0.12 m and stop.
-    pub const RECOVERY: PhaseId = 9;
-    /// At rest before the re-approach.
-    pub const SETTLE: PhaseId = 10;
-    /// Safe phase in free flight: retreat and hover.
-    pub const RETREAT: PhaseId = 11;
-    /// Safe phase in contact: rotate away from the wall.
-    pub const EMERGENCY_UNDOCK: PhaseId = 12;
-    /// Last resort in contact: hold on the wall.
-    pub const WALL_HOLD: PhaseId = 13;
-}
-
-const SECOND: i64 = 1_000_000_000;
-
-/// The `robust` plan: hover, transit, designed approach, docking at the first contact, slide,
-/// hold, rotate-undock, depart; after a rebound (a wall outside the interval) it backs off,
-/// settles and approaches again with the same law. An inelastic docking in any free-flight phase
-/// slides ([`Plan::docked`]).
-///
-/// # Errors
-/// As [`design_approach`].
-pub fn robust_plan<T: Real>(
-    params: &Params<T>,
-    spec: &ApproachSpec<T>,
-) -> Result<(Plan<T, ROBUST_PHASES>, ApproachDesign<T>), DesignError<T>> {
-    use robust_phase::*;
-    let design = design_approach(params, spec)?;
-    let lit = T::lit;
-    let keep = Shape::Lateral {
-        height: Source::Keep,
-    };
-    let measured = Shape::Lateral {
-        height: Source::Measured,
-    };
-    let plan = Plan::<T, ROBUST_PHASES>::new()
-        .with(
-            Phase::new(
-                "hover",
-                Shape::Lateral {
-                    height: Source::Given(lit(3.0)),
-                },
-                Source::Given(T::ZERO),
-                Source::Given(T::ZERO),
-                Primitive::Coast,
-            )
-            .on(Trigger::Elapsed(10 * SECOND), Next::Phase(TRANSIT)),
-        )
-        .with(
-            Phase::new(
-                "transit",
-                keep,
-                Source::Keep,
-                Source::Keep,
-                Primitive::Accelerate {
-                    accel: spec.cruise_accel,
-                    until_rate: Some(spec.cruise_rate),
-                },
-            )
-            .on(
-                Trigger::WallDistanceBelow(design.brake_distance),
-                Next::Phase(BRAKE),
-            ),
-        )
-        .with(
-            Phase::new(
-                "brake",
-                keep,
-                Source::Keep,
-                Source::Keep,
-                Primitive::Accelerate {
-                    accel: -spec.cruise_accel,
-                    until_rate: Some(spec.start_rate),
-                },
-            )
-            .on(
-                Trigger::WallDistanceBelow(design.start_distance),
-                Next::Phase(APPROACH),
-            ),
-        )
-        .with(
-            Phase::new(
-                "approach",
-                keep,
-                Source::Keep,
-                Source::Given(design.start_rate),
-                Primitive::Exponential {
-                    gain: design.gain,
-                    until_rate: design.until_rate,
-                },
-            )
-            .on(Trigger::Docked, Next::Phase(LEVEL))
-            .on(
-                Trigger::WallDistanceBelow(design.give_up_distance),
-                Next::Fault(FaultKind::WallNotFound),
-            ),
-        )
-        .with(
-            Phase::new(
-                "level",
-                Shape::Rotate {
-                    height: Source::Measured,
-                },
-                Source::Measured,
-                Source::Given(T::ZERO),
-                Primitive::Accelerate {
-                    accel: lit(-0.5),
-                    until_rate: Some(lit(-0.05)),
-                },
-            )
-            .on(Trigger::ValueBelow(spec.slide_pitch), Next::Phase(SLIDE))
-            .on(Trigger::ContactLost, Next::Fault(FaultKind::ContactLost)),
-        )
-        .with(
-            Phase::new(
-                "slide",
-                Shape::Slide {
-                    pitch: Source::Measured,
-                },
-                Source::Measured,
-                Source::Measured,
-                Primitive::Trapezoid {
-                    peak_rate: lit(0.1),
-                    accel: lit(0.1),
-                    duration: lit(6.0),
-                },
-            )
-            .on(Trigger::Elapsed(6 * SECOND), Next::Phase(HOLD))
-            .on(Trigger::ContactLost, Next::Fault(FaultKind::ContactLost)),
-        )
-        .with(
-            Phase::new(
-                "hold",
-                Shape::Slide {
-                    pitch: Source::Keep,
-                },
-                Source::Keep,
-                Source::Given(T::ZERO),
-                Primitive::Coast,
-            )
-            .on(Trigger::Elapsed(2 * SECOND), Next::Phase(ROTATE))
-            .on(Trigger::ContactLost, Next::Fault(FaultKind::ContactLost)),
-        )
-        .with(
-            Phase::new(
-                "rotate",
-                Shape::Rotate {
-                    height: Source::Measured,
-                },
-                Source::Measured,
-                Source::Given(T::ZERO),
-                Primitive::Accelerate {
-                    accel: lit(-10.0),
-                    until_rate: None,
-                },
-            )
-            .on(Trigger::ContactLost, Next::Phase(DEPART))
-            .on(
-                Trigger::ValueBelow(lit(-0.3)),
-                Next::Fault(FaultKind::UndockFailed),
-            ),
-        )
-        .with(
-            Phase::new(
-                "depart",
-                measured,
-                Source::Measured,
-                Source::Measured,
-                Primitive::Accelerate {
-                    accel: lit(-2.0),
-                    until_rate: Some(lit(-0.5)),
-                },
-            )
-            .on(Trigger::Docked, Next::Phase(ROTATE))
-            .on(Trigger::Rebound, Next::Phase(DEPART)),
-        )
-        .with(
-            Phase::new(
-                "recovery",
-                keep,
-                Source::Measured,
-                Source::Measured,
-                Primitive::Trapezoid {
-                    peak_rate: lit(-0.1),
-                    accel: T::ONE,
-                    duration: lit(1.2),
-                },
-            )
-            .on(Trigger::Elapsed(1_200_000_000), Next::Phase(SETTLE)),
-        )
-        .with(
-            Phase::new(
-                "settle",
-                keep,
-                Source::Keep,
-                Source::Given(T::ZERO),
-                Primitive::Coast,
-            )
-            .on(Trigger::Elapsed(1_500_000_000), Next::Phase(APPROACH)),
-        )
-        .with(
-            Phase::new(
-                "retreat",
-                measured,
-                Source::Measured,
-                Source::Measured,
-                Primitive::Trapezoid {
-                    peak_rate: lit(-0.5),
-                    accel: lit(2.0),
-                    duration: lit(3.0),
-                },
-            )
-            .on(Trigger::Docked, Next::Phase(EMERGENCY_UNDOCK))
-            .on(Trigger::Rebound, Next::Phase(RETREAT)),
-        )
-        .with(
-            Phase::new(
-                "emergency_undock",
-                Shape::Rotate {
-                    height: Source::Measured,
-                },
-                Source::Measured,
-                Source::Given(T::ZERO),
-                Primitive::Accelerate {
-                    accel: lit(-10.0),
-                    until_rate: None,
-                },
-            )
-            .on(Trigger::ContactLost, Next::Phase(RETREAT))
-            .on(Trigger::ValueBelow(lit(-0.3)), Next::Phase(WALL_HOLD)),
-        )
-        .with(
-            Phase::new(
-                "wall_hold",
-                Shape::Slide {
-                    pitch: Source::Measured,
-                },
-                Source::Measured,
-                Source::Given(T::ZERO),
-                Primitive::Coast,
-            )
-            .on(Trigger::ContactLost, Next::Phase(RETREAT)),
-        )
-        .with_special(HOVER, RECOVERY, RETREAT, EMERGENCY_UNDOCK)
-        .with_docked(LEVEL);
-    Ok((plan, design))
 }
 
 #[cfg(test)]
