@@ -2,13 +2,17 @@
 
 use dfmav_model::Params;
 use plotters::coord::Shift;
-use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::log::RunLog;
-use super::panels::{LegendMark, Y_LABEL_AREA, draw_legend, fail, font, without_sharp_turns};
-use super::{CONTACT_PATH, FAULT, GRID, IMPACT, MEASURED, SKETCH, WALL, WALL_FILL, tick};
+use super::panels::{
+    Chart, LegendMark, Y_LABEL_AREA, draw_legend, draw_title, fail, font, without_sharp_turns,
+};
+use super::{CONTACT_PATH, GRID, IMPACT, MEASURED, SKETCH, WALL, WALL_FILL, tick};
+
+/// A vehicle's pose: `(x, z, theta)`, m, m and rad.
+type Pose = (f64, f64, f64);
 
 /// The x-z path (paper Fig. 4).
 pub(super) fn draw_path<DB: DrawingBackend>(
@@ -27,16 +31,11 @@ where
         i32::try_from(width).unwrap_or(1400),
         i32::try_from(height).unwrap_or(1000),
     );
-    root.draw(&Text::new(
-        log.title("path in the x-z plane, with the vehicle's attitude"),
-        (20, 22),
-        font(24),
-    ))
-    .map_err(fail)?;
-    if let Some(note) = &log.incomplete {
-        root.draw(&Text::new(note.clone(), (20, 54), font(15).color(&FAULT)))
-            .map_err(fail)?;
-    }
+    draw_title(
+        root,
+        &log.title("path in the x-z plane, with the vehicle's attitude"),
+        log.incomplete.as_deref(),
+    )?;
     let wall = params.wall_position;
     draw_legend(
         root,
@@ -52,33 +51,88 @@ where
     )?;
     let header = 80;
     let reach = params.arm_length;
-    let (mut x_low, mut x_high, mut z_low, mut z_high) =
-        (wall, wall + 0.25, f64::INFINITY, f64::NEG_INFINITY);
-    for s in &log.samples {
-        if s.x.is_finite() && s.z.is_finite() {
-            x_low = x_low.min(s.x - reach);
-            x_high = x_high.max(s.x + reach);
-            z_low = z_low.min(s.z - reach);
-            z_high = z_high.max(s.z + reach);
+    let Some(view) = View::of(log, wall, reach, (width, height - header)) else {
+        return Err("no finite state to draw".into());
+    };
+    let area = root.margin(header, 20, 20, 20);
+    let mut chart = draw_wall_and_axes(&area, &view, wall)?;
+    let segments = mode_segments(log, view.scale);
+    let body = 2.0 * reach * params.arm_angle.cos();
+    draw_sketches(&mut chart, log, params, body)?;
+    let labels = draw_impact_sketches(&mut chart, log, params)?;
+    // The path over the sketches, so that the short stretch on the wall stays visible.
+    for (contact, points) in &segments {
+        let colour = if *contact { CONTACT_PATH } else { MEASURED };
+        let pieces = without_sharp_turns(&chart, points);
+        for piece in pieces {
+            chart
+                .draw_series(LineSeries::new(piece, colour.stroke_width(3)))
+                .map_err(fail)?;
         }
     }
-    if !z_low.is_finite() {
-        return Err("no finite state to draw".into());
+    draw_impact_labels(&mut chart, &labels, wall - 0.05, reach, view.scale)?;
+    draw_ends(&mut chart, log, body)
+}
+
+/// The plane's window on the path, with equal scales on both axes.
+struct View {
+    /// From the left to the right edge, m.
+    x: (f64, f64),
+    /// From the bottom to the top edge, m.
+    z: (f64, f64),
+    /// Metres per pixel on both axes.
+    scale: f64,
+}
+
+impl View {
+    /// The window around every finite state of `log` (`reach`, m, around each, and the wall at
+    /// `wall` with 0.25 m behind it), padded and with room for the impact labels above, widened
+    /// to the aspect of the plotting area in a figure of `(width, height)` px below its header;
+    /// `None` without a finite state.
+    fn of(log: &RunLog, wall: f64, reach: f64, (width, height): (i32, i32)) -> Option<Self> {
+        let (mut x_low, mut x_high, mut z_low, mut z_high) =
+            (wall, wall + 0.25, f64::INFINITY, f64::NEG_INFINITY);
+        for s in &log.samples {
+            if s.x.is_finite() && s.z.is_finite() {
+                x_low = x_low.min(s.x - reach);
+                x_high = x_high.max(s.x + reach);
+                z_low = z_low.min(s.z - reach);
+                z_high = z_high.max(s.z + reach);
+            }
+        }
+        if !z_low.is_finite() {
+            return None;
+        }
+        // Equal scales on both axes: widen the shorter span to the plotting area's aspect.
+        let (plot_w, plot_h) = (
+            f64::from(width - 2 * 20 - Y_LABEL_AREA),
+            f64::from(height - 20 - 60),
+        );
+        let (pad, title_room) = (0.2, 0.45);
+        let (x_low, x_high) = (x_low - pad, x_high + pad);
+        let (z_low, z_high) = (z_low - pad, z_high + pad + title_room);
+        let scale = ((x_high - x_low) / plot_w).max((z_high - z_low) / plot_h);
+        let (xc, zc) = (0.5 * (x_low + x_high), 0.5 * (z_low + z_high));
+        Some(Self {
+            x: (xc - 0.5 * scale * plot_w, xc + 0.5 * scale * plot_w),
+            z: (zc - 0.5 * scale * plot_h, zc + 0.5 * scale * plot_h),
+            scale,
+        })
     }
-    // Equal scales on both axes: widen the shorter span to the plotting area's aspect.
-    let (plot_w, plot_h) = (
-        f64::from(width - 2 * 20 - Y_LABEL_AREA),
-        f64::from(height - header - 20 - 60),
-    );
-    let (pad, title_room) = (0.2, 0.45);
-    let (x_low, x_high) = (x_low - pad, x_high + pad);
-    let (z_low, z_high) = (z_low - pad, z_high + pad + title_room);
-    let scale = ((x_high - x_low) / plot_w).max((z_high - z_low) / plot_h);
-    let (xc, zc) = (0.5 * (x_low + x_high), 0.5 * (z_low + z_high));
-    let (x0, x1) = (xc - 0.5 * scale * plot_w, xc + 0.5 * scale * plot_w);
-    let (z0, z1) = (zc - 0.5 * scale * plot_h, zc + 0.5 * scale * plot_h);
-    let area = root.margin(header, 20, 20, 20);
-    let mut chart = ChartBuilder::on(&area)
+}
+
+/// The chart of `view` in `area`: the wall at `wall` (m) shaded behind its face, the grid and
+/// the axes.
+fn draw_wall_and_axes<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    view: &View,
+    wall: f64,
+) -> Result<Chart<'a, DB>, String>
+where
+    DB::ErrorType: 'static,
+{
+    let ((x0, x1), (z0, z1)) = (view.x, view.z);
+    let mut chart = ChartBuilder::on(area)
         .x_label_area_size(60)
         .y_label_area_size(Y_LABEL_AREA)
         .build_cartesian_2d(x0..x1, z0..z1)
@@ -105,7 +159,12 @@ where
             WALL.stroke_width(3),
         ))
         .map_err(fail)?;
-    // The path, split where the mode changes, thinned to about a pixel.
+    Ok(chart)
+}
+
+/// The path, split where the mode changes (wall contact or not, with the contact flag of each
+/// piece), thinned to points at least `scale` (m, about a pixel) apart.
+fn mode_segments(log: &RunLog, scale: f64) -> Vec<(bool, Vec<(f64, f64)>)> {
     let mut segment: Vec<(f64, f64)> = Vec::new();
     let mut mode = log.samples.first().is_some_and(|s| s.contact);
     let mut segments = Vec::new();
@@ -128,8 +187,20 @@ where
         }
     }
     segments.push((mode, segment));
-    // Sketches every half second where no other sketch is closer than the vehicle's width.
-    let body = 2.0 * reach * params.arm_angle.cos();
+    segments
+}
+
+/// Draws the vehicle every half second where no other sketch is closer than its width `body`
+/// (m), each with its time under it.
+fn draw_sketches<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    log: &RunLog,
+    params: &Params<f64>,
+    body: f64,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
     let mut sketched: Vec<(f64, f64)> = Vec::new();
     let mut next = f64::NEG_INFINITY;
     let mut regular = Vec::new();
@@ -147,17 +218,30 @@ where
         }
     }
     for s in &regular {
-        draw_vehicle(&mut chart, params, (s.x, s.z, s.theta), SKETCH, 1)?;
+        draw_vehicle(chart, params, (s.x, s.z, s.theta), SKETCH, 1)?;
         chart
             .draw_series([Text::new(
                 format!("{:.1} s", s.t),
-                (s.x, s.z - 0.85 * reach),
+                (s.x, s.z - 0.85 * params.arm_length),
                 font(13)
                     .color(&SKETCH)
                     .pos(Pos::new(HPos::Center, VPos::Top)),
             )])
             .map_err(fail)?;
     }
+    Ok(())
+}
+
+/// Draws the vehicle at each impact, in its pose before the reset (or the last state logged
+/// before it); returns each pose drawn with its label.
+fn draw_impact_sketches<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    log: &RunLog,
+    params: &Params<f64>,
+) -> Result<Vec<(Pose, String)>, String>
+where
+    DB::ErrorType: 'static,
+{
     let mut labels = Vec::new();
     for (k, e) in log.impacts().enumerate() {
         let before = e.before.or_else(|| {
@@ -168,24 +252,28 @@ where
                 .map(|s| (s.x, s.z, s.theta))
         });
         if let Some(pose) = before {
-            draw_vehicle(&mut chart, params, pose, IMPACT, 2)?;
+            draw_vehicle(chart, params, pose, IMPACT, 2)?;
             labels.push((
                 pose,
                 format!("impact {} ({}) at {:.2} s", k + 1, e.name, e.t),
             ));
         }
     }
-    // The path over the sketches, so that the short stretch on the wall stays visible.
-    for (contact, points) in &segments {
-        let colour = if *contact { CONTACT_PATH } else { MEASURED };
-        let pieces = without_sharp_turns(&chart, points);
-        for piece in pieces {
-            chart
-                .draw_series(LineSeries::new(piece, colour.stroke_width(3)))
-                .map_err(fail)?;
-        }
-    }
-    // Impact labels stacked above the highest impact sketch, to the left of the wall.
+    Ok(labels)
+}
+
+/// Draws the impact labels stacked above the highest impact sketch (`reach`, m, above it, a
+/// line every 22 px at `scale` m/px), right-aligned at most at `right` (m, left of the wall).
+fn draw_impact_labels<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    labels: &[(Pose, String)],
+    right: f64,
+    reach: f64,
+    scale: f64,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
     let top = labels
         .iter()
         .map(|((_, z, _), _)| *z)
@@ -195,13 +283,26 @@ where
         chart
             .draw_series([Text::new(
                 label.clone(),
-                (x.min(wall - 0.05), z),
+                (x.min(right), z),
                 font(15)
                     .color(&IMPACT)
                     .pos(Pos::new(HPos::Right, VPos::Center)),
             )])
             .map_err(fail)?;
     }
+    Ok(())
+}
+
+/// Marks the first state "start" and the last "end" (or "last state" in an incomplete log),
+/// each label left of the sketch of width `body` (m) drawn there.
+fn draw_ends<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    log: &RunLog,
+    body: f64,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
     for (s, label) in [
         (log.samples.first(), "start"),
         (
@@ -233,9 +334,9 @@ where
 /// The vehicle at `(x, z, theta)`: the duct (contact points `P_V1`, `P_V2` at its lower
 /// corners, arm `l_V` at `gamma_M` from the body axis) and `P_V1` as a dot.
 pub(super) fn draw_vehicle<DB: DrawingBackend>(
-    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    chart: &mut Chart<'_, DB>,
     params: &Params<f64>,
-    (x, z, theta): (f64, f64, f64),
+    (x, z, theta): Pose,
     colour: RGBColor,
     width: u32,
 ) -> Result<(), String>
