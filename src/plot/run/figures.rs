@@ -1,10 +1,10 @@
 //! The time-series figures: each free-flight phase, the wall-contact phases, the inputs, and
 //! each impact's window.
 
-use dfmav_model::State;
+use dfmav_model::{Params, State};
 
 use super::Marker;
-use super::log::{RunLog, Sample};
+use super::log::{LoggedEvent, RunLog, Sample};
 use super::panels::{Column, Dot, Line, Panel, PanelFigure};
 use super::{CONTACT_BAND, ERROR, FORCE, IMPACT, LIMIT, MEASURED, NORMAL, REFERENCE, WINDOW_BAND};
 
@@ -230,9 +230,40 @@ pub(super) fn impact(log: &RunLog, k: usize) -> Option<PanelFigure> {
     let params = log.params.as_ref()?;
     let (force, speed) = (event.f_x?, event.contact_speed?);
     let window = params.impact_window;
-    let threshold = dfmav_model::inelastic_threshold(params);
     // nu(t) of (12) over the window and a little after, in mm against ms.
     let end = 1.3 * window;
+    let nu = compliance_panel(params, (force, speed), end);
+    let x_range = (event.t - 1.0, event.t + 0.05);
+    let ratio = ratio_panel(log, event, params, (force, speed), x_range);
+    let markers = log.markers(false);
+    Some(PanelFigure {
+        title: log.title(&format!(
+            "impact {} at t = {:.3} s: {} (F_X = {force:.3} N, alpha_V_dot = {speed:.3} m/s)",
+            k + 1,
+            event.t,
+            event.name
+        )),
+        note: log.incomplete.clone(),
+        band_legend: Some(("impact window dT_i", WINDOW_BAND)),
+        columns: vec![
+            Column {
+                x_range: (0.0, 1e3 * end),
+                x_label: "time since contact, ms".into(),
+                panels: vec![nu],
+                markers: Vec::new(),
+                bands: vec![(0.0, 1e3 * window)],
+                band_colour: WINDOW_BAND,
+            },
+            time_column(x_range, vec![ratio], markers, Vec::new()),
+        ],
+    })
+}
+
+/// The compliance state `nu` of (12) from contact to `end` (s), in mm against ms, with `F_X`
+/// frozen at `force` (N) and the contact at `speed` (m/s); its lowest value after the first
+/// peak inside the impact window is a dot that says whether the impact is inelastic.
+fn compliance_panel(params: &Params<f64>, (force, speed): (f64, f64), end: f64) -> Panel {
+    let window = params.impact_window;
     let curve: Vec<(f64, f64)> = (0..=600)
         .map(|i| {
             let t = end * f64::from(i) / 600.0;
@@ -280,6 +311,20 @@ pub(super) fn impact(log: &RunLog, k: usize) -> Option<PanelFigure> {
         colour: if lowest.1 < 0.0 { IMPACT } else { FORCE },
         at: lowest,
     });
+    nu
+}
+
+/// `F_X / alpha_V_dot` over the second before `event` against the inelastic threshold of
+/// SPEC 5.2, over `x_range` (s); its value at the impact, `force` (N) over `speed` (m/s), is
+/// a dot.
+fn ratio_panel(
+    log: &RunLog,
+    event: &LoggedEvent,
+    params: &Params<f64>,
+    (force, speed): (f64, f64),
+    x_range: (f64, f64),
+) -> Panel {
+    let threshold = dfmav_model::inelastic_threshold(params);
     // F_X / alpha_V_dot over the approach (the last second before the impact).
     let before: Vec<Sample> = log
         .samples
@@ -304,7 +349,6 @@ pub(super) fn impact(log: &RunLog, k: usize) -> Option<PanelFigure> {
         .map_or(5.0, |t| 2.5 * t)
         .max(1.3 * at_impact.abs());
     let mut ratio_lines = vec![Line::of("F_X / alpha_V_dot (log)", FORCE, &before, ratio)];
-    let x_range = (event.t - 1.0, event.t + 0.05);
     if let Some(threshold) = threshold {
         ratio_lines.push(Line::constant(
             format!("inelastic above {threshold:.4} N s/m"),
@@ -313,14 +357,14 @@ pub(super) fn impact(log: &RunLog, k: usize) -> Option<PanelFigure> {
             x_range,
         ));
     }
-    let mut ratio_panel = Panel::new(
+    let mut panel = Panel::new(
         "F_X / alpha_V_dot approaching the wall, against the threshold",
         "F_X / alpha_V_dot, N s/m",
         ratio_lines,
     );
-    ratio_panel.y_limit = Some((0.0, upper));
-    ratio_panel.zero = true;
-    ratio_panel.dots.push(Dot {
+    panel.y_limit = Some((0.0, upper));
+    panel.zero = true;
+    panel.dots.push(Dot {
         label: format!("at impact {at_impact:.3}"),
         colour: if event.name == "elastic" {
             IMPACT
@@ -329,28 +373,7 @@ pub(super) fn impact(log: &RunLog, k: usize) -> Option<PanelFigure> {
         },
         at: (event.t, at_impact),
     });
-    let markers = log.markers(false);
-    Some(PanelFigure {
-        title: log.title(&format!(
-            "impact {} at t = {:.3} s: {} (F_X = {force:.3} N, alpha_V_dot = {speed:.3} m/s)",
-            k + 1,
-            event.t,
-            event.name
-        )),
-        note: log.incomplete.clone(),
-        band_legend: Some(("impact window dT_i", WINDOW_BAND)),
-        columns: vec![
-            Column {
-                x_range: (0.0, 1e3 * end),
-                x_label: "time since contact, ms".into(),
-                panels: vec![nu],
-                markers: Vec::new(),
-                bands: vec![(0.0, 1e3 * window)],
-                band_colour: WINDOW_BAND,
-            },
-            time_column(x_range, vec![ratio_panel], markers, Vec::new()),
-        ],
-    })
+    panel
 }
 
 /// A column over the run's time axis, with the wall-contact bands and the event markers.
