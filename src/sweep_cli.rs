@@ -1,13 +1,14 @@
 //! `dfmav sweep` and `dfmav sweep merge`.
 
-use std::io::{IsTerminal as _, Write as _};
+use std::fs::File;
+use std::io::{BufWriter, IsTerminal as _, Write as _};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use dfmav_log::output::{PartialFile, check_outputs, create_parents};
 use dfmav_sim::Signal;
-use dfmav_sweep::{self as sweep, Shard, Sweep, SweepOptions};
+use dfmav_sweep::{self as sweep, Shard, Sweep, SweepOptions, SweepReport};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::common::{CliError, CommandResult, Outcome, signals};
@@ -109,33 +110,44 @@ pub fn sweep_command(args: &SweepArgs) -> CommandResult {
         keep_rows: false,
     };
     let start = Instant::now();
-    let mut buffered = std::io::BufWriter::new(file);
+    let mut buffered = BufWriter::new(file);
     let result = sweep::run_sweep(&sweep, options, &mut buffered, partial.path());
     let elapsed = start.elapsed().as_secs_f64();
-    let report = match result.and_then(|report| {
-        let file = buffered
-            .into_inner()
-            .map_err(|e| sweep::SweepError::Write {
-                file: partial.path().to_path_buf(),
-                message: e.error().to_string(),
-            })?;
-        file.sync_all().map_err(|e| sweep::SweepError::Write {
-            file: partial.path().to_path_buf(),
-            message: e.to_string(),
-        })?;
-        Ok(report)
-    }) {
-        Ok(report) => report,
-        // A results file the disk does not take (issue 18: "the first failed write stops the
-        // sweep at once, with exit 2"): the sweep's one product cannot be kept.
-        Err(e @ sweep::SweepError::Write { .. }) => return Err(CliError::invalid(e)),
-        Err(e) => return Err(CliError::failed(e)),
-    };
+    let report =
+        match result.and_then(|report| sync_results(buffered, partial.path()).map(|()| report)) {
+            Ok(report) => report,
+            // A results file the disk does not take (issue 18: "the first failed write stops the
+            // sweep at once, with exit 2"): the sweep's one product cannot be kept.
+            Err(e @ sweep::SweepError::Write { .. }) => return Err(CliError::invalid(e)),
+            Err(e) => return Err(CliError::failed(e)),
+        };
     // The rows are kept on every ending, an interrupted sweep's too.
     let written = match partial.commit() {
         Ok(path) => path,
         Err(e) => return Err(CliError::failed(e)),
     };
+    print_summary(&sweep, shard, &report, elapsed, &written);
+    Ok(ending(&report, stop.as_deref()))
+}
+
+/// Flushes the rows written through `buffered` and syncs them to the disk; a failure is a
+/// write error of the temporary file `partial`, as a row that could not be written is.
+fn sync_results(buffered: BufWriter<File>, partial: &Path) -> Result<(), sweep::SweepError> {
+    let file = buffered
+        .into_inner()
+        .map_err(|e| sweep::SweepError::Write {
+            file: partial.to_path_buf(),
+            message: e.error().to_string(),
+        })?;
+    file.sync_all().map_err(|e| sweep::SweepError::Write {
+        file: partial.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
+/// Prints a sweep's summary on stdout: the runs finished in `elapsed` (s) and their pace, the
+/// success rates of all runs and of each varied value, and the results file `written`.
+fn print_summary(sweep: &Sweep, shard: Shard, report: &SweepReport, elapsed: f64, written: &Path) {
     let mut out = std::io::stdout().lock();
     let _ = writeln!(
         out,
@@ -164,9 +176,13 @@ pub fn sweep_command(args: &SweepArgs) -> CommandResult {
         let _ = writeln!(out, "{label:<40} {:<40} {docked}", ok.to_string());
     }
     let _ = writeln!(out, "results: {}", written.display());
+}
+
+/// How a sweep that kept its rows ended: interrupted by the signal whose number `stop` holds
+/// (said on stderr, with the rows kept), or a success.
+fn ending(report: &SweepReport, stop: Option<&AtomicUsize>) -> Outcome {
     if report.interrupted {
         let signal = stop
-            .as_ref()
             .and_then(|s| Signal::from_number(s.load(Ordering::Relaxed)))
             .unwrap_or(Signal::Interrupt);
         eprintln!(
@@ -175,9 +191,9 @@ pub fn sweep_command(args: &SweepArgs) -> CommandResult {
             report.finished,
             report.planned
         );
-        return Ok(Outcome::Interrupted(signal));
+        return Outcome::Interrupted(signal);
     }
-    Ok(Outcome::Success)
+    Outcome::Success
 }
 
 /// `dfmav sweep merge`.
@@ -192,7 +208,7 @@ pub fn merge_command(inputs: &[PathBuf], output: &Path, force: bool) -> CommandR
         Ok(created) => created,
         Err(e) => return Err(CliError::invalid(e)),
     };
-    let mut buffered = std::io::BufWriter::new(file);
+    let mut buffered = BufWriter::new(file);
     let rows = match sweep::merge(&inputs, &mut buffered, partial.path()) {
         Ok(rows) => rows,
         Err(e) => return Err(CliError::invalid(e)),
