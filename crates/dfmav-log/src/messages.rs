@@ -11,7 +11,7 @@ use dfmav_control::{FaultKind, Mode as ControlMode};
 use dfmav_model::{ImpactKind, Params, State as ModelState};
 use foxglove::Encode;
 
-use dfmav_sim::plant::{PlantEvent, RestCause};
+use dfmav_sim::plant::{Impact, PlantEvent, RestCause};
 use dfmav_sim::{SimEvent, TickSample};
 
 /// The plant's mode.
@@ -473,29 +473,7 @@ impl Event {
     #[must_use]
     pub fn of(event: &SimEvent, phase_name: &dyn Fn(u8) -> String) -> Self {
         match *event {
-            SimEvent::Plant(PlantEvent::Impact(i)) => {
-                let name = match i.kind {
-                    ImpactKind::Elastic => "elastic",
-                    ImpactKind::Inelastic => "inelastic",
-                };
-                Self {
-                    t: i.t,
-                    kind: EventKind::Impact,
-                    name: name.to_owned(),
-                    description: format!(
-                        "{name} impact, F_X {:.3} N, {:.3} m/s",
-                        i.lateral_force, i.contact_speed
-                    ),
-                    f_x: Some(i.lateral_force),
-                    contact_speed: Some(i.contact_speed),
-                    restitution: Some(i.restitution),
-                    energy_before: Some(i.energy_before),
-                    energy_after: Some(i.energy_after),
-                    before: Some(i.before.into()),
-                    after: Some(i.after.into()),
-                    ..Self::default()
-                }
-            }
+            SimEvent::Plant(PlantEvent::Impact(i)) => Self::impact(&i),
             SimEvent::Plant(PlantEvent::Rest {
                 t,
                 cause,
@@ -581,6 +559,32 @@ impl Event {
                 description: cause.describe().to_owned(),
                 ..Self::default()
             },
+        }
+    }
+
+    /// The message of an impact: its kind, force, speed, restitution, energies and the states
+    /// either side of the reset.
+    fn impact(i: &Impact) -> Self {
+        let name = match i.kind {
+            ImpactKind::Elastic => "elastic",
+            ImpactKind::Inelastic => "inelastic",
+        };
+        Self {
+            t: i.t,
+            kind: EventKind::Impact,
+            name: name.to_owned(),
+            description: format!(
+                "{name} impact, F_X {:.3} N, {:.3} m/s",
+                i.lateral_force, i.contact_speed
+            ),
+            f_x: Some(i.lateral_force),
+            contact_speed: Some(i.contact_speed),
+            restitution: Some(i.restitution),
+            energy_before: Some(i.energy_before),
+            energy_after: Some(i.energy_after),
+            before: Some(i.before.into()),
+            after: Some(i.after.into()),
+            ..Self::default()
         }
     }
 }

@@ -114,6 +114,8 @@ pub enum ReviewError {
     },
 }
 
+/// A channel being read: its statistics so far, the descriptor its messages are decoded by
+/// (`None`: counted only), and the log times of its first and last messages, ns.
 struct ChannelReader {
     stats: ChannelStats,
     descriptor: Option<MessageDescriptor>,
@@ -279,50 +281,15 @@ pub fn read_log(
     }
     install_quiet_hook();
     let mut contents = LogContents::default();
-    let mut schemas: BTreeMap<u16, (String, Option<DescriptorPool>)> = BTreeMap::new();
-    let mut channels: BTreeMap<u16, ChannelReader> = BTreeMap::new();
-    let mut order = Vec::new();
+    let mut catalogue = Catalogue::default();
     let reader = std::io::BufReader::with_capacity(1 << 16, file);
     let stopped = read_records(reader, Some(metadata.len()), |record| match record {
-        Record::Schema { id, name, data } => {
-            let pool = guarded(|| DescriptorPool::decode(data).ok());
-            schemas.insert(id, (name.to_owned(), pool));
-        }
+        Record::Schema { id, name, data } => catalogue.add_schema(id, name, data),
         Record::Channel {
             id,
             schema_id,
             topic,
-        } => {
-            if channels.contains_key(&id) {
-                return;
-            }
-            let wanted = topics.contains(&topic);
-            let (schema, descriptor) = schemas.get(&schema_id).map_or_else(
-                || (String::new(), None),
-                |(name, pool)| {
-                    let descriptor = pool
-                        .as_ref()
-                        .filter(|_| wanted)
-                        .and_then(|p| guarded(|| p.get_message_by_name(name)));
-                    (name.clone(), descriptor)
-                },
-            );
-            order.push(id);
-            channels.insert(
-                id,
-                ChannelReader {
-                    stats: ChannelStats {
-                        topic: topic.to_owned(),
-                        schema,
-                        messages: 0,
-                        rate_hz: 0.0,
-                    },
-                    descriptor,
-                    first: None,
-                    last: 0,
-                },
-            );
-        }
+        } => catalogue.add_channel(id, schema_id, topic, topics.contains(&topic)),
         Record::Metadata {
             name: "dfmav",
             entries,
@@ -333,18 +300,8 @@ pub fn read_log(
             log_time,
             data,
         } => {
-            let Some(channel) = channels.get_mut(&channel_id) else {
-                return;
-            };
-            channel.stats.messages += 1;
-            channel.first.get_or_insert(log_time);
-            channel.last = log_time;
-            if let Some(message) = channel
-                .descriptor
-                .as_ref()
-                .and_then(|d| guarded(|| DynamicMessage::decode(d.clone(), data).ok()))
-            {
-                visit(&channel.stats.topic, &message);
+            if let Some((topic, message)) = catalogue.message(channel_id, log_time, data) {
+                visit(topic, &message);
             }
         }
     })
@@ -355,25 +312,103 @@ pub fn read_log(
         ReadError::Io(source) => io(source),
     })?;
     contents.damage = stopped.map(|s| s.to_string());
-    if channels.is_empty() {
+    if catalogue.channels.is_empty() {
         return Err(not_a_log(match &contents.damage {
             Some(damage) => format!("no channels before the damage ({damage}): not a log of a run"),
             None => "no channels: not a log of a run".into(),
         }));
     }
-    for id in order {
-        if let Some(mut channel) = channels.remove(&id) {
-            if let Some(first) = channel.first
-                && channel.stats.messages > 1
-                && channel.last > first
-            {
-                channel.stats.rate_hz =
-                    (channel.stats.messages - 1) as f64 / ((channel.last - first) as f64 * 1e-9);
-            }
-            contents.channels.push(channel.stats);
-        }
-    }
+    contents.channels = catalogue.into_stats();
     Ok(contents)
+}
+
+/// The schemas and channels of a log as [`read_log`] meets them.
+#[derive(Default)]
+struct Catalogue {
+    /// Each schema's name and its descriptors (`None`: its data does not decode), by id.
+    schemas: BTreeMap<u16, (String, Option<DescriptorPool>)>,
+    /// Each channel, by id.
+    channels: BTreeMap<u16, ChannelReader>,
+    /// The channel ids in the order their channels appear in the file.
+    order: Vec<u16>,
+}
+
+impl Catalogue {
+    /// A schema record: its name, and its data decoded as a `FileDescriptorSet`.
+    fn add_schema(&mut self, id: u16, name: &str, data: &[u8]) {
+        let pool = guarded(|| DescriptorPool::decode(data).ok());
+        self.schemas.insert(id, (name.to_owned(), pool));
+    }
+
+    /// A channel record (the first of its id counts): its schema's name, and when `wanted` the
+    /// descriptor its messages are decoded by.
+    fn add_channel(&mut self, id: u16, schema_id: u16, topic: &str, wanted: bool) {
+        if self.channels.contains_key(&id) {
+            return;
+        }
+        let (schema, descriptor) = self.schemas.get(&schema_id).map_or_else(
+            || (String::new(), None),
+            |(name, pool)| {
+                let descriptor = pool
+                    .as_ref()
+                    .filter(|_| wanted)
+                    .and_then(|p| guarded(|| p.get_message_by_name(name)));
+                (name.clone(), descriptor)
+            },
+        );
+        self.order.push(id);
+        self.channels.insert(
+            id,
+            ChannelReader {
+                stats: ChannelStats {
+                    topic: topic.to_owned(),
+                    schema,
+                    messages: 0,
+                    rate_hz: 0.0,
+                },
+                descriptor,
+                first: None,
+                last: 0,
+            },
+        );
+    }
+
+    /// A message record, counted on its channel; its topic and the message decoded when its
+    /// channel is decoded and the bytes decode (`None` too for an unknown channel).
+    fn message(
+        &mut self,
+        channel_id: u16,
+        log_time: u64,
+        data: &[u8],
+    ) -> Option<(&str, DynamicMessage)> {
+        let channel = self.channels.get_mut(&channel_id)?;
+        channel.stats.messages += 1;
+        channel.first.get_or_insert(log_time);
+        channel.last = log_time;
+        let message = channel
+            .descriptor
+            .as_ref()
+            .and_then(|d| guarded(|| DynamicMessage::decode(d.clone(), data).ok()))?;
+        Some((&channel.stats.topic, message))
+    }
+
+    /// Each channel's statistics, in file order, with its mean message rate.
+    fn into_stats(mut self) -> Vec<ChannelStats> {
+        let mut stats = Vec::new();
+        for id in self.order {
+            if let Some(mut channel) = self.channels.remove(&id) {
+                if let Some(first) = channel.first
+                    && channel.stats.messages > 1
+                    && channel.last > first
+                {
+                    channel.stats.rate_hz = (channel.stats.messages - 1) as f64
+                        / ((channel.last - first) as f64 * 1e-9);
+                }
+                stats.push(channel.stats);
+            }
+        }
+        stats
+    }
 }
 
 /// Reads a log ([`read_log`]) and reviews it; `params_of` gives the vehicle parameters of the

@@ -121,8 +121,7 @@ pub struct RecoverReport {
 impl fmt::Display for RecoverReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let input = self.input.display();
-        let damaged = self.resynchronised + self.chunks_damaged + self.skipped_records > 0
-            || self.crc_mismatches > 0;
+        let damaged = self.damaged();
         if self.input_complete && !damaged {
             write!(
                 f,
@@ -133,6 +132,31 @@ impl fmt::Display for RecoverReport {
         } else {
             write!(f, "{input} ends without a summary or footer: ")?;
         }
+        self.write_recovered(f)?;
+        self.write_losses(f)?;
+        let compression = match self.compression {
+            "" => "uncompressed",
+            other => other,
+        };
+        write!(
+            f,
+            ". Wrote {} ({compression} chunks, indexed).",
+            self.output.display()
+        )
+    }
+}
+
+impl RecoverReport {
+    /// Whether the input was damaged inside: framing resynchronised, chunks damaged, records
+    /// skipped or CRCs that did not match.
+    fn damaged(&self) -> bool {
+        self.resynchronised + self.chunks_damaged + self.skipped_records > 0
+            || self.crc_mismatches > 0
+    }
+
+    /// What was recovered: the messages by topic, the other records kept, and the chunks they
+    /// came from.
+    fn write_recovered(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "recovered {}", plural(self.messages, "message"))?;
         if !self.topics.is_empty() {
             let topics: Vec<String> = self
@@ -165,6 +189,12 @@ impl fmt::Display for RecoverReport {
                 plural(self.tail_messages, "message"),
             )?;
         }
+        Ok(())
+    }
+
+    /// What was lost or is in doubt: the tail that formed no record, damaged chunks, failed
+    /// CRCs, skipped records and bytes, and the definitions the summary section supplied.
+    fn write_losses(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if self.tail_bytes > 0 {
             write!(
                 f,
@@ -208,22 +238,14 @@ impl fmt::Display for RecoverReport {
                 plural(self.resynchronised, "place"),
             )?;
         }
-        if self.summary_definitions > 0 && damaged {
+        if self.summary_definitions > 0 && self.damaged() {
             write!(
                 f,
                 "; {} taken from the summary section",
                 plural(self.summary_definitions, "schema and channel record"),
             )?;
         }
-        let compression = match self.compression {
-            "" => "uncompressed",
-            other => other,
-        };
-        write!(
-            f,
-            ". Wrote {} ({compression} chunks, indexed).",
-            self.output.display()
-        )
+        Ok(())
     }
 }
 

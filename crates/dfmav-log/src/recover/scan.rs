@@ -55,16 +55,7 @@ pub(super) fn scan<R: Read + Seek, W: Write + Seek>(
         position: 0,
     };
     let mut scan = Scan::default();
-    let mut magic = [0u8; 8];
-    match source.fill(&mut magic)? {
-        0 => return Err(Failure::NotMcap("the file is empty")),
-        n if n < magic.len() || magic != mcap::MAGIC => {
-            return Err(Failure::NotMcap(
-                "it does not start with the MCAP magic bytes",
-            ));
-        }
-        _ => {}
-    }
+    source.check_magic()?;
     let mut body = Vec::new();
     let mut first = true;
     let mut in_summary = false;
@@ -81,46 +72,18 @@ pub(super) fn scan<R: Read + Seek, W: Write + Seek>(
         }
         let [opcode, length @ ..] = head;
         let length = u64::from_le_bytes(length);
-        // Only a chunk cut short is worth reading: its complete messages can be salvaged. A
-        // record larger than any reader accepts is damage, found before anything is allocated.
-        let cap = if opcode == op::CHUNK {
-            MAX_CHUNK_BYTES.saturating_add(1024)
-        } else {
-            MAX_RECORD_BYTES
-        };
-        // An unfinished chunk (a killed run's) declares a placeholder length: read what there
-        // is, up to the cap.
-        let unfinished = opcode == op::CHUNK && length == PLACEHOLDER;
-        let damaged = !(op::HEADER..=op::DATA_END).contains(&opcode)
-            || (length > cap && !unfinished)
-            || input_len.is_some_and(|len| {
-                opcode != op::CHUNK && length > len.saturating_sub(source.position)
-            });
-        if damaged {
+        let cap = record_cap(opcode);
+        if is_damaged(opcode, length, input_len, source.position) {
             // Resynchronise on the next plausible record, or end with what is left as a tail.
-            let next = match input_len {
-                Some(len) if !in_summary => {
-                    crate::resync::next_record(source.inner, start + 1, len).map_err(|source| {
-                        Failure::Read {
-                            offset: start,
-                            source,
-                        }
-                    })?
-                }
-                _ => None,
+            let next = if in_summary {
+                None
+            } else {
+                source.resynchronise(start, input_len)?
             };
             let Some(next) = next else {
                 scan.tail_bytes = input_len.map_or(9, |len| len.saturating_sub(start));
                 break;
             };
-            source
-                .inner
-                .seek(io::SeekFrom::Start(next))
-                .map_err(|source| Failure::Read {
-                    offset: next,
-                    source,
-                })?;
-            source.position = next;
             scan.resynchronised += 1;
             scan.skipped_bytes += next - start;
             first = false;
@@ -135,14 +98,7 @@ pub(super) fn scan<R: Read + Seek, W: Write + Seek>(
         if (read as u64) < length {
             scan.tail_bytes = source.position.saturating_sub(start);
             if opcode == op::CHUNK && !in_summary {
-                let before = out.written.messages;
-                let decoded = truncated_chunk(&body, out)?;
-                scan.tail_messages = out.written.messages.saturating_sub(before);
-                if let Some(decoded) = decoded {
-                    scan.chunks_incomplete = 1;
-                    scan.tail_discarded_decoded_bytes = decoded.discarded;
-                    scan.skipped_records += decoded.skipped;
-                }
+                salvage_tail(&body, out, &mut scan)?;
             }
             break;
         }
@@ -174,6 +130,47 @@ pub(super) fn scan<R: Read + Seek, W: Write + Seek>(
         }
     }
     Ok(scan)
+}
+
+/// The most of a record of `opcode` that is read, bytes. Only a chunk cut short is worth
+/// reading: its complete messages can be salvaged. A record larger than any reader accepts is
+/// damage, found before anything is allocated.
+fn record_cap(opcode: u8) -> u64 {
+    if opcode == op::CHUNK {
+        MAX_CHUNK_BYTES.saturating_add(1024)
+    } else {
+        MAX_RECORD_BYTES
+    }
+}
+
+/// Whether a record of `opcode` declaring `length` bytes, its body at `position` of an input of
+/// `input_len` bytes (if known), is damage: an unknown opcode, a record over its cap, or a
+/// record other than a chunk that runs past the end.
+fn is_damaged(opcode: u8, length: u64, input_len: Option<u64>, position: u64) -> bool {
+    // An unfinished chunk (a killed run's) declares a placeholder length: read what there is,
+    // up to the cap.
+    let unfinished = opcode == op::CHUNK && length == PLACEHOLDER;
+    !(op::HEADER..=op::DATA_END).contains(&opcode)
+        || (length > record_cap(opcode) && !unfinished)
+        || input_len.is_some_and(|len| opcode != op::CHUNK && length > len.saturating_sub(position))
+}
+
+/// The chunk cut short by the end of the input, `body` as much of it as there is: its complete
+/// messages go to `out`, and `scan` counts them, the chunk and what was discarded.
+fn salvage_tail<W: Write + Seek>(
+    body: &[u8],
+    out: &mut Rewrite<W>,
+    scan: &mut Scan,
+) -> Result<(), Failure> {
+    let before = out.written.messages;
+    let decoded = truncated_chunk(body, out)?;
+    scan.tail_messages = out.written.messages.saturating_sub(before);
+    if let Some(decoded) = decoded {
+        scan.chunks_incomplete = 1;
+        scan.tail_discarded_decoded_bytes = decoded.discarded;
+        scan.skipped_records += decoded.skipped;
+    }
+    Ok(())
 }
 
 /// A chunk whose whole record is in the file.
@@ -335,6 +332,50 @@ impl<R: Read> Counted<'_, R> {
     pub(super) fn fill(&mut self, buf: &mut [u8]) -> Result<usize, Failure> {
         let offset = self.position;
         fill(self, buf).map_err(|source| Failure::Read { offset, source })
+    }
+
+    /// Reads the MCAP magic the input must start with.
+    fn check_magic(&mut self) -> Result<(), Failure> {
+        let mut magic = [0u8; 8];
+        match self.fill(&mut magic)? {
+            0 => Err(Failure::NotMcap("the file is empty")),
+            n if n < magic.len() || magic != mcap::MAGIC => Err(Failure::NotMcap(
+                "it does not start with the MCAP magic bytes",
+            )),
+            _ => Ok(()),
+        }
+    }
+}
+
+impl<R: Read + Seek> Counted<'_, R> {
+    /// Moves to the next plausible record after the damaged one at `start` of an input of
+    /// `input_len` bytes; returns its offset, or `None` when there is none (or the length of
+    /// the input is not known).
+    fn resynchronise(
+        &mut self,
+        start: u64,
+        input_len: Option<u64>,
+    ) -> Result<Option<u64>, Failure> {
+        let Some(len) = input_len else {
+            return Ok(None);
+        };
+        let next = crate::resync::next_record(self.inner, start + 1, len).map_err(|source| {
+            Failure::Read {
+                offset: start,
+                source,
+            }
+        })?;
+        let Some(next) = next else {
+            return Ok(None);
+        };
+        self.inner
+            .seek(io::SeekFrom::Start(next))
+            .map_err(|source| Failure::Read {
+                offset: next,
+                source,
+            })?;
+        self.position = next;
+        Ok(Some(next))
     }
 }
 
