@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::io::Write;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
 
 use rayon::prelude::*;
@@ -238,10 +238,6 @@ pub fn run_sweep<W: Write>(
     out: W,
     name: &std::path::Path,
 ) -> Result<SweepReport, SweepError> {
-    let write_error = |e: &dyn std::fmt::Display| SweepError::Write {
-        file: name.to_path_buf(),
-        message: e.to_string(),
-    };
     let max = max_jobs();
     if options.jobs > max {
         return Err(SweepError::Jobs {
@@ -249,57 +245,45 @@ pub fn run_sweep<W: Write>(
             max,
         });
     }
-    let id = sweep.id();
     let mut writer = csv::Writer::from_writer(out);
     writer
         .write_record(header(sweep))
-        .map_err(|e| write_error(&e))?;
-    writer.flush().map_err(|e| write_error(&e))?;
+        .map_err(|e| write_error(name, &e))?;
+    writer.flush().map_err(|e| write_error(name, &e))?;
     let indices: Vec<u64> = options.shard.indices(sweep.len()).collect();
     let planned = indices.len() as u64;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(options.jobs)
         .build()
-        .map_err(|e| write_error(&e))?;
+        .map_err(|e| write_error(name, &e))?;
     let stop = options.stop.clone();
     let stopped = || {
         stop.as_ref()
             .is_some_and(|s| s.load(Ordering::Relaxed) != 0)
     };
     // Set by the first failed write: no new run starts, and the sweep ends with the error.
-    let abort = std::sync::atomic::AtomicBool::new(false);
+    let abort = AtomicBool::new(false);
     let (sender, receiver) = mpsc::channel::<(usize, Option<Row>)>();
-    let mut rows = Vec::new();
-    let mut table = RateTable::new(sweep, RATE_VALUES);
-    let mut written = 0_u64;
-    let mut pending: BTreeMap<usize, Option<Row>> = BTreeMap::new();
-    let mut next = 0usize;
-    let mut gap = false;
+    let mut rows = InOrder {
+        writer,
+        name,
+        id: sweep.id(),
+        keep_rows: options.keep_rows,
+        abort: &abort,
+        pending: BTreeMap::new(),
+        next: 0,
+        gap: false,
+        failure: None,
+        written: 0,
+        table: RateTable::new(sweep, RATE_VALUES),
+        rows: Vec::new(),
+    };
     let mut done = 0u64;
-    let mut failure = None;
     std::thread::scope(|scope| {
         let indices = &indices;
         let stop = stop.as_ref();
         let abort = &abort;
-        scope.spawn(move || {
-            pool.install(|| {
-                indices
-                    .par_iter()
-                    .enumerate()
-                    .for_each_with(sender, |sender, (slot, &index)| {
-                        let stopped = stop.is_some_and(|s| s.load(Ordering::Relaxed) != 0)
-                            || abort.load(Ordering::Relaxed);
-                        let row = if stopped {
-                            None
-                        } else {
-                            let point = sweep.point(index);
-                            run_point(sweep, &point, stop).map(|outcome| Row { point, outcome })
-                        };
-                        let _ = sender.send((slot, row));
-                    });
-            });
-        });
-        // Rows are written as soon as every earlier one is in, so the file grows in run order.
+        scope.spawn(move || run_slots(&pool, sweep, indices, (stop, abort), sender));
         for (slot, row) in receiver {
             if row.is_some() {
                 done += 1;
@@ -307,39 +291,21 @@ pub fn run_sweep<W: Write>(
                     progress(done, planned);
                 }
             }
-            pending.insert(slot, row);
-            while let Some(row) = pending.remove(&next) {
-                next += 1;
-                match row {
-                    // A run that finished after one that was stopped is left out: the file
-                    // stays a prefix, in run order, of the uninterrupted sweep's.
-                    Some(_) if gap => {}
-                    Some(_) if failure.is_some() => {}
-                    Some(row) => {
-                        // Flushed row by row: a full disk stops the sweep at its first row.
-                        if let Err(e) = writer
-                            .write_record(row.record(&id))
-                            .and_then(|()| writer.flush().map_err(csv::Error::from))
-                        {
-                            failure = Some(write_error(&e));
-                            abort.store(true, Ordering::Relaxed);
-                            continue;
-                        }
-                        written += 1;
-                        table.add(&row);
-                        if options.keep_rows {
-                            rows.push(row);
-                        }
-                    }
-                    None => gap = true,
-                }
-            }
+            rows.receive(slot, row);
         }
     });
+    let InOrder {
+        mut writer,
+        failure,
+        written,
+        table,
+        rows,
+        ..
+    } = rows;
     if let Some(e) = failure {
         return Err(e);
     }
-    writer.flush().map_err(|e| write_error(&e))?;
+    writer.flush().map_err(|e| write_error(name, &e))?;
     Ok(SweepReport {
         planned,
         finished: written,
@@ -347,6 +313,104 @@ pub fn run_sweep<W: Write>(
         rates: table.finish(),
         rows,
     })
+}
+
+/// A failed write of the results file `name`.
+fn write_error(name: &std::path::Path, e: &dyn std::fmt::Display) -> SweepError {
+    SweepError::Write {
+        file: name.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// Runs the points of `indices` on `pool`, each slot's row sent to `sender` as it finishes
+/// (`None`: not run, because `stop` holds a signal or a write failed and set `abort`).
+fn run_slots(
+    pool: &rayon::ThreadPool,
+    sweep: &Sweep,
+    indices: &[u64],
+    (stop, abort): (Option<&Arc<AtomicUsize>>, &AtomicBool),
+    sender: mpsc::Sender<(usize, Option<Row>)>,
+) {
+    pool.install(|| {
+        indices
+            .par_iter()
+            .enumerate()
+            .for_each_with(sender, |sender, (slot, &index)| {
+                let stopped = stop.is_some_and(|s| s.load(Ordering::Relaxed) != 0)
+                    || abort.load(Ordering::Relaxed);
+                let row = if stopped {
+                    None
+                } else {
+                    let point = sweep.point(index);
+                    run_point(sweep, &point, stop).map(|outcome| Row { point, outcome })
+                };
+                let _ = sender.send((slot, row));
+            });
+    });
+}
+
+/// A sweep's rows, written to its CSV as soon as every earlier one is in, so that the file
+/// grows in run order whatever order the runs finish in.
+struct InOrder<'a, W: Write> {
+    writer: csv::Writer<W>,
+    /// The results file, for the messages.
+    name: &'a std::path::Path,
+    /// The sweep's id, the last cell of every row.
+    id: String,
+    /// Keep every row written in `rows`.
+    keep_rows: bool,
+    /// Set by the first failed write, so that no new run starts.
+    abort: &'a AtomicBool,
+    /// Rows received before an earlier one, by slot (`None`: a run that did not run).
+    pending: BTreeMap<usize, Option<Row>>,
+    /// The next slot to write.
+    next: usize,
+    /// A slot before `next` did not run: no later row is written.
+    gap: bool,
+    /// The first failed write.
+    failure: Option<SweepError>,
+    /// Rows written.
+    written: u64,
+    /// The success rates of the rows written.
+    table: RateTable,
+    /// The rows written, with `keep_rows`.
+    rows: Vec<Row>,
+}
+
+impl<W: Write> InOrder<'_, W> {
+    /// The row of `slot` (`None`: not run) is in: writes it and the pending rows after it
+    /// that are now in order.
+    fn receive(&mut self, slot: usize, row: Option<Row>) {
+        self.pending.insert(slot, row);
+        while let Some(row) = self.pending.remove(&self.next) {
+            self.next += 1;
+            match row {
+                // A run that finished after one that was stopped is left out: the file
+                // stays a prefix, in run order, of the uninterrupted sweep's.
+                Some(_) if self.gap => {}
+                Some(_) if self.failure.is_some() => {}
+                Some(row) => {
+                    // Flushed row by row: a full disk stops the sweep at its first row.
+                    if let Err(e) = self
+                        .writer
+                        .write_record(row.record(&self.id))
+                        .and_then(|()| self.writer.flush().map_err(csv::Error::from))
+                    {
+                        self.failure = Some(write_error(self.name, &e));
+                        self.abort.store(true, Ordering::Relaxed);
+                        continue;
+                    }
+                    self.written += 1;
+                    self.table.add(&row);
+                    if self.keep_rows {
+                        self.rows.push(row);
+                    }
+                }
+                None => self.gap = true,
+            }
+        }
+    }
 }
 
 /// The success rates of rows counted one at a time ([`rates`] without keeping the rows).
