@@ -3,7 +3,7 @@
 //! firmware that holds its configuration as `f32` constants computes the same numbers as the
 //! simulator that rounds its `f64` scenario to `f32`.
 
-use dfmav_control::{Config, Next, Plan, Primitive, Shape, Source, Trigger};
+use dfmav_control::{Config, Next, Phase, Plan, Primitive, Shape, Source, Trigger};
 use dfmav_model::Params;
 
 use crate::WireReal;
@@ -68,6 +68,115 @@ impl Fnv1a {
             }
         }
     }
+    /// A phase: its name, shape, sources, time law and triggers.
+    fn phase<T: WireReal>(&mut self, phase: &Phase<T>) {
+        self.i64(i64::try_from(phase.name.len()).unwrap_or(-1));
+        self.bytes(phase.name.as_bytes());
+        self.shape(phase.shape);
+        self.source(phase.value);
+        self.source(phase.rate);
+        self.law(phase.law);
+        for slot in &phase.triggers {
+            let Some((trigger, next)) = slot else {
+                self.u8(0);
+                continue;
+            };
+            self.u8(1);
+            self.trigger(*trigger);
+            self.next(*next);
+        }
+    }
+    /// A reference shape: its kind and the source of its constant part.
+    fn shape<T: WireReal>(&mut self, shape: Shape<T>) {
+        match shape {
+            Shape::Lateral { height } => {
+                self.u8(0);
+                self.source(height);
+            }
+            Shape::Slide { pitch } => {
+                self.u8(1);
+                self.source(pitch);
+            }
+            Shape::Rotate { height } => {
+                self.u8(2);
+                self.source(height);
+            }
+        }
+    }
+    /// A time law: its kind and its parameters.
+    fn law<T: WireReal>(&mut self, law: Primitive<T>) {
+        match law {
+            Primitive::Coast => self.u8(0),
+            Primitive::Accelerate { accel, until_rate } => {
+                self.u8(1);
+                self.real(accel);
+                match until_rate {
+                    Some(rate) => {
+                        self.u8(1);
+                        self.real(rate);
+                    }
+                    None => self.u8(0),
+                }
+            }
+            Primitive::Exponential { gain, until_rate } => {
+                self.u8(2);
+                self.real(gain);
+                self.real(until_rate);
+            }
+            Primitive::Trapezoid {
+                peak_rate,
+                accel,
+                duration,
+            } => {
+                self.u8(3);
+                self.real(peak_rate);
+                self.real(accel);
+                self.real(duration);
+            }
+        }
+    }
+    /// An exit trigger: its kind and its threshold.
+    fn trigger<T: WireReal>(&mut self, trigger: Trigger<T>) {
+        match trigger {
+            Trigger::Elapsed(nanos) => {
+                self.u8(0);
+                self.i64(nanos);
+            }
+            Trigger::AtTime(nanos) => {
+                self.u8(1);
+                self.i64(nanos);
+            }
+            Trigger::ContactMade => self.u8(2),
+            Trigger::Docked => self.u8(3),
+            Trigger::Rebound => self.u8(4),
+            Trigger::ContactLost => self.u8(5),
+            Trigger::WallDistanceBelow(v) => {
+                self.u8(6);
+                self.real(v);
+            }
+            Trigger::ValueBelow(v) => {
+                self.u8(7);
+                self.real(v);
+            }
+            Trigger::ValueAbove(v) => {
+                self.u8(8);
+                self.real(v);
+            }
+        }
+    }
+    /// Where a trigger leads: a phase, or a fault by name.
+    fn next(&mut self, next: Next) {
+        match next {
+            Next::Phase(id) => {
+                self.u8(0);
+                self.u8(id);
+            }
+            Next::Fault(kind) => {
+                self.u8(1);
+                self.bytes(kind.name().as_bytes());
+            }
+        }
+    }
 }
 
 /// The plan's fingerprint: every phase (name, shape, sources, time law, triggers) and the
@@ -94,96 +203,7 @@ pub fn plan_hash<T: WireReal, const N: usize>(plan: &Plan<T, N>) -> u64 {
     h.i64(plan.min_dwell_nanos);
     h.u8(plan.max_rebounds);
     for phase in plan.phases() {
-        h.i64(i64::try_from(phase.name.len()).unwrap_or(-1));
-        h.bytes(phase.name.as_bytes());
-        match phase.shape {
-            Shape::Lateral { height } => {
-                h.u8(0);
-                h.source(height);
-            }
-            Shape::Slide { pitch } => {
-                h.u8(1);
-                h.source(pitch);
-            }
-            Shape::Rotate { height } => {
-                h.u8(2);
-                h.source(height);
-            }
-        }
-        h.source(phase.value);
-        h.source(phase.rate);
-        match phase.law {
-            Primitive::Coast => h.u8(0),
-            Primitive::Accelerate { accel, until_rate } => {
-                h.u8(1);
-                h.real(accel);
-                match until_rate {
-                    Some(rate) => {
-                        h.u8(1);
-                        h.real(rate);
-                    }
-                    None => h.u8(0),
-                }
-            }
-            Primitive::Exponential { gain, until_rate } => {
-                h.u8(2);
-                h.real(gain);
-                h.real(until_rate);
-            }
-            Primitive::Trapezoid {
-                peak_rate,
-                accel,
-                duration,
-            } => {
-                h.u8(3);
-                h.real(peak_rate);
-                h.real(accel);
-                h.real(duration);
-            }
-        }
-        for slot in &phase.triggers {
-            let Some((trigger, next)) = slot else {
-                h.u8(0);
-                continue;
-            };
-            h.u8(1);
-            match *trigger {
-                Trigger::Elapsed(nanos) => {
-                    h.u8(0);
-                    h.i64(nanos);
-                }
-                Trigger::AtTime(nanos) => {
-                    h.u8(1);
-                    h.i64(nanos);
-                }
-                Trigger::ContactMade => h.u8(2),
-                Trigger::Docked => h.u8(3),
-                Trigger::Rebound => h.u8(4),
-                Trigger::ContactLost => h.u8(5),
-                Trigger::WallDistanceBelow(v) => {
-                    h.u8(6);
-                    h.real(v);
-                }
-                Trigger::ValueBelow(v) => {
-                    h.u8(7);
-                    h.real(v);
-                }
-                Trigger::ValueAbove(v) => {
-                    h.u8(8);
-                    h.real(v);
-                }
-            }
-            match *next {
-                Next::Phase(id) => {
-                    h.u8(0);
-                    h.u8(id);
-                }
-                Next::Fault(kind) => {
-                    h.u8(1);
-                    h.bytes(kind.name().as_bytes());
-                }
-            }
-        }
+        h.phase(phase);
     }
     h.0
 }

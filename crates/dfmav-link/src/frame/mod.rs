@@ -305,6 +305,89 @@ fn write_contact<T: WireReal>(w: &mut Writer<'_>, s: &ContactState<T>) {
     }
 }
 
+/// A sensor frame's payload: session, counter, flags, time, impact count and state.
+fn write_sensor<T: WireReal>(w: &mut Writer<'_>, m: &SensorMessage<T>) {
+    w.u32(m.session);
+    w.u32(m.counter);
+    let mut flags = 0;
+    if m.frame.contact {
+        flags |= SENSOR_CONTACT;
+    }
+    if m.interrupt {
+        flags |= SENSOR_INTERRUPT;
+    }
+    w.u8(flags);
+    w.i64(m.frame.time_nanos);
+    w.u32(m.frame.impact_count);
+    write_state(w, &m.frame.state);
+}
+
+/// An actuator frame's payload: session, counter, flags, mode, phase, transitions, faults and
+/// command, and with `full` the rest of the telemetry.
+fn write_actuator<T: WireReal>(w: &mut Writer<'_>, m: &ActuatorMessage<T>) {
+    let t = &m.telemetry;
+    w.u32(m.session);
+    w.u32(m.counter);
+    let mut flags = 0;
+    for (set, bit) in [
+        (m.full, ACT_FULL),
+        (t.interrupt, ACT_INTERRUPT),
+        (t.safe_command, ACT_SAFE),
+        (t.rebound, ACT_REBOUND),
+    ] {
+        if set {
+            flags |= bit;
+        }
+    }
+    w.u8(flags);
+    w.u8(match t.mode {
+        Mode::FreeFlight => 0,
+        Mode::Contact => 1,
+    });
+    w.u8(t.phase);
+    w.u8(t.transitions);
+    w.bytes(&t.entered);
+    w.u16(t.faults.bits());
+    w.u8(fault_code(t.new_fault));
+    w.real(t.command.thrust);
+    w.real(t.command.flap);
+    if m.full {
+        w.i64(t.time_nanos);
+        w.u64(t.ticks);
+        w.i64(t.phase_entered_nanos);
+        w.u32(t.impacts);
+        for v in [t.law.value, t.law.rate, t.law.accel, t.law.jerk, t.law.snap] {
+            w.real(v);
+        }
+        write_state(w, &t.reference);
+        write_contact(w, &t.contact_reference);
+        w.real(t.reference_input.thrust);
+        w.real(t.reference_input.flap);
+        write_state(w, &t.error);
+        write_contact(w, &t.contact_error);
+        w.real(t.lateral_force);
+    }
+}
+
+/// Ends the frame of `len` bytes at the start of `out` with its CRC, and with `signature` its
+/// timestamp and tag; returns the frame's length (`None` if `out` is shorter).
+fn seal(out: &mut [u8], len: usize, signature: Option<(&LinkKey, u64)>) -> Option<usize> {
+    let crc = CRC.checksum(out.get(..len)?);
+    out.get_mut(len..len.checked_add(CRC_LEN)?)?
+        .copy_from_slice(&crc.to_le_bytes());
+    let len = len + CRC_LEN;
+    let Some((key, timestamp)) = signature else {
+        return Some(len);
+    };
+    let stamped = len.checked_add(8)?;
+    out.get_mut(len..stamped)?
+        .copy_from_slice(&timestamp.to_le_bytes());
+    let tag = key.tag(out.get(..stamped)?);
+    out.get_mut(stamped..stamped.checked_add(8)?)?
+        .copy_from_slice(&tag.to_le_bytes());
+    Some(stamped + 8)
+}
+
 impl<T: WireReal> Frame<T> {
     /// The frame's bytes (header, payload, CRC) into `out`, before COBS. Returns the length;
     /// `None` if `out` is shorter ([`MAX_FRAME_LEN`] always suffices).
@@ -321,6 +404,7 @@ impl<T: WireReal> Frame<T> {
         self.write(out, Some((key, timestamp)))
     }
 
+    /// The header and payload, then [`seal`]: the CRC, and with `signature` the timestamp and tag.
     fn write(&self, out: &mut [u8], signature: Option<(&LinkKey, u64)>) -> Option<usize> {
         let signed = signature.is_some();
         let mut w = Writer::new(out);
@@ -343,64 +427,11 @@ impl<T: WireReal> Frame<T> {
             }
             Self::Sensor(m) => {
                 header(&mut w, Kind::Sensor, T::PRECISION, signed);
-                w.u32(m.session);
-                w.u32(m.counter);
-                let mut flags = 0;
-                if m.frame.contact {
-                    flags |= SENSOR_CONTACT;
-                }
-                if m.interrupt {
-                    flags |= SENSOR_INTERRUPT;
-                }
-                w.u8(flags);
-                w.i64(m.frame.time_nanos);
-                w.u32(m.frame.impact_count);
-                write_state(&mut w, &m.frame.state);
+                write_sensor(&mut w, m);
             }
             Self::Actuator(m) => {
-                let t = &m.telemetry;
                 header(&mut w, Kind::Actuator, T::PRECISION, signed);
-                w.u32(m.session);
-                w.u32(m.counter);
-                let mut flags = 0;
-                for (set, bit) in [
-                    (m.full, ACT_FULL),
-                    (t.interrupt, ACT_INTERRUPT),
-                    (t.safe_command, ACT_SAFE),
-                    (t.rebound, ACT_REBOUND),
-                ] {
-                    if set {
-                        flags |= bit;
-                    }
-                }
-                w.u8(flags);
-                w.u8(match t.mode {
-                    Mode::FreeFlight => 0,
-                    Mode::Contact => 1,
-                });
-                w.u8(t.phase);
-                w.u8(t.transitions);
-                w.bytes(&t.entered);
-                w.u16(t.faults.bits());
-                w.u8(fault_code(t.new_fault));
-                w.real(t.command.thrust);
-                w.real(t.command.flap);
-                if m.full {
-                    w.i64(t.time_nanos);
-                    w.u64(t.ticks);
-                    w.i64(t.phase_entered_nanos);
-                    w.u32(t.impacts);
-                    for v in [t.law.value, t.law.rate, t.law.accel, t.law.jerk, t.law.snap] {
-                        w.real(v);
-                    }
-                    write_state(&mut w, &t.reference);
-                    write_contact(&mut w, &t.contact_reference);
-                    w.real(t.reference_input.thrust);
-                    w.real(t.reference_input.flap);
-                    write_state(&mut w, &t.error);
-                    write_contact(&mut w, &t.contact_error);
-                    w.real(t.lateral_force);
-                }
+                write_actuator(&mut w, m);
             }
             Self::Bye { session } => {
                 header(&mut w, Kind::Bye, T::PRECISION, signed);
@@ -408,20 +439,7 @@ impl<T: WireReal> Frame<T> {
             }
         }
         let len = w.finish()?;
-        let crc = CRC.checksum(out.get(..len)?);
-        out.get_mut(len..len.checked_add(CRC_LEN)?)?
-            .copy_from_slice(&crc.to_le_bytes());
-        let len = len + CRC_LEN;
-        let Some((key, timestamp)) = signature else {
-            return Some(len);
-        };
-        let stamped = len.checked_add(8)?;
-        out.get_mut(len..stamped)?
-            .copy_from_slice(&timestamp.to_le_bytes());
-        let tag = key.tag(out.get(..stamped)?);
-        out.get_mut(stamped..stamped.checked_add(8)?)?
-            .copy_from_slice(&tag.to_le_bytes());
-        Some(stamped + 8)
+        seal(out, len, signature)
     }
 
     /// Decodes an unsigned frame from its bytes (after COBS, without the delimiter): as
