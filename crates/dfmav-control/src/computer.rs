@@ -4,8 +4,8 @@
 use core::fmt;
 
 use dfmav_model::{
-    ActuatorArms, Attitude, ContactShape, ContactState, Input, ParamError, Params, Real, State,
-    TimeLawSample, Vehicle, contact_reference, free_flight_reference,
+    ActuatorArms, Attitude, ContactShape, ContactState, Input, ParamError, Params, Pitch, Real,
+    State, TimeLawSample, Vehicle, contact_reference, free_flight_reference,
 };
 
 use crate::{
@@ -374,7 +374,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
         // The vehicle at the measured pitch, for the laws and the telemetry's `F_X`.
         let attitude = Vehicle::with_arms(&self.params, self.arms)
             .at(sensors.state.theta)
-            .with_pitch(dfmav_model::Pitch::at(sensors.state.theta));
+            .with_pitch(Pitch::at(sensors.state.theta));
         if valid {
             // At most two attempts: the phase's law, then (after a fault) the safe phase's.
             for _ in 0..2 {
@@ -404,15 +404,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             }
         }
         let safe = evaluation.is_none();
-        let evaluation = evaluation.unwrap_or_else(|| Evaluation {
-            law: self.supervisor.sample(now),
-            command: self.safe_command(),
-            reference: State::default(),
-            contact_reference: ContactState::default(),
-            reference_input: Input::default(),
-            error: State::default(),
-            contact_error: ContactState::default(),
-        });
+        let evaluation = evaluation.unwrap_or_else(|| self.safe_evaluation(now));
         let command = if evaluation.command.is_inside_box(&self.params)
             && evaluation.command.thrust.is_finite()
             && evaluation.command.flap.is_finite()
@@ -450,6 +442,19 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             entered: events.entered,
         };
         command
+    }
+
+    /// What the tick reports when no law could be evaluated: the safe command, no reference.
+    fn safe_evaluation(&self, now: i64) -> Evaluation<T> {
+        Evaluation {
+            law: self.supervisor.sample(now),
+            command: self.safe_command(),
+            reference: State::default(),
+            contact_reference: ContactState::default(),
+            reference_input: Input::default(),
+            error: State::default(),
+            contact_error: ContactState::default(),
+        }
     }
 
     /// Reference and control law for the current phase and mode. When the phase's shape does

@@ -193,16 +193,9 @@ impl InitialSpec {
         params: &Params<f64>,
         c: &Checker<'_>,
     ) -> Result<State<f64>, ScenarioError> {
-        let state: State<f64> = (*self).into();
-        for (key, value) in [
-            ("initial.x", self.x),
-            ("initial.xdot", self.xdot),
-            ("initial.z", self.z),
-            ("initial.zdot", self.zdot),
-            ("initial.theta", self.theta),
-            ("initial.thetadot", self.thetadot),
-        ] {
-            c.number(key, value)?;
+        let state = self.0;
+        for (name, value) in STATE_NAMES.into_iter().zip(state.to_array()) {
+            c.number(&format!("initial.{name}"), value)?;
         }
         let alpha = state.contact_point_x(params);
         if alpha >= params.wall_position {

@@ -73,69 +73,33 @@ impl Default for RunSpec {
     }
 }
 
-/// The `[initial]` table: the initial free-flight state. Defaults: [`State::paper_initial`].
+/// The `[initial]` table: the initial free-flight state, its keys the state's own
+/// ([`dfmav_model::STATE_NAMES`]). A key left out keeps its value of [`State::paper_initial`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct InitialSpec {
-    /// m.
-    pub x: f64,
-    /// m/s.
-    pub xdot: f64,
-    /// m.
-    pub z: f64,
-    /// m/s.
-    pub zdot: f64,
-    /// rad.
-    pub theta: f64,
-    /// rad/s.
-    pub thetadot: f64,
-}
+#[serde(from = "State<Option<f64>>", into = "State<f64>")]
+pub struct InitialSpec(pub State<f64>);
 
-impl From<State<f64>> for InitialSpec {
-    fn from(s: State<f64>) -> Self {
-        let State {
-            x,
-            xdot,
-            z,
-            zdot,
-            theta,
-            thetadot,
-        } = s;
-        Self {
-            x,
-            xdot,
-            z,
-            zdot,
-            theta,
-            thetadot,
+impl From<State<Option<f64>>> for InitialSpec {
+    fn from(given: State<Option<f64>>) -> Self {
+        let mut values = State::paper_initial().to_array();
+        for (value, given) in values.iter_mut().zip(given.to_array()) {
+            if let Some(given) = given {
+                *value = given;
+            }
         }
+        Self(State::from_array(values))
     }
 }
 
 impl From<InitialSpec> for State<f64> {
-    fn from(s: InitialSpec) -> Self {
-        let InitialSpec {
-            x,
-            xdot,
-            z,
-            zdot,
-            theta,
-            thetadot,
-        } = s;
-        Self {
-            x,
-            xdot,
-            z,
-            zdot,
-            theta,
-            thetadot,
-        }
+    fn from(spec: InitialSpec) -> Self {
+        spec.0
     }
 }
 
 impl Default for InitialSpec {
     fn default() -> Self {
-        State::paper_initial().into()
+        Self(State::paper_initial())
     }
 }
 

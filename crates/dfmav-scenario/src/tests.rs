@@ -166,3 +166,31 @@ fn wind_steps_must_be_in_time_order() {
     assert_eq!(e.key, "wind.steps[1].t");
     assert!(e.message.contains("time order"), "{e}");
 }
+
+#[test]
+fn an_initial_table_sets_only_the_keys_it_names() {
+    let s = parse(
+        "[initial]\nxdot = 0.25\ntheta = -0.1\n",
+        "initial.toml".as_ref(),
+    )
+    .unwrap();
+    let paper = State::paper_initial();
+    assert_eq!(
+        s.config.initial,
+        State {
+            xdot: 0.25,
+            theta: -0.1,
+            ..paper
+        }
+    );
+    // The keys are the state's own: any other is refused, by name.
+    let error = parse("[initial]\nzz = 1.0\n", "initial.toml".as_ref()).unwrap_err();
+    let message = error.to_string();
+    assert!(
+        message.contains("zz") && message.contains("thetadot"),
+        "{message}"
+    );
+    // A value out of range names its key.
+    let error = parse("[initial]\nthetadot = 1e9\n", "initial.toml".as_ref()).unwrap_err();
+    assert!(error.to_string().contains("initial.thetadot"), "{error}");
+}
