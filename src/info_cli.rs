@@ -67,20 +67,28 @@ fn text_report(path: &Path, r: &LogReview) -> String {
     );
     let _ = writeln!(
         out,
-        "\nlargest tracking errors per phase visit (from /dfmav/state)\n  {:<18} {:>9} {:>9} {:>10} {:>10} {:>12} {:>10}",
-        "phase", "from s", "to s", "|x~| m", "|z~| m", "|theta~| rad", "|beta~| m"
+        "\nlargest tracking errors per phase visit (from /dfmav/state)\n  {:<18} {:>9} {:>9} {:>10} {:>10} {:>12} {:>10} {:>16}",
+        "phase",
+        "from s",
+        "to s",
+        "|x~| m",
+        "|z~| m",
+        "|theta~| rad",
+        "|beta~| m",
+        "theta* step deg"
     );
     for p in &r.phases {
         let _ = writeln!(
             out,
-            "  {:<18} {:>9.3} {:>9.3} {:>10.4} {:>10.4} {:>12.4} {:>10.4}",
+            "  {:<18} {:>9.3} {:>9.3} {:>10.4} {:>10.4} {:>12.4} {:>10.4} {:>16.2}",
             p.name,
             p.start,
             p.end,
             p.max_error_x,
             p.max_error_z,
             p.max_error_theta,
-            p.max_error_beta
+            p.max_error_beta,
+            p.max_step_theta_ref.to_degrees()
         );
     }
     let _ = writeln!(

@@ -86,6 +86,7 @@ fn info_on_a_finished_log_agrees_with_the_run_summary() {
             "max_error_z",
             "max_error_theta",
             "max_error_beta",
+            "max_step_theta_ref",
         ] {
             let (a, b) = (a[key].as_f64().unwrap(), b[key].as_f64().unwrap());
             assert!((a - b).abs() <= 1e-6 * (1.0 + b.abs()), "{key}: {a} vs {b}");

@@ -192,6 +192,7 @@ fn the_csv_header_is_the_documented_schema() {
             "max_error_z",
             "max_error_theta",
             "max_error_beta",
+            "max_step_theta_ref",
             "end_time",
         ] {
             assert!(record[column(name)].parse::<f64>().unwrap().is_finite());

@@ -67,6 +67,10 @@ pub struct PhaseErrors {
     pub max_error_theta: f64,
     /// Largest `|beta - beta*|`, m.
     pub max_error_beta: f64,
+    /// Largest change of `theta*` between consecutive `/dfmav/state` messages of the visit
+    /// (one tick when every tick is logged; the change into the visit's first message
+    /// included), rad.
+    pub max_step_theta_ref: f64,
 }
 
 /// What a log says about its run.
@@ -411,6 +415,61 @@ impl Catalogue {
     }
 }
 
+/// The phase visits of `/dfmav/state`, as the messages come.
+#[derive(Default)]
+struct Visits {
+    done: Vec<PhaseErrors>,
+    current: Option<PhaseErrors>,
+    /// `theta*` of the last message.
+    last_theta_ref: Option<f64>,
+}
+
+impl Visits {
+    /// One `/dfmav/state` message at `t`: a new visit when its phase changes, and the visit's
+    /// largest errors and `theta*` step.
+    fn state(&mut self, t: f64, message: &DynamicMessage) {
+        let phase = number(message, "phase").unwrap_or(0.0) as u32;
+        let error = |f: &str| number(message, f).map_or(0.0, f64::abs);
+        let current = match &mut self.current {
+            Some(v) if v.phase == phase => v,
+            _ => {
+                if let Some(done) = self.current.take() {
+                    self.done.push(done);
+                }
+                self.current.insert(PhaseErrors {
+                    phase,
+                    name: String::new(),
+                    start: t,
+                    end: t,
+                    max_error_x: 0.0,
+                    max_error_z: 0.0,
+                    max_error_theta: 0.0,
+                    max_error_beta: 0.0,
+                    max_step_theta_ref: 0.0,
+                })
+            }
+        };
+        current.end = t;
+        current.max_error_x = current.max_error_x.max(error("x_err"));
+        current.max_error_z = current.max_error_z.max(error("z_err"));
+        current.max_error_theta = current.max_error_theta.max(error("theta_err"));
+        current.max_error_beta = current.max_error_beta.max(error("beta_err"));
+        if let Some(theta_ref) = number(message, "theta_ref") {
+            if let Some(last) = self.last_theta_ref {
+                current.max_step_theta_ref =
+                    current.max_step_theta_ref.max((theta_ref - last).abs());
+            }
+            self.last_theta_ref = Some(theta_ref);
+        }
+    }
+
+    /// Every visit, in time order.
+    fn finish(mut self) -> Vec<PhaseErrors> {
+        self.done.extend(self.current);
+        self.done
+    }
+}
+
 /// Reads a log ([`read_log`]) and reviews it; `params_of` gives the vehicle parameters of the
 /// run its metadata describes (`dfmav_scenario::review` rebuilds them from the scenario text),
 /// for the input-box check (`None`: not checked).
@@ -423,8 +482,7 @@ pub fn review(
 ) -> Result<LogReview, ReviewError> {
     let mut review = LogReview::default();
     let mut phase_names: BTreeMap<u32, String> = BTreeMap::new();
-    let mut visit: Option<PhaseErrors> = None;
-    let mut visits = Vec::new();
+    let mut visits = Visits::default();
     let mut applied = Vec::new();
     let contents = read_log(
         path,
@@ -432,31 +490,7 @@ pub fn review(
         |topic, message| match topic {
             "/dfmav/state" => {
                 let t = number(message, "t").unwrap_or(f64::NAN);
-                let phase = number(message, "phase").unwrap_or(0.0) as u32;
-                let error = |f: &str| number(message, f).map_or(0.0, f64::abs);
-                let current = match &mut visit {
-                    Some(v) if v.phase == phase => v,
-                    _ => {
-                        if let Some(done) = visit.take() {
-                            visits.push(done);
-                        }
-                        visit.insert(PhaseErrors {
-                            phase,
-                            name: String::new(),
-                            start: t,
-                            end: t,
-                            max_error_x: 0.0,
-                            max_error_z: 0.0,
-                            max_error_theta: 0.0,
-                            max_error_beta: 0.0,
-                        })
-                    }
-                };
-                current.end = t;
-                current.max_error_x = current.max_error_x.max(error("x_err"));
-                current.max_error_z = current.max_error_z.max(error("z_err"));
-                current.max_error_theta = current.max_error_theta.max(error("theta_err"));
-                current.max_error_beta = current.max_error_beta.max(error("beta_err"));
+                visits.state(t, message);
                 review.last_state_time = Some(t);
                 if let (Some(thrust), Some(flap)) =
                     (number(message, "thrust"), number(message, "flap"))
@@ -484,7 +518,7 @@ pub fn review(
             }
         },
     )?;
-    visits.extend(visit);
+    let mut visits = visits.finish();
     for v in &mut visits {
         v.name = phase_names
             .get(&v.phase)

@@ -113,6 +113,9 @@ pub struct PhaseRecord {
     pub max_error_theta: f64,
     /// Largest `|beta - beta*|` in contact, m.
     pub max_error_beta: f64,
+    /// Largest one-tick change of the pitch reference `theta*` over the ticks of the visit, rad
+    /// (the change into the visit's first tick, across the switch, included).
+    pub max_step_theta_ref: f64,
 }
 
 /// The run summary.
@@ -216,8 +219,14 @@ impl Summary {
             lines.push((
                 p.start,
                 format!(
-                    "phase    {:<17} (until {:7.3} s)  max |x~| {:.4} m  |z~| {:.4} m  |theta~| {:.4} rad  |beta~| {:.4} m",
-                    p.phase, p.end, p.max_error_x, p.max_error_z, p.max_error_theta, p.max_error_beta
+                    "phase    {:<17} (until {:7.3} s)  max |x~| {:.4} m  |z~| {:.4} m  |theta~| {:.4} rad  |beta~| {:.4} m  theta* step {:.2} deg",
+                    p.phase,
+                    p.end,
+                    p.max_error_x,
+                    p.max_error_z,
+                    p.max_error_theta,
+                    p.max_error_beta,
+                    p.max_step_theta_ref.to_degrees()
                 ),
             ));
         }
@@ -257,6 +266,8 @@ pub struct SummaryBuilder {
     phases: Vec<PhaseRecord>,
     counts: Counts,
     finite: bool,
+    /// `theta*` of the last tick.
+    last_theta_ref: Option<f64>,
 }
 
 /// Keeps the first [`MAX_RECORDS`] of a kind.
@@ -302,6 +313,7 @@ impl SummaryBuilder {
             max_error_z: 0.0,
             max_error_theta: 0.0,
             max_error_beta: 0.0,
+            max_step_theta_ref: 0.0,
         });
     }
 
@@ -326,6 +338,7 @@ impl SummaryBuilder {
                     p.max_error_z,
                     p.max_error_theta,
                     p.max_error_beta,
+                    p.max_step_theta_ref,
                 ]
                 .iter()
                 .all(|v| v.is_finite())
@@ -365,6 +378,11 @@ impl Recorder for SummaryBuilder {
             visit.max_error_z = visit.max_error_z.max(e.z.abs());
             visit.max_error_theta = visit.max_error_theta.max(e.theta.abs()).max(c.theta.abs());
             visit.max_error_beta = visit.max_error_beta.max(c.beta.abs());
+            let theta_ref = telemetry.reference.theta;
+            if let Some(last) = self.last_theta_ref {
+                visit.max_step_theta_ref = visit.max_step_theta_ref.max((theta_ref - last).abs());
+            }
+            self.last_theta_ref = Some(theta_ref);
         }
         Ok(())
     }

@@ -30,7 +30,7 @@ impl Status {
 }
 
 /// The outcome columns of a row, in order (after `run`, `seed` and the varied keys).
-pub const OUTCOME_COLUMNS: [&str; 19] = [
+pub const OUTCOME_COLUMNS: [&str; 20] = [
     "status",
     "docked_first_contact",
     "first_contact",
@@ -48,6 +48,7 @@ pub const OUTCOME_COLUMNS: [&str; 19] = [
     "max_error_z",
     "max_error_theta",
     "max_error_beta",
+    "max_step_theta_ref",
     "end_time",
     "error",
 ];
@@ -67,11 +68,11 @@ pub enum CellKind {
 }
 
 /// The type of each outcome column, in the order of [`OUTCOME_COLUMNS`].
-pub const OUTCOME_KINDS: [CellKind; 19] = {
+pub const OUTCOME_KINDS: [CellKind; 20] = {
     use CellKind::{Count, Flag, Number, Text};
     [
         Text, Flag, Text, Number, Count, Count, Count, Number, Number, Number, Flag, Text, Text,
-        Number, Number, Number, Number, Number, Text,
+        Number, Number, Number, Number, Number, Number, Text,
     ]
 };
 
@@ -197,6 +198,14 @@ impl RunOutcome {
         out.push(max(|p| p.max_error_z));
         out.push(max(|p| p.max_error_theta));
         out.push(max(|p| p.max_error_beta));
+        // SPEC 13: only the `rotate` phase may demand a fast attitude change.
+        out.push(Cell::Number(
+            s.phases
+                .iter()
+                .filter(|p| p.phase != "rotate")
+                .map(|p| p.max_step_theta_ref)
+                .fold(0.0, f64::max),
+        ));
         out.push(Cell::Number(s.end_time));
         out.push(Cell::Text(self.error.clone()));
         out

@@ -6,8 +6,8 @@
 //! lateral force tracks the reference `F_X ~ M x*'' + lambda_x x*'`, so the ratio at contact is
 //! about `M a / v + lambda_x`. With a constant push acceleration the speed grows with the distance
 //! travelled and the ratio falls: a wall further away is hit elastically. The approach here keeps
-//! `a / v` constant instead: [`Primitive::Exponential`], `rho'' = k rho'`, whose rate grows
-//! linearly with distance, `rho' = k (rho - rho_inf)`. Then `F_X / v = M k + lambda` wherever the
+//! `a / v` constant instead: [`Primitive::Exponential`](crate::Primitive::Exponential),
+//! `rho'' = k rho'`, whose rate grows linearly with distance, `rho' = k (rho - rho_inf)`. Then `F_X / v = M k + lambda` wherever the
 //! wall is, and the speed at the far end of the interval exceeds the one at the near end by only
 //! `k (alpha_U - alpha_L)`, the least any law with a ratio above the threshold can achieve
 //! (`a >= k v` everywhere forces `dv/dx >= k`).
@@ -78,7 +78,7 @@ pub struct ApproachSpec<T> {
     /// speed above `max_contact_speed`; past it the lagging vehicle overshoots the capped rate).
     pub overrun: T,
     /// Distance past the far end's contact point at which the approach gives up: no wall, a
-    /// [`FaultKind::WallNotFound`], m (0.3).
+    /// [`FaultKind::WallNotFound`](crate::FaultKind::WallNotFound), m (0.3).
     pub give_up: T,
     /// The slide's largest pitch, rad (0.035, the paper plan's docking pitch). A faster docking
     /// arrives tilted further into the wall (about 0.1 rad at `alpha_U`); in VI the wall force,
