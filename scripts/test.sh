@@ -10,7 +10,8 @@ export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
 # to explore new cases.
 export PROPTEST_RNG_SEED="${PROPTEST_RNG_SEED:-20261214}"
 
-step() { printf '\n==> %s\n' "$*"; }
+# Each step says how far into the suite it starts (the suite's budget is in the README).
+step() { printf '\n==> %s  [%d s]\n' "$*" "$SECONDS"; }
 
 step "cargo fmt --check"
 cargo fmt --all -- --check
@@ -55,4 +56,4 @@ step "Python bindings: build into .venv with maturin, run pytest"
 .venv/bin/python -m pytest crates/dfmav-py/tests -q
 
 echo
-echo "all checks passed"
+echo "all checks passed in $SECONDS s"
