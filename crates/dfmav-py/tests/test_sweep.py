@@ -211,9 +211,13 @@ def test_the_sweep_releases_the_gil(base):
 
 
 def test_ctrl_c_stops_a_sweep_promptly():
-    # A sweep of about a minute on one thread, interrupted once it runs.
+    # A sweep of about a minute on one thread, interrupted once it runs. Python installs its
+    # Ctrl-C handler only when it starts with SIGINT at its default, and a suite started in the
+    # background from a script (`./scripts/test.sh &`) hands its children SIGINT ignored: the
+    # child installs the handler a terminal's Ctrl-C finds.
     script = textwrap.dedent(f"""
-        import sys, dfmav
+        import signal, sys, dfmav
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         base = dfmav.Scenario.load({str(SCENARIOS / "paper_dock_undock.toml")!r})
         print("running", flush=True)
         try:
