@@ -110,6 +110,14 @@ fn out_of_range_or_non_physical() {
         "expected a value in [1e-6, 1] -, found 1.5",
     );
     rejects("[initial]\nx = 4.8\n", 2, "initial.x", "beyond the wall");
+    // Issue 19's reproducer 2: a wall whose law the robust plan's design cannot fly is an error
+    // at plan construction that says why, not a run that crawls until its duration ends.
+    rejects(
+        "[vehicle]\nimpact_damping = 62.5\n[plan]\nbuiltin = \"robust\"\n",
+        4,
+        "plan.builtin",
+        "it would not fly",
+    );
     rejects(
         "[sensors.noise]\ntheta = -0.1\n",
         2,

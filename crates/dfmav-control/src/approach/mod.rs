@@ -165,7 +165,25 @@ pub enum DesignError<T> {
         /// The smallest far-end contact speed reachable with `margin`, m/s.
         best_max_speed: T,
     },
+    /// The design exists but would not fly (issue 19's reproducers 2 and 3): its gain or a
+    /// predicted contact-point speed is not positive and finite, or the approach from the start
+    /// rate to the far end of the interval would take longer than [`MAX_APPROACH_TIME`] s (the
+    /// impact law's inelastic threshold is too low for the margin to set the gain).
+    NotFlyable {
+        /// The gain `k`, 1/s.
+        gain: T,
+        /// The impact law's inelastic threshold, N s/m.
+        threshold: T,
+        /// The predicted contact-point speeds at the near and the far end of the interval, m/s.
+        contact_speeds: (T, T),
+        /// From the start rate to the far end's contact, s.
+        approach_time: T,
+    },
 }
+
+/// The longest approach a design may take from its start rate to the far end of the wall
+/// interval, s.
+pub const MAX_APPROACH_TIME: f64 = 20.0;
 
 impl<T: Real> fmt::Display for DesignError<T> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -181,6 +199,24 @@ impl<T: Real> fmt::Display for DesignError<T> {
                  contact speed of {:.3} m/s at the given margin",
                 best_margin.to_f64(),
                 best_max_speed.to_f64()
+            ),
+            Self::NotFlyable {
+                gain,
+                threshold,
+                contact_speeds: (near, far),
+                approach_time,
+            } => write!(
+                f,
+                "approach design: it would not fly: gain {:.3e} 1/s, predicted contact-point \
+                 speeds {:.3} and {:.3} m/s at the near and the far end of the wall interval, \
+                 {:.1} s from the start rate to the far end (at most {MAX_APPROACH_TIME} s); the \
+                 impact law's inelastic threshold is {:.4} N s/m (vehicle.impact_stiffness, \
+                 vehicle.impact_damping)",
+                gain.to_f64(),
+                near.to_f64(),
+                far.to_f64(),
+                approach_time.to_f64(),
+                threshold.to_f64()
             ),
         }
     }
@@ -394,10 +430,26 @@ fn lay_out<T: Real>(
     ]
     .into_iter()
     .all(Real::is_finite);
-    if finite {
+    if !finite {
+        return Err(DesignError::Invalid("the design is not finite"));
+    }
+    // The CoM speed grows as `start_rate exp(k t)` from the approach's start.
+    let approach_time = (far.speed / spec.start_rate).ln() / gain;
+    let positive = |v: T| v.is_finite() && v > T::ZERO;
+    let flies = positive(gain)
+        && positive(near.contact_speed)
+        && positive(far.contact_speed)
+        && approach_time.is_finite()
+        && approach_time <= T::lit(MAX_APPROACH_TIME);
+    if flies {
         Ok(design)
     } else {
-        Err(DesignError::Invalid("the design is not finite"))
+        Err(DesignError::NotFlyable {
+            gain,
+            threshold,
+            contact_speeds: (near.contact_speed, far.contact_speed),
+            approach_time,
+        })
     }
 }
 
@@ -434,6 +486,48 @@ mod tests {
         assert_eq!(plan.validate(), Ok(()));
         let (plan32, _) = robust_plan(&Params::<f32>::paper(), &ApproachSpec::standard()).unwrap();
         assert_eq!(plan32.validate(), Ok(()));
+    }
+
+    #[test]
+    fn a_wall_the_design_cannot_fly_is_refused_with_why() {
+        let spec = ApproachSpec::standard();
+        // Issue 19's reproducer 2: a law whose threshold is so low that the margin no longer sets
+        // the gain, and the approach would crawl until the run's end.
+        let crawl = Params::<f64> {
+            impact_damping: 62.5,
+            ..Params::paper()
+        };
+        let Err(DesignError::NotFlyable {
+            gain,
+            approach_time,
+            threshold,
+            ..
+        }) = design_approach(&crawl, &spec)
+        else {
+            panic!("the crawl is refused")
+        };
+        assert!(threshold < 0.2, "{threshold}");
+        assert!(approach_time > MAX_APPROACH_TIME, "{gain} {approach_time}");
+        let message = design_approach(&crawl, &spec).unwrap_err().to_string();
+        assert!(message.contains("would not fly") && message.contains("impact_damping"));
+        // Reproducer 3: a law whose design predicts negative contact speeds.
+        let backwards = Params::<f64> {
+            impact_stiffness: 1200.0,
+            impact_damping: 25.0,
+            ..Params::paper()
+        };
+        let Err(DesignError::NotFlyable {
+            contact_speeds: (near, far),
+            ..
+        }) = design_approach(&backwards, &spec)
+        else {
+            panic!("negative contact speeds are refused")
+        };
+        assert!(near <= 0.0 || far <= 0.0, "{near} {far}");
+        // The paper's law flies, well inside the bound.
+        let design = design_approach(&Params::<f64>::paper(), &spec).unwrap();
+        let time = (design.far.speed / spec.start_rate).ln() / design.gain;
+        assert!(time > 0.0 && time < MAX_APPROACH_TIME / 4.0, "{time}");
     }
 
     #[test]
