@@ -205,19 +205,34 @@ impl<T: Real> fmt::Display for DesignError<T> {
                 threshold,
                 contact_speeds: (near, far),
                 approach_time,
-            } => write!(
-                f,
-                "approach design: it would not fly: gain {:.3e} 1/s, predicted contact-point \
-                 speeds {:.3} and {:.3} m/s at the near and the far end of the wall interval, \
-                 {:.1} s from the start rate to the far end (at most {MAX_APPROACH_TIME} s); the \
-                 impact law's inelastic threshold is {:.4} N s/m (vehicle.impact_stiffness, \
-                 vehicle.impact_damping)",
-                gain.to_f64(),
-                near.to_f64(),
-                far.to_f64(),
-                approach_time.to_f64(),
-                threshold.to_f64()
-            ),
+            } => {
+                write!(
+                    f,
+                    "approach design: it would not fly: gain {:.3e} 1/s, predicted contact-point \
+                     speeds {:.3} and {:.3} m/s at the near and the far end of the wall \
+                     interval, ",
+                    gain.to_f64(),
+                    near.to_f64(),
+                    far.to_f64(),
+                )?;
+                // No time at all when the far end is never reached (a speed that is not positive);
+                // a crawl's in powers of ten.
+                let time = approach_time.to_f64();
+                if time.is_finite() && time.abs() < 1e4 {
+                    write!(f, "{time:.1} s")?;
+                } else if time.is_finite() {
+                    write!(f, "{time:.2e} s")?;
+                } else {
+                    f.write_str("no finite time")?;
+                }
+                write!(
+                    f,
+                    " from the start rate to the far end (at most {MAX_APPROACH_TIME} s); the \
+                     impact law's inelastic threshold is {:.4} N s/m (vehicle.impact_stiffness, \
+                     vehicle.impact_damping)",
+                    threshold.to_f64()
+                )
+            }
         }
     }
 }
