@@ -23,7 +23,8 @@ fn main() {
         .map_or(1.0, |a| a.parse().expect("friction scale"));
     let scenario = dfmav_scenario::load(file.as_ref()).expect("scenario");
     let design = dfmav_control::design_approach(
-        &scenario.config.params,
+        &scenario.config.nominal,
+        &scenario.config.intervals,
         &dfmav_control::ApproachSpec::standard(),
     )
     .expect("design");
@@ -36,10 +37,10 @@ fn main() {
     for k in 0..=steps {
         let wall = from + k as f64 * 0.01;
         let mut s: Scenario = scenario.clone();
-        s.config.params.wall_position = wall;
+        s.config.truth.wall_position = wall;
         s.config.tick_nanos = tick_ms * 1_000_000;
-        s.config.params.ram_drag *= drag;
-        s.config.params.coulomb_friction *= friction;
+        s.config.truth.ram_drag *= drag;
+        s.config.truth.coulomb_friction *= friction;
         let report = dfmav_scenario::run(&s, None).expect("run");
         let summary = &report.summary;
         let good = summary.succeeded() && summary.releases.len() == 1;
@@ -60,7 +61,7 @@ fn main() {
             .collect();
         let faults: Vec<&str> = summary.faults.iter().map(|f| f.kind).collect();
         let predicted =
-            dfmav_control::approach::predict(&s.config.params, design.gain, design.origin, wall);
+            dfmav_control::approach::predict(&s.config.nominal, design.gain, design.origin, wall);
         let docked_at = summary
             .impacts
             .iter()

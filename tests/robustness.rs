@@ -71,9 +71,9 @@ fn sweep(file: &str, walls: &[i64], ticks: &[i64], plant: Plant) -> Vec<Outcome>
     let run = |&(wall, tick_ms): &(f64, i64)| {
         let mut scenario = base.clone();
         let config = &mut scenario.config;
-        config.params.wall_position = wall;
-        config.params.ram_drag *= plant.drag;
-        config.params.coulomb_friction *= plant.friction;
+        config.truth.wall_position = wall;
+        config.truth.ram_drag *= plant.drag;
+        config.truth.coulomb_friction *= plant.friction;
         config.tick_nanos = tick_ms * 1_000_000;
         outcome(&scenario, wall, tick_ms)
     };
@@ -261,7 +261,7 @@ shape = "slide"
 fn robust_plan_without_a_wall_gives_up_with_a_fault() {
     // No wall within 0.3 m past the far end's contact point: `wall_not_found`, retreat, no contact.
     let mut scenario = common::scenario("robust_dock.toml");
-    scenario.config.params.wall_position = 6.0;
+    scenario.config.truth.wall_position = 6.0;
     let o = outcome(&scenario, 6.0, 1);
     assert!(o.completed, "{o:?}");
     assert_eq!(o.faults, ["wall_not_found"], "{o:?}");

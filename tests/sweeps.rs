@@ -466,7 +466,7 @@ grid = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
 "#;
     let file = sweep_file(dir.path(), "e.toml", "envelope_approach.toml", body);
     let sweep = Sweep::load(&file).unwrap();
-    let params = sweep.base.config.params;
+    let params = sweep.base.config.truth;
     let threshold = dfmav_model::inelastic_threshold(&params).unwrap();
     assert!((threshold - 2.2547).abs() < 1e-4);
     let cell = 0.1;

@@ -28,8 +28,8 @@ pub const IDLE_SECONDS: u32 = 30;
 
 /// The firmware's configuration, equal bit for bit to the simulator's for the paper scenario
 /// at `run.controller_precision = "f32"`: `Config::cast` of the standard `f64`
-/// configuration of the paper plan. Everything but the vehicle parameters is built here in
-/// `f32`; the parameters, two of which are derived in `f64`, come from `build.rs`, which
+/// configuration of the paper plan. Everything but the vehicle parameters and the intervals is
+/// built here in `f32`; those, derived in `f64`, come from `build.rs`, which
 /// derives them on the host exactly as the simulator does and checks that the rest agrees.
 // `inline`: instantiated in the flight binary only, so the library's own code, and with it the
 // bench image's, is what it is without the flight mode.
@@ -38,6 +38,7 @@ pub const IDLE_SECONDS: u32 = 30;
 pub fn config() -> Config<f32, PAPER_PHASES> {
     Config {
         params: built::PAPER_PARAMS,
+        intervals: built::PAPER_INTERVALS,
         ..Config::standard(PAPER_PLAN_F32, PERIOD_NANOS)
     }
 }

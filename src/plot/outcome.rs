@@ -348,7 +348,7 @@ pub(super) fn outcome_command(
         None => None,
         Some(path) => match dfmav_scenario::load(path) {
             Ok(s) => {
-                let p = s.config.params;
+                let p = s.config.truth;
                 let Some(threshold) = dfmav_model::inelastic_threshold(&p) else {
                     return invalid(format!(
                         "{}: no inelastic threshold for this vehicle",

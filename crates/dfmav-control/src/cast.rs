@@ -62,6 +62,7 @@ impl<const N: usize> Config<f64, N> {
         let config = self;
         Config {
             params: config.params.map(U::lit),
+            intervals: config.intervals.map(U::lit),
             free_flight: free_flight_as(&config.free_flight),
             contact: ContactGains {
                 stiffness: U::lit(config.contact.stiffness),

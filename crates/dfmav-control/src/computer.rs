@@ -4,8 +4,9 @@
 use core::fmt;
 
 use dfmav_model::{
-    ActuatorArms, Attitude, ContactShape, ContactState, Input, ParamError, Params, Pitch, Real,
-    State, TimeLawSample, Vehicle, contact_reference, free_flight_reference,
+    ActuatorArms, Attitude, ContactShape, ContactState, Input, IntervalError, Intervals,
+    ParamError, Params, Pitch, Real, State, TimeLawSample, Vehicle, contact_reference,
+    free_flight_reference,
 };
 
 use crate::{
@@ -93,8 +94,12 @@ impl<T: Real> MeasurementLimits<T> {
 /// Everything the flight computer is built from.
 #[derive(Clone, Copy, Debug)]
 pub struct Config<T, const N: usize> {
-    /// Vehicle parameters (the controller reads only the nominal ones).
+    /// The vehicle, wall and impact parameters the controller assumes: the nominal set (SPEC
+    /// 13). The plant's true values are never part of a flight computer's configuration.
     pub params: Params<T>,
+    /// Where the controller is told the true wall, compliance and mass may lie, around
+    /// [`params`](Self::params); the designs made from the model hold over them.
+    pub intervals: Intervals<T>,
     /// FF controller gains.
     pub free_flight: FreeFlightGains<T>,
     /// VI controller gains.
@@ -113,6 +118,8 @@ pub struct Config<T, const N: usize> {
 pub enum ConfigError {
     /// A vehicle parameter.
     Params(ParamError),
+    /// An interval of the controller's uncertainty.
+    Intervals(IntervalError),
     /// The plan.
     Plan(PlanError),
     /// A gain (named) is not finite and positive.
@@ -127,6 +134,7 @@ impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Params(e) => write!(f, "vehicle parameters: {e}"),
+            Self::Intervals(e) => write!(f, "uncertainty: {e}"),
             Self::Plan(e) => write!(f, "plan: {e}"),
             Self::Gain(which) => write!(f, "{which} gains must be finite and positive"),
             Self::Period => f.write_str("the tick period must be positive"),
@@ -203,6 +211,7 @@ pub struct Telemetry<T> {
 #[derive(Clone, Copy, Debug)]
 pub struct FlightComputer<T, const N: usize> {
     params: Params<T>,
+    intervals: Intervals<T>,
     /// The constant row of `G(theta)`, evaluated once.
     arms: ActuatorArms<T>,
     free_flight: FreeFlightGains<T>,
@@ -219,11 +228,14 @@ pub struct FlightComputer<T, const N: usize> {
 }
 
 impl<T: Real, const N: usize> Config<T, N> {
-    /// The paper's parameters, the standard gains and limits, and the given plan and period.
+    /// The paper controller's nominal parameters ([`Params::paper_nominal`]) and the default
+    /// intervals around them, the standard gains and limits, and the given plan and period.
     #[must_use]
     pub fn standard(plan: Plan<T, N>, period_nanos: i64) -> Self {
+        let params = Params::paper_nominal();
         Self {
-            params: Params::paper(),
+            params,
+            intervals: Intervals::around(&params),
             free_flight: FreeFlightGains::standard(),
             contact: ContactGains::standard(),
             plan,
@@ -238,6 +250,9 @@ impl<T: Real, const N: usize> Config<T, N> {
     /// The first problem found.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.params.validate().map_err(ConfigError::Params)?;
+        self.intervals
+            .validate(&self.params)
+            .map_err(ConfigError::Intervals)?;
         self.plan.validate().map_err(ConfigError::Plan)?;
         if !self.free_flight.is_valid() {
             return Err(ConfigError::Gain("free-flight"));
@@ -283,6 +298,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
         config.validate()?;
         Ok(Self {
             params: config.params,
+            intervals: config.intervals,
             arms: ActuatorArms::new(&config.params),
             free_flight: config.free_flight,
             contact: config.contact,
@@ -307,6 +323,12 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
     #[must_use]
     pub fn params(&self) -> &Params<T> {
         &self.params
+    }
+
+    /// The intervals it was given.
+    #[must_use]
+    pub fn intervals(&self) -> &Intervals<T> {
+        &self.intervals
     }
 
     /// The supervisor (phase, faults, plan).
@@ -516,7 +538,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
                     command: output.command,
                     reference: reference
                         .attitude(params)
-                        .to_free_flight(&reference.state, params.wall_nominal),
+                        .to_free_flight(&reference.state, params.wall_position),
                     contact_reference: reference.state,
                     reference_input: reference.input,
                     error: State::default(),

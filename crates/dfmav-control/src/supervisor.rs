@@ -379,7 +379,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
                 Trigger::Docked => docked,
                 Trigger::Rebound => false,
                 Trigger::ContactLost => !contact,
-                Trigger::WallDistanceBelow(distance) => params.wall_nominal - value() <= distance,
+                Trigger::WallDistanceBelow(distance) => params.wall_position - value() <= distance,
                 Trigger::ValueBelow(limit) => value() <= limit,
                 Trigger::ValueAbove(limit) => value() >= limit,
             };

@@ -76,7 +76,7 @@ impl Stream {
             beta,
             betadot: 0.0,
         };
-        self.state = contact.to_free_flight(&self.params, self.params.wall_nominal);
+        self.state = contact.to_free_flight(&self.params, self.params.wall_position);
         self.contact = true;
     }
 }
@@ -485,7 +485,7 @@ fn rehit_during_push(
         beta: 2.65,
         betadot: 0.0,
     }
-    .to_free_flight(&params, params.wall_nominal);
+    .to_free_flight(&params, params.wall_position);
     let frame = |now: i64, state: State<f64>, contact: bool, impacts: u32| SensorFrame {
         time_nanos: now,
         state,

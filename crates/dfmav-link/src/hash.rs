@@ -215,12 +215,15 @@ fn params<T: WireReal>(h: &mut Fnv, p: &Params<T>) {
     }
 }
 
-/// The fingerprint of everything but the plan: vehicle parameters, gains, measurement limits
-/// and the tick period.
+/// The fingerprint of everything but the plan: the nominal vehicle parameters and the
+/// controller's intervals, gains, measurement limits and the tick period.
 #[must_use]
 pub fn parameter_hash<T: WireReal, const N: usize>(config: &Config<T, N>) -> u64 {
     let mut h = Fnv::new();
     params(&mut h, &config.params);
+    for v in config.intervals.to_array() {
+        h.real(v);
+    }
     let g = &config.free_flight;
     for v in [
         g.height_gain,

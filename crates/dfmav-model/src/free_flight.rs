@@ -48,7 +48,7 @@ pub fn free_flight_design<T: Real>(
     let inverse_mass = T::ONE / params.mass;
     State {
         x: state.xdot,
-        xdot: (input.thrust * sin - params.ram_drag_nominal * state.xdot) * inverse_mass,
+        xdot: (input.thrust * sin - params.ram_drag * state.xdot) * inverse_mass,
         z: state.zdot,
         zdot: input.thrust * cos * inverse_mass - params.gravity,
         theta: state.thetadot,

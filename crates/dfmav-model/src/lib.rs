@@ -15,6 +15,7 @@ mod attitude;
 mod contact;
 mod free_flight;
 mod impact;
+mod intervals;
 mod mat2;
 pub mod math32;
 mod params;
@@ -32,6 +33,10 @@ pub use free_flight::{free_flight_design, free_flight_plant, lateral_force};
 pub use impact::{
     ImpactKind, ReboundMap, ReboundModel, Restitution, deformation, dock_reset, impact_guard,
     inelastic_threshold, min_deformation, pendulum_rate, rebound_reset, restitution,
+};
+pub use intervals::{
+    DEFAULT_COMPLIANCE_SPREAD, DEFAULT_MASS_SPREAD, DEFAULT_WALL_HALF_WIDTH, INTERVAL_NAMES,
+    INTERVAL_VALUES, Interval, IntervalError, IntervalErrorKind, Intervals,
 };
 pub use mat2::{Mat2, Vec2};
 pub use params::{

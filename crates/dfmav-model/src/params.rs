@@ -4,16 +4,18 @@ use core::fmt;
 
 use crate::Real;
 
-/// Every physical and nominal parameter of the vehicle, the wall and the impact law.
+/// Every physical parameter of the vehicle, the wall and the impact law: one set of values.
 ///
-/// Defaults ([`Params::paper`], also [`Default`]) are the values of the paper's section 4; the two
-/// derived values ([`flap_torque_gain`](Params::flap_torque_gain) and
-/// [`impact_window`](Params::impact_window)) follow from the others as SPEC 2 and 5.3 explain,
-/// and [`with_derived`](Params::with_derived) recomputes them after a change.
+/// A run holds two sets (SPEC 13): the **true** one, which only the plant uses, and the
+/// **nominal** one, which only the controller uses (its configuration, its designs, the link's
+/// handshake). Each nominal value defaults to the true one. What the controller is told it does
+/// not know exactly, it is given as [`Intervals`](crate::Intervals) around its nominal values.
 ///
-/// The controller reads only the nominal values it is allowed to know (`ram_drag_nominal`,
-/// `wall_friction_nominal`, `wall_nominal`, the wall band and the vehicle geometry); the plant
-/// reads the true ones.
+/// Defaults ([`Params::paper`], also [`Default`]) are the true values of the paper's section 4,
+/// and [`Params::paper_nominal`] the paper controller's; the two derived values
+/// ([`flap_torque_gain`](Params::flap_torque_gain) and [`impact_window`](Params::impact_window))
+/// follow from the others as SPEC 2 and 5.3 explain, and [`with_derived`](Params::with_derived)
+/// recomputes them after a change.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
@@ -39,15 +41,14 @@ pub struct Params<T> {
     /// Not given by the paper; derived from the flap geometry (SPEC 2):
     /// `k_F (l_V sin gamma_M + d_V sin gamma_F)` = 0.70711 for the defaults.
     pub flap_torque_gain: T,
-    /// `lambda_x`, ram-drag coefficient of the plant, N s/m, >= 0. Paper section 4: 1.
+    /// `lambda_x`, ram-drag coefficient, N s/m, >= 0. Paper section 4: 1 (the plant's), 0.5
+    /// (`lambda_x0`, the controller's).
     pub ram_drag: T,
-    /// `lambda_x0`, ram-drag coefficient the controller assumes, N s/m, >= 0. Paper: 0.5.
-    pub ram_drag_nominal: T,
-    /// `lambda_V`, viscous friction of the wall in the plant, N s/m, >= 0. Paper section 4: 7.
+    /// `lambda_V`, viscous friction of the wall, N s/m, >= 0. Paper section 4: 7 (`lambda_V` and
+    /// `lambda_V0` alike).
     pub wall_friction: T,
-    /// `lambda_V0`, viscous wall friction the controller assumes, N s/m, >= 0. Paper: 7.
-    pub wall_friction_nominal: T,
-    /// `mu_c`, Coulomb friction coefficient of the wall (plant only), >= 0. Paper section 4: 0.65.
+    /// `mu_c`, Coulomb friction coefficient of the wall, >= 0 (the controller's laws do not use
+    /// it). Paper section 4: 0.65.
     pub coulomb_friction: T,
     /// `a`, speed scale of the smoothed Coulomb friction, m/s, > 0. Paper section 4: 0.1.
     pub coulomb_speed: T,
@@ -58,14 +59,10 @@ pub struct Params<T> {
     pub thrust_max: T,
     /// `u_F` limit: the flap angle ranges in `[-flap_max, flap_max]`, rad, > 0. Paper: 0.5.
     pub flap_max: T,
-    /// `alpha_bar`, true horizontal position of the wall, m (plant only). Paper section 4.4: 5.
+    /// `alpha_bar`, horizontal position of the wall, m. Paper section 4.4: 5 (the true wall and
+    /// the controller's `alpha_nom` alike; the controller's interval is in
+    /// [`Intervals::wall_position`](crate::Intervals::wall_position)).
     pub wall_position: T,
-    /// `alpha_nom`, the wall position the controller assumes, m. SPEC 2: 5.
-    pub wall_nominal: T,
-    /// `alpha_L`, lower bound of the wall position the controller assumes, m. Paper 4.2: 4.9.
-    pub wall_lower: T,
-    /// `alpha_U`, upper bound of the wall position the controller assumes, m. Paper 4.2: 5.1.
-    pub wall_upper: T,
     /// `k_e`, impact stiffness per unit mass, 1/s^2, > 0. Paper section 4.1: 1600.
     pub impact_stiffness: T,
     /// `k_d`, impact damping per unit mass, 1/s, > 0. Paper section 4.1: 50.
@@ -149,6 +146,14 @@ macro_rules! fields {
                 Params { $($name: f(self.$name)),* }
             }
         }
+
+        /// No parameter given: the set a scenario's `[nominal]` table starts from, each value
+        /// then taken from the true set unless the table gives it.
+        impl<T> Default for Params<Option<T>> {
+            fn default() -> Self {
+                Self { $($name: None),* }
+            }
+        }
     };
 }
 
@@ -163,18 +168,13 @@ fields!(
     flap_lift_gain: Positive,
     flap_torque_gain: Positive,
     ram_drag: NonNegative,
-    ram_drag_nominal: NonNegative,
     wall_friction: NonNegative,
-    wall_friction_nominal: NonNegative,
     coulomb_friction: NonNegative,
     coulomb_speed: Positive,
     thrust_min: Positive,
     thrust_max: Related,
     flap_max: Positive,
     wall_position: Related,
-    wall_nominal: Related,
-    wall_lower: Related,
-    wall_upper: Related,
     impact_stiffness: Positive,
     impact_damping: Positive,
     restitution: Fraction,
@@ -192,7 +192,17 @@ impl<T: Real> Default for Params<T> {
 pub const SETTLING_BAND: f64 = 0.05;
 
 impl<T: Real> Params<T> {
-    /// The parameters of the paper's section 4, with the derived values computed.
+    /// The paper controller's nominal values (section 4): the true ones of [`Params::paper`]
+    /// but the ram drag, `lambda_x0` = 0.5 N s/m.
+    #[must_use]
+    pub fn paper_nominal() -> Self {
+        Self {
+            ram_drag: T::HALF,
+            ..Self::paper()
+        }
+    }
+
+    /// The true parameters of the paper's section 4, with the derived values computed.
     #[must_use]
     pub fn paper() -> Self {
         let mass = T::lit(1.5);
@@ -209,18 +219,13 @@ impl<T: Real> Params<T> {
             flap_lift_gain: T::ONE,
             flap_torque_gain: T::ZERO,
             ram_drag: T::ONE,
-            ram_drag_nominal: T::HALF,
             wall_friction: T::lit(7.0),
-            wall_friction_nominal: T::lit(7.0),
             coulomb_friction: T::lit(0.65),
             coulomb_speed: T::lit(0.1),
             thrust_min: T::ONE,
             thrust_max: T::TWO * mass * gravity,
             flap_max: T::HALF,
             wall_position: T::lit(5.0),
-            wall_nominal: T::lit(5.0),
-            wall_lower: T::lit(4.9),
-            wall_upper: T::lit(5.1),
             impact_stiffness: T::lit(1600.0),
             impact_damping: T::lit(50.0),
             restitution: T::HALF,
@@ -308,12 +313,6 @@ impl<T: Real> Params<T> {
         }
         if self.thrust_max <= self.hover_thrust() {
             return Err(ParamError::new("thrust_max", K::CannotHover));
-        }
-        if self.wall_lower > self.wall_nominal {
-            return Err(ParamError::new("wall_lower", K::Exceeds("wall_nominal")));
-        }
-        if self.wall_upper < self.wall_nominal {
-            return Err(ParamError::new("wall_upper", K::NotBelow("wall_nominal")));
         }
         Ok(())
     }

@@ -92,7 +92,7 @@ pub fn free_flight_reference<T: Real>(
     z: &TimeLawSample<T>,
 ) -> Option<FreeFlightReference<T>> {
     let m = params.mass;
-    let drag = params.ram_drag_nominal;
+    let drag = params.ram_drag;
     let n = m * x.accel + drag * x.rate;
     let n1 = m * x.jerk + drag * x.accel;
     let n2 = m * x.snap + drag * x.jerk;
@@ -207,7 +207,7 @@ pub fn contact_reference<T: Real>(
         arm,
         state.thetadot,
         state.betadot,
-        params.wall_friction_nominal,
+        params.wall_friction,
     )?;
     let virtual_input = Vec2::new(accel.x + drift.x, accel.y + drift.y);
     let input = attitude.inputs_from_virtual(virtual_input)?;

@@ -392,7 +392,7 @@ fn check_contact(reference: &dfmav_model::ContactReference<Dual>) -> Result<(), 
         thrust: reference.input.thrust.v,
         flap: reference.input.flap.v,
     };
-    let accel = contact_design(&real, &state, input, real.wall_friction_nominal).unwrap();
+    let accel = contact_design(&real, &state, input, real.wall_friction).unwrap();
     prop_assert!(close(s.theta.d, s.thetadot.v, 1e-9));
     prop_assert!(close(s.beta.d, s.betadot.v, 1e-9));
     prop_assert!(

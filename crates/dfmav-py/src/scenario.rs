@@ -96,8 +96,19 @@ impl Scenario {
             .path;
         let encode = |e: serde_json::Error| PyRuntimeError::new_err(e.to_string());
         let mut document = serde_json::to_value(&self.inner.spec).map_err(encode)?;
+        // The converted sets (derived values filled in, the nominal one over the true one) and
+        // the intervals' wall ends as they resolved.
+        let config = &self.inner.config;
         if let Some(vehicle) = document.get_mut("vehicle") {
-            *vehicle = serde_json::to_value(self.inner.config.params).map_err(encode)?;
+            *vehicle = serde_json::to_value(config.truth).map_err(encode)?;
+        }
+        if let Some(nominal) = document.get_mut("nominal") {
+            *nominal = serde_json::to_value(config.nominal).map_err(encode)?;
+        }
+        if let Some(uncertainty) = document.get_mut("uncertainty") {
+            let wall = config.intervals.wall_position;
+            uncertainty["wall_lower"] = wall.lower.into();
+            uncertainty["wall_upper"] = wall.upper.into();
         }
         let mut current = &document;
         for part in &path {

@@ -1,11 +1,13 @@
 //! Each table checks and converts itself into what the simulator and the controller take.
 
 use dfmav_control::{ContactGains, FreeFlightGains, FreeFlightRecipe, MeasurementLimits};
-use dfmav_model::{PARAM_NAMES, ParamErrorKind, Params, STATE_NAMES, State};
+use dfmav_model::{Interval, Intervals, PARAM_NAMES, ParamErrorKind, Params, STATE_NAMES, State};
 
 use super::check::Checker;
 use super::ranges::MAX_STEPS;
-use super::spec::{ContactSpec, FreeFlightSpec, ImpactSpec, InitialSpec, LimitsSpec, RunSpec};
+use super::spec::{
+    ContactSpec, FreeFlightSpec, ImpactSpec, InitialSpec, LimitsSpec, RunSpec, UncertaintySpec,
+};
 use crate::error::ScenarioError;
 use dfmav_log::LogSettings;
 use dfmav_sim::plant::ZenoSettings;
@@ -75,77 +77,122 @@ impl RunSpec {
     }
 }
 
-/// The vehicle's fields by key, for the range checks.
-fn vehicle_fields(p: &Params<f64>) -> impl Iterator<Item = (&'static str, f64)> {
+/// The fields of a parameter set, by name.
+fn fields(p: &Params<f64>) -> impl Iterator<Item = (&'static str, f64)> {
     PARAM_NAMES.into_iter().zip(p.to_array())
 }
 
-/// What each derived vehicle value is computed from (most specific first).
+/// What each derived parameter is computed from (most specific first).
 const DERIVED: [(&str, &[&str]); 3] = [
-    ("thrust_max", &["vehicle.mass", "vehicle.gravity"]),
+    ("thrust_max", &["mass", "gravity"]),
     (
         "flap_torque_gain",
         &[
-            "vehicle.flap_lift_gain",
-            "vehicle.arm_length",
-            "vehicle.arm_angle",
-            "vehicle.flap_arm_length",
-            "vehicle.flap_arm_angle",
+            "flap_lift_gain",
+            "arm_length",
+            "arm_angle",
+            "flap_arm_length",
+            "flap_arm_angle",
         ],
     ),
-    (
-        "impact_window",
-        &["vehicle.impact_stiffness", "vehicle.impact_damping"],
-    ),
+    ("impact_window", &["impact_stiffness", "impact_damping"]),
 ];
 
-/// The keys to blame for a vehicle field: the field itself, then what it is derived from when
-/// the file does not set it.
-fn vehicle_blame(c: &Checker<'_>, field: &str) -> Vec<String> {
-    let key = format!("vehicle.{field}");
-    let mut keys = vec![key.clone()];
-    if !c.written(&key)
-        && let Some((_, sources)) = DERIVED.iter().find(|(f, _)| *f == field)
-    {
-        keys.extend(sources.iter().map(|s| (*s).to_owned()));
-    }
-    keys
+/// One of a scenario's two parameter sets (SPEC 13).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum ParamSet {
+    /// `[vehicle]`, the plant's.
+    Truth,
+    /// `[nominal]`, the controller's: a value it leaves out is `[vehicle]`'s.
+    Nominal,
 }
 
-pub(crate) fn convert_vehicle(
+impl ParamSet {
+    /// The key a field's value comes from: for the nominal set, `nominal.<field>` when the
+    /// user wrote it, else `vehicle.<field>`.
+    fn key(self, c: &Checker<'_>, field: &str) -> String {
+        let nominal = format!("nominal.{field}");
+        match self {
+            Self::Nominal if c.written(&nominal) => nominal,
+            _ => format!("vehicle.{field}"),
+        }
+    }
+
+    /// `true` when the user gave the field's value (for the nominal set, in either table).
+    fn written(self, c: &Checker<'_>, field: &str) -> bool {
+        c.written(&self.key(c, field))
+    }
+
+    /// The keys to blame for a field: the field itself, then what it is derived from when the
+    /// user does not give it.
+    fn blame(self, c: &Checker<'_>, field: &str) -> Vec<String> {
+        let mut keys = vec![self.key(c, field)];
+        if !self.written(c, field)
+            && let Some((_, sources)) = DERIVED.iter().find(|(f, _)| *f == field)
+        {
+            keys.extend(sources.iter().map(|s| self.key(c, s)));
+        }
+        keys
+    }
+}
+
+/// Converts `[vehicle]` (the true set) and `[nominal]` over it (the controller's), each
+/// checked, derived and validated on its own.
+pub(crate) fn convert_params(
     vehicle: &Params<f64>,
+    nominal: &Params<Option<f64>>,
+    c: &Checker<'_>,
+) -> Result<(Params<f64>, Params<f64>), ScenarioError> {
+    let truth = convert_set(ParamSet::Truth, *vehicle, c)?;
+    let mut given = vehicle.to_array();
+    for (value, nominal) in given.iter_mut().zip(nominal.to_array()) {
+        if let Some(nominal) = nominal {
+            *value = nominal;
+        }
+    }
+    let nominal = convert_set(ParamSet::Nominal, Params::from_array(given), c)?;
+    Ok((truth, nominal))
+}
+
+fn convert_set(
+    set: ParamSet,
+    mut params: Params<f64>,
     c: &Checker<'_>,
 ) -> Result<Params<f64>, ScenarioError> {
-    let mut params = *vehicle;
     // The inputs of the derived values first, so a bad mass is named as the mass.
-    for (field, value) in vehicle_fields(&params) {
-        c.number(&format!("vehicle.{field}"), value)?;
+    for (field, value) in fields(&params) {
+        c.number(&set.key(c, field), value)?;
     }
-    if !c.written("vehicle.thrust_max") {
+    if !set.written(c, "thrust_max") {
         // The paper's limit is twice the weight: follow the mass and gravity the file sets.
         params.thrust_max = 2.0 * params.mass * params.gravity;
     }
-    if !c.written("vehicle.flap_torque_gain") {
+    if !set.written(c, "flap_torque_gain") {
         params.flap_torque_gain = params.derived_flap_torque_gain();
     }
-    if !c.written("vehicle.impact_window") {
+    if !set.written(c, "impact_window") {
         match params.derived_impact_window() {
             Some(window) => params.impact_window = window,
             None => {
+                let keys = set.blame(c, "impact_window");
+                let keys: Vec<&str> = keys.iter().skip(1).map(String::as_str).collect();
                 return Err(c.blame(
-                    &["vehicle.impact_stiffness", "vehicle.impact_damping"],
-                    "the impact window cannot be derived from these impact dynamics: set `vehicle.impact_window`",
+                    &keys,
+                    format!(
+                        "the impact window cannot be derived from these impact dynamics: set `{}`",
+                        set.key(c, "impact_window")
+                    ),
                 ));
             }
         }
     }
-    for (field, value) in vehicle_fields(&params) {
-        let key = format!("vehicle.{field}");
-        if c.written(&key) {
+    for (field, value) in fields(&params) {
+        if set.written(c, field) {
             continue;
         }
+        let key = set.key(c, field);
         if let Err(e) = c.number(&key, value) {
-            let keys = vehicle_blame(c, field);
+            let keys = set.blame(c, field);
             let keys: Vec<&str> = keys.iter().map(String::as_str).collect();
             return Err(c.blame(
                 &keys,
@@ -156,20 +203,22 @@ pub(crate) fn convert_vehicle(
     params.validate().map_err(|e| {
         // Point at a key the file sets: `thrust_min = 40` breaks the default `thrust_max`, and a
         // tiny `mass` breaks the derived one.
-        let mut keys = vehicle_blame(c, e.field);
+        let mut keys = set.blame(c, e.field);
         if let ParamErrorKind::NotAbove(other)
         | ParamErrorKind::NotBelow(other)
         | ParamErrorKind::Exceeds(other) = e.kind
         {
-            keys.push(format!("vehicle.{other}"));
+            keys.push(set.key(c, other));
         }
         let keys: Vec<&str> = keys.iter().map(String::as_str).collect();
-        let mut message = e.to_string();
-        let field = format!("vehicle.{}", e.field);
+        let mut message = match set {
+            ParamSet::Truth => e.to_string(),
+            ParamSet::Nominal => format!("the controller's nominal value: {e}"),
+        };
         if let Some((_, sources)) = DERIVED.iter().find(|(f, _)| *f == e.field)
-            && !c.written(&field)
+            && !set.written(c, e.field)
         {
-            let value = vehicle_fields(&params)
+            let value = fields(&params)
                 .find(|(f, _)| *f == e.field)
                 .map_or(f64::NAN, |(_, v)| v);
             message.push_str(&format!(
@@ -177,7 +226,7 @@ pub(crate) fn convert_vehicle(
                 e.field,
                 sources
                     .iter()
-                    .map(|s| format!("`{s}`"))
+                    .map(|s| format!("`{}`", set.key(c, s)))
                     .collect::<Vec<_>>()
                     .join(", ")
             ));
@@ -185,6 +234,53 @@ pub(crate) fn convert_vehicle(
         c.blame(&keys, message)
     })?;
     Ok(params)
+}
+
+impl UncertaintySpec {
+    /// The controller's intervals around `nominal`.
+    pub(crate) fn convert(
+        &self,
+        nominal: &Params<f64>,
+        c: &Checker<'_>,
+    ) -> Result<Intervals<f64>, ScenarioError> {
+        let key = |field: &str| format!("uncertainty.{field}");
+        let defaults = Intervals::around(nominal);
+        let lower = c.optional(&key("wall_lower"), self.wall_lower)?;
+        let upper = c.optional(&key("wall_upper"), self.wall_upper)?;
+        let spread = |field: &str, value: f64| c.number(&key(field), value);
+        let intervals = Intervals {
+            wall_position: Interval::new(
+                lower.unwrap_or(defaults.wall_position.lower),
+                upper.unwrap_or(defaults.wall_position.upper),
+            ),
+            impact_stiffness: Interval::relative(
+                nominal.impact_stiffness,
+                spread("impact_stiffness_spread", self.impact_stiffness_spread)?,
+            ),
+            impact_damping: Interval::relative(
+                nominal.impact_damping,
+                spread("impact_damping_spread", self.impact_damping_spread)?,
+            ),
+            mass: Interval::relative(nominal.mass, spread("mass_spread", self.mass_spread)?),
+        };
+        // The spreads are in [0, 0.95]: only the wall's ends can be wrong.
+        intervals.validate(nominal).map_err(|e| {
+            let wall = intervals.wall_position;
+            let position = ParamSet::Nominal.key(c, "wall_position");
+            c.blame(
+                &[
+                    "uncertainty.wall_upper",
+                    "uncertainty.wall_lower",
+                    &position,
+                ],
+                format!(
+                    "{e}: [{}, {}] m against `{position}` = {} m",
+                    wall.lower, wall.upper, nominal.wall_position
+                ),
+            )
+        })?;
+        Ok(intervals)
+    }
 }
 
 impl InitialSpec {

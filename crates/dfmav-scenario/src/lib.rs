@@ -163,6 +163,21 @@ pub fn parse_with(
         overrides,
         ..bare
     };
+    // A key that moved is named with its new place before serde calls it unknown.
+    for (old, new) in MOVED_KEYS {
+        let message = || moved_message(old, new);
+        if locate.in_file(old) {
+            return Err(locate.at_key(old, &message()));
+        }
+        if let Some(o) = overrides.iter().find(|o| o.key == old) {
+            return Err(ScenarioError::new(
+                file.to_path_buf(),
+                Origin::Override(o.argument.clone()),
+                &o.key,
+                &message(),
+            ));
+        }
+    }
     // The file alone must be a valid scenario document (its errors have places).
     let mut spec: ScenarioSpec = toml::from_str(text).map_err(|e| locate.toml_error(&e))?;
     if !overrides.is_empty() {
@@ -184,6 +199,23 @@ pub fn parse_with(
     }
     let c = Checker { locate };
     build(text, file, overrides, spec, &c)
+}
+
+/// Keys of earlier versions and where their values live now: the controller's values moved
+/// out of `[vehicle]`, which holds the plant's truth alone (SPEC 13).
+pub const MOVED_KEYS: [(&str, &str); 5] = [
+    ("vehicle.ram_drag_nominal", "nominal.ram_drag"),
+    ("vehicle.wall_friction_nominal", "nominal.wall_friction"),
+    ("vehicle.wall_nominal", "nominal.wall_position"),
+    ("vehicle.wall_lower", "uncertainty.wall_lower"),
+    ("vehicle.wall_upper", "uncertainty.wall_upper"),
+];
+
+fn moved_message(old: &str, new: &str) -> String {
+    let table = new.split('.').next().unwrap_or_default();
+    format!(
+        "`{old}` has moved to `{new}`: `[vehicle]` holds the plant's true values, `[{table}]` what the controller is told (a nominal value left out is the true one)"
+    )
 }
 
 /// Longest `name`, bytes (it is printed and stored in the log).
@@ -214,10 +246,11 @@ fn build(
         }
     }
     let (timing, log) = spec.run.convert(c)?;
-    let params = convert::convert_vehicle(&spec.vehicle, c)?;
-    let initial = spec.initial.convert(&params, c)?;
+    let (truth, nominal) = convert::convert_params(&spec.vehicle, &spec.nominal, c)?;
+    let intervals = spec.uncertainty.convert(&nominal, c)?;
+    let initial = spec.initial.convert(&truth, c)?;
     let free_flight = spec.controller.free_flight.convert(c)?;
-    let contact = spec.controller.contact.convert(&params, c)?;
+    let contact = spec.controller.contact.convert(&nominal, c)?;
     let limits = spec.controller.limits.convert(c)?;
     convert::check_sensors(&spec.sensors, c)?;
     convert::check_actuators(&spec.actuators, c)?;
@@ -234,9 +267,11 @@ fn build(
         } else {
             spec.plan.clone()
         };
-    let (plan, phase_names) = plan_spec.convert(&params, c)?;
+    let (plan, phase_names) = plan_spec.convert(&nominal, &intervals, c)?;
     let config = SimConfig {
-        params,
+        truth,
+        nominal,
+        intervals,
         fidelity: spec.run.fidelity,
         rebound: spec.run.rebound,
         zeno,

@@ -34,6 +34,6 @@ pub fn scenario_of(metadata: &BTreeMap<String, String>) -> Option<Scenario> {
 /// The file cannot be read, or is not an MCAP log.
 pub fn review(path: &Path) -> Result<LogReview, ReviewError> {
     dfmav_log::review::review(path, |metadata| {
-        scenario_of(metadata).map(|s| s.config.params)
+        scenario_of(metadata).map(|s| s.config.truth)
     })
 }

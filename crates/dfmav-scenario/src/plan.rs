@@ -4,7 +4,7 @@ use dfmav_control::{
     ApproachSpec, FaultKind, MAX_TRIGGERS, Next, PAPER_PLAN_F64, Phase, Plan, PlanErrorKind,
     Primitive, ROBUST_PHASES, Shape, Source, Trigger, robust_plan,
 };
-use dfmav_model::Params;
+use dfmav_model::{Intervals, Params};
 
 use super::check::Checker;
 use super::spec::{
@@ -28,12 +28,13 @@ impl PlanSpec {
     pub(crate) fn convert(
         &self,
         params: &Params<f64>,
+        intervals: &Intervals<f64>,
         c: &Checker<'_>,
     ) -> Result<(Plan<f64, MAX_PHASES>, Vec<String>), ScenarioError> {
         let dwell_nanos = c.nanos("plan.min_dwell", self.min_dwell)?;
         c.count("plan.max_rebounds", u64::from(self.max_rebounds))?;
         if let Some(builtin) = &self.builtin {
-            let mut plan = self.builtin_plan(builtin, params, c)?;
+            let mut plan = self.builtin_plan(builtin, params, intervals, c)?;
             plan.min_dwell_nanos = dwell_nanos;
             plan.max_rebounds = self.max_rebounds;
             let names = plan.phases().map(|p| p.name.to_owned()).collect();
@@ -63,6 +64,7 @@ impl PlanSpec {
         &self,
         builtin: &str,
         params: &Params<f64>,
+        intervals: &Intervals<f64>,
         c: &Checker<'_>,
     ) -> Result<Plan<f64, MAX_PHASES>, ScenarioError> {
         if !self.phase.is_empty() {
@@ -79,8 +81,8 @@ impl PlanSpec {
         }
         let plan = match builtin {
             "paper" => PAPER_PLAN_F64.resized(),
-            // The approach is designed for this file's vehicle and wall interval.
-            "robust" => self.robust(params, c)?.resized(),
+            // The approach is designed for the controller's nominal values and intervals.
+            "robust" => self.robust(params, intervals, c)?.resized(),
             _ => {
                 return Err(c.error(
                     "plan.builtin",
@@ -232,10 +234,12 @@ fn phase_of(
 }
 
 impl PlanSpec {
-    /// The `robust` plan, its approach designed for `params`' vehicle and wall interval.
+    /// The `robust` plan, its approach designed for the controller's nominal values and
+    /// intervals.
     fn robust(
         &self,
         params: &Params<f64>,
+        intervals: &Intervals<f64>,
         c: &Checker<'_>,
     ) -> Result<Plan<f64, ROBUST_PHASES>, ScenarioError> {
         let keys = self.approach.clone().unwrap_or_default();
@@ -258,7 +262,7 @@ impl PlanSpec {
             "plan.builtin"
         };
         let (robust, _) =
-            robust_plan(params, &approach).map_err(|e| c.error(key, e.to_string()))?;
+            robust_plan(params, intervals, &approach).map_err(|e| c.error(key, e.to_string()))?;
         Ok(robust)
     }
 }

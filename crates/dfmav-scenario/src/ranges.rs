@@ -59,23 +59,23 @@ pub const KEY_RANGES: &[KeyRange] = &[
     r("vehicle.flap_lift_gain", 1e-3, 100.0, "1/rad"),
     r("vehicle.flap_torque_gain", 1e-4, 100.0, "m/rad"),
     r("vehicle.ram_drag", 0.0, 1e3, "N s/m"),
-    r("vehicle.ram_drag_nominal", 0.0, 1e3, "N s/m"),
     r("vehicle.wall_friction", 0.0, 1e3, "N s/m"),
-    r("vehicle.wall_friction_nominal", 0.0, 1e3, "N s/m"),
     r("vehicle.coulomb_friction", 0.0, 10.0, "-"),
     r("vehicle.coulomb_speed", 1e-4, 100.0, "m/s"),
     r("vehicle.thrust_min", 1e-3, 1e5, "N"),
     r("vehicle.thrust_max", 1e-3, 1e5, "N"),
     r("vehicle.flap_max", 1e-3, PITCH, "rad"),
     r("vehicle.wall_position", -1e3, 1e3, "m"),
-    r("vehicle.wall_nominal", -1e3, 1e3, "m"),
-    r("vehicle.wall_lower", -1e3, 1e3, "m"),
-    r("vehicle.wall_upper", -1e3, 1e3, "m"),
     r("vehicle.impact_stiffness", 1e-3, 1e8, "1/s^2"),
     r("vehicle.impact_damping", 1e-3, 1e5, "1/s"),
     r("vehicle.restitution", 1e-6, 1.0, "-"),
     r("vehicle.energy_loss", 1e-6, 1.0, "-"),
     r("vehicle.impact_window", 1e-6, 10.0, "s"),
+    r("uncertainty.wall_lower", -1e3, 1e3, "m"),
+    r("uncertainty.wall_upper", -1e3, 1e3, "m"),
+    r("uncertainty.impact_stiffness_spread", 0.0, 0.95, "-"),
+    r("uncertainty.impact_damping_spread", 0.0, 0.95, "-"),
+    r("uncertainty.mass_spread", 0.0, 0.95, "-"),
     r("initial.x", -1e3, 1e3, "m"),
     r("initial.xdot", -50.0, 50.0, "m/s"),
     r("initial.z", -1e3, 1e3, "m"),
@@ -192,6 +192,10 @@ pub fn pattern_of(key: &str) -> String {
 /// The range of a key (`plan.phase[2].law.accel` finds `plan.phase[].law.accel`).
 #[must_use]
 pub fn range_of(key: &str) -> Option<&'static KeyRange> {
+    // `[nominal]` takes the keys of `[vehicle]`, in the same ranges.
+    if let Some(field) = key.strip_prefix("nominal.") {
+        return range_of(&format!("vehicle.{field}"));
+    }
     let pattern = pattern_of(key);
     KEY_RANGES.iter().find(|r| r.key == pattern)
 }

@@ -140,7 +140,7 @@ fn spawn_log<W: Write + Seek + Send + 'static>(
     let log = LogRecorder::spawn(
         mcap,
         scenario.log,
-        scenario.config.params,
+        scenario.config.truth,
         scenario.phase_names.clone(),
         live,
     )?;
@@ -229,7 +229,7 @@ pub fn run_recorded(
         simulation = simulation.with_remote(remote);
     }
     let mut summary = SummaryBuilder::new(scenario.phase_names.clone());
-    let params = scenario.config.params;
+    let params = scenario.config.truth;
     let info = log_info(scenario);
     let Some(output) = options.log else {
         let outcome = match options.live {

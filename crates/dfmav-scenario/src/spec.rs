@@ -9,7 +9,9 @@ use std::fmt;
 
 use dfmav_control::{ContactGains, FreeFlightRecipe, MeasurementLimits};
 use dfmav_link::Precision;
-use dfmav_model::{Fidelity, Params, ReboundModel, State};
+use dfmav_model::{
+    DEFAULT_COMPLIANCE_SPREAD, DEFAULT_MASS_SPREAD, Fidelity, Params, ReboundModel, State,
+};
 use serde::de::{self, Deserializer, Visitor};
 use serde::{Deserialize, Serialize};
 
@@ -496,6 +498,36 @@ pub struct ApproachKeys {
     pub near_contact_speed: Option<f64>,
 }
 
+/// `[uncertainty]`: where the controller is told the true wall, compliance and mass may lie
+/// (SPEC 13, `dfmav_model::Intervals`). The wall's ends are positions; the others are relative
+/// half-widths around the nominal value (`0.5` is `nominal * [0.5, 1.5]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct UncertaintySpec {
+    /// `alpha_L`, m. Default: `nominal.wall_position - 0.1`.
+    pub wall_lower: Option<f64>,
+    /// `alpha_U`, m. Default: `nominal.wall_position + 0.1`.
+    pub wall_upper: Option<f64>,
+    /// Relative half-width of the impact stiffness `k_e`. Default 0.5.
+    pub impact_stiffness_spread: f64,
+    /// Relative half-width of the impact damping `k_d`. Default 0.5.
+    pub impact_damping_spread: f64,
+    /// Relative half-width of the mass. Default 0.1.
+    pub mass_spread: f64,
+}
+
+impl Default for UncertaintySpec {
+    fn default() -> Self {
+        Self {
+            wall_lower: None,
+            wall_upper: None,
+            impact_stiffness_spread: DEFAULT_COMPLIANCE_SPREAD,
+            impact_damping_spread: DEFAULT_COMPLIANCE_SPREAD,
+            mass_spread: DEFAULT_MASS_SPREAD,
+        }
+    }
+}
+
 /// A whole scenario file.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -506,9 +538,14 @@ pub struct ScenarioSpec {
     pub description: Option<String>,
     /// Run settings.
     pub run: RunSpec,
-    /// Vehicle, wall and impact parameters (`dfmav_model::Params` field names). Defaults:
-    /// [`Params::paper`].
+    /// The true vehicle, wall and impact parameters, the plant's (`dfmav_model::Params` field
+    /// names). Defaults: [`Params::paper`].
     pub vehicle: Params<f64>,
+    /// `[nominal]`: the values the controller assumes, the keys of `[vehicle]`. A key left out
+    /// takes the true value (a derived one is derived again from the nominal values).
+    pub nominal: Params<Option<f64>>,
+    /// `[uncertainty]`: the controller's intervals around its nominal values.
+    pub uncertainty: UncertaintySpec,
     /// Initial state.
     pub initial: InitialSpec,
     /// Controller gains and limits.

@@ -34,7 +34,7 @@ fn scenario(name: &str) -> dfmav_scenario::Scenario {
 fn stepping_reproduces_run_exactly() {
     for name in ["paper_dock_undock.toml", "gusty_dock.toml"] {
         let scenario = scenario(name);
-        let params = Some(scenario.config.params);
+        let params = Some(scenario.config.truth);
         let mut whole = Tape {
             params,
             ..Tape::default()
@@ -97,7 +97,7 @@ fn an_external_controller_drives_the_actuators() {
     // Saturated to the box by the actuators.
     assert_eq!(
         f64::from(first.thrust),
-        scenario.config.params.thrust_max as f32 as f64
+        scenario.config.truth.thrust_max as f32 as f64
     );
     simulation
         .step(Controller::External(command), &mut tape)
@@ -132,7 +132,7 @@ impl dfmav_sim::RemoteComputer for Commanding {
 fn a_remote_flight_computer_commanding_nan_or_outside_the_box_ends_the_run_failed() {
     // Issue 18, item 12: a broken or hostile flight computer across a link.
     let scenario = scenario("hover.toml");
-    let p = scenario.config.params;
+    let p = scenario.config.truth;
     for (thrust, flap) in [
         (f64::NAN, 0.0),
         (p.thrust_max * 2.0, 0.0),

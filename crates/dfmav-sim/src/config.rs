@@ -3,7 +3,7 @@
 
 use dfmav_control::{Config, ContactGains, FreeFlightGains, MeasurementLimits, Plan};
 use dfmav_link::Precision;
-use dfmav_model::{Fidelity, Params, ReboundModel, State};
+use dfmav_model::{Fidelity, Intervals, Params, ReboundModel, State};
 
 use crate::plant::ZenoSettings;
 use crate::sensing::{ActuatorSettings, SensorSettings, WindSettings};
@@ -14,9 +14,13 @@ pub const MAX_PHASES: usize = 32;
 /// Everything a run needs, already validated (`dfmav-scenario` converts scenario files into it).
 #[derive(Clone, Debug)]
 pub struct SimConfig {
-    /// Vehicle, wall and impact parameters. The plant uses the true values; the controller
-    /// reads only the nominal ones.
-    pub params: Params<f64>,
+    /// The true vehicle, wall and impact parameters: the plant's, never the controller's
+    /// (SPEC 13).
+    pub truth: Params<f64>,
+    /// The nominal parameters: what the controller assumes.
+    pub nominal: Params<f64>,
+    /// Where the controller is told the true wall, compliance and mass may lie.
+    pub intervals: Intervals<f64>,
     /// VI plant fidelity.
     pub fidelity: Fidelity,
     /// Rebound reset model.
@@ -61,7 +65,8 @@ impl SimConfig {
     #[must_use]
     pub fn controller_config(&self) -> Config<f64, MAX_PHASES> {
         Config {
-            params: self.params,
+            params: self.nominal,
+            intervals: self.intervals,
             free_flight: self.free_flight,
             contact: self.contact,
             plan: self.plan,

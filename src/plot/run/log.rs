@@ -186,7 +186,7 @@ impl RunLog {
                 .cloned()
                 .unwrap_or_else(|| "run".to_owned()),
             rigid: contents.metadata.get("fidelity").map(String::as_str) == Some("rigid"),
-            params: scenario.map(|s| s.config.params),
+            params: scenario.map(|s| s.config.truth),
             samples,
             events,
             visits,

@@ -43,7 +43,7 @@
 
 use core::fmt;
 
-use dfmav_model::{ArmAngle, Params, Real, inelastic_threshold};
+use dfmav_model::{ArmAngle, Intervals, Params, Real, inelastic_threshold};
 
 mod robust;
 
@@ -249,7 +249,7 @@ const GAIN_BISECTIONS: usize = 64;
 pub fn predict<T: Real>(params: &Params<T>, gain: T, origin: T, wall: T) -> ImpactPrediction<T> {
     let m = params.mass;
     let weight = m * params.gravity;
-    let slope = m * gain + params.ram_drag_nominal;
+    let slope = m * gain + params.ram_drag;
     let mut theta = T::ZERO;
     let mut speed = T::ZERO;
     for _ in 0..PREDICTION_PASSES {
@@ -270,7 +270,8 @@ pub fn predict<T: Real>(params: &Params<T>, gain: T, origin: T, wall: T) -> Impa
     }
 }
 
-/// Designs the approach for the controller's wall interval `[wall_lower, wall_upper]`.
+/// Designs the approach for the controller's wall interval `[alpha_L, alpha_U]`
+/// ([`Intervals::wall_position`]) from its nominal parameters.
 ///
 /// # Errors
 /// [`DesignError::Invalid`] for a spec or parameter out of range, [`DesignError::Unreachable`]
@@ -279,18 +280,21 @@ pub fn predict<T: Real>(params: &Params<T>, gain: T, origin: T, wall: T) -> Impa
 /// # Example
 /// ```
 /// use dfmav_control::approach::{ApproachSpec, design_approach};
-/// use dfmav_model::Params;
-/// let params = Params::<f64>::paper();
-/// let design = design_approach(&params, &ApproachSpec::standard()).unwrap();
+/// use dfmav_model::{Intervals, Params};
+/// let params = Params::<f64>::paper_nominal();
+/// let intervals = Intervals::around(&params);
+/// let design = design_approach(&params, &intervals, &ApproachSpec::standard()).unwrap();
 /// assert!(design.near.ratio >= 1.25 * design.threshold);
 /// assert!(design.far.ratio >= 1.25 * design.threshold);
 /// assert!(design.far.speed <= 0.47);
 /// ```
 pub fn design_approach<T: Real>(
     params: &Params<T>,
+    intervals: &Intervals<T>,
     spec: &ApproachSpec<T>,
 ) -> Result<ApproachDesign<T>, DesignError<T>> {
-    check(params, spec)?;
+    check(params, intervals, spec)?;
+    let wall = intervals.wall_position;
     let threshold =
         inelastic_threshold(params).ok_or(DesignError::Invalid("no inelastic threshold"))?;
     let target = spec.margin * threshold;
@@ -298,11 +302,11 @@ pub fn design_approach<T: Real>(
     // (`speed = k (x_c - origin)`); the contact point barely depends on the origin, through the
     // pitch, so three passes pin it.
     let origin_for = |gain: T| {
-        let mut origin = params.wall_lower
+        let mut origin = wall.lower
             - params.arm_length * params.arm_angle.cos()
             - spec.near_contact_speed / gain;
         for _ in 0..3 {
-            let near = predict(params, gain, origin, params.wall_lower);
+            let near = predict(params, gain, origin, wall.lower);
             let contact_x = origin + near.speed / gain;
             origin = contact_x - spec.near_contact_speed / gain;
         }
@@ -310,8 +314,8 @@ pub fn design_approach<T: Real>(
     };
     let at = |gain: T| {
         let origin = origin_for(gain);
-        let near = predict(params, gain, origin, params.wall_lower);
-        let far = predict(params, gain, origin, params.wall_upper);
+        let near = predict(params, gain, origin, wall.lower);
+        let far = predict(params, gain, origin, wall.upper);
         (origin, near, far)
     };
     let worst = |gain: T| {
@@ -356,7 +360,12 @@ pub fn design_approach<T: Real>(
 }
 
 /// The spec's and the parameters' own ranges, checked before any design.
-fn check<T: Real>(params: &Params<T>, spec: &ApproachSpec<T>) -> Result<(), DesignError<T>> {
+fn check<T: Real>(
+    params: &Params<T>,
+    intervals: &Intervals<T>,
+    spec: &ApproachSpec<T>,
+) -> Result<(), DesignError<T>> {
+    let wall = intervals.wall_position;
     let positive = |v: T| v.is_finite() && v > T::ZERO;
     let checks = [
         (
@@ -389,7 +398,7 @@ fn check<T: Real>(params: &Params<T>, spec: &ApproachSpec<T>) -> Result<(), Desi
             "give_up must exceed overrun >= 0",
         ),
         (
-            params.wall_lower.is_finite() && params.wall_upper >= params.wall_lower,
+            wall.lower.is_finite() && wall.upper.is_finite() && wall.upper >= wall.lower,
             "the wall interval is empty",
         ),
         (
@@ -422,7 +431,7 @@ fn lay_out<T: Real>(
     let settle_x = start_x - spec.start_rate * spec.settle_time;
     let brake = (spec.cruise_rate * spec.cruise_rate - spec.start_rate * spec.start_rate)
         / (T::TWO * spec.cruise_accel);
-    let nominal = params.wall_nominal;
+    let nominal = params.wall_position;
     let design = ApproachDesign {
         threshold,
         gain,
@@ -475,15 +484,20 @@ mod tests {
 
     use super::*;
 
+    /// The paper's nominal set and its default intervals.
+    fn paper() -> (Params<f64>, Intervals<f64>) {
+        let params = Params::paper_nominal();
+        (params, Intervals::around(&params))
+    }
+
     #[test]
     fn the_standard_design_meets_its_spec_over_the_interval() {
-        let params = Params::<f64>::paper();
+        let (params, intervals) = paper();
         let spec = ApproachSpec::standard();
-        let design = design_approach(&params, &spec).unwrap();
+        let design = design_approach(&params, &intervals, &spec).unwrap();
         assert!((design.threshold - 2.2547).abs() < 1e-4);
         for k in 0..=20 {
-            let wall =
-                params.wall_lower + (params.wall_upper - params.wall_lower) * k as f64 / 20.0;
+            let wall = intervals.wall_position.at(k as f64 / 20.0);
             let p = predict(&params, design.gain, design.origin, wall);
             assert!(p.ratio >= 1.25 * design.threshold - 1e-9, "{p:?}");
             assert!(p.speed <= spec.max_contact_speed + 1e-9, "{p:?}");
@@ -495,59 +509,64 @@ mod tests {
         // The order along the way: brake, growth, walls, give up.
         assert!(design.brake_distance > design.start_distance);
         let far_contact = design.origin + design.far.speed / design.gain;
-        let give_up = params.wall_nominal - design.give_up_distance;
+        let give_up = params.wall_position - design.give_up_distance;
         assert!((give_up - far_contact - spec.give_up).abs() < 1e-12);
-        let (plan, _) = robust_plan(&params, &spec).unwrap();
+        let (plan, _) = robust_plan(&params, &intervals, &spec).unwrap();
         assert_eq!(plan.validate(), Ok(()));
-        let (plan32, _) = robust_plan(&Params::<f32>::paper(), &ApproachSpec::standard()).unwrap();
+        let params32 = Params::<f32>::paper_nominal();
+        let intervals32 = Intervals::around(&params32);
+        let (plan32, _) = robust_plan(&params32, &intervals32, &ApproachSpec::standard()).unwrap();
         assert_eq!(plan32.validate(), Ok(()));
     }
 
     #[test]
     fn a_wall_the_design_cannot_fly_is_refused_with_why() {
         let spec = ApproachSpec::standard();
+        let (paper, intervals) = paper();
         // Issue 19's reproducer 2: a law whose threshold is so low that the margin no longer sets
         // the gain, and the approach would crawl until the run's end.
         let crawl = Params::<f64> {
             impact_damping: 62.5,
-            ..Params::paper()
+            ..paper
         };
         let Err(DesignError::NotFlyable {
             gain,
             approach_time,
             threshold,
             ..
-        }) = design_approach(&crawl, &spec)
+        }) = design_approach(&crawl, &intervals, &spec)
         else {
             panic!("the crawl is refused")
         };
         assert!(threshold < 0.2, "{threshold}");
         assert!(approach_time > MAX_APPROACH_TIME, "{gain} {approach_time}");
-        let message = design_approach(&crawl, &spec).unwrap_err().to_string();
+        let message = design_approach(&crawl, &intervals, &spec)
+            .unwrap_err()
+            .to_string();
         assert!(message.contains("would not fly") && message.contains("impact_damping"));
         // Reproducer 3: a law whose design predicts negative contact speeds.
         let backwards = Params::<f64> {
             impact_stiffness: 1200.0,
             impact_damping: 25.0,
-            ..Params::paper()
+            ..paper
         };
         let Err(DesignError::NotFlyable {
             contact_speeds: (near, far),
             ..
-        }) = design_approach(&backwards, &spec)
+        }) = design_approach(&backwards, &intervals, &spec)
         else {
             panic!("negative contact speeds are refused")
         };
         assert!(near <= 0.0 || far <= 0.0, "{near} {far}");
         // The paper's law flies, well inside the bound.
-        let design = design_approach(&Params::<f64>::paper(), &spec).unwrap();
+        let design = design_approach(&paper, &intervals, &spec).unwrap();
         let time = (design.far.speed / spec.start_rate).ln() / design.gain;
         assert!(time > 0.0 && time < MAX_APPROACH_TIME / 4.0, "{time}");
     }
 
     #[test]
     fn an_unreachable_spec_states_the_best_values() {
-        let params = Params::<f64>::paper();
+        let (params, intervals) = paper();
         let spec = ApproachSpec {
             margin: 2.0,
             max_contact_speed: 0.4,
@@ -556,7 +575,7 @@ mod tests {
         let Err(DesignError::Unreachable {
             best_margin,
             best_max_speed,
-        }) = design_approach(&params, &spec)
+        }) = design_approach(&params, &intervals, &spec)
         else {
             panic!("the spec conflicts")
         };
@@ -567,12 +586,12 @@ mod tests {
             max_contact_speed: best_max_speed * 1.001,
             ..spec
         };
-        assert!(design_approach(&params, &at_margin).is_ok());
+        assert!(design_approach(&params, &intervals, &at_margin).is_ok());
         let at_speed = ApproachSpec {
             margin: best_margin * 0.999,
             ..spec
         };
-        assert!(design_approach(&params, &at_speed).is_ok());
+        assert!(design_approach(&params, &intervals, &at_speed).is_ok());
         let message = DesignError::Unreachable {
             best_margin,
             best_max_speed,

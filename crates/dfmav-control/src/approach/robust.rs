@@ -1,7 +1,7 @@
 //! The `robust` plan: the designed approach of [`super`] inside a whole mission, with a
 //! recovery after a rebound and safe phases in both modes.
 
-use dfmav_model::{Params, Real};
+use dfmav_model::{Intervals, Params, Real};
 
 use super::{ApproachDesign, ApproachSpec, DesignError, design_approach};
 use crate::{FaultKind, Next, Phase, Plan, Primitive, Shape, Source, Trigger};
@@ -54,10 +54,11 @@ const SECOND: i64 = 1_000_000_000;
 /// As [`design_approach`].
 pub fn robust_plan<T: Real>(
     params: &Params<T>,
+    intervals: &Intervals<T>,
     spec: &ApproachSpec<T>,
 ) -> Result<(Plan<T, ROBUST_PHASES>, ApproachDesign<T>), DesignError<T>> {
     use robust_phase::{EMERGENCY_UNDOCK, HOVER, LEVEL, RECOVERY, RETREAT};
-    let design = design_approach(params, spec)?;
+    let design = design_approach(params, intervals, spec)?;
     let plan = docking_phases(Plan::new(), spec, &design);
     let plan = recovery_phases(wall_phases(plan, spec))
         .with_special(HOVER, RECOVERY, RETREAT, EMERGENCY_UNDOCK)

@@ -85,7 +85,7 @@ impl Simulation {
         let computer = Onboard::new(config.controller_precision, &config.controller_config())
             .map_err(crate::SimError::Config)?;
         let plant = Plant::new(
-            config.params,
+            config.truth,
             config.fidelity,
             config.rebound,
             config.zeno,
@@ -95,7 +95,7 @@ impl Simulation {
         let sensors = Sensors::new(config.sensors, config.seed ^ 0x5E45_0005);
         let wind = Wind::new(config.wind.clone(), config.seed ^ 0x0057_14D0);
         let hover = Input {
-            thrust: config.params.hover_thrust(),
+            thrust: config.truth.hover_thrust(),
             flap: 0.0,
         };
         let actuators = Actuators::new(config.actuators, hover);
@@ -142,7 +142,7 @@ impl Simulation {
     /// interrupt goes over it, and a link failure ends the run ([`Termination::Link`]).
     #[must_use]
     pub fn with_remote(mut self, remote: Box<dyn RemoteComputer>) -> Self {
-        let limits = CommandBox::of(&self.config.params);
+        let limits = CommandBox::of(&self.config.nominal);
         self.computer = Onboard::Remote(remote, Box::default(), limits);
         self
     }
@@ -319,7 +319,7 @@ impl Simulation {
             };
             applied
         } else {
-            self.actuators.apply(&self.config.params, self.command, h)
+            self.actuators.apply(&self.config.truth, self.command, h)
         };
         if last {
             return self.complete(recorder).map(|outcome| self.ended(outcome));
@@ -367,7 +367,7 @@ impl Simulation {
                 self.external = external_telemetry(&frame, self.config.plan.start, command);
             }
         }
-        let applied = self.actuators.apply(&self.config.params, self.command, h);
+        let applied = self.actuators.apply(&self.config.truth, self.command, h);
         let telemetry = match controller {
             Controller::Builtin => self.computer.telemetry(),
             Controller::External(_) => &self.external,
@@ -405,7 +405,7 @@ impl Simulation {
         let mut command = self.command;
         let mut segment_start = t;
         for _ in 0..=MAX_EVENTS_PER_STEP {
-            self.input_box_ok &= applied.is_inside_box(&self.config.params);
+            self.input_box_ok &= applied.is_inside_box(&self.config.truth);
             let was_contact = self.plant.in_contact();
             self.events.clear();
             let advance =
@@ -428,7 +428,7 @@ impl Simulation {
                     }
                     // The new command drives the rest of the step (through the lag and rate
                     // limit, if any, from where the actuators are).
-                    applied = self.actuators.apply(&self.config.params, command, end - at);
+                    applied = self.actuators.apply(&self.config.truth, command, end - at);
                     segment_start = at;
                 }
                 Advance::Failed(at, failure) => {
