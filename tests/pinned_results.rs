@@ -19,15 +19,21 @@ use dfmav_scenario::{RunOptions, run_recorded};
 use dfmav_sim::TickSample;
 use dfmav_sim::{Recorder, SimError, SimEvent};
 
-/// FNV-1a over the bits of everything a run reports.
-struct Digest(u64);
+/// FNV-1a over the bits of everything a run reports (`.0`), and of its ticks alone (`.1`): a
+/// change to how events are named or which are reported moves the first and not the second.
+struct Digest(u64, u64);
+
+fn fold(hash: &mut u64, bytes: &[u8]) {
+    for byte in bytes {
+        *hash ^= u64::from(*byte);
+        *hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+}
 
 impl Digest {
     fn eat(&mut self, bytes: &[u8]) {
-        for byte in bytes {
-            self.0 ^= u64::from(*byte);
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
+        fold(&mut self.0, bytes);
+        fold(&mut self.1, bytes);
     }
 
     fn number(&mut self, value: f64) {
@@ -91,12 +97,13 @@ impl Recorder for Digest {
 
     fn event(&mut self, event: &SimEvent) -> Result<(), SimError> {
         // `Debug` prints every f64 in its shortest exact form, so this is the event's bits.
-        self.eat(format!("{event:?}").as_bytes());
+        fold(&mut self.0, format!("{event:?}").as_bytes());
         Ok(())
     }
 }
 
-fn digest(name: &str, overrides: &[&str]) -> String {
+/// The digest of everything, and of the ticks alone.
+fn digest(name: &str, overrides: &[&str]) -> (String, String) {
     let overrides: Vec<Override> = overrides
         .iter()
         .map(|o| Override::parse(o).expect("override parses"))
@@ -104,14 +111,17 @@ fn digest(name: &str, overrides: &[&str]) -> String {
     let scenario = scenario(name)
         .with_overrides(&overrides)
         .expect("overrides apply");
-    let mut digest = Digest(0xcbf2_9ce4_8422_2325);
+    let mut digest = Digest(0xcbf2_9ce4_8422_2325, 0xcbf2_9ce4_8422_2325);
     run_recorded(&scenario, RunOptions::default(), &mut digest).expect("run");
-    format!("{:016x}", digest.0)
+    (format!("{:016x}", digest.0), format!("{:016x}", digest.1))
 }
 
 #[test]
 fn the_paper_run_is_pinned_to_the_bit() {
-    assert_eq!(digest("paper_dock_undock.toml", &[]), "344f41010b3718dc");
+    assert_eq!(
+        digest("paper_dock_undock.toml", &[]),
+        ("344f41010b3718dc".into(), "4651efb336e3bde6".into())
+    );
 }
 
 #[test]
@@ -121,7 +131,7 @@ fn the_paper_run_with_the_f32_flight_computer_is_pinned_to_the_bit() {
             "paper_dock_undock.toml",
             &["run.controller_precision=\"f32\""]
         ),
-        "04b299d091a80324"
+        ("04b299d091a80324".into(), "d47debab397bfae0".into())
     );
 }
 
@@ -129,11 +139,14 @@ fn the_paper_run_with_the_f32_flight_computer_is_pinned_to_the_bit() {
 fn the_rigid_plant_is_pinned_to_the_bit() {
     assert_eq!(
         digest("paper_dock_undock.toml", &["run.fidelity=\"rigid\""]),
-        "2fde65e0a4d8ca51"
+        ("2fde65e0a4d8ca51".into(), "6836251442c328e8".into())
     );
 }
 
 #[test]
 fn wind_and_sensor_noise_are_pinned_to_the_bit() {
-    assert_eq!(digest("gusty_dock.toml", &[]), "147f2b028dcb9192");
+    assert_eq!(
+        digest("gusty_dock.toml", &[]),
+        ("147f2b028dcb9192".into(), "5ae9cbdbc89e72aa".into())
+    );
 }
