@@ -312,10 +312,18 @@ fn outcome_of(summary: &Summary) -> Outcome {
             Outcome::Interrupted(signal)
         }
         _ if summary.succeeded() => Outcome::Success,
-        Termination::Completed => {
+        Termination::TimedOut(_) => {
+            eprintln!(
+                "run timed out: the duration ended in phase `{}` before the plan reached its goal",
+                summary.final_phase
+            );
+            Outcome::TimedOut
+        }
+        Termination::Fault(kind) => {
             let faults: Vec<&str> = summary.faults.iter().map(|f| f.kind).collect();
             eprintln!(
-                "run ended in a fault: controller faults {}",
+                "run ended in a fault: {} ({kind}); controller faults {}",
+                kind.name(),
                 faults.join(", ")
             );
             Outcome::Fault

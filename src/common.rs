@@ -28,9 +28,14 @@ pub enum Outcome {
     Success,
     /// The run (or one of its parts) ended in a fault, which the command has reported: exit 1.
     Fault,
+    /// The run's duration ended before its plan reached its goal, without a fault: exit 3.
+    TimedOut,
     /// Stopped by a signal, what was done kept: exit 128 + its number (130, 143).
     Interrupted(Signal),
 }
+
+/// The exit code of a run whose duration ended before its plan reached its goal.
+pub const TIMED_OUT: u8 = 3;
 
 /// Why a command could not do its work.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -64,6 +69,7 @@ pub fn exit_code(result: CommandResult) -> ExitCode {
     match result {
         Ok(Outcome::Success) => ExitCode::SUCCESS,
         Ok(Outcome::Fault) => ExitCode::from(1),
+        Ok(Outcome::TimedOut) => ExitCode::from(TIMED_OUT),
         Ok(Outcome::Interrupted(signal)) => ExitCode::from(signal.exit_code()),
         Err(CliError::Invalid(message)) => {
             error(message);

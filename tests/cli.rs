@@ -217,9 +217,45 @@ fn exit_codes_of_runs() {
     ] {
         assert!(json.get(field).is_some(), "summary lacks `{field}`");
     }
-    assert_eq!(json["termination"], "completed");
+    // A plan without a goal phase: flying the duration without a fault is its goal.
+    assert_eq!(json["termination"], "mission_complete");
+    assert_eq!(json["final_phase"], "hover");
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(stdout.contains("phase    hover"), "{stdout}");
+
+    // The paper plan cut short of its goal (a release, then `depart`): `timed_out`, naming the
+    // phase, exit 3, the log under its own name.
+    let text = common::paper_with_run("duration = 20.0");
+    std::fs::write(dir.path().join("short.toml"), text).unwrap();
+    let summary = dir.path().join("short.json");
+    let output = dfmav(
+        &[
+            "run",
+            "short.toml",
+            "-o",
+            "short.mcap",
+            "--summary-json",
+            summary.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    assert_eq!(output.status.code(), Some(3));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("timed out") && stderr.contains("`approach`"),
+        "{stderr}"
+    );
+    assert!(dir.path().join("short.mcap").exists());
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&summary).unwrap()).unwrap();
+    assert_eq!(json["termination"], "timed_out");
+    assert_eq!(json["final_phase"], "approach");
+    assert!(json["goal_time"].is_null());
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains("end      timed_out in `approach`"),
+        "{stdout}"
+    );
 
     // A plan that tolerates no rebound ends in a controller fault at the first impact: exit 1,
     // log under a failed name. (`[plan]` is the paper file's last table.)
@@ -227,7 +263,11 @@ fn exit_codes_of_runs() {
     std::fs::write(dir.path().join("fault.toml"), text).unwrap();
     let output = dfmav(&["run", "fault.toml", "-o", "fault.mcap"], dir.path());
     assert_eq!(output.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&output.stderr).contains("repeated_rebounds"));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("run ended in a fault: repeated_rebounds"),
+        "{stderr}"
+    );
     assert!(dir.path().join("fault.failed.mcap").exists());
     assert!(!dir.path().join("fault.mcap").exists());
 }

@@ -45,7 +45,9 @@ triggers = [{ on = "contact_lost", next = "retreat" }]
 fn a_slow_nudge_rests_on_the_wall_and_the_run_ends() {
     let report = common::run(&common::parse(NUDGE).unwrap());
     let s = &report.summary;
-    assert_eq!(s.termination.name(), "completed");
+    // The run flies on to its duration in the safe phases, and ends in the fault it raised.
+    assert_eq!(s.termination.name(), "unplanned_contact");
+    assert_eq!(s.end_time, 6.0);
     assert!(
         s.impacts.is_empty(),
         "touching is not an impact: {:?}",

@@ -129,8 +129,9 @@ fn the_log_reads_back_with_channels_schemas_counts_and_summary() {
     assert_eq!(count("/dfmav/supervisor"), 2251 + 8 - 2);
     assert_eq!(count("/scene/vehicle"), 46 + 2);
     assert_eq!(count("/scene/wall"), 1);
-    // Two impacts, one release, two mode switches, eight phase changes and the termination.
-    assert_eq!(count("/dfmav/events"), 2 + 1 + 2 + 8 + 1);
+    // Two impacts, one release, two mode switches, eight phase changes, the goal and the
+    // termination.
+    assert_eq!(count("/dfmav/events"), 2 + 1 + 2 + 8 + 1 + 1);
     assert_eq!(stats.message_start_time, 0);
     // The termination event is stamped at the end of the run.
     assert_eq!(stats.message_end_time, 45_000_000_000);
@@ -161,7 +162,7 @@ fn the_log_reads_back_with_channels_schemas_counts_and_summary() {
     let last = last_event.unwrap();
     // Event: t = 1, kind = 2 (Termination = 7), name = 3.
     assert_eq!(field(&last, 2), Some(&common::Field::Varint(7)));
-    assert_eq!(field(&last, 3).unwrap().text(), "completed");
+    assert_eq!(field(&last, 3).unwrap().text(), "mission_complete");
 
     // The scenario and the version are in the metadata.
     let index = summary.metadata_indexes.first().expect("metadata index");
@@ -221,7 +222,8 @@ fn a_failed_run_keeps_a_finished_log_and_never_overwrites() {
             .any(|(kind, _)| *kind == Some(common::Field::Varint(5))),
         "{events:?}"
     );
-    assert_eq!(events.last().unwrap().1, "completed");
+    // The run flew on in the safe phase and ended in the fault it raised.
+    assert_eq!(events.last().unwrap().1, "repeated_rebounds");
     // No temporary file is left behind.
     let leftovers: Vec<_> = std::fs::read_dir(dir.path())
         .unwrap()

@@ -203,7 +203,7 @@ fn the_paper_scenario_over_udp_is_bit_identical_to_the_in_process_run_in_f64_and
         let (remote, link) = summary_without_link(&dir.path().join(&hil_json));
         assert_eq!(local, remote, "{precision}");
         assert!(none.is_null());
-        assert_eq!(remote["termination"], "completed");
+        assert_eq!(remote["termination"], "mission_complete");
         // 45 001 ticks and the release interrupt, each answered once.
         assert_eq!(link["requests"], 45_002, "{link}");
         assert_eq!(link["answered"], 45_002);
@@ -513,7 +513,7 @@ fn through_relay(
         ],
         dir.path(),
     );
-    assert_eq!(local.status.code(), Some(0));
+    assert_eq!(local.status.code(), Some(3));
     let fc = Fc::start(fc_args);
     let relay = Relay::start(fc.socket(), faults, seed);
     let address = format!("udp://{}", relay.address);
@@ -542,7 +542,7 @@ fn through_relay(
         dir.path(),
     );
     let stderr = String::from_utf8_lossy(&hil.stderr);
-    assert_eq!(hil.status.code(), Some(0), "{stderr}");
+    assert_eq!(hil.status.code(), Some(3), "{stderr}");
     let forwarded = relay.forwarded.load(Ordering::Relaxed);
     drop(relay);
     let (code, fc_stderr) = fc.wait();
@@ -733,7 +733,7 @@ fn a_serial_link_through_a_pty_null_modem_gives_the_in_process_run() {
         ],
         dir.path(),
     );
-    assert_eq!(local.status.code(), Some(0));
+    assert_eq!(local.status.code(), Some(3));
     let cable = NullModem::new();
     let mut fc = Command::new(env!("CARGO_BIN_EXE_dfmav"))
         .args([
@@ -769,7 +769,7 @@ fn a_serial_link_through_a_pty_null_modem_gives_the_in_process_run() {
     );
     assert_eq!(
         hil.status.code(),
-        Some(0),
+        Some(3),
         "{}",
         String::from_utf8_lossy(&hil.stderr)
     );
@@ -961,7 +961,7 @@ fn a_stranger_on_the_machine_cannot_kill_take_over_or_steer_a_udp_session() {
         ],
         dir.path(),
     );
-    assert_eq!(local.status.code(), Some(0), "{local:?}");
+    assert_eq!(local.status.code(), Some(3), "{local:?}");
     let fc = Fc::start(&[]);
     let run = Command::new(env!("CARGO_BIN_EXE_dfmav"))
         .args([
@@ -996,7 +996,7 @@ fn a_stranger_on_the_machine_cannot_kill_take_over_or_steer_a_udp_session() {
     let (code, stderr) = fc.wait();
     assert_eq!(
         hil.status.code(),
-        Some(0),
+        Some(3),
         "{}",
         String::from_utf8_lossy(&hil.stderr)
     );
@@ -1092,7 +1092,7 @@ fn a_silent_tcp_client_does_not_hold_the_only_slot() {
     let (code, stderr) = fc.wait();
     assert_eq!(
         hil.status.code(),
-        Some(0),
+        Some(3),
         "{}",
         String::from_utf8_lossy(&hil.stderr)
     );
@@ -1136,7 +1136,7 @@ fn a_stray_datagram_before_a_frame_does_not_spoil_it() {
     let (code, stderr) = fc.wait();
     assert_eq!(
         hil.status.code(),
-        Some(0),
+        Some(3),
         "{}",
         String::from_utf8_lossy(&hil.stderr)
     );
@@ -1336,7 +1336,7 @@ fn a_link_key_on_one_side_only_or_another_key_is_a_clear_refusal() {
     assert_eq!(code, Some(2), "{stderr}");
     assert!(stderr.contains("it requires a link key"), "{stderr}");
     let (code, stderr) = run(&fc.address, &["--hil-key-file", &key]);
-    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(code, Some(3), "{stderr}");
     let (code, fc_stderr) = fc.wait();
     assert_eq!(code, Some(0), "{fc_stderr}");
     // The simulator signs, the flight computer does not.
@@ -1393,6 +1393,6 @@ fn a_link_key_on_one_side_only_or_another_key_is_a_clear_refusal() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("need a link"));
     // A spawned flight computer gets the key.
     let (code, stderr) = over(&["--hil-spawn=udp"], &["--hil-key-file", &key]);
-    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(code, Some(3), "{stderr}");
     assert!(stderr.contains("signed"), "{stderr}");
 }

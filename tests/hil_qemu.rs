@@ -176,7 +176,10 @@ fn lockstep_is_bit_identical(kind: &str, duration: Option<&str>, evaluations: u6
         ),
         Duration::from_secs(60),
     );
-    assert_eq!(local.status.code(), Some(0), "{local:?}");
+    // A run cut short of the paper plan's goal ends `timed_out` (exit 3), the whole one
+    // `mission_complete` (exit 0).
+    let expected = if duration.is_some() { Some(3) } else { Some(0) };
+    assert_eq!(local.status.code(), expected, "{local:?}");
     let started = Instant::now();
     let hil = wait_bounded(
         dfmav(
@@ -197,7 +200,7 @@ fn lockstep_is_bit_identical(kind: &str, duration: Option<&str>, evaluations: u6
         Duration::from_secs(180),
     );
     let stderr = String::from_utf8_lossy(&hil.stderr);
-    assert_eq!(hil.status.code(), Some(0), "{NEEDS}\n{stderr}");
+    assert_eq!(hil.status.code(), expected, "{NEEDS}\n{stderr}");
     // The firmware itself served the session (its semihosting line), every tick once.
     assert!(
         stderr.contains(&format!(
@@ -221,7 +224,12 @@ fn lockstep_is_bit_identical(kind: &str, duration: Option<&str>, evaluations: u6
     let mut remote = summary(&dir.path().join("hil.json"));
     let link = remote.as_object_mut().unwrap().remove("link").unwrap();
     assert_eq!(summary(&dir.path().join("in.json")), remote);
-    assert_eq!(remote["termination"], "completed");
+    let ending = if duration.is_some() {
+        "timed_out"
+    } else {
+        "mission_complete"
+    };
+    assert_eq!(remote["termination"], ending);
     assert_eq!(link["requests"], evaluations, "{link}");
     assert_eq!(link["answered"], evaluations);
     assert_eq!(link["precision"], "f32");

@@ -73,7 +73,7 @@ fn info_on_a_finished_log_agrees_with_the_run_summary() {
     let state = channel(&review, "/dfmav/state");
     assert_eq!(state["messages"], 12_001);
     assert!((state["rate_hz"].as_f64().unwrap() - 1000.0).abs() < 1e-6);
-    assert_eq!(review["termination"], "run completed");
+    assert_eq!(review["termination"], "the plan reached its goal");
     assert_eq!(review["inputs_in_box"], summary["input_box_ok"]);
     // The per-phase errors computed from /dfmav/state match the simulator's own (f32 in the log).
     let from_log = review["phases"].as_array().unwrap();
@@ -108,7 +108,7 @@ fn info_on_a_finished_log_agrees_with_the_run_summary() {
         "envelope_approach (hash",
         "/dfmav/state",
         "1000.00 Hz",
-        "termination  run completed",
+        "termination  the plan reached its goal",
         "inputs inside the box  yes",
         "hover",
     ] {

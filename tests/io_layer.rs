@@ -445,7 +445,7 @@ fn overrides_change_the_run_and_their_errors_name_the_argument() {
         ],
         d,
     );
-    assert_eq!(nominal.status.code(), Some(0), "{}", stderr(&nominal));
+    assert_eq!(nominal.status.code(), Some(3), "{}", stderr(&nominal));
     let _ = moved;
     let t = |file: &str| {
         let json: serde_json::Value =

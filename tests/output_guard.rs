@@ -195,8 +195,9 @@ fn a_command_refused_after_its_checks_leaves_no_directory() {
         &["run", "sc.toml", "-o", "new/deeper/run.mcap", "-q"],
         dir.path(),
     );
+    // 0.2 s of the paper plan: `timed_out` (exit 3), its log written.
     assert!(
-        out.status.success(),
+        out.status.code() == Some(3),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );

@@ -8,7 +8,7 @@ use common::{run, scenario};
 fn paper_scenario_reproduces_spec_11() {
     let report = run(&scenario("paper_dock_undock.toml"));
     let s = &report.summary;
-    assert_eq!(s.termination.name(), "completed");
+    assert_eq!(s.termination.name(), "mission_complete");
     assert!(s.faults.is_empty(), "{:?}", s.faults);
     assert!(s.input_box_ok, "inputs always inside the box");
     assert!(s.finite, "no NaN");
@@ -94,7 +94,7 @@ fn rigid_fidelity_runs_the_paper_scenario_to_a_stated_outcome() {
     let rigid = run(&common::parse(&text).unwrap());
     let paper = run(&scenario("paper_dock_undock.toml"));
     let s = &rigid.summary;
-    assert_eq!(s.termination.name(), "completed");
+    assert_eq!(s.termination.name(), "mission_complete");
     assert!(s.faults.is_empty(), "{:?}", s.faults);
     assert_eq!(s.impacts.len(), 2);
     // Same impacts: free flight does not depend on the VI fidelity.
@@ -125,7 +125,7 @@ fn single_precision_flight_computer_flies_the_paper_plan() {
     let single = run(&common::parse(&text).unwrap());
     let double = run(&scenario("paper_dock_undock.toml"));
     let s = &single.summary;
-    assert_eq!(s.termination.name(), "completed");
+    assert_eq!(s.termination.name(), "mission_complete");
     assert!(s.faults.is_empty(), "{:?}", s.faults);
     assert!(s.input_box_ok && s.finite);
     // The same plan: an elastic impact, a recovery, an inelastic docking, one release.

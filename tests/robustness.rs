@@ -12,7 +12,8 @@ use dfmav_scenario::Scenario;
 struct Outcome {
     wall: f64,
     tick_ms: i64,
-    completed: bool,
+    /// How the run ended ([`dfmav_sim::Termination::name`]).
+    termination: &'static str,
     faults: Vec<&'static str>,
     releases: usize,
     /// `(inelastic, F_X / alpha_V_dot, contact speed)` of every impact, in order.
@@ -29,7 +30,7 @@ fn outcome(scenario: &Scenario, wall: f64, tick_ms: i64) -> Outcome {
     Outcome {
         wall,
         tick_ms,
-        completed: s.termination == dfmav_sim::Termination::Completed,
+        termination: s.termination.name(),
         faults: s.faults.iter().map(|f| f.kind).collect(),
         releases: s.releases.len(),
         impacts: s
@@ -105,7 +106,10 @@ fn assert_docks_at_first_contact(outcomes: &[Outcome]) -> f64 {
             "not inelastic at first contact: {o:?}"
         );
         assert_eq!(o.impacts.len(), 1, "{o:?}");
-        assert!(o.completed && o.faults.is_empty(), "{o:?}");
+        assert!(
+            o.termination == "mission_complete" && o.faults.is_empty(),
+            "{o:?}"
+        );
         assert_eq!(o.releases, 1, "{o:?}");
         let ratio = first.map_or(0.0, |i| i.1);
         assert!(ratio >= margin, "ratio {ratio} below {margin}: {o:?}");
@@ -145,7 +149,10 @@ fn robust_plan_completes_for_walls_outside_the_interval() {
     // A rebound and a redock are allowed; no fault.
     let walls: Vec<i64> = (480..490).chain(511..=520).collect();
     for o in sweep("robust_dock.toml", &walls, &TICKS, NOMINAL) {
-        assert!(o.completed && o.faults.is_empty(), "{o:?}");
+        assert!(
+            o.termination == "mission_complete" && o.faults.is_empty(),
+            "{o:?}"
+        );
         assert_eq!(o.releases, 1, "{o:?}");
         assert!(o.impacts.last().is_some_and(|i| i.0), "{o:?}");
         assert!(o.impacts.len() <= 3, "{o:?}");
@@ -160,7 +167,10 @@ fn paper_plan_completes_for_every_wall_in_the_interval_whatever_the_tick() {
     let outcomes = sweep("paper_dock_undock.toml", &walls, &TICKS, NOMINAL);
     let mut rehits = 0;
     for o in &outcomes {
-        assert!(o.completed && o.faults.is_empty(), "{o:?}");
+        assert!(
+            o.termination == "mission_complete" && o.faults.is_empty(),
+            "{o:?}"
+        );
         assert_eq!(o.releases, 1, "{o:?}");
         assert!(o.impacts.last().is_some_and(|i| i.0), "{o:?}");
         rehits += usize::from(o.impacts.len() == 3);
@@ -263,7 +273,7 @@ fn robust_plan_without_a_wall_gives_up_with_a_fault() {
     let mut scenario = common::scenario("robust_dock.toml");
     scenario.config.truth.wall_position = 6.0;
     let o = outcome(&scenario, 6.0, 1);
-    assert!(o.completed, "{o:?}");
+    assert_eq!(o.termination, "wall_not_found", "{o:?}");
     assert_eq!(o.faults, ["wall_not_found"], "{o:?}");
     assert!(o.impacts.is_empty(), "{o:?}");
     let report = common::run(&scenario);
@@ -273,4 +283,92 @@ fn robust_plan_without_a_wall_gives_up_with_a_fault() {
         "{:?}",
         report.summary.final_state
     );
+}
+
+/// A docking plan whose approach crawls at 1 cm/s towards the wall and never gets there in
+/// the run: the approach's time bound (SPEC 13) names it, where the run used to end
+/// `completed` without a contact.
+const CRAWL: &str = r#"
+[run]
+duration = 60.0
+
+[initial]
+x = 3.0
+z = 3.0
+
+[plan]
+goal = "hold"
+safe_free_flight = "retreat"
+safe_contact = "hold"
+
+[[plan.phase]]
+name = "hover"
+shape = "lateral"
+constant = 3.0
+value = 3.0
+rate = 0.0
+triggers = [{ elapsed = 1.0, next = "crawl" }]
+
+[[plan.phase]]
+name = "crawl"
+shape = "lateral"
+law = { kind = "accelerate", accel = 0.1, until_rate = 0.01 }
+triggers = [{ on = "docked", next = "hold" }, { wall_distance_below = 0.38, next = "push" }]
+
+[[plan.phase]]
+name = "push"
+shape = "lateral"
+law = { kind = "accelerate", accel = 0.2 }
+triggers = [{ on = "docked", next = "hold" }]
+
+[[plan.phase]]
+name = "hold"
+shape = "slide"
+constant = "measured"
+value = "measured"
+rate = 0.0
+
+[[plan.phase]]
+name = "retreat"
+shape = "lateral"
+constant = "measured"
+value = "measured"
+rate = "measured"
+law = { kind = "trapezoid", peak_rate = -0.3, accel = 1.0, duration = 2.0 }
+"#;
+
+#[test]
+fn every_approach_is_bounded_in_time_and_past_the_wall_interval() {
+    // In time: 30 s of moving towards the wall without a contact.
+    let report = common::run(&common::parse(CRAWL).unwrap());
+    let s = &report.summary;
+    assert_eq!(s.termination.name(), "wall_not_found", "{s:?}");
+    let fault = &s.faults[0];
+    // The crawl starts at 1 s; the bound runs out 30 s later.
+    assert!((fault.t - 31.0).abs() < 0.01, "{}", fault.t);
+    assert!(s.impacts.is_empty() && s.goal_time.is_none());
+    assert!(s.phases.iter().any(|p| p.phase == "retreat"));
+    // The same plan at 10 cm/s, with its push, docks: it reaches its goal phase,
+    // `mission_complete`, with the goal's time.
+    let fast = common::parse(&CRAWL.replace("until_rate = 0.01", "until_rate = 0.1")).unwrap();
+    let report = common::run(&fast);
+    let s = &report.summary;
+    assert_eq!(s.termination.name(), "mission_complete", "{:?}", s.faults);
+    let docked = s.impacts.first().map(|i| i.t).unwrap();
+    assert!(
+        s.goal_time.is_some_and(|t| (t - docked).abs() < 2e-3),
+        "{:?}",
+        s.goal_time
+    );
+
+    // Past the interval: the paper plan against a wall 0.9 m beyond its far end (5.1 m) gives up
+    // 0.3 m past it, names the fault and retreats without touching anything (it closes in at
+    // 1 m/s: the retreat's braking carries it another 0.3 m).
+    let mut scenario = common::scenario("paper_dock_undock.toml");
+    scenario.config.truth.wall_position = 6.0;
+    let report = common::run(&scenario);
+    let s = &report.summary;
+    assert_eq!(s.termination.name(), "wall_not_found", "{s:?}");
+    assert!(s.impacts.is_empty(), "{:?}", s.impacts);
+    assert!(s.final_state.x < 5.0, "{:?}", s.final_state);
 }

@@ -241,7 +241,9 @@ normal = [1.5, 1.0]
             }
             sweep::Status::Failed => {
                 let summary = row.outcome.summary.as_ref().unwrap();
-                assert!(!summary.faults.is_empty() || summary.termination.name() != "completed");
+                assert!(
+                    !summary.faults.is_empty() || summary.termination.name() != "mission_complete"
+                );
                 if limited {
                     assert!(
                         summary

@@ -304,7 +304,8 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             contact: config.contact,
             limits: config.limits,
             period_nanos: config.period_nanos,
-            supervisor: Supervisor::from_plan(&config.plan),
+            supervisor: Supervisor::from_plan(&config.plan)
+                .with_wall_bound(&config.params, config.intervals.wall_position.upper),
             next_tick_nanos: None,
             last_time_nanos: None,
             ticks: 0,
@@ -427,6 +428,8 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
         }
         let safe = evaluation.is_none();
         let evaluation = evaluation.unwrap_or_else(|| self.safe_evaluation(now));
+        self.supervisor
+            .observe(now, &evaluation.law, sensors.contact);
         let command = if evaluation.command.is_inside_box(&self.params)
             && evaluation.command.thrust.is_finite()
             && evaluation.command.flap.is_finite()

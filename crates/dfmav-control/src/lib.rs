@@ -37,8 +37,9 @@ pub use ff::{
 };
 pub use paper_plan::{PAPER_PHASES, PAPER_PLAN_F32, PAPER_PLAN_F64, PaperPlan, phase};
 pub use plan::{
-    MAX_TRIGGERS, Next, Phase, PhaseId, Plan, PlanError, PlanErrorKind, Shape, Source, Trigger,
+    Goal, MAX_TRIGGERS, Next, Phase, PhaseId, Plan, PlanError, PlanErrorKind, Shape, Source,
+    Trigger,
 };
-pub use supervisor::Supervisor;
+pub use supervisor::{MAX_OVERRUN, MAX_TOWARDS_WALL_NANOS, Supervisor};
 pub use time_law::{Primitive, TimeLaw};
 pub use vi::{ContactGains, ContactOutput, contact_control};

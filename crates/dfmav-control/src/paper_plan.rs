@@ -1,7 +1,7 @@
 //! The paper's docking-rebound-recovery-docking-sliding-undocking plan (SPEC 10), as `const`
 //! plans for `f32` and `f64`.
 
-use crate::{FaultKind, Next, Phase, Plan, Primitive, Shape, Source, Trigger};
+use crate::{FaultKind, Goal, Next, Phase, Plan, Primitive, Shape, Source, Trigger};
 
 /// Capacity of [`PAPER_PLAN_F64`] / [`PAPER_PLAN_F32`].
 pub const PAPER_PHASES: usize = 12;
@@ -219,6 +219,10 @@ macro_rules! paper_plan {
             )
             .with_special(HOVER, RECOVERY, RETREAT, EMERGENCY_UNDOCK)
             .with_docked(SLIDE)
+            .with_goal(Goal::Phase {
+                phase: DEPART,
+                after_release: true,
+            })
     }};
 }
 

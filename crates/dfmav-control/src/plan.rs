@@ -184,6 +184,24 @@ pub struct Plan<T, const N: usize> {
     /// Rebounds in a row (without docking in between) that raise
     /// [`FaultKind::RepeatedRebounds`]. SPEC 9 / issue: 3.
     pub max_rebounds: u8,
+    /// What the plan is for (SPEC 13): a run that reaches it ends in `mission_complete`.
+    pub goal: Goal,
+}
+
+/// A plan's goal (SPEC 13).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Goal {
+    /// Flying the run's duration without a fault (a hover test): no phase to reach.
+    #[default]
+    Duration,
+    /// Entering `phase`; with `after_release`, only after the vehicle has left the wall once
+    /// (the built-in plans: a release, then the final phase).
+    Phase {
+        /// The goal phase.
+        phase: PhaseId,
+        /// Whether a release must come first.
+        after_release: bool,
+    },
 }
 
 impl<T: Copy, const N: usize> Plan<T, N> {
@@ -201,6 +219,7 @@ impl<T: Copy, const N: usize> Plan<T, N> {
             docked: None,
             min_dwell_nanos: 2_000_000_000,
             max_rebounds: 3,
+            goal: Goal::Duration,
         }
     }
 
@@ -237,6 +256,13 @@ impl<T: Copy, const N: usize> Plan<T, N> {
         self
     }
 
+    /// Sets the goal (for `const` plans); see [`Plan::goal`].
+    #[must_use]
+    pub const fn with_goal(mut self, goal: Goal) -> Self {
+        self.goal = goal;
+        self
+    }
+
     /// Names the plan-level docking phase (for `const` plans); see [`Plan::docked`].
     #[must_use]
     pub const fn with_docked(mut self, docked: PhaseId) -> Self {
@@ -269,6 +295,7 @@ impl<T: Copy, const N: usize> Plan<T, N> {
         plan.docked = self.docked;
         plan.min_dwell_nanos = self.min_dwell_nanos;
         plan.max_rebounds = self.max_rebounds;
+        plan.goal = self.goal;
         plan
     }
 
@@ -347,6 +374,11 @@ impl<T: Real, const N: usize> Plan<T, N> {
         if let Some(docked) = self.docked {
             if !exists(docked) {
                 return Err(PlanError::plan(K::UnknownSpecial("docked")));
+            }
+        }
+        if let Goal::Phase { phase, .. } = self.goal {
+            if !exists(phase) {
+                return Err(PlanError::plan(K::UnknownSpecial("goal")));
             }
         }
         let shape_of = |id: PhaseId| self.phase(id).map(|p| p.shape.in_contact());

@@ -66,7 +66,24 @@ pub struct Supervisor<T, const N: usize> {
     rebounds_in_a_row: u8,
     faults: FaultFlags,
     active_fault: Option<FaultKind>,
+    /// The farthest `x*` a free-flight reference may reach towards the wall: the contact
+    /// point at level pitch [`MAX_OVERRUN`] past the far end of the wall interval. `None`: no
+    /// bound (a supervisor built without parameters).
+    reach: Option<T>,
+    /// Since when, ns, the free-flight reference has moved towards the wall without a break.
+    approaching_since: Option<i64>,
+    /// The last evaluation's reference ran out of the approach's bounds.
+    wall_lost: bool,
 }
+
+/// How far past the far end of the wall interval, m, an approach's contact point may be
+/// carried before the wall counts as not found (SPEC 13).
+pub const MAX_OVERRUN: f64 = 0.3;
+
+/// How long, ns, a free-flight reference may move towards the wall without a break before the
+/// wall counts as not found (SPEC 13): 30 s. The designed approach must fit in it
+/// ([`MAX_APPROACH_TIME`](crate::approach::MAX_APPROACH_TIME)), with the transit before it.
+pub const MAX_TOWARDS_WALL_NANOS: i64 = 30_000_000_000;
 
 /// Which event a transition consumed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -145,7 +162,21 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             rebounds_in_a_row: 0,
             faults: FaultFlags::NONE,
             active_fault: None,
+            reach: None,
+            approaching_since: None,
+            wall_lost: false,
         }
+    }
+
+    /// Bounds every approach (SPEC 13): a free-flight reference whose contact point, at level
+    /// pitch, passes [`MAX_OVERRUN`] beyond `wall_upper`, or that moves towards the wall for
+    /// longer than [`MAX_TOWARDS_WALL_NANOS`] without a contact, raises
+    /// [`FaultKind::WallNotFound`].
+    #[must_use]
+    pub fn with_wall_bound(mut self, params: &Params<T>, wall_upper: T) -> Self {
+        let level = params.arm_length * params.arm_angle.cos();
+        self.reach = Some(wall_upper + T::lit(MAX_OVERRUN) - level);
+        self
     }
 
     /// The plan.
@@ -261,6 +292,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             self.enter(self.phase, now_nanos, &measured());
         }
 
+        let lost = self.wall_lost;
         let mut rebound = events.rebound;
         let mut docked = contact_made;
         if rebound {
@@ -268,7 +300,8 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             self.rebounds_in_a_row = self.rebounds_in_a_row.saturating_add(counted);
         }
         for _ in 0..MAX_TRANSITIONS_PER_TICK {
-            let Some((next, cause)) = self.decide(params, now_nanos, contact, docked, rebound)
+            let Some((next, cause)) =
+                self.decide(params, now_nanos, contact, docked, rebound, lost)
             else {
                 break;
             };
@@ -336,6 +369,25 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         self.plan.phase(self.phase)
     }
 
+    /// Notes the time law's sample the laws of this evaluation used (the flight computer
+    /// calls it once per evaluation): whether the free-flight reference moves towards the wall,
+    /// since when, and whether it has run out of the approach's bounds
+    /// ([`Self::with_wall_bound`]). The next evaluation raises the fault.
+    pub fn observe(&mut self, now_nanos: i64, sample: &TimeLawSample<T>, contact: bool) {
+        let Some(reach) = self.reach else {
+            return;
+        };
+        let free = matches!(self.shape, Shape::Lateral { .. }) && !contact;
+        if !free || sample.rate <= T::ZERO {
+            self.approaching_since = None;
+            self.wall_lost = false;
+            return;
+        }
+        let since = *self.approaching_since.get_or_insert(now_nanos);
+        self.wall_lost =
+            sample.value > reach || now_nanos.saturating_sub(since) > MAX_TOWARDS_WALL_NANOS;
+    }
+
     fn decide(
         &self,
         params: &Params<T>,
@@ -343,6 +395,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         contact: bool,
         docked: bool,
         rebound: bool,
+        lost: bool,
     ) -> Option<(Next, Cause)> {
         let phase = self.current()?;
         let listed = |wanted: Trigger<T>| {
@@ -399,6 +452,10 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             if let Some(id) = self.plan.docked {
                 return Some((Next::Phase(id), Cause::Docked));
             }
+        }
+        // The approach ran out of its bounds: once, then the safe phase moves away.
+        if lost && !phase.shape.in_contact() && self.active_fault != Some(FaultKind::WallNotFound) {
+            return Some((Next::Fault(FaultKind::WallNotFound), Cause::Other));
         }
         let mismatch = match (phase.shape.in_contact(), contact) {
             (true, false) => Some(Next::Fault(FaultKind::ContactLost)),

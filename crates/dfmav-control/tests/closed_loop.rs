@@ -11,7 +11,7 @@ use common::{fly_contact, fly_free};
 use dfmav_control::{
     Config, FlightComputer, FreeFlightGains, Phase, Plan, Primitive, Shape, Source,
 };
-use dfmav_model::{ContactState, Params, Real, State, lateral_force};
+use dfmav_model::{ContactState, Intervals, Params, Real, State, lateral_force};
 
 /// A plan whose first phase is `first`, with the safe phases every plan needs.
 fn plan_with<T: Real>(first: Phase<T>) -> Plan<T, 4> {
@@ -126,7 +126,11 @@ fn coasting_against_the_drag_mismatch_tracks_within_5_cm() {
             until_rate: Some(1.0),
         },
     ));
-    let mut computer = FlightComputer::new(&Config::standard(plan, 1_000_000)).unwrap();
+    // Open air: no wall for 1 km, or the approach bound would end the cruise (SPEC 13).
+    let mut config = Config::standard(plan, 1_000_000);
+    config.params.wall_position = 1000.0;
+    config.intervals = Intervals::around(&config.params);
+    let mut computer = FlightComputer::new(&config).unwrap();
     let plant = Params::<f64>::paper();
     let start = State {
         x: 0.0,

@@ -22,8 +22,12 @@ struct Stream {
 
 impl Stream {
     fn new() -> Self {
+        // The stream scripts its own contacts: no approach bound may cut a scripted approach
+        // short (the far end of the wall interval out of reach).
+        let mut config = Config::standard(PAPER_PLAN_F64, MS);
+        config.intervals.wall_position.upper = 1000.0;
         Self {
-            computer: FlightComputer::new(&Config::standard(PAPER_PLAN_F64, MS)).unwrap(),
+            computer: FlightComputer::new(&config).unwrap(),
             params: Params::paper(),
             now: 0,
             state: State {

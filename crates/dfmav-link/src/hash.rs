@@ -3,7 +3,7 @@
 //! firmware that holds its configuration as `f32` constants computes the same numbers as the
 //! simulator that rounds its `f64` scenario to `f32`.
 
-use dfmav_control::{Config, Next, Phase, Plan, Primitive, Shape, Source, Trigger};
+use dfmav_control::{Config, Goal, Next, Phase, Plan, Primitive, Shape, Source, Trigger};
 use dfmav_model::Params;
 
 use crate::WireReal;
@@ -202,6 +202,17 @@ pub fn plan_hash<T: WireReal, const N: usize>(plan: &Plan<T, N>) -> u64 {
     }
     h.i64(plan.min_dwell_nanos);
     h.u8(plan.max_rebounds);
+    match plan.goal {
+        Goal::Duration => h.u8(0),
+        Goal::Phase {
+            phase,
+            after_release,
+        } => {
+            h.u8(1);
+            h.u8(phase);
+            h.u8(u8::from(after_release));
+        }
+    }
     for phase in plan.phases() {
         h.phase(phase);
     }

@@ -345,6 +345,8 @@ pub enum EventKind {
     /// The HIL link dropped or repeated something (logged on `/dfmav/link`, not on
     /// `/dfmav/events`).
     Link,
+    /// The plan reached its goal (SPEC 13).
+    Goal,
 }
 
 /// A state in double precision (impacts keep it exactly).
@@ -550,6 +552,13 @@ impl Event {
                 kind: EventKind::Link,
                 name: event.kind.name().to_owned(),
                 description: Link::of(t, &event).detail,
+                ..Self::default()
+            },
+            SimEvent::Goal { t } => Self {
+                t,
+                kind: EventKind::Goal,
+                name: "goal".to_owned(),
+                description: "the plan reached its goal".to_owned(),
                 ..Self::default()
             },
             SimEvent::Termination { t, cause } => Self {

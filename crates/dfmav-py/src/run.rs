@@ -105,6 +105,7 @@ fn kind_name(kind: EventKind) -> &'static str {
         EventKind::EnergyGain => "energy_gain",
         EventKind::Termination => "termination",
         EventKind::Link => "link",
+        EventKind::Goal => "goal",
     }
 }
 

@@ -63,7 +63,7 @@ def test_a_python_pd_controller_holds_hover_within_a_centimetre():
     assert np.max(np.abs(run.state[settled, 2] - 3.0)) < 0.01
     # It had something to do: the start is 10 cm and 20 cm away.
     assert abs(run.state[0, 0] - 0.1) < 1e-12 and abs(run.state[0, 2] - 2.8) < 1e-12
-    assert run.summary["termination"] == "completed" and run.summary["input_box_ok"]
+    assert run.summary["termination"] == "mission_complete" and run.summary["input_box_ok"]
     # The run records the external commands.
     assert np.array_equal(run.command[0], np.array(pd_hover(params, {"state": run.measured[0]})))
 

@@ -40,7 +40,7 @@ def decoded(path):
 def test_every_message_of_a_log_decodes_with_the_official_reader(tmp_path):
     log = tmp_path / "paper.mcap"
     summary = dfmav.run(dfmav.Scenario.load(SCENARIOS / "paper_dock_undock.toml"), log=log).summary
-    assert summary["termination"] == "completed"
+    assert summary["termination"] == "mission_complete"
     messages = decoded(log)
     counts = {}
     for _schema, channel, _message, _proto in messages:
@@ -64,7 +64,7 @@ def test_every_message_of_a_log_decodes_with_the_official_reader(tmp_path):
     impacts = [e for e in events if e.name in ("elastic", "inelastic")]
     assert [e.name for e in impacts] == ["elastic", "inelastic"]
     assert abs(impacts[0].t - summary["impacts"][0]["t"]) < 1e-12
-    assert events[-1].name == "completed"
+    assert events[-1].name == "mission_complete"
     tf = [p for _s, c, _m, p in messages if c.topic == "/tf"]
     assert tf[0].parent_frame_id == "world" and tf[0].child_frame_id == "body"
     wall = [p for _s, c, _m, p in messages if c.topic == "/scene/wall"][0]

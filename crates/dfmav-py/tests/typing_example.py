@@ -16,7 +16,7 @@ def session() -> float:
     mass: float = moved.get("vehicle.mass")
     run: dfmav.Run = dfmav.run(moved)
     x_error: float = float(np.max(np.abs(run.state[:, 0] - run.reference[:, 0])))
-    assert run.summary is not None and run.summary["termination"] == "completed"
+    assert run.summary is not None and run.summary["termination"] == "mission_complete"
     names: list[str] = run.phase_names
     computer = dfmav.FlightComputer(moved)
     u_m, u_f = computer.tick(0, run.measured[0], False, 0)
@@ -34,7 +34,7 @@ def session() -> float:
         jobs=1,
     )
     assert isinstance(rows, pd.DataFrame)
-    completed: int = int((rows["termination"] == "completed").sum())
+    completed: int = int((rows["termination"] == "mission_complete").sum())
     assert completed == len(rows) == 4
     part = dfmav.sweep(moved, {}, n=4, shard=(1, 2))
     runs: list[int] = list(part["run"]) if isinstance(part, pd.DataFrame) else part["run"].tolist()

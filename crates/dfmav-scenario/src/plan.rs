@@ -1,7 +1,7 @@
 //! `[plan]`: a built-in plan or phases, checked and converted into a [`Plan`].
 
 use dfmav_control::{
-    ApproachSpec, FaultKind, MAX_TRIGGERS, Next, PAPER_PLAN_F64, Phase, Plan, PlanErrorKind,
+    ApproachSpec, FaultKind, Goal, MAX_TRIGGERS, Next, PAPER_PLAN_F64, Phase, Plan, PlanErrorKind,
     Primitive, ROBUST_PHASES, Shape, Source, Trigger, robust_plan,
 };
 use dfmav_model::{Intervals, Params};
@@ -71,6 +71,12 @@ impl PlanSpec {
             return Err(c.blame(
                 &["plan.builtin", "plan.phase"],
                 "give either `builtin` or phases, not both",
+            ));
+        }
+        if self.goal.is_some() {
+            return Err(c.error(
+                "plan.goal",
+                "the built-in plans have their own goal (a release, then `depart`); `goal` names the goal phase of a custom plan",
             ));
         }
         if self.approach.is_some() && builtin != "robust" {
@@ -158,6 +164,13 @@ impl PlanSpec {
         plan.docked = match &self.docked {
             Some(name) => Some(find("plan.docked", name)?),
             None => None,
+        };
+        plan.goal = match &self.goal {
+            Some(name) => Goal::Phase {
+                phase: find("plan.goal", name)?,
+                after_release: false,
+            },
+            None => Goal::Duration,
         };
         Ok((plan, names))
     }

@@ -273,7 +273,8 @@ pub fn run_recorded(
     let outcome = result?;
     let mut summary = summary.finish(&outcome);
     summary.link = simulation.link_stats();
-    let destination = if summary.succeeded() {
+    // A run cut short of its goal is not a failed one: its log keeps its name.
+    let destination = if summary.succeeded() || summary.timed_out() {
         partial.commit()?
     } else {
         partial.commit_failed()?

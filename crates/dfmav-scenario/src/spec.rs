@@ -458,6 +458,10 @@ pub struct PlanSpec {
     /// Where an inelastic docking goes in a free-flight phase without its own `docked` trigger
     /// (a `slide` or `rotate` phase). Default: none, such a docking is `unplanned_contact`.
     pub docked: Option<String>,
+    /// The goal phase (SPEC 13): the run reaches its goal when it first enters it. Default:
+    /// none, the goal is to fly the duration without a fault. The built-in plans have theirs
+    /// (a release, then `depart`).
+    pub goal: Option<String>,
     /// `builtin = "robust"` only: the designed approach's requirements.
     pub approach: Option<ApproachKeys>,
     /// Minimum dwell before an `at` trigger, s. Default 2 (SPEC 9).
@@ -477,6 +481,7 @@ impl Default for PlanSpec {
             safe_free_flight: None,
             safe_contact: None,
             docked: None,
+            goal: None,
             approach: None,
             min_dwell: 2.0,
             max_rebounds: 3,

@@ -344,3 +344,34 @@ fn the_old_nominal_keys_name_their_new_place() {
         assert!(error.to_string().contains(new), "{error}");
     }
 }
+
+#[test]
+fn a_goal_names_a_phase_of_a_custom_plan_only() {
+    let custom = "[plan]\ngoal = \"hoverr\"\n[[plan.phase]]\nname = \"hover\"\nshape = \"lateral\"\nconstant = 3.0\nvalue = 0.0\nrate = 0.0\n[[plan.phase]]\nname = \"hold\"\nshape = \"slide\"\nconstant = \"measured\"\nvalue = \"measured\"\nrate = 0.0\n";
+    let error = parse(custom, "g.toml".as_ref()).unwrap_err();
+    assert_eq!(error.key, "plan.goal", "{error}");
+    assert!(error.to_string().contains("hoverr"), "{error}");
+    let s = parse(&custom.replace("hoverr", "hold"), "g.toml".as_ref()).unwrap();
+    assert_eq!(
+        s.config.plan.goal,
+        dfmav_control::Goal::Phase {
+            phase: 1,
+            after_release: false
+        }
+    );
+    let error = parse(
+        "[plan]\nbuiltin = \"paper\"\ngoal = \"depart\"\n",
+        "g.toml".as_ref(),
+    )
+    .unwrap_err();
+    assert_eq!(error.key, "plan.goal");
+    // The built-in plans: a release, then `depart`.
+    let s = parse("", "g.toml".as_ref()).unwrap();
+    assert_eq!(
+        s.config.plan.goal,
+        dfmav_control::Goal::Phase {
+            phase: dfmav_control::phase::DEPART,
+            after_release: true
+        }
+    );
+}

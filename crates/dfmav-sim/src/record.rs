@@ -74,8 +74,14 @@ impl Signal {
 /// Why a run ended. Serialised as its [`name`](Termination::name).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Termination {
-    /// The run reached its duration.
-    Completed,
+    /// The plan reached its goal (SPEC 13) and no controller fault was raised; the run flew on
+    /// to its duration.
+    MissionComplete,
+    /// The duration ended before the goal, in this phase, and no fault was raised.
+    TimedOut(u8),
+    /// The controller raised this fault (the first), and the run flew on in the safe phase to
+    /// its duration.
+    Fault(FaultKind),
     /// The plant failed.
     Plant(PlantFailure),
     /// A signal stopped the run at a step boundary.
@@ -97,12 +103,15 @@ impl core::fmt::Display for Termination {
 }
 
 impl Termination {
-    /// A stable name: `completed`, `geometry_failure`, `painleve`, `non_finite`, `zeno`,
-    /// `interrupted`, `link_lost`, `link_timeout`.
+    /// A stable name: `mission_complete`, `timed_out`, a controller fault's name
+    /// (`unplanned_contact`, `wall_not_found`, ...), `geometry_failure`, `painleve`,
+    /// `non_finite`, `zeno`, `interrupted`, `link_lost`, `link_timeout`, `invalid_command`.
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
-            Self::Completed => "completed",
+            Self::MissionComplete => "mission_complete",
+            Self::TimedOut(_) => "timed_out",
+            Self::Fault(kind) => kind.name(),
             Self::Plant(PlantFailure::GeometryFailure) => "geometry_failure",
             Self::Plant(PlantFailure::Painleve) => "painleve",
             Self::Plant(PlantFailure::NonFinite) => "non_finite",
@@ -116,7 +125,9 @@ impl Termination {
     #[must_use]
     pub fn describe(self) -> &'static str {
         match self {
-            Self::Completed => "run completed",
+            Self::MissionComplete => "the plan reached its goal",
+            Self::TimedOut(_) => "the duration ended before the plan reached its goal",
+            Self::Fault(_) => "the controller raised a fault",
             Self::Plant(failure) => failure.describe(),
             Self::Interrupted(Signal::Hangup) => "interrupted by SIGHUP",
             Self::Interrupted(Signal::Interrupt) => "interrupted by SIGINT",
@@ -172,6 +183,11 @@ pub enum SimEvent {
         t: f64,
         /// What happened.
         event: LinkEvent,
+    },
+    /// The plan reached its goal (SPEC 13; once).
+    Goal {
+        /// Time, s.
+        t: f64,
     },
     /// The run ended.
     Termination {

@@ -129,9 +129,14 @@ pub struct Summary {
     pub mode_switches: Vec<ModeSwitchRecord>,
     /// Controller faults, one record per kind.
     pub faults: Vec<FaultRecord>,
-    /// Why the run ended: `completed`, `geometry_failure`, `painleve`, `non_finite`, `zeno`,
-    /// `interrupted`, `link_lost`, `link_timeout`.
+    /// Why the run ended ([`Termination::name`]): `mission_complete`, `timed_out`, a
+    /// controller fault's name, `geometry_failure`, `painleve`, `non_finite`, `zeno`,
+    /// `interrupted`, `link_lost`, `link_timeout`, `invalid_command`.
     pub termination: Termination,
+    /// The phase the run ended in (for `timed_out`, the phase the duration ran out in).
+    pub final_phase: String,
+    /// When the plan reached its goal, s (`None`: it did not, or its goal is the duration).
+    pub goal_time: Option<f64>,
     /// Every applied input was inside the box.
     pub input_box_ok: bool,
     /// Every number the run logged and summarised was finite (a non-finite one is written as
@@ -154,10 +159,17 @@ pub struct Summary {
 }
 
 impl Summary {
-    /// `true` when the run completed without a controller fault.
+    /// `true` when the plan reached its goal without a controller fault: the run ended in
+    /// `mission_complete`.
     #[must_use]
     pub fn succeeded(&self) -> bool {
-        self.termination == Termination::Completed && self.faults.is_empty()
+        self.termination == Termination::MissionComplete
+    }
+
+    /// `true` when the duration ended before the plan reached its goal, without a fault.
+    #[must_use]
+    pub fn timed_out(&self) -> bool {
+        matches!(self.termination, Termination::TimedOut(_))
     }
 
     /// The human timeline.
@@ -207,6 +219,9 @@ impl Summary {
         for m in self.mode_switches.iter().take(MAX_TIMELINE_RECORDS) {
             lines.push((m.t, format!("mode     {} -> {}", m.from, m.to)));
         }
+        if let Some(t) = self.goal_time {
+            lines.push((t, "GOAL     the plan reached its goal".to_owned()));
+        }
         for f in &self.faults {
             let repeated = if f.count > 1 {
                 format!(" ({} times, last at {:.6} s)", f.count, f.last)
@@ -242,13 +257,14 @@ impl Summary {
                 more.join(", ")
             );
         }
+        let ended = match self.termination {
+            Termination::TimedOut(_) => format!("timed_out in `{}`", self.final_phase),
+            termination => termination.name().to_owned(),
+        };
         let _ = writeln!(
             out,
-            "{:10.6} s  end      {} (inputs inside the box: {}, finite: {})",
-            self.end_time,
-            self.termination.name(),
-            self.input_box_ok,
-            self.finite
+            "{:10.6} s  end      {ended} (inputs inside the box: {}, finite: {})",
+            self.end_time, self.input_box_ok, self.finite
         );
         out
     }
@@ -268,6 +284,9 @@ pub struct SummaryBuilder {
     finite: bool,
     /// `theta*` of the last tick.
     last_theta_ref: Option<f64>,
+    /// The phase of the last tick or phase change.
+    last_phase: Option<u8>,
+    goal_time: Option<f64>,
 }
 
 /// Keeps the first [`MAX_RECORDS`] of a kind.
@@ -343,12 +362,15 @@ impl SummaryBuilder {
                 .iter()
                 .all(|v| v.is_finite())
             });
+        let final_phase = self.last_phase.map(|p| self.name(p)).unwrap_or_default();
         Summary {
             impacts: self.impacts,
             releases: self.releases,
             mode_switches: self.mode_switches,
             faults: self.faults,
             termination: outcome.termination,
+            final_phase,
+            goal_time: self.goal_time,
             input_box_ok: outcome.input_box_ok,
             finite,
             counts: self.counts,
@@ -368,6 +390,7 @@ impl Recorder for SummaryBuilder {
         if self.phases.is_empty() {
             self.open_phase(telemetry.phase, sample.time_nanos as f64 * 1e-9);
         }
+        self.last_phase = Some(telemetry.phase);
         if self.counts.phases > MAX_RECORDS as u64 {
             return Ok(());
         }
@@ -455,7 +478,14 @@ impl Recorder for SummaryBuilder {
                     record,
                 );
             }
-            SimEvent::PhaseChange { t, to, .. } => self.open_phase(to, t),
+            SimEvent::PhaseChange { t, to, .. } => {
+                self.last_phase = Some(to);
+                self.open_phase(to, t);
+            }
+            SimEvent::Goal { t } => {
+                self.finite &= t.is_finite();
+                self.goal_time = Some(t);
+            }
             SimEvent::Fault { t, kind } => {
                 self.counts.faults += 1;
                 let name = kind.name();
@@ -538,7 +568,7 @@ mod tests {
 
     fn outcome() -> Outcome {
         Outcome {
-            termination: Termination::Completed,
+            termination: Termination::MissionComplete,
             end_time: 1.0,
             final_state: State::default(),
             input_box_ok: true,

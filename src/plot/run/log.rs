@@ -253,7 +253,11 @@ impl RunLog {
                     Some(&n) if n > 1 => (format!("fault: {} (x{n} from here)", e.name), FAULT),
                     _ => (format!("fault: {}", e.name), FAULT),
                 },
-                "termination" if e.name != "completed" => (format!("end: {}", e.name), FAULT),
+                "goal" => ("goal reached".to_owned(), RELEASE),
+                // `completed`: a log of an earlier version that reached its duration.
+                "termination" if !matches!(e.name.as_str(), "mission_complete" | "completed") => {
+                    (format!("end: {}", e.name), FAULT)
+                }
                 _ => continue,
             };
             markers.push(Marker {

@@ -4,7 +4,7 @@
 use dfmav_model::{Intervals, Params, Real};
 
 use super::{ApproachDesign, ApproachSpec, DesignError, design_approach};
-use crate::{FaultKind, Next, Phase, Plan, Primitive, Shape, Source, Trigger};
+use crate::{FaultKind, Goal, Next, Phase, Plan, Primitive, Shape, Source, Trigger};
 
 /// Capacity of [`robust_plan`].
 pub const ROBUST_PHASES: usize = 14;
@@ -57,12 +57,16 @@ pub fn robust_plan<T: Real>(
     intervals: &Intervals<T>,
     spec: &ApproachSpec<T>,
 ) -> Result<(Plan<T, ROBUST_PHASES>, ApproachDesign<T>), DesignError<T>> {
-    use robust_phase::{EMERGENCY_UNDOCK, HOVER, LEVEL, RECOVERY, RETREAT};
+    use robust_phase::{DEPART, EMERGENCY_UNDOCK, HOVER, LEVEL, RECOVERY, RETREAT};
     let design = design_approach(params, intervals, spec)?;
     let plan = docking_phases(Plan::new(), spec, &design);
     let plan = recovery_phases(wall_phases(plan, spec))
         .with_special(HOVER, RECOVERY, RETREAT, EMERGENCY_UNDOCK)
-        .with_docked(LEVEL);
+        .with_docked(LEVEL)
+        .with_goal(Goal::Phase {
+            phase: DEPART,
+            after_release: true,
+        });
     Ok((plan, design))
 }
 

@@ -2,12 +2,69 @@
 //! cause, the controller's faults and phase changes, the link's events, and the telemetry of a
 //! tick whose command came from outside.
 
-use dfmav_control::{Mode, SensorFrame, Telemetry};
+use dfmav_control::{FaultKind, Goal, Mode, SensorFrame, Telemetry};
 use dfmav_model::Input;
 
 use super::Simulation;
 use crate::plant::PlantEvent;
-use crate::record::{Recorder, SimEvent};
+use crate::record::{Recorder, SimEvent, Termination};
+
+/// What the run has achieved of its plan's goal (SPEC 13), from the controller's phase changes
+/// and faults and the plant's releases.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Mission {
+    /// The phase the controller is in, as the events so far say.
+    pub(super) last_phase: u8,
+    goal: Goal,
+    released: bool,
+    reached: bool,
+    first_fault: Option<FaultKind>,
+}
+
+impl Mission {
+    pub(super) fn new(goal: Goal, start: u8) -> Self {
+        Self {
+            last_phase: start,
+            goal,
+            released: false,
+            reached: false,
+            first_fault: None,
+        }
+    }
+
+    /// The controller entered phase `to` at `t`.
+    fn entered(
+        &mut self,
+        t: f64,
+        to: u8,
+        recorder: &mut dyn Recorder,
+    ) -> Result<(), crate::SimError> {
+        self.last_phase = to;
+        if let Goal::Phase {
+            phase,
+            after_release,
+        } = self.goal
+            && !self.reached
+            && to == phase
+            && (self.released || !after_release)
+        {
+            self.reached = true;
+            recorder.event(&SimEvent::Goal { t })?;
+        }
+        Ok(())
+    }
+
+    /// How a run that reached its duration ended: the first fault, else whether the goal was
+    /// reached (a plan whose goal is its duration reaches it there).
+    pub(super) fn verdict(&self) -> Termination {
+        match (self.first_fault, self.goal) {
+            (Some(kind), _) => Termination::Fault(kind),
+            (None, Goal::Duration) => Termination::MissionComplete,
+            (None, Goal::Phase { .. }) if self.reached => Termination::MissionComplete,
+            (None, Goal::Phase { .. }) => Termination::TimedOut(self.last_phase),
+        }
+    }
+}
 
 /// The telemetry recorded for a tick whose command came from outside: the time, the mode the
 /// contact sensor reported, the plan's start phase (the flight computer never leaves it) and
@@ -88,7 +145,10 @@ impl Simulation {
                 }
                 (t, true)
             }
-            PlantEvent::Release { t, .. } => (t, false),
+            PlantEvent::Release { t, .. } => {
+                self.mission.released = true;
+                (t, false)
+            }
         };
         if contact_after != was_contact {
             recorder.event(&SimEvent::ModeSwitch {
@@ -103,13 +163,14 @@ impl Simulation {
 
 /// The fault and phase changes of the evaluation whose telemetry this is.
 pub(super) fn controller_events(
-    last_phase: &mut u8,
+    mission: &mut Mission,
     t: f64,
     telemetry: &Telemetry<f64>,
     recorder: &mut dyn Recorder,
 ) -> Result<(), crate::SimError> {
     if let Some(kind) = telemetry.new_fault {
         recorder.event(&SimEvent::Fault { t, kind })?;
+        mission.first_fault = mission.first_fault.or(Some(kind));
     }
     // Every phase entered, also those passed through inside one evaluation (a rebound and
     // a docking in the same tick), so the log does not depend on where the ticks fall.
@@ -118,19 +179,19 @@ pub(super) fn controller_events(
     for &to in entered.iter().take(count) {
         recorder.event(&SimEvent::PhaseChange {
             t,
-            from: *last_phase,
+            from: mission.last_phase,
             to,
         })?;
-        *last_phase = to;
+        mission.entered(t, to, recorder)?;
     }
-    if telemetry.phase != *last_phase {
+    if telemetry.phase != mission.last_phase {
         // More changes than the record holds (a fault after a full chain).
         recorder.event(&SimEvent::PhaseChange {
             t,
-            from: *last_phase,
+            from: mission.last_phase,
             to: telemetry.phase,
         })?;
-        *last_phase = telemetry.phase;
+        mission.entered(t, telemetry.phase, recorder)?;
     }
     Ok(())
 }

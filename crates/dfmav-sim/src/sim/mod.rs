@@ -9,7 +9,7 @@ use dfmav_model::{Disturbance, Input, State};
 
 mod events;
 
-use events::{controller_events, external_telemetry};
+use events::{Mission, controller_events, external_telemetry};
 
 use crate::config::SimConfig;
 use crate::onboard::{CommandBox, Onboard};
@@ -33,7 +33,8 @@ pub struct Simulation {
     actuators: Actuators,
     wind: Wind,
     impact_count: u32,
-    last_phase: u8,
+    /// The goal so far, and the controller's phase.
+    mission: Mission,
     events: Vec<PlantEvent>,
     link_events: Vec<LinkEvent>,
     stop: Option<Arc<AtomicUsize>>,
@@ -100,7 +101,7 @@ impl Simulation {
         };
         let actuators = Actuators::new(config.actuators, hover);
         let command = actuators.output();
-        let last_phase = config.plan.start;
+        let mission = Mission::new(config.plan.goal, config.plan.start);
         let steps_per_tick = config.tick_nanos / config.step_nanos;
         let total_steps = config.duration_nanos / config.step_nanos;
         Ok(Self {
@@ -111,7 +112,7 @@ impl Simulation {
             actuators,
             wind,
             impact_count: 0,
-            last_phase,
+            mission,
             events: Vec::with_capacity(MAX_EVENTS_PER_STEP),
             link_events: Vec::new(),
             stop: None,
@@ -360,7 +361,7 @@ impl Simulation {
                     Ok(command) => self.command = command,
                     Err(failure) => return self.end_with(t, Termination::Link(failure), recorder),
                 }
-                controller_events(&mut self.last_phase, t, self.computer.telemetry(), recorder)?;
+                controller_events(&mut self.mission, t, self.computer.telemetry(), recorder)?;
             }
             Controller::External(command) => {
                 self.command = command;
@@ -460,12 +461,7 @@ impl Simulation {
             Err(failure) => return self.end_with(at, Termination::Link(failure), recorder),
         };
         self.command = command;
-        controller_events(
-            &mut self.last_phase,
-            at,
-            self.computer.telemetry(),
-            recorder,
-        )?;
+        controller_events(&mut self.mission, at, self.computer.telemetry(), recorder)?;
         Ok(Some(command))
     }
 
@@ -497,7 +493,8 @@ impl Simulation {
         // A duration that is not a whole number of steps ends at the last whole step.
         let step = self.config.step_nanos;
         let end = ((self.config.duration_nanos / step) * step) as f64 * 1e-9;
-        self.finish(end, Termination::Completed, recorder)
+        let verdict = self.mission.verdict();
+        self.finish(end, verdict, recorder)
     }
 
     fn finish(
