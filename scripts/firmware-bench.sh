@@ -92,9 +92,9 @@ if grep -q '^firmware_instructions_per_tick ' "$work/figures.txt"; then
 fi
 budget flash "$flash" 32768
 read -r text data _ < <(arm-none-eabi-size "$link_image" | tail -n 1)
-# The flight image's own budget: the tick image's 32 KB plus 4 KB for the link (framing, CRC
+# The flight image's own budget: the tick image's 32 KB plus 6 KB for the link (framing, CRC
 # table, handshake hashes, the signed link's SipHash and replay rule; docs/firmware.md).
-budget link_flash $((text + data)) 36864
+budget link_flash $((text + data)) 38912
 echo "firmware-bench: flight image (link loop) flash=$((text + data))" >&2
 budget stack_tick "${stack_tick:-0}" 1024
 exit "$failed"

@@ -125,8 +125,8 @@ fn the_log_reads_back_with_channels_schemas_counts_and_summary() {
     };
     assert_eq!(count("/dfmav/state"), 45_001);
     assert_eq!(count("/tf"), 2251);
-    // Two of the phase changes (10 s, 17 s) fall on the status grid.
-    assert_eq!(count("/dfmav/supervisor"), 2251 + 8 - 2);
+    // One of the phase changes (10 s) falls on the status grid.
+    assert_eq!(count("/dfmav/supervisor"), 2251 + 8 - 1);
     assert_eq!(count("/scene/vehicle"), 46 + 2);
     assert_eq!(count("/scene/wall"), 1);
     // Two impacts, one release, two mode switches, eight phase changes, the goal and the

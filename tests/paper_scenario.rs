@@ -76,14 +76,16 @@ fn paper_scenario_reproduces_spec_11() {
 
 #[test]
 fn paper_rebound_map_re_hits_the_wall_within_tens_of_milliseconds() {
-    // SPEC 5.4: with the paper's written rebound map the recovery cannot work.
+    // SPEC 5.4: with the paper's written rebound map the recovery cannot work. (The bumpless
+    // recovery, which turns the vehicle no faster than the rebound lets the contact point
+    // clear, puts the re-hit about 0.11 s after the first impact instead of milliseconds.)
     let text = common::paper_with_run("duration = 20.0\nrebound = \"paper\"");
     let report = run(&common::parse(&text).unwrap());
     let impacts = &report.summary.impacts;
     assert!(impacts.len() >= 2, "{impacts:#?}");
     let gap = impacts[1].t - impacts[0].t;
     assert!(
-        gap > 0.0 && gap < 0.05,
+        gap > 0.0 && gap < 0.2,
         "second impact {gap} s after the first"
     );
 }

@@ -120,7 +120,7 @@ fn digest(name: &str, overrides: &[&str]) -> (String, String) {
 fn the_paper_run_is_pinned_to_the_bit() {
     assert_eq!(
         digest("paper_dock_undock.toml", &[]),
-        ("4c4682aa8b4bd11a".into(), "4651efb336e3bde6".into())
+        ("3ec1af49c4d68c41".into(), "94043c8206e275c5".into())
     );
 }
 
@@ -131,7 +131,7 @@ fn the_paper_run_with_the_f32_flight_computer_is_pinned_to_the_bit() {
             "paper_dock_undock.toml",
             &["run.controller_precision=\"f32\""]
         ),
-        ("7f3a41a16c01c73e".into(), "d47debab397bfae0".into())
+        ("50a5383c8298229d".into(), "0d3400fd00ed6b6c".into())
     );
 }
 
@@ -139,7 +139,7 @@ fn the_paper_run_with_the_f32_flight_computer_is_pinned_to_the_bit() {
 fn the_rigid_plant_is_pinned_to_the_bit() {
     assert_eq!(
         digest("paper_dock_undock.toml", &["run.fidelity=\"rigid\""]),
-        ("0cb49740e54d0ff3".into(), "6836251442c328e8".into())
+        ("84e158f88ec18ea3".into(), "b9a214f374ce675f".into())
     );
 }
 
@@ -147,6 +147,6 @@ fn the_rigid_plant_is_pinned_to_the_bit() {
 fn wind_and_sensor_noise_are_pinned_to_the_bit() {
     assert_eq!(
         digest("gusty_dock.toml", &[]),
-        ("869cb4a68c278acc".into(), "5ae9cbdbc89e72aa".into())
+        ("67bb346c455d1257".into(), "2327f9e705c277c8".into())
     );
 }

@@ -154,6 +154,9 @@ fn run_log(dir: &Path, name: &str, duration: &str) {
             "-q",
             "--set",
             &format!("run.duration={duration}"),
+            // A firm push: an inelastic first impact, so that the run has a wall phase.
+            "--set",
+            "plan.phase[2].law.accel=0.4",
         ],
         dir,
     );

@@ -160,55 +160,46 @@ fn robust_plan_completes_for_walls_outside_the_interval() {
 }
 
 #[test]
-fn paper_plan_completes_for_every_wall_in_the_interval_whatever_the_tick() {
-    // 12 of these 21 walls used to end in `unplanned_contact`: an elastic impact, then an
-    // inelastic re-hit milliseconds later during `recovery`. The plan's `docked` phase takes it.
+fn paper_plan_never_docks_as_a_re_hit_and_its_redock_is_made_for_the_nominal_wall() {
+    // Issue 19, section 3. 12 of these 21 walls used to dock as an inelastic re-hit 2.6 to 4.3 ms
+    // after an elastic impact: the recovery's attitude kick swung the contact point back into
+    // the wall. The bumpless recovery turns the vehicle no faster than the rebound lets the
+    // contact point clear: no docking within 50 ms of a rebound, at any tick.
     let walls: Vec<i64> = INTERVAL.collect();
     let outcomes = sweep("paper_dock_undock.toml", &walls, &TICKS, NOMINAL);
-    let mut rehits = 0;
     for o in &outcomes {
-        assert!(
-            o.termination == "mission_complete" && o.faults.is_empty(),
-            "{o:?}"
-        );
-        assert_eq!(o.releases, 1, "{o:?}");
-        assert!(o.impacts.last().is_some_and(|i| i.0), "{o:?}");
-        rehits += usize::from(o.impacts.len() == 3);
+        for (pair, times) in o.impacts.windows(2).zip(o.impact_times.windows(2)) {
+            let docked_at_once = pair[1].0 && !pair[0].0 && times[1] - times[0] < 0.05;
+            assert!(!docked_at_once, "a re-hit docking: {o:?}");
+        }
+        if o.wall <= 5.0 + 1e-9 {
+            // Up to the nominal wall the paper's redock (0.1 m/s, then 0.2 m/s^2 from 0.45 m
+            // before the nominal wall) docks.
+            assert!(
+                o.termination == "mission_complete" && o.faults.is_empty(),
+                "{o:?}"
+            );
+            assert_eq!(o.releases, 1, "{o:?}");
+            let expected = [
+                "hover", "dock", "recovery", "approach", "push", "slide", "hold", "rotate",
+                "depart",
+            ];
+            assert_eq!(o.phases, expected, "{o:?}");
+        } else {
+            // Beyond it the push runs longer before the contact: a faster, elastic redock,
+            // again and again (the plan's redock is not designed for the interval; the
+            // `robust` plan's is).
+            assert_eq!(o.termination, "repeated_rebounds", "{o:?}");
+            assert!(o.impacts.iter().all(|i| !i.0), "{o:?}");
+        }
     }
-    // The re-hit case is exercised at every tick.
+    // The same at every tick: 11 of the 21 walls (4.90-5.00 m) dock.
     for tick in TICKS {
-        let at_tick = outcomes
+        let docked = outcomes
             .iter()
-            .filter(|o| o.tick_ms == tick && o.impacts.len() == 3)
+            .filter(|o| o.tick_ms == tick && o.termination == "mission_complete")
             .count();
-        assert!(at_tick > 0, "no re-hit at a {tick} ms tick");
-    }
-    // At 1 ms these are the walls that failed before (4.94-4.98 and 5.04-5.10 m).
-    let rehit_walls: Vec<f64> = outcomes
-        .iter()
-        .filter(|o| o.tick_ms == 1 && o.impacts.len() == 3)
-        .map(|o| o.wall)
-        .collect();
-    assert_eq!(
-        rehit_walls.len(),
-        12,
-        "{rehit_walls:?} ({rehits} re-hits at all ticks)"
-    );
-    // Whether the two impacts fall in one tick or in two, a re-hit gives one phase sequence.
-    let expected = [
-        "hover", "dock", "recovery", "approach", "push", "recovery", "slide", "hold", "rotate",
-        "depart",
-    ];
-    // In the simulator the re-hit always comes after a tick: it is caused by `recovery`'s first
-    // command, whose flap force (the pitch-away moment) pushes towards the wall. The case of both
-    // impacts inside one tick is covered on synthetic frames (crates/dfmav-control/tests).
-    for o in outcomes.iter().filter(|o| o.impacts.len() == 3) {
-        assert_eq!(o.phases, expected, "{o:?}");
-        let tick = o.tick_ms as f64 * 1e-3;
-        let [_, elastic, rehit] = o.impact_times[..] else {
-            unreachable!("three impacts")
-        };
-        assert!((rehit / tick).floor() > (elastic / tick).floor(), "{o:?}");
+        assert_eq!(docked, 11, "at a {tick} ms tick");
     }
 }
 
@@ -371,4 +362,39 @@ fn every_approach_is_bounded_in_time_and_past_the_wall_interval() {
     assert_eq!(s.termination.name(), "wall_not_found", "{s:?}");
     assert!(s.impacts.is_empty(), "{:?}", s.impacts);
     assert!(s.final_state.x < 5.0, "{:?}", s.final_state);
+}
+
+#[test]
+fn theta_star_has_no_steps_outside_rotate_phases() {
+    // Issue 19, section 3: the largest one-tick change of theta* in each phase (the summary's
+    // `max_step_theta_ref`, the entry's step included), at the nominal wall and at both ends of
+    // the interval. Before: 29.72 deg in the paper's `recovery`, 11.52 in `dock`, 8.48 in
+    // `depart`; 8.68 deg in the robust plan's `depart`.
+    let limit = 0.5_f64.to_radians();
+    // Phases of the `rotate` shape may turn the vehicle fast.
+    let rotating = ["rotate", "level", "emergency_undock"];
+    for name in ["paper_dock_undock.toml", "robust_dock.toml"] {
+        for wall in [4.9, 5.0, 5.1] {
+            let mut scenario = common::scenario(name);
+            scenario.config.truth.wall_position = wall;
+            let report = common::run(&scenario);
+            for phase in &report.summary.phases {
+                if rotating.contains(&phase.phase.as_str()) {
+                    continue;
+                }
+                // After a rebound the reference starts at the measured pitch, which differs
+                // from theta* by the attitude tracking error (1.94 deg in the paper scenario,
+                // whose controller assumes half the plant's drag): that one step at the entry.
+                let bound = if phase.phase == "recovery" || phase.phase == "retreat" {
+                    2.0_f64.to_radians()
+                } else {
+                    limit
+                };
+                assert!(
+                    phase.max_step_theta_ref <= bound,
+                    "{name} at {wall} m: {phase:?}"
+                );
+            }
+        }
+    }
 }

@@ -85,7 +85,7 @@ impl<const N: usize> Plan<f64, N> {
     /// The plan in precision `U`: every phase's reals rounded once to `U`.
     #[must_use]
     pub fn cast<U: Real>(&self) -> Plan<U, N> {
-        self.map_phases(phase_as)
+        self.map_phases(phase_as, self.max_jerk.map(U::lit))
     }
 }
 

@@ -36,6 +36,7 @@ pub use ff::{
     FreeFlightGains, FreeFlightOutput, FreeFlightRecipe, free_flight_control, saturation,
 };
 pub use paper_plan::{PAPER_PHASES, PAPER_PLAN_F32, PAPER_PLAN_F64, PaperPlan, phase};
+pub use plan::DEFAULT_MAX_JERK;
 pub use plan::{
     Goal, MAX_TRIGGERS, Next, Phase, PhaseId, Plan, PlanError, PlanErrorKind, Shape, Source,
     Trigger,

@@ -223,6 +223,7 @@ macro_rules! paper_plan {
                 phase: DEPART,
                 after_release: true,
             })
+            .with_max_jerk(10.0)
     }};
 }
 

@@ -186,7 +186,16 @@ pub struct Plan<T, const N: usize> {
     pub max_rebounds: u8,
     /// What the plan is for (SPEC 13): a run that reaches it ends in `mission_complete`.
     pub goal: Goal,
+    /// The largest jerk (third derivative of `rho`) of a time law outside `rotate` phases, per
+    /// second cubed (SPEC 13: bumpless, jerk-limited laws); `None`: the paper's laws, whose
+    /// acceleration steps.
+    pub max_jerk: Option<T>,
 }
+
+/// The jerk limit of the built-in plans and of a scenario's custom plans by default, m/s^3:
+/// a `theta*` that changes by at most about `J h / g` per tick of `h` s (0.06 deg at 1 ms,
+/// 0.3 deg at 5 ms).
+pub const DEFAULT_MAX_JERK: f64 = 10.0;
 
 /// A plan's goal (SPEC 13).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -220,6 +229,7 @@ impl<T: Copy, const N: usize> Plan<T, N> {
             min_dwell_nanos: 2_000_000_000,
             max_rebounds: 3,
             goal: Goal::Duration,
+            max_jerk: None,
         }
     }
 
@@ -256,6 +266,13 @@ impl<T: Copy, const N: usize> Plan<T, N> {
         self
     }
 
+    /// Sets the jerk limit (for `const` plans); see [`Plan::max_jerk`].
+    #[must_use]
+    pub const fn with_max_jerk(mut self, jerk: T) -> Self {
+        self.max_jerk = Some(jerk);
+        self
+    }
+
     /// Sets the goal (for `const` plans); see [`Plan::goal`].
     #[must_use]
     pub const fn with_goal(mut self, goal: Goal) -> Self {
@@ -274,7 +291,7 @@ impl<T: Copy, const N: usize> Plan<T, N> {
     /// with more phases than `M` records an overflow that [`Plan::validate`] reports.
     #[must_use]
     pub fn resized<const M: usize>(&self) -> Plan<T, M> {
-        self.map_phases(|phase| *phase)
+        self.map_phases(|phase| *phase, self.max_jerk)
     }
 
     /// The plan at capacity `M` with every phase through `f` and the rest copied: the one copy
@@ -282,6 +299,7 @@ impl<T: Copy, const N: usize> Plan<T, N> {
     pub(crate) fn map_phases<U: Copy, const M: usize>(
         &self,
         f: impl Fn(&Phase<T>) -> Phase<U>,
+        max_jerk: Option<U>,
     ) -> Plan<U, M> {
         let mut plan = Plan::<U, M>::new();
         for phase in self.phases() {
@@ -296,6 +314,7 @@ impl<T: Copy, const N: usize> Plan<T, N> {
         plan.min_dwell_nanos = self.min_dwell_nanos;
         plan.max_rebounds = self.max_rebounds;
         plan.goal = self.goal;
+        plan.max_jerk = max_jerk;
         plan
     }
 
@@ -375,6 +394,12 @@ impl<T: Real, const N: usize> Plan<T, N> {
             if !exists(docked) {
                 return Err(PlanError::plan(K::UnknownSpecial("docked")));
             }
+        }
+        if self
+            .max_jerk
+            .is_some_and(|jerk| !(jerk.is_finite() && jerk > T::ZERO))
+        {
+            return Err(PlanError::plan(K::InvalidLaw));
         }
         if let Goal::Phase { phase, .. } = self.goal {
             if !exists(phase) {

@@ -74,7 +74,14 @@ pub struct Supervisor<T, const N: usize> {
     approaching_since: Option<i64>,
     /// The last evaluation's reference ran out of the approach's bounds.
     wall_lost: bool,
+    /// The phase being entered follows a rebound.
+    after_rebound: bool,
 }
+
+/// The least jerk limit after a rebound, m/s^3 (SPEC 13: the jerk that keeps a rebound's
+/// contact point clearing): a rebound that leaves the vehicle almost at rest still ends its
+/// ramps within a second.
+pub const MIN_REBOUND_JERK: f64 = 0.5;
 
 /// How far past the far end of the wall interval, m, an approach's contact point may be
 /// carried before the wall counts as not found (SPEC 13).
@@ -103,12 +110,29 @@ struct Measured<T> {
     thetadot: T,
     beta: T,
     betadot: T,
+    /// `lambda_x / M`, 1/s: how the reference's speed shifts that pitch.
+    drag: T,
+    /// `g`, m/s^2.
+    gravity: T,
+    /// `l_V`, m: how far the contact point swings per radian of pitch, at most.
+    arm: T,
 }
 
 impl<T: Real> Measured<T> {
+    /// The jerk limit of a lateral law that starts after a rebound at `rate` (SPEC 13): tilting
+    /// away from the wall swings the contact point into it at about `l_V theta*'`, and
+    /// `theta*' ~ rho''' / g`; half the separation speed the rebound gave, `|rate| / 2`, keeps
+    /// the contact point moving clear while the reference turns.
+    fn rebound_jerk(&self, rate: T) -> T {
+        (self.gravity * rate.abs() / (T::TWO * self.arm)).max(T::lit(MIN_REBOUND_JERK))
+    }
+
     fn of(params: &Params<T>, state: &State<T>) -> Self {
         let contact = state.to_contact(params);
         Self {
+            drag: params.ram_drag / params.mass,
+            gravity: params.gravity,
+            arm: params.arm_length,
             x: state.x,
             xdot: state.xdot,
             z: state.z,
@@ -165,6 +189,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             reach: None,
             approaching_since: None,
             wall_lost: false,
+            after_rebound: false,
         }
     }
 
@@ -307,6 +332,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             };
             // An event is consumed by the transition it causes, and only by that one: a
             // docking edge that arrives with a timer still reaches the next phase.
+            self.after_rebound = cause == Cause::Rebound;
             match cause {
                 Cause::Rebound => rebound = false,
                 Cause::Docked => docked = false,
@@ -465,6 +491,28 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         mismatch.map(|next| (next, Cause::Other))
     }
 
+    /// `g tan(theta*)` of the reference being left (`previous` its law's sample now): the
+    /// lateral acceleration, at zero speed, of a reference with that attitude.
+    fn reference_tilt(&self, previous: &TimeLawSample<T>, measured: &Measured<T>) -> T {
+        let tilt = |pitch: T| {
+            let (sin, cos) = pitch.sin_cos();
+            if cos > T::ZERO {
+                measured.gravity * sin / cos
+            } else {
+                measured.gravity * sin.sign()
+            }
+        };
+        let g = measured.gravity;
+        let tilt = match self.shape {
+            _ if self.pending_entry || self.after_rebound => tilt(measured.theta),
+            Shape::Lateral { .. } => previous.accel + measured.drag * previous.rate,
+            Shape::Slide { .. } => tilt(self.constant),
+            Shape::Rotate { .. } => tilt(previous.value),
+        };
+        // Within +-45 deg: beyond, the clamp holds the reference there.
+        tilt.max(-g).min(g)
+    }
+
     fn enter(&mut self, id: PhaseId, now_nanos: i64, measured: &Measured<T>) {
         let Some(phase) = self.plan.phase(id).copied() else {
             return;
@@ -483,8 +531,36 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         };
         let value = resolve(phase.value, previous.value, value_measured);
         let rate = resolve(phase.rate, previous.rate, rate_measured);
+        // Before the constant changes: a slide's `theta*` is its constant.
+        let tilt = if matches!(phase.shape, Shape::Lateral { .. }) {
+            self.reference_tilt(&previous, measured)
+        } else {
+            T::ZERO
+        };
         self.constant = resolve(constant_source, self.constant, constant_measured);
-        self.law = TimeLaw::start(now_nanos, value, rate, phase.law);
+        // Bumpless (SPEC 13): the new reference starts at the measured position and speed (or
+        // the kept or given ones) and continues the attitude the vehicle was tracking: a
+        // lateral law starts at the acceleration whose `theta*` is the previous reference's
+        // (the measured pitch at the run's start or after an invalid measurement). Every change
+        // of acceleration is then a ramp at the plan's jerk limit, except in a `rotate` phase,
+        // which may turn the vehicle as fast as its law asks.
+        let (accel, jerk) = match phase.shape {
+            Shape::Rotate { .. } => (T::ZERO, None),
+            Shape::Lateral { .. } => (tilt - measured.drag * rate, self.plan.max_jerk),
+            Shape::Slide { .. } if keep && matches!(phase.rate, Source::Keep) => {
+                (previous.accel, self.plan.max_jerk)
+            }
+            Shape::Slide { .. } => (T::ZERO, self.plan.max_jerk),
+        };
+        let jerk = match jerk {
+            Some(limit) if self.after_rebound && matches!(phase.shape, Shape::Lateral { .. }) => {
+                Some(limit.min(measured.rebound_jerk(rate)))
+            }
+            other => other,
+        };
+        self.after_rebound = false;
+        self.law
+            .restart(now_nanos, (value, rate, accel), T::ZERO, phase.law, jerk);
         self.phase = id;
         self.shape = phase.shape;
         self.entered_nanos = now_nanos;

@@ -77,34 +77,170 @@ impl<T: Real> Primitive<T> {
     }
 }
 
-/// One constant-acceleration segment: starts `start` seconds after the law's origin.
+/// One segment of constant jerk: starts `start` seconds after the law's origin.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Segment<T> {
     start: T,
     value: T,
     rate: T,
     accel: T,
+    jerk: T,
 }
 
 impl<T: Real> Segment<T> {
+    /// The segment's sample at `at` (s after the law's origin); `growth`, when positive, makes
+    /// it the exponential growth `rho'' = growth rho'` from its start rate instead.
     #[inline]
-    fn end_state(&self, end: T) -> (T, T) {
-        let dt = end - self.start;
-        (
-            self.value + self.rate * dt + T::HALF * self.accel * dt * dt,
-            self.rate + self.accel * dt,
-        )
+    fn at(&self, at: T, growth: T) -> TimeLawSample<T> {
+        let dt = at - self.start;
+        if growth > T::ZERO {
+            let k = growth;
+            let rate = self.rate * (k * dt).exp();
+            return TimeLawSample {
+                value: self.value + (rate - self.rate) / k,
+                rate,
+                accel: k * rate,
+                jerk: k * k * rate,
+                snap: k * k * k * rate,
+            };
+        }
+        let half = T::HALF * dt;
+        let third = T::lit(1.0 / 3.0) * dt;
+        TimeLawSample {
+            value: self.value + dt * (self.rate + half * (self.accel + third * self.jerk)),
+            rate: self.rate + dt * (self.accel + half * self.jerk),
+            accel: self.accel + dt * self.jerk,
+            jerk: self.jerk,
+            snap: T::ZERO,
+        }
     }
 }
 
-/// A running time law: at most four constant-acceleration segments, the last unbounded. The
-/// first segment may instead grow exponentially ([`Primitive::Exponential`]).
+/// Segments a law can hold: a jerk-limited trapezoid has seven, then its tail.
+const SEGMENTS: usize = 8;
+
+/// No exponential segment ([`TimeLaw::growth_at`]).
+const NO_GROWTH: u8 = u8::MAX;
+
+/// Lays a law out in place, segment by segment from its start: acceleration ramps at the jerk
+/// limit (instant without one), holds, and the rate changes between them, each in closed form.
+struct Builder<'a, T> {
+    law: &'a mut TimeLaw<T>,
+    len: usize,
+    /// Where the law is at the end of the last segment: time, value, rate, acceleration.
+    end: Segment<T>,
+    jerk: Option<T>,
+}
+
+impl<T: Real> Builder<'_, T> {
+    /// Appends a segment that starts at the end, with `jerk` (and `growth`, for an exponential
+    /// one), for `duration` s, and moves the end past it.
+    fn push(&mut self, jerk: T, growth: T, duration: T) {
+        let segment = Segment { jerk, ..self.end };
+        if let Some(slot) = self.law.segments.get_mut(self.len) {
+            *slot = segment;
+            if growth > T::ZERO {
+                self.law.growth = growth;
+                self.law.growth_at = u8::try_from(self.len).unwrap_or(NO_GROWTH);
+            }
+            self.len += 1;
+        }
+        let end = segment.at(segment.start + duration, growth);
+        self.end = Segment {
+            start: segment.start + duration,
+            value: end.value,
+            rate: end.rate,
+            accel: end.accel,
+            jerk: T::ZERO,
+        };
+    }
+
+    /// The acceleration to `target` at the jerk limit (at once without one).
+    fn ramp_to(&mut self, target: T) {
+        let gap = target - self.end.accel;
+        if let Some(limit) = self.jerk
+            && gap != T::ZERO
+        {
+            self.push(gap.sign() * limit, T::ZERO, gap.abs() / limit);
+        }
+        // Exactly the target, whatever the rounding of the ramp's end.
+        self.end.accel = target;
+    }
+
+    /// The current acceleration for `duration` s.
+    fn hold(&mut self, duration: T) {
+        if duration > T::ZERO {
+            self.push(T::ZERO, T::ZERO, duration);
+        }
+    }
+
+    /// From the current rate and acceleration to `target` rate at zero acceleration, with
+    /// accelerations of at most `peak` in magnitude (SPEC 9's "`rho''` = a until `rho'` = v",
+    /// jerk-limited: ramp, hold, ramp). A rate the ramps cannot reach without overshooting at
+    /// this jerk ends the acceleration at once (a ramp to zero) and coasts past it.
+    fn reach(&mut self, target: T, peak: T) {
+        let gap = target - self.end.rate;
+        let direction = gap.sign();
+        let full = direction * peak;
+        let Some(limit) = self.jerk else {
+            self.ramp_to(full);
+            if full != T::ZERO {
+                self.hold(gap / full);
+            }
+            self.ramp_to(T::ZERO);
+            self.end.rate = target;
+            return;
+        };
+        let a = self.end.accel;
+        let twice = T::TWO * limit;
+        // The rate the two ramps alone (to `full`, then to zero) change.
+        let ramps = ((a + full) * (full - a).abs() + full * full.abs()) / twice;
+        if gap == T::ZERO {
+            self.ramp_to(T::ZERO);
+        } else if direction * (gap - ramps) >= T::ZERO {
+            self.ramp_to(full);
+            self.hold((gap - ramps) / full);
+            self.ramp_to(T::ZERO);
+        } else if direction * a <= T::ZERO || a * a <= twice * gap.abs() {
+            // A lower peak, with no hold: 2 P^2 - a^2 = 2 J |gap|.
+            let lower = direction * (T::HALF * (twice * gap.abs() + a * a)).sqrt();
+            self.ramp_to(lower.max(-peak).min(peak));
+            self.ramp_to(T::ZERO);
+        } else {
+            self.ramp_to(T::ZERO);
+        }
+    }
+
+    /// The time `reach` takes from `rate` at zero acceleration to rest, s.
+    fn stop_time(&self, rate: T, peak: T) -> T {
+        let speed = rate.abs();
+        match self.jerk {
+            None => speed / peak,
+            Some(limit) if speed >= peak * peak / limit => speed / peak + peak / limit,
+            Some(limit) => T::TWO * (speed / limit).sqrt(),
+        }
+    }
+
+    /// The segments laid out, then the last state held for ever. Unused slots repeat the
+    /// tail, so that a sample scans a fixed number of them.
+    fn finish(self) {
+        let tail = self.end;
+        for slot in self.law.segments.iter_mut().skip(self.len) {
+            *slot = tail;
+        }
+    }
+}
+
+/// A running time law: at most eight segments of constant jerk (one of them may be an
+/// exponential growth), the last one unbounded.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TimeLaw<T> {
     origin_nanos: i64,
-    segments: [Segment<T>; 4],
-    /// `rho'' / rho'` of an exponential first segment, 1/s; zero for a constant acceleration.
+    segments: [Segment<T>; SEGMENTS],
+    /// `rho'' / rho'` of the exponential segment, 1/s.
     growth: T,
+    /// Which segment grows exponentially ([`NO_GROWTH`]: none).
+    growth_at: u8,
 }
 
 impl<T: Real> TimeLaw<T> {
@@ -115,42 +251,95 @@ impl<T: Real> TimeLaw<T> {
     }
 
     /// Starts `primitive` at `origin_nanos` (time in nanoseconds on the controller's clock) from
-    /// `rho = value`, `rho' = rate`.
+    /// `rho = value`, `rho' = rate`, its acceleration changing at once (the paper's laws).
     #[must_use]
     pub fn start(origin_nanos: i64, value: T, rate: T, primitive: Primitive<T>) -> Self {
+        Self::start_limited(
+            origin_nanos,
+            (value, rate, T::ZERO),
+            T::ZERO,
+            primitive,
+            None,
+        )
+    }
+
+    /// Starts `primitive` at `origin_nanos` from `(rho, rho', rho'')` = `start`, after
+    /// holding that acceleration for `settle` s. With a jerk limit every change of `rho''` is
+    /// a ramp at that jerk, from the start acceleration on (SPEC 13: no steps within a phase);
+    /// without one the acceleration changes at once and the start acceleration and the
+    /// settling are not used.
+    #[must_use]
+    pub fn start_limited(
+        origin_nanos: i64,
+        start: (T, T, T),
+        settle: T,
+        primitive: Primitive<T>,
+        jerk: Option<T>,
+    ) -> Self {
         let first = Segment {
+            start: T::ZERO,
+            value: start.0,
+            rate: start.1,
+            accel: T::ZERO,
+            jerk: T::ZERO,
+        };
+        let mut law = Self {
+            origin_nanos,
+            segments: [first; SEGMENTS],
+            growth: T::ZERO,
+            growth_at: NO_GROWTH,
+        };
+        law.restart(origin_nanos, start, settle, primitive, jerk);
+        law
+    }
+
+    /// [`TimeLaw::start_limited`] in place (a flight computer's supervisor keeps one law and
+    /// lays each phase's out over it, without a second copy on its stack).
+    pub fn restart(
+        &mut self,
+        origin_nanos: i64,
+        (value, rate, accel): (T, T, T),
+        settle: T,
+        primitive: Primitive<T>,
+        jerk: Option<T>,
+    ) {
+        let jerk = jerk.filter(|j| j.is_finite() && *j > T::ZERO);
+        self.origin_nanos = origin_nanos;
+        self.growth = T::ZERO;
+        self.growth_at = NO_GROWTH;
+        let end = Segment {
             start: T::ZERO,
             value,
             rate,
-            accel: T::ZERO,
+            // Without a jerk limit the law starts at its primitive's acceleration at once.
+            accel: if jerk.is_some() { accel } else { T::ZERO },
+            jerk: T::ZERO,
         };
-        let mut segments = [first; 4];
-        let mut growth = T::ZERO;
+        let mut law = Builder {
+            law: self,
+            len: 0,
+            end,
+            jerk,
+        };
+        if jerk.is_some() {
+            law.hold(settle);
+        }
+        let rate = law.end.rate;
         match primitive {
-            Primitive::Coast => {}
-            Primitive::Accelerate { accel, until_rate } => {
-                let stop = until_rate.map(|target| {
-                    let gap = target - rate;
-                    if gap * accel > T::ZERO {
-                        (gap / accel, target)
-                    } else {
-                        (T::ZERO, rate)
-                    }
-                });
-                match stop {
-                    None => segments = [Segment { accel, ..first }; 4],
-                    Some((duration, _)) if duration <= T::ZERO => {}
-                    Some((duration, target)) => {
-                        let ramp = Segment { accel, ..first };
-                        let (end_value, _) = ramp.end_state(duration);
-                        let coast = Segment {
-                            start: duration,
-                            value: end_value,
-                            rate: target,
-                            accel: T::ZERO,
-                        };
-                        segments = [ramp, coast, coast, coast];
-                    }
+            Primitive::Coast => law.ramp_to(T::ZERO),
+            Primitive::Accelerate {
+                accel,
+                until_rate: None,
+            } => law.ramp_to(accel),
+            Primitive::Accelerate {
+                accel,
+                until_rate: Some(target),
+            } => {
+                if (target - rate) * accel > T::ZERO {
+                    law.reach(target, accel.abs());
+                } else {
+                    // Already at or past the target in the direction of `accel`: coast.
+                    law.ramp_to(T::ZERO);
                 }
             }
             Primitive::Exponential { gain, until_rate } => {
@@ -158,15 +347,18 @@ impl<T: Real> TimeLaw<T> {
                 // larger magnitude); its end time ln(until / rate) / gain is finite.
                 let ratio = until_rate / rate;
                 if rate != T::ZERO && ratio > T::ONE && ratio.is_finite() && gain > T::ZERO {
-                    let duration = ratio.ln() / gain;
-                    growth = gain;
-                    let coast = Segment {
-                        start: duration,
-                        value: value + (until_rate - rate) / gain,
-                        rate: until_rate,
-                        accel: T::ZERO,
-                    };
-                    segments = [first, coast, coast, coast];
+                    // Into the growth's acceleration, then grow from the rate the ramp left.
+                    law.ramp_to(gain * rate);
+                    let ratio = until_rate / law.end.rate;
+                    if ratio > T::ONE && ratio.is_finite() {
+                        law.push(T::ZERO, gain, ratio.ln() / gain);
+                    }
+                    law.ramp_to(T::ZERO);
+                    if jerk.is_none() {
+                        law.end.rate = until_rate;
+                    }
+                } else {
+                    law.ramp_to(T::ZERO);
                 }
             }
             Primitive::Trapezoid {
@@ -175,46 +367,14 @@ impl<T: Real> TimeLaw<T> {
                 duration,
             } => {
                 let magnitude = accel.abs();
-                let up_accel = (peak_rate - rate).sign() * magnitude;
-                let up_time = (peak_rate - rate).abs() / magnitude;
-                let down_time = peak_rate.abs() / magnitude;
-                let coast_time = (duration - up_time - down_time).max(T::ZERO);
-                let up = Segment {
-                    accel: up_accel,
-                    ..first
-                };
-                let coast_start = up_time;
-                let (coast_value, _) = up.end_state(coast_start);
-                let coast = Segment {
-                    start: coast_start,
-                    value: coast_value,
-                    rate: peak_rate,
-                    accel: T::ZERO,
-                };
-                let down_start = coast_start + coast_time;
-                let (down_value, _) = coast.end_state(down_start);
-                let down = Segment {
-                    start: down_start,
-                    value: down_value,
-                    rate: peak_rate,
-                    accel: -peak_rate.sign() * magnitude,
-                };
-                let hold_start = down_start + down_time;
-                let (hold_value, _) = down.end_state(hold_start);
-                let hold = Segment {
-                    start: hold_start,
-                    value: hold_value,
-                    rate: T::ZERO,
-                    accel: T::ZERO,
-                };
-                segments = [up, coast, down, hold];
+                law.reach(peak_rate, magnitude);
+                let down = law.stop_time(peak_rate, magnitude);
+                law.hold(duration - law.end.start - down);
+                law.reach(T::ZERO, magnitude);
+                law.end.rate = T::ZERO;
             }
         }
-        Self {
-            origin_nanos,
-            segments,
-            growth,
-        }
+        law.finish();
     }
 
     /// The instant the law started, ns.
@@ -223,46 +383,35 @@ impl<T: Real> TimeLaw<T> {
         self.origin_nanos
     }
 
-    /// Samples the law at `now_nanos`: `(rho, rho', rho'', 0, 0)`. Times before the origin
-    /// extrapolate the first segment.
+    /// Samples the law at `now_nanos`: `(rho, rho', rho'', rho''', rho'''')`. Times before the
+    /// origin extrapolate the first segment.
     #[must_use]
     pub fn sample(&self, now_nanos: i64) -> TimeLawSample<T> {
         let elapsed = T::from_nanos(now_nanos.saturating_sub(self.origin_nanos));
-        let [first, second, third, fourth] = self.segments;
-        // Segments are in time order; pick the last one that has started.
-        let segment = if elapsed >= fourth.start {
-            fourth
-        } else if elapsed >= third.start {
-            third
-        } else if elapsed >= second.start {
-            second
-        } else if self.growth > T::ZERO {
-            // Exponential growth; `elapsed` is below the growth's finite end time here.
-            let k = self.growth;
-            let rate = first.rate * (k * elapsed).exp();
-            return TimeLawSample {
-                value: first.value + (rate - first.rate) / k,
-                rate,
-                accel: k * rate,
-                jerk: k * k * rate,
-                snap: k * k * k * rate,
-            };
-        } else {
-            first
-        };
-        let (value, rate) = segment.end_state(elapsed);
-        TimeLawSample {
-            value,
-            rate,
-            accel: segment.accel,
-            jerk: T::ZERO,
-            snap: T::ZERO,
+        // Segments are in time order; the last one that has started (a fixed scan).
+        let mut index = 0;
+        for (k, segment) in self.segments.iter().enumerate() {
+            if elapsed >= segment.start {
+                index = k;
+            }
         }
+        let growth = if usize::from(self.growth_at) == index {
+            self.growth
+        } else {
+            T::ZERO
+        };
+        let [first, ..] = &self.segments;
+        self.segments
+            .get(index)
+            .unwrap_or(first)
+            .at(elapsed, growth)
     }
 }
 
 #[cfg(test)]
 mod tests {
+    extern crate std;
+
     use super::*;
 
     const SECOND: i64 = 1_000_000_000;
@@ -398,5 +547,147 @@ mod tests {
             assert_eq!(q.accel, 0.0);
             assert_eq!(q.rate, start_rate);
         }
+    }
+    /// Samples every millisecond from `from` to `to` s.
+    fn samples(law: &TimeLaw<f64>, from: f64, to: f64) -> std::vec::Vec<TimeLawSample<f64>> {
+        let steps = ((to - from) * 1000.0).round() as i64;
+        (0..=steps)
+            .map(|k| law.sample((from * 1e9) as i64 + k * 1_000_000))
+            .collect()
+    }
+
+    /// The acceleration never steps (at most `jerk` per ms, and `slack`), and the jerk is
+    /// within `jerk`.
+    fn assert_jerk_limited(law: &TimeLaw<f64>, jerk: f64, to: f64) {
+        assert_jerk_limited_within(law, jerk, to, 1e-9);
+    }
+
+    fn assert_jerk_limited_within(law: &TimeLaw<f64>, jerk: f64, to: f64, slack: f64) {
+        let samples = samples(law, 0.0, to);
+        for pair in samples.windows(2) {
+            let step = (pair[1].accel - pair[0].accel).abs();
+            assert!(step <= jerk * 1e-3 + slack, "{pair:?}");
+            assert!(pair[0].jerk.abs() <= jerk + 1e-12, "{pair:?}");
+        }
+    }
+
+    #[test]
+    fn a_jerk_limited_acceleration_ramps_in_and_out_and_meets_its_rate() {
+        // From rest to 1 m/s at up to 2 m/s^2, jerk 10: ramp 0.2 s, hold 0.3 s, ramp 0.2 s.
+        let law = TimeLaw::start_limited(
+            0,
+            (0.0_f64, 0.0, 0.0),
+            0.0,
+            Primitive::Accelerate {
+                accel: 2.0,
+                until_rate: Some(1.0),
+            },
+            Some(10.0),
+        );
+        assert_jerk_limited(&law, 10.0, 3.0);
+        let at = |t: f64| law.sample((t * 1e9) as i64);
+        assert!((at(0.1).accel - 1.0).abs() < 1e-12);
+        assert!((at(0.35).accel - 2.0).abs() < 1e-12);
+        let end = at(0.7);
+        assert!(
+            (end.rate - 1.0).abs() < 1e-12 && end.accel.abs() < 1e-12,
+            "{end:?}"
+        );
+        // The same distance as the paper's law after the ramps: 0.35 m by 0.7 s, then 1 m/s.
+        assert!((at(2.7).value - end.value - 2.0).abs() < 1e-9);
+        assert!((end.value - 0.35).abs() < 1e-9, "{end:?}");
+        // A short change of rate: a lower peak, no hold, still on the rate.
+        let short = TimeLaw::start_limited(
+            0,
+            (0.0_f64, 0.0, 0.0),
+            0.0,
+            Primitive::Accelerate {
+                accel: 2.0,
+                until_rate: Some(0.1),
+            },
+            Some(10.0),
+        );
+        assert_jerk_limited(&short, 10.0, 1.0);
+        let end = short.sample(SECOND);
+        assert!(
+            (end.rate - 0.1).abs() < 1e-12 && end.accel == 0.0,
+            "{end:?}"
+        );
+        let peak = samples(&short, 0.0, 1.0)
+            .iter()
+            .map(|s| s.accel)
+            .fold(0.0, f64::max);
+        assert!((peak - 1.0).abs() < 0.011, "sqrt(J |dv|) = 1: {peak}");
+    }
+
+    #[test]
+    fn a_jerk_limited_law_starts_from_the_acceleration_it_is_given() {
+        // Entered at 0.5 m/s^2 (the acceleration whose theta* is the vehicle's), coasting: the
+        // acceleration ramps to zero, not steps.
+        let law = TimeLaw::start_limited(0, (1.0_f64, -0.5, 0.5), 0.0, Primitive::Coast, Some(2.0));
+        assert_eq!(law.sample(0).accel, 0.5);
+        assert_jerk_limited(&law, 2.0, 1.0);
+        let end = law.sample(SECOND);
+        // 0.25 s of ramp: the rate rises by 0.5 * 0.25 / 2.
+        assert!(
+            (end.rate - (-0.5 + 0.0625)).abs() < 1e-12 && end.accel == 0.0,
+            "{end:?}"
+        );
+        // Past its target in the direction of the acceleration: it coasts, also by a ramp.
+        let past = TimeLaw::start_limited(
+            0,
+            (1.0_f64, -0.8, -1.0),
+            0.0,
+            Primitive::Accelerate {
+                accel: -5.0,
+                until_rate: Some(-0.5),
+            },
+            Some(10.0),
+        );
+        assert_jerk_limited(&past, 10.0, 1.0);
+        assert_eq!(past.sample(SECOND).accel, 0.0);
+    }
+
+    #[test]
+    fn a_jerk_limited_trapezoid_ends_at_rest_on_time_and_the_exponential_ramps() {
+        let law = TimeLaw::start_limited(
+            0,
+            (2.0_f64, 0.0, 0.0),
+            0.0,
+            Primitive::Trapezoid {
+                peak_rate: 0.1,
+                accel: 0.1,
+                duration: 6.0,
+            },
+            Some(10.0),
+        );
+        assert_jerk_limited(&law, 10.0, 7.0);
+        let end = law.sample(6 * SECOND);
+        assert!(end.rate.abs() < 1e-12 && end.accel.abs() < 1e-12, "{end:?}");
+        // The ramps' 0.01 s keep the area within 1 mm of the paper's 0.5 m.
+        assert!((end.value - 2.5).abs() < 1e-3, "{end:?}");
+        assert!((law.sample(3 * SECOND).rate - 0.1).abs() < 1e-12);
+        let grow = TimeLaw::start_limited(
+            0,
+            (4.0_f64, 0.02, 0.0),
+            0.0,
+            Primitive::Exponential {
+                gain: 1.5,
+                until_rate: 0.4,
+            },
+            Some(10.0),
+        );
+        // The ramp into the growth aims at `gain * rate` at its start; the rate it gains on the
+        // way leaves a step of the second order, 7e-5 m/s^2 here.
+        assert_jerk_limited_within(&grow, 10.0, 4.0, 1e-4);
+        // In the growth, rho'' / rho' is the gain.
+        let q = grow.sample(SECOND);
+        assert!((q.accel / q.rate - 1.5).abs() < 1e-12, "{q:?}");
+        // The growth stops at 0.4 m/s; ramping its 0.6 m/s^2 out adds 0.6^2 / (2 J).
+        let coast = grow.sample(5 * SECOND);
+        assert!(
+            coast.accel == 0.0 && (coast.rate - 0.418).abs() < 1e-9,
+            "{coast:?}"
+        );
     }
 }

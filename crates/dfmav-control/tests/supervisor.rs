@@ -26,6 +26,9 @@ impl Stream {
         // short (the far end of the wall interval out of reach).
         let mut config = Config::standard(PAPER_PLAN_F64, MS);
         config.intervals.wall_position.upper = 1000.0;
+        // The paper's own laws, whose accelerations step, so that the values below are the
+        // paper's (the jerk-limited laws are tested in `time_law` and below).
+        config.plan.max_jerk = None;
         Self {
             computer: FlightComputer::new(&config).unwrap(),
             params: Params::paper(),

@@ -213,6 +213,13 @@ pub fn plan_hash<T: WireReal, const N: usize>(plan: &Plan<T, N>) -> u64 {
             h.u8(u8::from(after_release));
         }
     }
+    match plan.max_jerk {
+        Some(jerk) => {
+            h.u8(1);
+            h.real(jerk);
+        }
+        None => h.u8(0),
+    }
     for phase in plan.phases() {
         h.phase(phase);
     }

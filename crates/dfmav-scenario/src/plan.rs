@@ -33,16 +33,20 @@ impl PlanSpec {
     ) -> Result<(Plan<f64, MAX_PHASES>, Vec<String>), ScenarioError> {
         let dwell_nanos = c.nanos("plan.min_dwell", self.min_dwell)?;
         c.count("plan.max_rebounds", u64::from(self.max_rebounds))?;
+        let jerk = c.number("plan.max_jerk", self.max_jerk)?;
+        let max_jerk = (jerk > 0.0).then_some(jerk);
         if let Some(builtin) = &self.builtin {
             let mut plan = self.builtin_plan(builtin, params, intervals, c)?;
             plan.min_dwell_nanos = dwell_nanos;
             plan.max_rebounds = self.max_rebounds;
+            plan.max_jerk = max_jerk;
             let names = plan.phases().map(|p| p.name.to_owned()).collect();
             return Ok((plan, names));
         }
         let (mut plan, names) = self.custom_plan(c)?;
         plan.min_dwell_nanos = dwell_nanos;
         plan.max_rebounds = self.max_rebounds;
+        plan.max_jerk = max_jerk;
         plan.validate().map_err(|e| {
             let key = match e.phase {
                 Some(p) => format!("plan.phase[{p}]"),

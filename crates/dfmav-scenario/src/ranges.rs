@@ -142,6 +142,7 @@ pub const KEY_RANGES: &[KeyRange] = &[
     r("impact.rest_speed", 0.0, 10.0, "m/s"),
     r("plan.min_dwell", 0.0, 1e5, "s"),
     r("plan.max_rebounds", 1.0, 255.0, "rebounds"),
+    r("plan.max_jerk", 0.0, 1e4, "m/s^3"),
     r("plan.phase", 1.0, 32.0, "entries"),
     r("plan.phase[].constant", -1e6, 1e6, "m or rad"),
     r("plan.phase[].value", -1e6, 1e6, "m or rad"),

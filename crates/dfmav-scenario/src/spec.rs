@@ -468,6 +468,9 @@ pub struct PlanSpec {
     pub min_dwell: f64,
     /// Rebounds in a row that raise a fault. Default 3.
     pub max_rebounds: u8,
+    /// The time laws' jerk limit outside `rotate` phases, m/s^3 (SPEC 13: bumpless laws).
+    /// Default 10; 0 gives the paper's laws, whose acceleration steps.
+    pub max_jerk: f64,
     /// The phases.
     pub phase: Vec<PhaseSpec>,
 }
@@ -485,6 +488,7 @@ impl Default for PlanSpec {
             approach: None,
             min_dwell: 2.0,
             max_rebounds: 3,
+            max_jerk: dfmav_control::DEFAULT_MAX_JERK,
             phase: Vec::new(),
         }
     }

@@ -66,7 +66,8 @@ pub fn robust_plan<T: Real>(
         .with_goal(Goal::Phase {
             phase: DEPART,
             after_release: true,
-        });
+        })
+        .with_max_jerk(T::lit(crate::DEFAULT_MAX_JERK));
     Ok((plan, design))
 }
 
