@@ -80,7 +80,10 @@ pub struct ApproachSpec<T> {
     /// Distance past the far end's contact point at which the approach gives up: no wall, a
     /// [`FaultKind::WallNotFound`](crate::FaultKind::WallNotFound), m (0.3).
     pub give_up: T,
-    /// The slide's largest pitch, rad (0.035, the paper plan's docking pitch). A faster docking
+    /// The slide's largest pitch, rad (0.05). It presses the wall with about `M g sin` of it
+    /// (0.74 N), what keeps the contact through an outward wind of 0.3 N with turbulence and
+    /// noise on top: at 0.035 rad (the paper plan's docking pitch) 15 % of the realistic sweep's
+    /// draws with a wind beyond -0.2 N kept it. A faster docking
     /// arrives tilted further into the wall (about 0.1 rad at `alpha_U`); in VI the wall force,
     /// and with it the Coulomb friction, grows with the pitch, and a 0.1 m/s slide at 0.09 rad
     /// runs away to the geometry limit with 30 % more friction. After docking the vehicle rotates
@@ -102,7 +105,7 @@ impl<T: Real> ApproachSpec<T> {
             settle_time: T::lit(2.5),
             overrun: T::lit(0.15),
             give_up: T::lit(0.3),
-            slide_pitch: T::lit(0.035),
+            slide_pitch: T::lit(0.05),
         }
     }
 }
