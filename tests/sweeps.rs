@@ -816,3 +816,59 @@ fn a_sweep_whose_results_the_disk_does_not_take_exits_2_and_keeps_nothing() {
         .collect();
     assert!(csv.is_empty(), "{csv:?}");
 }
+
+/// The first `draws` draws of `sweeps/realistic.toml`: per plan, the runs and how each ended.
+fn realistic(draws: u64) -> Vec<(String, String, String)> {
+    let file = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/sweeps/realistic.toml"
+    ));
+    let mut sweep = Sweep::load(file).unwrap();
+    sweep.draws = draws;
+    let (bytes, report) = run_to_bytes(&sweep, SweepOptions::default());
+    assert_eq!(report.finished, 2 * draws);
+    let text = String::from_utf8(bytes).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (plan, status, termination) = (
+        column("plan.builtin"),
+        column("status"),
+        column("termination"),
+    );
+    lines
+        .map(|line| {
+            let cells: Vec<&str> = line.split(',').collect();
+            (
+                cells[plan].to_owned(),
+                cells[status].to_owned(),
+                cells[termination].to_owned(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn two_hundred_realistic_draws_hold_the_measured_floor_and_end_in_named_outcomes() {
+    // Issue 19, section 5 (in progress): the shipped sweep at 200 draws (94.5 % for `robust`,
+    // 25.0 % for `paper`; the whole 1000, 93.5 % and 19.8 %, docs/robustness.md). This floor is
+    // what the work so far holds, below the issue's targets (99 % and 90 %), which this test
+    // takes once the design over the compliance and mass intervals is in.
+    let rows = realistic(200);
+    let rate = |wanted: &str| {
+        let runs: Vec<_> = rows.iter().filter(|(p, _, _)| p == wanted).collect();
+        let ok = runs.iter().filter(|(_, s, _)| s == "ok").count();
+        ok as f64 / runs.len() as f64
+    };
+    let (robust, paper) = (rate("robust"), rate("paper"));
+    assert!(robust >= 0.9, "robust {robust}");
+    assert!(paper >= 0.2, "paper {paper}");
+    // No silent failure: every run that did not reach its goal names why.
+    for (plan, status, termination) in &rows {
+        assert!(
+            (status == "ok") == (termination == "mission_complete"),
+            "{plan} {status} {termination}"
+        );
+        assert!(!termination.is_empty() && termination != "completed");
+    }
+}
