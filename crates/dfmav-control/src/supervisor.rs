@@ -317,7 +317,6 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             self.enter(self.phase, now_nanos, &measured());
         }
 
-        let lost = self.wall_lost;
         let mut rebound = events.rebound;
         let mut docked = contact_made;
         if rebound {
@@ -325,8 +324,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             self.rebounds_in_a_row = self.rebounds_in_a_row.saturating_add(counted);
         }
         for _ in 0..MAX_TRANSITIONS_PER_TICK {
-            let Some((next, cause)) =
-                self.decide(params, now_nanos, contact, docked, rebound, lost)
+            let Some((next, cause)) = self.decide(params, now_nanos, contact, docked, rebound)
             else {
                 break;
             };
@@ -421,7 +419,6 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         contact: bool,
         docked: bool,
         rebound: bool,
-        lost: bool,
     ) -> Option<(Next, Cause)> {
         let phase = self.current()?;
         let listed = |wanted: Trigger<T>| {
@@ -480,7 +477,10 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             }
         }
         // The approach ran out of its bounds: once, then the safe phase moves away.
-        if lost && !phase.shape.in_contact() && self.active_fault != Some(FaultKind::WallNotFound) {
+        if self.wall_lost
+            && !phase.shape.in_contact()
+            && self.active_fault != Some(FaultKind::WallNotFound)
+        {
             return Some((Next::Fault(FaultKind::WallNotFound), Cause::Other));
         }
         let mismatch = match (phase.shape.in_contact(), contact) {
@@ -494,7 +494,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
     /// `g tan(theta*)` of the reference being left (`previous` its law's sample now): the
     /// lateral acceleration, at zero speed, of a reference with that attitude.
     fn reference_tilt(&self, previous: &TimeLawSample<T>, measured: &Measured<T>) -> T {
-        let tilt = |pitch: T| {
+        let of_pitch = |pitch: T| {
             let (sin, cos) = pitch.sin_cos();
             if cos > T::ZERO {
                 measured.gravity * sin / cos
@@ -504,10 +504,10 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         };
         let g = measured.gravity;
         let tilt = match self.shape {
-            _ if self.pending_entry || self.after_rebound => tilt(measured.theta),
+            _ if self.pending_entry || self.after_rebound => of_pitch(measured.theta),
             Shape::Lateral { .. } => previous.accel + measured.drag * previous.rate,
-            Shape::Slide { .. } => tilt(self.constant),
-            Shape::Rotate { .. } => tilt(previous.value),
+            Shape::Slide { .. } => of_pitch(self.constant),
+            Shape::Rotate { .. } => of_pitch(previous.value),
         };
         // Within +-45 deg: beyond, the clamp holds the reference there.
         tilt.max(-g).min(g)
@@ -531,36 +531,35 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         };
         let value = resolve(phase.value, previous.value, value_measured);
         let rate = resolve(phase.rate, previous.rate, rate_measured);
-        // Before the constant changes: a slide's `theta*` is its constant.
-        let tilt = if matches!(phase.shape, Shape::Lateral { .. }) {
-            self.reference_tilt(&previous, measured)
-        } else {
-            T::ZERO
-        };
-        self.constant = resolve(constant_source, self.constant, constant_measured);
         // Bumpless (SPEC 13): the new reference starts at the measured position and speed (or
         // the kept or given ones) and continues the attitude the vehicle was tracking: a
         // lateral law starts at the acceleration whose `theta*` is the previous reference's
-        // (the measured pitch at the run's start or after an invalid measurement). Every change
-        // of acceleration is then a ramp at the plan's jerk limit, except in a `rotate` phase,
-        // which may turn the vehicle as fast as its law asks.
+        // (the measured pitch at the run's start, after an invalid measurement or a rebound).
+        // Every change of acceleration is then a ramp at the plan's jerk limit (after a rebound
+        // no faster than the contact point clears), except in a `rotate` phase, which may turn
+        // the vehicle as fast as its law asks. Before the constant changes: a slide's `theta*`
+        // is its constant.
+        let jerk = self.plan.max_jerk;
         let (accel, jerk) = match phase.shape {
             Shape::Rotate { .. } => (T::ZERO, None),
-            Shape::Lateral { .. } => (tilt - measured.drag * rate, self.plan.max_jerk),
+            Shape::Lateral { .. } => {
+                let tilt = self.reference_tilt(&previous, measured);
+                let jerk = if self.after_rebound {
+                    jerk.map(|limit| limit.min(measured.rebound_jerk(rate)))
+                } else {
+                    jerk
+                };
+                (tilt - measured.drag * rate, jerk)
+            }
             Shape::Slide { .. } if keep && matches!(phase.rate, Source::Keep) => {
-                (previous.accel, self.plan.max_jerk)
+                (previous.accel, jerk)
             }
-            Shape::Slide { .. } => (T::ZERO, self.plan.max_jerk),
+            Shape::Slide { .. } => (T::ZERO, jerk),
         };
-        let jerk = match jerk {
-            Some(limit) if self.after_rebound && matches!(phase.shape, Shape::Lateral { .. }) => {
-                Some(limit.min(measured.rebound_jerk(rate)))
-            }
-            other => other,
-        };
+        self.constant = resolve(constant_source, self.constant, constant_measured);
         self.after_rebound = false;
         self.law
-            .restart(now_nanos, (value, rate, accel), T::ZERO, phase.law, jerk);
+            .restart(now_nanos, (value, rate, accel), phase.law, jerk);
         self.phase = id;
         self.shape = phase.shape;
         self.entered_nanos = now_nanos;

@@ -254,25 +254,17 @@ impl<T: Real> TimeLaw<T> {
     /// `rho = value`, `rho' = rate`, its acceleration changing at once (the paper's laws).
     #[must_use]
     pub fn start(origin_nanos: i64, value: T, rate: T, primitive: Primitive<T>) -> Self {
-        Self::start_limited(
-            origin_nanos,
-            (value, rate, T::ZERO),
-            T::ZERO,
-            primitive,
-            None,
-        )
+        Self::start_limited(origin_nanos, (value, rate, T::ZERO), primitive, None)
     }
 
-    /// Starts `primitive` at `origin_nanos` from `(rho, rho', rho'')` = `start`, after
-    /// holding that acceleration for `settle` s. With a jerk limit every change of `rho''` is
-    /// a ramp at that jerk, from the start acceleration on (SPEC 13: no steps within a phase);
-    /// without one the acceleration changes at once and the start acceleration and the
-    /// settling are not used.
+    /// Starts `primitive` at `origin_nanos` from `(rho, rho', rho'')` = `start`. With a jerk
+    /// limit every change of `rho''` is a ramp at that jerk, from the start acceleration on
+    /// (SPEC 13: no steps within a phase); without one the acceleration changes at once and the
+    /// start acceleration is not used.
     #[must_use]
     pub fn start_limited(
         origin_nanos: i64,
         start: (T, T, T),
-        settle: T,
         primitive: Primitive<T>,
         jerk: Option<T>,
     ) -> Self {
@@ -289,7 +281,7 @@ impl<T: Real> TimeLaw<T> {
             growth: T::ZERO,
             growth_at: NO_GROWTH,
         };
-        law.restart(origin_nanos, start, settle, primitive, jerk);
+        law.restart(origin_nanos, start, primitive, jerk);
         law
     }
 
@@ -299,7 +291,6 @@ impl<T: Real> TimeLaw<T> {
         &mut self,
         origin_nanos: i64,
         (value, rate, accel): (T, T, T),
-        settle: T,
         primitive: Primitive<T>,
         jerk: Option<T>,
     ) {
@@ -321,10 +312,6 @@ impl<T: Real> TimeLaw<T> {
             end,
             jerk,
         };
-        if jerk.is_some() {
-            law.hold(settle);
-        }
-        let rate = law.end.rate;
         match primitive {
             Primitive::Coast => law.ramp_to(T::ZERO),
             Primitive::Accelerate {
@@ -577,7 +564,6 @@ mod tests {
         let law = TimeLaw::start_limited(
             0,
             (0.0_f64, 0.0, 0.0),
-            0.0,
             Primitive::Accelerate {
                 accel: 2.0,
                 until_rate: Some(1.0),
@@ -600,7 +586,6 @@ mod tests {
         let short = TimeLaw::start_limited(
             0,
             (0.0_f64, 0.0, 0.0),
-            0.0,
             Primitive::Accelerate {
                 accel: 2.0,
                 until_rate: Some(0.1),
@@ -624,7 +609,7 @@ mod tests {
     fn a_jerk_limited_law_starts_from_the_acceleration_it_is_given() {
         // Entered at 0.5 m/s^2 (the acceleration whose theta* is the vehicle's), coasting: the
         // acceleration ramps to zero, not steps.
-        let law = TimeLaw::start_limited(0, (1.0_f64, -0.5, 0.5), 0.0, Primitive::Coast, Some(2.0));
+        let law = TimeLaw::start_limited(0, (1.0_f64, -0.5, 0.5), Primitive::Coast, Some(2.0));
         assert_eq!(law.sample(0).accel, 0.5);
         assert_jerk_limited(&law, 2.0, 1.0);
         let end = law.sample(SECOND);
@@ -637,7 +622,6 @@ mod tests {
         let past = TimeLaw::start_limited(
             0,
             (1.0_f64, -0.8, -1.0),
-            0.0,
             Primitive::Accelerate {
                 accel: -5.0,
                 until_rate: Some(-0.5),
@@ -653,7 +637,6 @@ mod tests {
         let law = TimeLaw::start_limited(
             0,
             (2.0_f64, 0.0, 0.0),
-            0.0,
             Primitive::Trapezoid {
                 peak_rate: 0.1,
                 accel: 0.1,
@@ -670,7 +653,6 @@ mod tests {
         let grow = TimeLaw::start_limited(
             0,
             (4.0_f64, 0.02, 0.0),
-            0.0,
             Primitive::Exponential {
                 gain: 1.5,
                 until_rate: 0.4,
