@@ -170,7 +170,7 @@ fn print_summary(sweep: &Sweep, shard: Shard, report: &SweepReport, elapsed: f64
     let _ = writeln!(
         out,
         "{:<40} {:<40} docked on first contact",
-        "", "succeeded (completed, no fault)"
+        "", "succeeded (goal reached: mission_complete)"
     );
     for (label, ok, docked) in &report.rates {
         let _ = writeln!(out, "{label:<40} {:<40} {docked}", ok.to_string());

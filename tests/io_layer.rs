@@ -645,9 +645,9 @@ fn plan_overrides_act_on_a_file_without_a_plan_and_name_the_argument() {
     };
     let paper = phases(&["check", "noplan.toml"]);
     let robust = phases(&["check", "noplan.toml", "--set", "plan.builtin=robust"]);
-    assert!(paper.contains("12 phases"), "{paper}");
+    assert!(paper.contains("18 phases"), "{paper}");
     assert!(
-        !robust.contains("12 phases"),
+        !robust.contains("18 phases"),
         "the override chose the robust plan: {robust}"
     );
     refused(

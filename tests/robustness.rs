@@ -153,14 +153,16 @@ fn robust_plan_completes_for_walls_outside_the_interval() {
             o.termination == "mission_complete" && o.faults.is_empty(),
             "{o:?}"
         );
-        assert_eq!(o.releases, 1, "{o:?}");
+        // A docking that does not hold (released while the pitch turns to the slide's) is
+        // pressed again: one more release before the goal's.
+        assert!((1..=2).contains(&o.releases), "{o:?}");
         assert!(o.impacts.last().is_some_and(|i| i.0), "{o:?}");
-        assert!(o.impacts.len() <= 3, "{o:?}");
+        assert!(o.impacts.len() <= 4, "{o:?}");
     }
 }
 
 #[test]
-fn paper_plan_never_docks_as_a_re_hit_and_its_redock_is_made_for_the_nominal_wall() {
+fn paper_plan_never_docks_as_a_re_hit_and_redocks_beyond_the_nominal_wall() {
     // Issue 19, section 3. 12 of these 21 walls used to dock as an inelastic re-hit 2.6 to 4.3 ms
     // after an elastic impact: the recovery's attitude kick swung the contact point back into
     // the wall. The bumpless recovery turns the vehicle no faster than the rebound lets the
@@ -186,20 +188,33 @@ fn paper_plan_never_docks_as_a_re_hit_and_its_redock_is_made_for_the_nominal_wal
             ];
             assert_eq!(o.phases, expected, "{o:?}");
         } else {
-            // Beyond it the push runs longer before the contact: a faster, elastic redock,
-            // again and again (the plan's redock is not designed for the interval; the
-            // `robust` plan's is).
-            assert_eq!(o.termination, "repeated_rebounds", "{o:?}");
-            assert!(o.impacts.iter().all(|i| !i.0), "{o:?}");
+            // Beyond it the push runs longer before the contact: a faster, elastic second
+            // attempt. Before issue 19's redock it rebounded again and again
+            // (`repeated_rebounds`); now it backs off, creeps and presses until a contact docks
+            // (SPEC 13), then slides as the paper does.
+            assert!(
+                o.termination == "mission_complete" && o.faults.is_empty(),
+                "{o:?}"
+            );
+            assert_eq!(o.releases, 1, "{o:?}");
+            assert_eq!(
+                o.phases[..6],
+                ["hover", "dock", "recovery", "approach", "push", "back_off"],
+                "{o:?}"
+            );
+            assert!(o.impacts.last().is_some_and(|i| i.0), "{o:?}");
+            assert!(o.phases.iter().any(|p| p == "slide"), "{o:?}");
         }
     }
-    // The same at every tick: 11 of the 21 walls (4.90-5.00 m) dock.
+    // Every wall of the interval reaches the goal, at every tick (before the redock: the 11
+    // walls up to the nominal one).
+    assert_eq!(outcomes.len(), 63);
     for tick in TICKS {
-        let docked = outcomes
+        let complete = outcomes
             .iter()
             .filter(|o| o.tick_ms == tick && o.termination == "mission_complete")
             .count();
-        assert_eq!(docked, 11, "at a {tick} ms tick");
+        assert_eq!(complete, 21, "at a {tick} ms tick");
     }
 }
 
@@ -220,7 +235,7 @@ fn robust_plan_requirements_come_from_the_scenario_and_unreachable_ones_are_erro
     ))
     .unwrap_err();
     assert_eq!(error.key, "plan.approach");
-    assert!(error.message.contains("reachable: margin 1.034"), "{error}");
+    assert!(error.message.contains("reachable: margin 1.045"), "{error}");
     assert!(error.message.contains("0.684 m/s"), "{error}");
     let error = common::parse(
         &(common::paper_with_run("duration = 1.0") + "[plan.approach]\nmargin = 1.3\n"),
@@ -372,7 +387,7 @@ fn theta_star_has_no_steps_outside_rotate_phases() {
     // `depart`; 8.68 deg in the robust plan's `depart`.
     let limit = 0.5_f64.to_radians();
     // Phases of the `rotate` shape may turn the vehicle fast.
-    let rotating = ["rotate", "level", "emergency_undock"];
+    let rotating = ["rotate", "level", "tilt", "emergency_undock"];
     for name in ["paper_dock_undock.toml", "robust_dock.toml"] {
         for wall in [4.9, 5.0, 5.1] {
             let mut scenario = common::scenario(name);
@@ -385,7 +400,7 @@ fn theta_star_has_no_steps_outside_rotate_phases() {
                 // After a rebound the reference starts at the measured pitch, which differs
                 // from theta* by the attitude tracking error (1.94 deg in the paper scenario,
                 // whose controller assumes half the plant's drag): that one step at the entry.
-                let bound = if phase.phase == "recovery" || phase.phase == "retreat" {
+                let bound = if ["recovery", "back_off", "retreat"].contains(&phase.phase.as_str()) {
                     2.0_f64.to_radians()
                 } else {
                     limit

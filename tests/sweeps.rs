@@ -817,8 +817,18 @@ fn a_sweep_whose_results_the_disk_does_not_take_exits_2_and_keeps_nothing() {
     assert!(csv.is_empty(), "{csv:?}");
 }
 
+/// One run of the realistic sweep: its plan, status, termination, whether it docked at the first
+/// contact and that contact's speed (m/s, NaN without a contact).
+struct Realistic {
+    plan: String,
+    status: String,
+    termination: String,
+    docked_first: String,
+    first_contact_speed: f64,
+}
+
 /// The first `draws` draws of `sweeps/realistic.toml`: per plan, the runs and how each ended.
-fn realistic(draws: u64) -> Vec<(String, String, String)> {
+fn realistic(draws: u64) -> Vec<Realistic> {
     let file = Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/sweeps/realistic.toml"
@@ -831,44 +841,67 @@ fn realistic(draws: u64) -> Vec<(String, String, String)> {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let (plan, status, termination) = (
-        column("plan.builtin"),
-        column("status"),
-        column("termination"),
-    );
+    let columns = [
+        "plan.builtin",
+        "status",
+        "termination",
+        "docked_first_contact",
+        "first_contact_speed",
+    ]
+    .map(column);
     lines
         .map(|line| {
             let cells: Vec<&str> = line.split(',').collect();
-            (
-                cells[plan].to_owned(),
-                cells[status].to_owned(),
-                cells[termination].to_owned(),
-            )
+            let cell = |k: usize| cells[columns[k]].to_owned();
+            Realistic {
+                plan: cell(0),
+                status: cell(1),
+                termination: cell(2),
+                docked_first: cell(3),
+                first_contact_speed: cells[columns[4]].parse().unwrap_or(f64::NAN),
+            }
         })
         .collect()
 }
 
 #[test]
-fn two_hundred_realistic_draws_hold_the_measured_floor_and_end_in_named_outcomes() {
-    // Issue 19, section 5 (in progress): the shipped sweep at 200 draws (94.5 % for `robust`,
-    // 25.0 % for `paper`; the whole 1000, 93.5 % and 19.8 %, docs/robustness.md). This floor is
-    // what the work so far holds, below the issue's targets (99 % and 90 %), which this test
-    // takes once the design over the compliance and mass intervals is in.
+fn two_hundred_realistic_draws_meet_the_issues_targets_and_end_in_named_outcomes() {
+    // Issue 19, section 5: the shipped sweep's first 200 draws (measured 99.5 % for `robust`,
+    // 94.5 % for `paper`; the whole 1000, 99.8 % and 91.4 %, docs/robustness.md; before the
+    // redock and the design over the intervals, 94.5 % and 25.0 %).
     let rows = realistic(200);
     let rate = |wanted: &str| {
-        let runs: Vec<_> = rows.iter().filter(|(p, _, _)| p == wanted).collect();
-        let ok = runs.iter().filter(|(_, s, _)| s == "ok").count();
+        let runs: Vec<_> = rows.iter().filter(|r| r.plan == wanted).collect();
+        let ok = runs.iter().filter(|r| r.status == "ok").count();
         ok as f64 / runs.len() as f64
     };
     let (robust, paper) = (rate("robust"), rate("paper"));
-    assert!(robust >= 0.9, "robust {robust}");
-    assert!(paper >= 0.2, "paper {paper}");
-    // No silent failure: every run that did not reach its goal names why.
-    for (plan, status, termination) in &rows {
+    assert!(robust >= 0.99, "robust {robust}");
+    assert!(paper >= 0.9, "paper {paper}");
+    for r in &rows {
+        // No silent failure: every run that did not reach its goal names why.
         assert!(
-            (status == "ok") == (termination == "mission_complete"),
-            "{plan} {status} {termination}"
+            (r.status == "ok") == (r.termination == "mission_complete"),
+            "{} {} {}",
+            r.plan,
+            r.status,
+            r.termination
         );
-        assert!(!termination.is_empty() && termination != "completed");
+        assert!(!r.termination.is_empty() && r.termination != "completed");
+        // Docked at the first contact is reported for every run.
+        assert!(
+            r.docked_first == "true" || r.docked_first == "false",
+            "{}",
+            r.docked_first
+        );
+        // The robust design's contact-speed bound (max_contact_speed, 0.47 m/s) holds in every
+        // draw, under the wind, the gust and the turbulence (its wind allowance).
+        if r.plan == "robust" {
+            assert!(
+                r.first_contact_speed <= 0.47,
+                "contact at {} m/s",
+                r.first_contact_speed
+            );
+        }
     }
 }

@@ -53,8 +53,8 @@ impl<const N: usize> Config<f64, N> {
     /// The configuration in precision `U`: every real rounded once to `U`.
     ///
     /// ```
-    /// use dfmav_control::{Config, PAPER_PLAN_F64};
-    /// let firmware: Config<f32, 12> = Config::standard(PAPER_PLAN_F64, 1_000_000).cast();
+    /// use dfmav_control::{Config, PAPER_PHASES, PAPER_PLAN_F64};
+    /// let firmware: Config<f32, PAPER_PHASES> = Config::standard(PAPER_PLAN_F64, 1_000_000).cast();
     /// assert_eq!(firmware.validate(), Ok(()));
     /// ```
     #[must_use]

@@ -23,8 +23,9 @@ mod time_law;
 mod vi;
 
 pub use approach::{
-    ApproachDesign, ApproachSpec, DesignError, ROBUST_PHASES, design_approach, robust_phase,
-    robust_plan,
+    ApproachDesign, ApproachSpec, DesignError, MAX_REDOCK_CONTACTS, REDOCK_GRID,
+    REDOCK_MAX_REBOUNDS, ROBUST_PHASES, RedockDesign, TILT_BAND, creep, design_approach,
+    design_redock, level, press, robust_phase, robust_plan, tilt,
 };
 pub use cast::Precision;
 pub use computer::{

@@ -4,7 +4,7 @@
 use crate::{FaultKind, Goal, Next, Phase, Plan, Primitive, Shape, Source, Trigger};
 
 /// Capacity of [`PAPER_PLAN_F64`] / [`PAPER_PLAN_F32`].
-pub const PAPER_PHASES: usize = 12;
+pub const PAPER_PHASES: usize = 18;
 
 /// Phase ids of the paper plan, for tests and logs.
 pub mod phase {
@@ -33,7 +33,33 @@ pub mod phase {
     pub const EMERGENCY_UNDOCK: PhaseId = 10;
     /// Last resort in contact: hold on the wall.
     pub const WALL_HOLD: PhaseId = 11;
+    /// After a docking the paper does not plan (at the first attempt's 1 m/s, on a wall whose
+    /// law docks it): rotate away from the wall, slowly, down to the slide pitch (at once if the
+    /// pitch is already at or below it), as the `robust` plan's `level`.
+    pub const LEVEL: PhaseId = 12;
+    /// After a rebound of the second attempt: back off about 0.12 m and stop.
+    pub const BACK_OFF: PhaseId = 13;
+    /// At rest before the redock.
+    pub const SETTLE: PhaseId = 14;
+    /// The redock: creep towards the wall at a slow rate ([`crate::design_redock`] with the
+    /// standard spec).
+    pub const CREEP: PhaseId = 15;
+    /// The redock after the creep's contact: press towards the wall, again after every
+    /// rebound, until a contact docks.
+    pub const PRESS: PhaseId = 16;
+    /// On the wall after a docking below the slide pitch: rotate towards the wall, slowly, up
+    /// to it.
+    pub const TILT: PhaseId = 17;
 }
+
+/// The paper plan's redock press, m/s^2 and m/s (`ApproachSpec::standard`'s `redock_accel`
+/// and `redock_rate`): on the default intervals around the paper's law it docks at the third
+/// contact on the worst law (a test holds the two equal).
+pub(crate) const PAPER_PRESS: (f64, f64) = (0.5, 0.05);
+
+/// The largest pitch the paper plan slides at after a docking it did not plan, rad (the
+/// `robust` plan's `slide_pitch`).
+pub(crate) const PAPER_LEVEL_PITCH: f64 = 0.05;
 
 const SECOND: i64 = 1_000_000_000;
 
@@ -67,7 +93,7 @@ macro_rules! paper_plan {
                         until_rate: Some(1.0),
                     },
                 )
-                .on(Trigger::Docked, Next::Phase(SLIDE))
+                .on(Trigger::Docked, Next::Phase(LEVEL))
                 .on(Trigger::Rebound, Next::Phase(RECOVERY)),
             )
             .with(
@@ -81,7 +107,8 @@ macro_rules! paper_plan {
                         until_rate: Some(-0.5),
                     },
                 )
-                .on(Trigger::AtTime(17 * SECOND), Next::Phase(APPROACH)),
+                .on(Trigger::AtTime(17 * SECOND), Next::Phase(APPROACH))
+                .on(Trigger::Rebound, Next::Phase(PRESS)),
             )
             .with(
                 Phase::new(
@@ -92,6 +119,7 @@ macro_rules! paper_plan {
                     Primitive::Coast,
                 )
                 .on(Trigger::Docked, Next::Phase(SLIDE))
+                .on(Trigger::Rebound, Next::Phase(BACK_OFF))
                 .on(Trigger::WallDistanceBelow(0.45), Next::Phase(PUSH)),
             )
             .with(
@@ -105,7 +133,8 @@ macro_rules! paper_plan {
                         until_rate: None,
                     },
                 )
-                .on(Trigger::Docked, Next::Phase(SLIDE)),
+                .on(Trigger::Docked, Next::Phase(SLIDE))
+                .on(Trigger::Rebound, Next::Phase(BACK_OFF)),
             )
             .with(
                 Phase::new(
@@ -217,8 +246,50 @@ macro_rules! paper_plan {
                 )
                 .on(Trigger::ContactLost, Next::Phase(RETREAT)),
             )
+            .with(crate::level(
+                PAPER_LEVEL_PITCH as $t,
+                (PAPER_LEVEL_PITCH - crate::TILT_BAND) as $t,
+                (-0.5, -0.05),
+                (TILT, SLIDE, PRESS),
+            ))
+            .with(
+                Phase::new(
+                    "back_off",
+                    lateral_keep,
+                    Source::Measured,
+                    Source::Measured,
+                    Primitive::Trapezoid {
+                        peak_rate: -0.1,
+                        accel: 1.0,
+                        duration: 1.2,
+                    },
+                )
+                .on(Trigger::Elapsed(1_200_000_000), Next::Phase(SETTLE))
+                .on(Trigger::Rebound, Next::Phase(PRESS)),
+            )
+            .with(
+                Phase::new(
+                    "settle",
+                    lateral_keep,
+                    Source::Keep,
+                    Source::Given(0.0),
+                    Primitive::Coast,
+                )
+                .on(Trigger::Elapsed(1_500_000_000), Next::Phase(CREEP)),
+            )
+            .with(
+                crate::creep(PAPER_PRESS.0 as $t, PAPER_PRESS.1 as $t, PRESS)
+                    .on(Trigger::Docked, Next::Phase(LEVEL)),
+            )
+            .with(crate::press(PAPER_PRESS.0 as $t, PRESS).on(Trigger::Docked, Next::Phase(LEVEL)))
+            .with(crate::tilt(
+                PAPER_LEVEL_PITCH as $t,
+                (0.5, 0.05),
+                (SLIDE, PRESS),
+            ))
             .with_special(HOVER, RECOVERY, RETREAT, EMERGENCY_UNDOCK)
-            .with_docked(SLIDE)
+            .with_docked(LEVEL)
+            .with_max_rebounds(crate::REDOCK_MAX_REBOUNDS)
             .with_goal(Goal::Phase {
                 phase: DEPART,
                 after_release: true,
@@ -227,8 +298,11 @@ macro_rules! paper_plan {
     }};
 }
 
-/// The paper's plan (SPEC 10) in double precision, with the safe phases of SPEC 9. A docking
-/// in a phase that does not expect one (an inelastic re-hit during `recovery`) slides.
+/// The paper's plan (SPEC 10) in double precision, with the safe phases of SPEC 9 and what
+/// SPEC 13's realistic world needs beyond the paper (the paper's run never enters them): a
+/// docking the paper does not plan (its first attempt on a wall whose law docks it, a re-hit
+/// during `recovery`) levels and slides; a rebound of the second attempt backs off and presses
+/// until a contact docks.
 pub const PAPER_PLAN_F64: Plan<f64, PAPER_PHASES> = paper_plan!(f64);
 /// The paper's plan (SPEC 10) in single precision, for firmware.
 pub const PAPER_PLAN_F32: Plan<f32, PAPER_PHASES> = paper_plan!(f32);
@@ -256,5 +330,15 @@ mod tests {
         assert_eq!(PAPER_PLAN_F64.validate(), Ok(()));
         assert_eq!(PAPER_PLAN_F32.validate(), Ok(()));
         assert_eq!(PAPER_PLAN_F64.len(), PAPER_PHASES);
+    }
+
+    #[test]
+    fn the_paper_press_is_the_standard_redock() {
+        let spec = crate::ApproachSpec::<f64>::standard();
+        assert_eq!(PAPER_PRESS, (spec.redock_accel, spec.redock_rate));
+        let params = dfmav_model::Params::<f64>::paper_nominal();
+        let intervals = dfmav_model::Intervals::around(&params);
+        let design = crate::design_redock(&params, &intervals, &spec).unwrap();
+        assert!(design.contacts + 2 <= crate::REDOCK_MAX_REBOUNDS);
     }
 }

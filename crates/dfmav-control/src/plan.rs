@@ -273,6 +273,14 @@ impl<T: Copy, const N: usize> Plan<T, N> {
         self
     }
 
+    /// Sets how many rebounds in a row raise a fault (for `const` plans); see
+    /// [`Plan::max_rebounds`].
+    #[must_use]
+    pub const fn with_max_rebounds(mut self, rebounds: u8) -> Self {
+        self.max_rebounds = rebounds;
+        self
+    }
+
     /// Sets the goal (for `const` plans); see [`Plan::goal`].
     #[must_use]
     pub const fn with_goal(mut self, goal: Goal) -> Self {

@@ -3,7 +3,9 @@
 
 use dfmav_model::{Params, Real, State, TimeLawSample};
 
-use crate::{FaultFlags, FaultKind, Next, Phase, PhaseId, Plan, Shape, Source, TimeLaw, Trigger};
+use crate::{
+    FaultFlags, FaultKind, Next, Phase, PhaseId, Plan, Primitive, Shape, Source, TimeLaw, Trigger,
+};
 
 /// The most phase changes in one evaluation. A plan whose new phase's trigger holds at once
 /// chains; the bound keeps the work per tick fixed whatever the plan says.
@@ -493,7 +495,12 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
 
     /// `g tan(theta*)` of the reference being left (`previous` its law's sample now): the
     /// lateral acceleration, at zero speed, of a reference with that attitude.
-    fn reference_tilt(&self, previous: &TimeLawSample<T>, measured: &Measured<T>) -> T {
+    fn reference_tilt(
+        &self,
+        previous: &TimeLawSample<T>,
+        measured: &Measured<T>,
+        pushes: bool,
+    ) -> T {
         let of_pitch = |pitch: T| {
             let (sin, cos) = pitch.sin_cos();
             if cos > T::ZERO {
@@ -504,7 +511,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         };
         let g = measured.gravity;
         let tilt = match self.shape {
-            _ if self.pending_entry || self.after_rebound => of_pitch(measured.theta),
+            _ if self.pending_entry || (self.after_rebound && !pushes) => of_pitch(measured.theta),
             Shape::Lateral { .. } => previous.accel + measured.drag * previous.rate,
             Shape::Slide { .. } => of_pitch(self.constant),
             Shape::Rotate { .. } => of_pitch(previous.value),
@@ -536,15 +543,22 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         // lateral law starts at the acceleration whose `theta*` is the previous reference's
         // (the measured pitch at the run's start, after an invalid measurement or a rebound).
         // Every change of acceleration is then a ramp at the plan's jerk limit (after a rebound
-        // no faster than the contact point clears), except in a `rotate` phase, which may turn
+        // no faster than the contact point clears, unless the law pushes back towards the
+        // wall), except in a `rotate` phase, which may turn
         // the vehicle as fast as its law asks. Before the constant changes: a slide's `theta*`
         // is its constant.
         let jerk = self.plan.max_jerk;
         let (accel, jerk) = match phase.shape {
             Shape::Rotate { .. } => (T::ZERO, None),
             Shape::Lateral { .. } => {
-                let tilt = self.reference_tilt(&previous, measured);
-                let jerk = if self.after_rebound {
+                // A law that pushes towards the wall (a redock's press) wants the contact
+                // back: the rebound's limit is for laws that move clear, and the attitude the
+                // vehicle was tracking (the push's, with what the feedback adds against a
+                // wind) continues as at any other switch.
+                let pushes =
+                    matches!(phase.law, Primitive::Accelerate { accel, .. } if accel > T::ZERO);
+                let tilt = self.reference_tilt(&previous, measured, pushes);
+                let jerk = if self.after_rebound && !pushes {
                     jerk.map(|limit| limit.min(measured.rebound_jerk(rate)))
                 } else {
                     jerk

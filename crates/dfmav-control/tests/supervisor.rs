@@ -191,7 +191,9 @@ fn approach_pushes_at_0_45_m_from_the_nominal_wall() {
 fn docked() -> Stream {
     let mut stream = at_first_dock();
     stream.run_until(13 * SECOND);
-    stream.on_wall(0.06, 2.65);
+    // Below the slide pitch (0.05 rad) and above the tilt band: the unplanned docking's `level`
+    // hands over to the slide at once.
+    stream.on_wall(0.045, 2.65);
     stream.state.thetadot = 0.4;
     stream.impacts += 1;
     stream.tick();
@@ -206,7 +208,7 @@ fn inelastic_dock_starts_the_slide_from_the_contact_state() {
     assert_eq!(telemetry.mode, Mode::Contact);
     assert!(!telemetry.rebound);
     let measured = stream.state.to_contact(&stream.params);
-    assert!((telemetry.contact_reference.theta - 0.06).abs() < 1e-12);
+    assert!((telemetry.contact_reference.theta - 0.045).abs() < 1e-12);
     assert!((telemetry.law.value - measured.beta).abs() < 1e-12);
     assert!((telemetry.law.rate - measured.betadot).abs() < 1e-12);
     assert_eq!(stream.computer.supervisor().rebounds_in_a_row(), 0);
@@ -230,7 +232,7 @@ fn slide_hold_rotate_release_depart() {
     let telemetry = *stream.telemetry();
     assert_eq!(telemetry.law.accel, -10.0);
     assert_eq!(telemetry.law.rate, 0.0);
-    assert!((telemetry.law.value - 0.06).abs() < 1e-12);
+    assert!((telemetry.law.value - 0.045).abs() < 1e-12);
 
     // The contact is lost 0.2 s later, between two ticks: the interrupt runs the supervisor at
     // the release instant without moving the tick grid.
@@ -367,14 +369,23 @@ fn geometry_limit_in_contact_is_a_fault_with_a_bounded_command() {
 }
 
 #[test]
-fn three_rebounds_in_a_row_are_a_fault() {
+fn rebounds_in_a_row_up_to_the_plans_limit_are_a_fault() {
+    // The paper plan allows `REDOCK_MAX_REBOUNDS` (8): the first attempt's rebound goes to
+    // `recovery`; one there (back on the wall before it is clear) starts the redock's press,
+    // which each further rebound restarts; the 8th raises the fault.
     let mut stream = at_first_dock();
-    for k in 0..3 {
+    let limit = usize::from(dfmav_control::REDOCK_MAX_REBOUNDS);
+    for k in 0..limit {
         stream.run_until(stream.now + 500 * MS);
         stream.impacts += 1;
         stream.tick();
-        if k < 2 {
-            assert_eq!(stream.phase(), phase::RECOVERY);
+        if k + 1 < limit {
+            let expected = if k == 0 {
+                phase::RECOVERY
+            } else {
+                phase::PRESS
+            };
+            assert_eq!(stream.phase(), expected, "rebound {}", k + 1);
             assert_eq!(stream.telemetry().new_fault, None);
         }
     }
@@ -409,7 +420,8 @@ fn a_docking_on_the_tick_of_a_timer_still_docks() {
     stream.tick();
     assert_eq!(stream.phase(), phase::SLIDE);
     assert_eq!(stream.telemetry().new_fault, None);
-    assert_eq!(stream.telemetry().transitions, 2);
+    // hover -> dock -> level (the unplanned docking) -> slide (at the slide pitch already).
+    assert_eq!(stream.telemetry().transitions, 3);
 }
 
 #[test]
@@ -549,7 +561,13 @@ fn a_rehit_docks_the_same_way_whether_or_not_a_tick_falls_between_the_impacts() 
                 } else {
                     separate_ticks += 1;
                 }
-                assert_eq!(entered, [phase::RECOVERY, phase::SLIDE], "{case}");
+                // The push's rebound backs off (the redock); the re-hit is the plan's unplanned
+                // docking, which levels (at the slide pitch already) and slides.
+                assert_eq!(
+                    entered,
+                    [phase::BACK_OFF, phase::LEVEL, phase::SLIDE],
+                    "{case}"
+                );
                 let supervisor = computer.supervisor();
                 assert!(supervisor.faults().is_empty(), "{case}");
                 assert_eq!(supervisor.rebounds_in_a_row(), 0, "{case}");
@@ -574,7 +592,7 @@ fn without_a_docked_phase_a_rehit_is_unplanned_whatever_the_ticks() {
         let (entered, _, computer) = rehit_during_push(plan, period, period / 2, 3 * MS);
         assert_eq!(
             entered,
-            [phase::RECOVERY, phase::EMERGENCY_UNDOCK],
+            [phase::BACK_OFF, phase::EMERGENCY_UNDOCK],
             "tick {period_ms} ms"
         );
         assert!(

@@ -23,6 +23,9 @@ impl SourceSpec {
     }
 }
 
+/// Rebounds in a row that raise a fault in a custom plan by default (SPEC 9's three).
+const CUSTOM_MAX_REBOUNDS: u8 = 3;
+
 impl PlanSpec {
     /// The plan and its phase names, by index.
     pub(crate) fn convert(
@@ -32,20 +35,22 @@ impl PlanSpec {
         c: &Checker<'_>,
     ) -> Result<(Plan<f64, MAX_PHASES>, Vec<String>), ScenarioError> {
         let dwell_nanos = c.nanos("plan.min_dwell", self.min_dwell)?;
-        c.count("plan.max_rebounds", u64::from(self.max_rebounds))?;
+        if let Some(rebounds) = self.max_rebounds {
+            c.count("plan.max_rebounds", u64::from(rebounds))?;
+        }
         let jerk = c.number("plan.max_jerk", self.max_jerk)?;
         let max_jerk = (jerk > 0.0).then_some(jerk);
         if let Some(builtin) = &self.builtin {
             let mut plan = self.builtin_plan(builtin, params, intervals, c)?;
             plan.min_dwell_nanos = dwell_nanos;
-            plan.max_rebounds = self.max_rebounds;
+            plan.max_rebounds = self.max_rebounds.unwrap_or(plan.max_rebounds);
             plan.max_jerk = max_jerk;
             let names = plan.phases().map(|p| p.name.to_owned()).collect();
             return Ok((plan, names));
         }
         let (mut plan, names) = self.custom_plan(c)?;
         plan.min_dwell_nanos = dwell_nanos;
-        plan.max_rebounds = self.max_rebounds;
+        plan.max_rebounds = self.max_rebounds.unwrap_or(CUSTOM_MAX_REBOUNDS);
         plan.max_jerk = max_jerk;
         plan.validate().map_err(|e| {
             let key = match e.phase {
@@ -271,6 +276,15 @@ impl PlanSpec {
             near_contact_speed: c
                 .optional("plan.approach.near_contact_speed", keys.near_contact_speed)?
                 .unwrap_or(standard.near_contact_speed),
+            redock_accel: c
+                .optional("plan.approach.redock_accel", keys.redock_accel)?
+                .unwrap_or(standard.redock_accel),
+            redock_rate: c
+                .optional("plan.approach.redock_rate", keys.redock_rate)?
+                .unwrap_or(standard.redock_rate),
+            redock_restitution: c
+                .optional("plan.approach.redock_restitution", keys.redock_restitution)?
+                .unwrap_or(standard.redock_restitution),
             ..standard
         };
         let key = if self.approach.is_some() {

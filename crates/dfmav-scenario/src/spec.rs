@@ -466,8 +466,9 @@ pub struct PlanSpec {
     pub approach: Option<ApproachKeys>,
     /// Minimum dwell before an `at` trigger, s. Default 2 (SPEC 9).
     pub min_dwell: f64,
-    /// Rebounds in a row that raise a fault. Default 3.
-    pub max_rebounds: u8,
+    /// Rebounds in a row that raise a fault. Default: a built-in plan's own (8: a first attempt,
+    /// a re-hit before the recovery is clear and the redock's contacts), 3 for a custom plan.
+    pub max_rebounds: Option<u8>,
     /// The time laws' jerk limit outside `rotate` phases, m/s^3 (SPEC 13: bumpless laws).
     /// Default 10; 0 gives the paper's laws, whose acceleration steps.
     pub max_jerk: f64,
@@ -487,7 +488,7 @@ impl Default for PlanSpec {
             goal: None,
             approach: None,
             min_dwell: 2.0,
-            max_rebounds: 3,
+            max_rebounds: None,
             max_jerk: dfmav_control::DEFAULT_MAX_JERK,
             phase: Vec::new(),
         }
@@ -505,6 +506,12 @@ pub struct ApproachKeys {
     pub max_contact_speed: Option<f64>,
     /// Predicted speed at contact at `wall_lower`, m/s. Default 0.16.
     pub near_contact_speed: Option<f64>,
+    /// The redock's push towards the wall after a rebound, m/s^2. Default 0.5.
+    pub redock_accel: Option<f64>,
+    /// The redock's creep rate, its first contact's speed, m/s. Default 0.05.
+    pub redock_rate: Option<f64>,
+    /// The largest restitution the redock is designed for, in (0, 1). Default 0.7.
+    pub redock_restitution: Option<f64>,
 }
 
 /// `[uncertainty]`: where the controller is told the true wall, compliance and mass may lie

@@ -74,10 +74,14 @@ fn every_numeric_key_has_a_range() {
     spec.nominal = Params::paper().map(Some);
     spec.uncertainty.wall_lower = Some(4.9);
     spec.uncertainty.wall_upper = Some(5.1);
+    spec.plan.max_rebounds = Some(3);
     spec.plan.approach = Some(ApproachKeys {
         margin: Some(1.25),
         max_contact_speed: Some(0.5),
         near_contact_speed: Some(0.2),
+        redock_accel: Some(0.4),
+        redock_rate: Some(0.04),
+        redock_restitution: Some(0.6),
     });
     let trigger = |f: fn(&mut TriggerSpec)| {
         let mut t = TriggerSpec::default();

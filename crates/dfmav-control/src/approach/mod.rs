@@ -38,15 +38,24 @@
 //! [`design_approach`] picks the smallest gain `k` whose predicted ratio is at least
 //! `margin x threshold` at both ends of the interval (64 bisections), then places `rho_inf` so
 //! that the near end is hit at `near_contact_speed`, and checks the far end's speed against
-//! `max_contact_speed`. It fails with the best reachable values when both cannot hold. It runs
-//! once, when the plan is built; the tick only samples the resulting law.
+//! `max_contact_speed` less `wind_allowance` (the lag under a wind, see the field). The margin
+//! holds for every mass of the interval (the heaviest is the worst). It fails with the best
+//! reachable values when both cannot hold. It runs once, when the plan is built; the tick only
+//! samples the resulting law. The compliance interval is not the first approach's: on its
+//! stiffest, least damped law a first contact docks only from a few millimetres (module
+//! `redock`); the plan's redock is designed for it ([`design_redock`]).
 
 use core::fmt;
 
 use dfmav_model::{ArmAngle, Intervals, Params, Real, inelastic_threshold};
 
+mod redock;
 mod robust;
 
+pub use redock::{
+    MAX_REDOCK_CONTACTS, REDOCK_GRID, REDOCK_MAX_REBOUNDS, RedockDesign, TILT_BAND, creep,
+    design_redock, level, press, tilt,
+};
 pub use robust::{ROBUST_PHASES, robust_phase, robust_plan};
 
 /// What the designed approach must achieve, and the transit that brings the vehicle to it.
@@ -59,9 +68,16 @@ pub struct ApproachSpec<T> {
     /// `alpha_V_dot`) for a wall in `[alpha_L, alpha_U]`, m/s (0.47: the paper plan's inelastic
     /// dockings at up to 0.53 m/s slide; 0.65 m/s and above did not).
     pub max_contact_speed: T,
+    /// Headroom kept between the predicted far-end speed and `max_contact_speed` for a wind,
+    /// m/s (0.06). The prediction has no wind; an outward wind makes the vehicle lag its
+    /// reference, and the lagging vehicle meets the wall where the exponential reference is
+    /// already faster, by `k` times the lag: on the realistic sweep's 1000 draws (constant
+    /// winds up to 0.3 N, a 0.3 N gust, turbulence) the contact was up to 0.05 m/s faster than
+    /// predicted.
+    pub wind_allowance: T,
     /// Predicted speed of the centre of mass at contact at the near end `alpha_L`, m/s, above
-    /// `start_rate` (0.16: the growth then starts `(0.16 - 0.02) / k` = 0.1 m before the near
-    /// end, so that walls down to `alpha_L - 0.1` are met by the growth too).
+    /// `start_rate` (0.09: the growth then starts `(0.09 - 0.02) / k`, about 0.05 m, before the
+    /// near end; 0.16 left no room for `wind_allowance`).
     pub near_contact_speed: T,
     /// The rate the exponential growth starts from, m/s, > 0 (0.02). It is also the speed of
     /// the coast before it and the re-approach's starting rate after a rebound.
@@ -89,6 +105,14 @@ pub struct ApproachSpec<T> {
     /// runs away to the geometry limit with 30 % more friction. After docking the vehicle rotates
     /// away from the wall down to this pitch first, which only presses `P_V1` harder meanwhile.
     pub slide_pitch: T,
+    /// The redock's push towards the wall after a rebound, m/s^2 (0.5: about 0.75 N, a tilt of
+    /// 3 deg). See [`design_redock`].
+    pub redock_accel: T,
+    /// The redock's largest rate, m/s (0.05): its first contact's speed.
+    pub redock_rate: T,
+    /// The largest restitution `c_R_bar` the redock is designed for (0.7; the paper's 0.5 +
+    /// 40 %): the controller is not told an interval for it.
+    pub redock_restitution: T,
 }
 
 impl<T: Real> ApproachSpec<T> {
@@ -98,7 +122,8 @@ impl<T: Real> ApproachSpec<T> {
         Self {
             margin: T::lit(1.25),
             max_contact_speed: T::lit(0.47),
-            near_contact_speed: T::lit(0.16),
+            wind_allowance: T::lit(0.06),
+            near_contact_speed: T::lit(0.09),
             start_rate: T::lit(0.02),
             cruise_rate: T::lit(0.5),
             cruise_accel: T::lit(0.5),
@@ -106,6 +131,9 @@ impl<T: Real> ApproachSpec<T> {
             overrun: T::lit(0.15),
             give_up: T::lit(0.3),
             slide_pitch: T::lit(0.05),
+            redock_accel: T::lit(0.5),
+            redock_rate: T::lit(0.05),
+            redock_restitution: T::lit(0.7),
         }
     }
 }
@@ -154,6 +182,8 @@ pub struct ApproachDesign<T> {
     pub near: ImpactPrediction<T>,
     /// The prediction at `alpha_U`.
     pub far: ImpactPrediction<T>,
+    /// The redock after a rebound.
+    pub redock: RedockDesign<T>,
 }
 
 /// Why [`design_approach`] failed.
@@ -165,7 +195,8 @@ pub enum DesignError<T> {
     Unreachable {
         /// The largest margin reachable with `max_contact_speed`.
         best_margin: T,
-        /// The smallest far-end contact speed reachable with `margin`, m/s.
+        /// The smallest `max_contact_speed` reachable with `margin` (the far-end speed and the
+        /// wind allowance), m/s.
         best_max_speed: T,
     },
     /// The design exists but would not fly (issue 19's reproducers 2 and 3): its gain or a
@@ -181,6 +212,14 @@ pub enum DesignError<T> {
         contact_speeds: (T, T),
         /// From the start rate to the far end's contact, s.
         approach_time: T,
+    },
+    /// No contact of the redock up to [`MAX_REDOCK_CONTACTS`] docks on the worst law of the
+    /// compliance intervals with the margin.
+    RedockUnreachable {
+        /// The worst law's threshold `F_X / (M alpha_V_dot)`, 1/s.
+        worst_threshold: T,
+        /// The largest ratio the redock reaches, 1/s.
+        best_ratio: T,
     },
 }
 
@@ -236,6 +275,18 @@ impl<T: Real> fmt::Display for DesignError<T> {
                     threshold.to_f64()
                 )
             }
+            Self::RedockUnreachable {
+                worst_threshold,
+                best_ratio,
+            } => write!(
+                f,
+                "redock design: no contact up to the {MAX_REDOCK_CONTACTS}th docks on the worst \
+                 law of the compliance intervals (threshold {:.3} 1/s, F_X / (M alpha_V_dot)); \
+                 reachable: {:.3} 1/s (plan.approach.redock_accel, redock_rate, \
+                 redock_restitution, uncertainty.*_spread)",
+                worst_threshold.to_f64(),
+                best_ratio.to_f64()
+            ),
         }
     }
 }
@@ -297,6 +348,7 @@ pub fn design_approach<T: Real>(
     spec: &ApproachSpec<T>,
 ) -> Result<ApproachDesign<T>, DesignError<T>> {
     check(params, intervals, spec)?;
+    let redock = design_redock(params, intervals, spec)?;
     let wall = intervals.wall_position;
     let threshold =
         inelastic_threshold(params).ok_or(DesignError::Invalid("no inelastic threshold"))?;
@@ -321,9 +373,25 @@ pub fn design_approach<T: Real>(
         let far = predict(params, gain, origin, wall.upper);
         (origin, near, far)
     };
+    // The mass interval: the ratio over the threshold is `(k + lambda_x0 / M) / T` (the
+    // threshold scales with the mass), least for the heaviest vehicle; the speeds do not depend
+    // on it (the closed loop keeps the reference's shape).
+    let heavy = Params {
+        mass: intervals.mass.upper.max(params.mass),
+        ..*params
+    };
+    let heavy_threshold =
+        inelastic_threshold(&heavy).ok_or(DesignError::Invalid("no inelastic threshold"))?;
     let worst = |gain: T| {
-        let (_, near, far) = at(gain);
-        (near.ratio.min(far.ratio), far.speed)
+        let (origin, near, far) = at(gain);
+        let nominal = near.ratio.min(far.ratio);
+        let heavy_ratio = predict(&heavy, gain, origin, wall.lower)
+            .ratio
+            .min(predict(&heavy, gain, origin, wall.upper).ratio);
+        (
+            nominal.min(heavy_ratio * threshold / heavy_threshold),
+            far.speed,
+        )
     };
     // Smallest gain with the margin: the ratio grows with the gain (M k + lambda_x0).
     let high_gain = T::lit(100.0);
@@ -343,12 +411,13 @@ pub fn design_approach<T: Real>(
     }
     let gain = high;
     let (origin, near, far) = at(gain);
-    if far.speed > spec.max_contact_speed {
+    let speed_bound = spec.max_contact_speed - spec.wind_allowance;
+    if far.speed > speed_bound {
         // The largest gain whose far-end speed meets the bound gives the best margin.
         let (mut low, mut high) = (T::ZERO, gain);
         for _ in 0..GAIN_BISECTIONS {
             let middle = T::HALF * (low + high);
-            if worst(middle).1 <= spec.max_contact_speed {
+            if worst(middle).1 <= speed_bound {
                 low = middle;
             } else {
                 high = middle;
@@ -356,10 +425,10 @@ pub fn design_approach<T: Real>(
         }
         return Err(DesignError::Unreachable {
             best_margin: worst(low).0 / threshold,
-            best_max_speed: far.speed,
+            best_max_speed: far.speed + spec.wind_allowance,
         });
     }
-    lay_out(params, spec, threshold, gain, (origin, near, far))
+    lay_out(params, spec, threshold, gain, (origin, near, far), redock)
 }
 
 /// The spec's and the parameters' own ranges, checked before any design.
@@ -380,12 +449,19 @@ fn check<T: Real>(
             "max_contact_speed must be positive",
         ),
         (
+            spec.wind_allowance.is_finite()
+                && spec.wind_allowance >= T::ZERO
+                && spec.wind_allowance < spec.max_contact_speed,
+            "wind_allowance must be in [0, max_contact_speed)",
+        ),
+        (
             positive(spec.start_rate) && spec.near_contact_speed > spec.start_rate,
             "near_contact_speed must exceed start_rate > 0",
         ),
         (
-            spec.near_contact_speed.is_finite() && spec.near_contact_speed < spec.max_contact_speed,
-            "near_contact_speed must be below max_contact_speed",
+            spec.near_contact_speed.is_finite()
+                && spec.near_contact_speed < spec.max_contact_speed - spec.wind_allowance,
+            "near_contact_speed must be below max_contact_speed - wind_allowance",
         ),
         (
             positive(spec.cruise_rate) && spec.cruise_rate > spec.start_rate,
@@ -427,6 +503,7 @@ fn lay_out<T: Real>(
     threshold: T,
     gain: T,
     (origin, near, far): (T, ImpactPrediction<T>, ImpactPrediction<T>),
+    redock: RedockDesign<T>,
 ) -> Result<ApproachDesign<T>, DesignError<T>> {
     let far_contact_x = origin + far.speed / gain;
     let until_rate = gain * (far_contact_x + spec.overrun - origin);
@@ -446,6 +523,7 @@ fn lay_out<T: Real>(
         give_up_distance: nominal - (far_contact_x + spec.give_up),
         near,
         far,
+        redock,
     };
     let finite = [
         design.gain,
@@ -503,12 +581,26 @@ mod tests {
             let wall = intervals.wall_position.at(k as f64 / 20.0);
             let p = predict(&params, design.gain, design.origin, wall);
             assert!(p.ratio >= 1.25 * design.threshold - 1e-9, "{p:?}");
-            assert!(p.speed <= spec.max_contact_speed + 1e-9, "{p:?}");
+            assert!(
+                p.speed <= spec.max_contact_speed - spec.wind_allowance + 1e-9,
+                "{p:?}"
+            );
         }
         assert!((design.near.speed - spec.near_contact_speed).abs() < 1e-3);
-        // The gain is the least that meets the margin: the near or far end sits on it.
+        // The gain is the least that meets the margin for every mass of the interval: the
+        // heaviest vehicle at the near or far end sits on it, the nominal one above it.
         let worst = design.near.ratio.min(design.far.ratio);
-        assert!((worst / design.threshold - 1.25).abs() < 1e-9);
+        assert!(worst / design.threshold > 1.25 + 1e-3, "{worst}");
+        let heavy = Params {
+            mass: intervals.mass.upper,
+            ..params
+        };
+        let heavy_threshold = inelastic_threshold(&heavy).unwrap();
+        let heavy_worst = [intervals.wall_position.lower, intervals.wall_position.upper]
+            .map(|wall| predict(&heavy, design.gain, design.origin, wall).ratio)
+            .into_iter()
+            .fold(f64::INFINITY, f64::min);
+        assert!((heavy_worst / heavy_threshold - 1.25).abs() < 1e-9);
         // The order along the way: brake, growth, walls, give up.
         assert!(design.brake_distance > design.start_distance);
         let far_contact = design.origin + design.far.speed / design.gain;

@@ -3,11 +3,13 @@
 
 use dfmav_model::{Intervals, Params, Real};
 
-use super::{ApproachDesign, ApproachSpec, DesignError, design_approach};
+use super::{
+    ApproachDesign, ApproachSpec, DesignError, creep, design_approach, level, press, tilt,
+};
 use crate::{FaultKind, Goal, Next, Phase, Plan, Primitive, Shape, Source, Trigger};
 
 /// Capacity of [`robust_plan`].
-pub const ROBUST_PHASES: usize = 14;
+pub const ROBUST_PHASES: usize = 17;
 
 /// Phase ids of the `robust` plan.
 pub mod robust_phase {
@@ -41,14 +43,25 @@ pub mod robust_phase {
     pub const EMERGENCY_UNDOCK: PhaseId = 12;
     /// Last resort in contact: hold on the wall.
     pub const WALL_HOLD: PhaseId = 13;
+    /// The redock after a rebound: creep towards the wall at a slow rate
+    /// ([`crate::design_redock`]).
+    pub const CREEP: PhaseId = 14;
+    /// The redock after the creep's contact: press towards the wall, again after every
+    /// rebound, until a contact docks.
+    pub const PRESS: PhaseId = 15;
+    /// On the wall after a docking below the slide pitch: rotate towards the wall, slowly, up
+    /// to it.
+    pub const TILT: PhaseId = 16;
 }
 
 const SECOND: i64 = 1_000_000_000;
 
 /// The `robust` plan: hover, transit, designed approach, docking at the first contact, slide,
-/// hold, rotate-undock, depart; after a rebound (a wall outside the interval) it backs off,
-/// settles and approaches again with the same law. An inelastic docking in any free-flight phase
-/// slides ([`Plan::docked`]).
+/// hold, rotate-undock, depart; after a rebound (a law of the compliance intervals the first
+/// approach cannot dock on, or a wall outside the interval) it backs off, settles and presses
+/// towards the wall until a contact docks ([`crate::design_redock`]; the plan allows
+/// [`crate::REDOCK_MAX_REBOUNDS`] rebounds in a row). An inelastic docking in any free-flight phase
+/// levels and slides ([`Plan::docked`]).
 ///
 /// # Errors
 /// As [`design_approach`].
@@ -60,8 +73,9 @@ pub fn robust_plan<T: Real>(
     use robust_phase::{DEPART, EMERGENCY_UNDOCK, HOVER, LEVEL, RECOVERY, RETREAT};
     let design = design_approach(params, intervals, spec)?;
     let plan = docking_phases(Plan::new(), spec, &design);
-    let plan = recovery_phases(wall_phases(plan, spec))
+    let plan = recovery_phases(wall_phases(plan, spec), spec, &design)
         .with_special(HOVER, RECOVERY, RETREAT, EMERGENCY_UNDOCK)
+        .with_max_rebounds(super::REDOCK_MAX_REBOUNDS)
         .with_docked(LEVEL)
         .with_goal(Goal::Phase {
             phase: DEPART,
@@ -162,24 +176,14 @@ fn wall_phases<T: Real>(
     plan: Plan<T, ROBUST_PHASES>,
     spec: &ApproachSpec<T>,
 ) -> Plan<T, ROBUST_PHASES> {
-    use robust_phase::{DEPART, HOLD, ROTATE, SLIDE};
+    use robust_phase::{DEPART, HOLD, PRESS, ROTATE, SLIDE, TILT};
     let lit = T::lit;
-    plan.with(
-        Phase::new(
-            "level",
-            Shape::Rotate {
-                height: Source::Measured,
-            },
-            Source::Measured,
-            Source::Given(T::ZERO),
-            Primitive::Accelerate {
-                accel: lit(-0.5),
-                until_rate: Some(lit(-0.05)),
-            },
-        )
-        .on(Trigger::ValueBelow(spec.slide_pitch), Next::Phase(SLIDE))
-        .on(Trigger::ContactLost, Next::Fault(FaultKind::ContactLost)),
-    )
+    plan.with(level(
+        spec.slide_pitch,
+        spec.slide_pitch - lit(super::TILT_BAND),
+        (lit(-0.5), lit(-0.05)),
+        (TILT, SLIDE, PRESS),
+    ))
     .with(
         Phase::new(
             "slide",
@@ -189,7 +193,7 @@ fn wall_phases<T: Real>(
             Source::Measured,
             Source::Measured,
             Primitive::Trapezoid {
-                peak_rate: lit(0.1),
+                peak_rate: lit(0.08),
                 accel: lit(0.1),
                 duration: lit(6.0),
             },
@@ -245,9 +249,14 @@ fn wall_phases<T: Real>(
     )
 }
 
-/// Phases 9-13: the recovery and settling after a rebound, then the safe phases of both modes.
-fn recovery_phases<T: Real>(plan: Plan<T, ROBUST_PHASES>) -> Plan<T, ROBUST_PHASES> {
-    use robust_phase::{APPROACH, EMERGENCY_UNDOCK, RETREAT, SETTLE, WALL_HOLD};
+/// Phases 9-16: the recovery and settling after a rebound, the safe phases of both modes, and
+/// the redock.
+fn recovery_phases<T: Real>(
+    plan: Plan<T, ROBUST_PHASES>,
+    spec: &ApproachSpec<T>,
+    design: &ApproachDesign<T>,
+) -> Plan<T, ROBUST_PHASES> {
+    use robust_phase::{CREEP, EMERGENCY_UNDOCK, LEVEL, PRESS, RETREAT, SETTLE, WALL_HOLD};
     let lit = T::lit;
     plan.with(
         Phase::new(
@@ -261,7 +270,10 @@ fn recovery_phases<T: Real>(plan: Plan<T, ROBUST_PHASES>) -> Plan<T, ROBUST_PHAS
                 duration: lit(1.2),
             },
         )
-        .on(Trigger::Elapsed(1_200_000_000), Next::Phase(SETTLE)),
+        .on(Trigger::Elapsed(1_200_000_000), Next::Phase(SETTLE))
+        // Back on the wall before it is clear (the pitch that pushed towards it turns away no
+        // faster than the contact point clears): the redock's press starts there.
+        .on(Trigger::Rebound, Next::Phase(PRESS)),
     )
     .with(
         Phase::new(
@@ -271,7 +283,7 @@ fn recovery_phases<T: Real>(plan: Plan<T, ROBUST_PHASES>) -> Plan<T, ROBUST_PHAS
             Source::Given(T::ZERO),
             Primitive::Coast,
         )
-        .on(Trigger::Elapsed(1_500_000_000), Next::Phase(APPROACH)),
+        .on(Trigger::Elapsed(1_500_000_000), Next::Phase(CREEP)),
     )
     .with(
         Phase::new(
@@ -316,4 +328,14 @@ fn recovery_phases<T: Real>(plan: Plan<T, ROBUST_PHASES>) -> Plan<T, ROBUST_PHAS
         )
         .on(Trigger::ContactLost, Next::Phase(RETREAT)),
     )
+    .with(
+        creep(design.redock.accel, design.redock.rate, PRESS)
+            .on(Trigger::Docked, Next::Phase(LEVEL)),
+    )
+    .with(press(design.redock.accel, PRESS).on(Trigger::Docked, Next::Phase(LEVEL)))
+    .with(tilt(
+        spec.slide_pitch,
+        (T::lit(0.5), T::lit(0.05)),
+        (robust_phase::SLIDE, PRESS),
+    ))
 }
