@@ -229,7 +229,10 @@ fn the_figures_of_a_small_run_are_images_of_the_documented_size() {
     // Outcome-map options on a log are refused; other files are refused by name.
     let map_only = dfmav(&["plot", "small.mcap", "--x", "a", "-o", "f"], dir.path());
     assert_eq!(map_only.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&map_only.stderr).contains("--x is for the outcome map"));
+    assert!(
+        String::from_utf8_lossy(&map_only.stderr)
+            .contains("--x is for the figures of a results CSV")
+    );
     std::fs::write(dir.path().join("notes.txt"), "x").unwrap();
     let other = dfmav(&["plot", "notes.txt", "-o", "f"], dir.path());
     assert_eq!(other.status.code(), Some(2));
@@ -395,5 +398,68 @@ fn an_outcome_map_reads_inf_and_nan_and_refuses_values_it_cannot_draw() {
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{extreme}: {stderr}");
         assert!(stderr.contains("too large to draw"), "{extreme}: {stderr}");
+    }
+}
+
+#[test]
+fn the_rate_figure_draws_one_line_per_plan_and_leaves_out_what_it_cannot_place() {
+    // Issue 19, section 5: the success rate against a factor, per plan.
+    let dir = tempfile::tempdir().unwrap();
+    let header = "run,seed,plan.builtin,wind.x,status\n";
+    let mut rows = String::new();
+    for k in 0..40 {
+        let wind = -0.3 + 0.6 * f64::from(k) / 39.0;
+        let (paper, robust) = (if wind < 0.0 { "failed" } else { "ok" }, "ok");
+        rows.push_str(&format!("{},1,paper,{wind},{paper}\n", 2 * k));
+        rows.push_str(&format!("{},1,robust,{wind},{robust}\n", 2 * k + 1));
+    }
+    rows.push_str("80,1,paper,NaN,ok\n");
+    std::fs::write(dir.path().join("r.csv"), format!("{header}{rows}")).unwrap();
+    let out = plot_bounded(
+        &[
+            "plot",
+            "r.csv",
+            "--rate",
+            "wind.x",
+            "--x-label",
+            "wind, N",
+            "-o",
+            "f",
+        ],
+        dir.path(),
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("1 rows with a non-finite `wind.x`"),
+        "{stderr}"
+    );
+    assert_eq!(
+        written(&out),
+        [
+            "rate_wind_x_by_plan_builtin.png",
+            "rate_wind_x_by_plan_builtin.svg"
+        ]
+    );
+    let (width, height) = dfmav::plot::RATE_FIGURE_SIZE;
+    let png = std::fs::read(dir.path().join("f/rate_wind_x_by_plan_builtin.png")).unwrap();
+    assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), width);
+    assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), height);
+    let svg =
+        std::fs::read_to_string(dir.path().join("f/rate_wind_x_by_plan_builtin.svg")).unwrap();
+    // The legend counts each plan's runs: the paper plan fails for the 20 outward winds.
+    assert!(svg.contains("paper: 20 / 40 = 50.0 %"), "{svg}");
+    assert!(svg.contains("robust: 40 / 40 = 100.0 %"), "{svg}");
+    assert!(svg.contains("wind, N"));
+    // The outcome map's options are refused with --rate, and --by needs --rate.
+    for args in [
+        &[
+            "plot", "r.csv", "--rate", "wind.x", "--y", "status", "-o", "g",
+        ][..],
+        &["plot", "r.csv", "--by", "plan.builtin", "-o", "g"][..],
+        &["plot", "r.csv", "--rate", "nope", "-o", "g"][..],
+    ] {
+        let out = plot_bounded(args, dir.path());
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
     }
 }

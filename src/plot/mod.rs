@@ -8,6 +8,7 @@
 //! file without `--force`, and atomically.
 
 pub mod outcome;
+pub mod rate;
 pub mod run;
 
 use std::path::{Path, PathBuf};
@@ -21,6 +22,7 @@ use plotters::style::FontStyle;
 use crate::common::{CliError, CommandResult};
 
 pub use outcome::FIGURE_SIZE;
+pub use rate::RATE_FIGURE_SIZE;
 pub use run::RUN_FIGURE_SIZE;
 
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
@@ -100,6 +102,14 @@ pub struct PlotArgs {
     /// The column on the vertical axis (results CSV).
     #[arg(long)]
     pub y: Option<String>,
+    /// Instead of the outcome map: the success rate (status `ok`) against this key, in 8 bins
+    /// with Wilson 95 % intervals (results CSV).
+    #[arg(long, value_name = "KEY")]
+    pub rate: Option<String>,
+    /// With `--rate`: one line per value of this column (default: `plan.builtin` when the CSV
+    /// has it).
+    #[arg(long, value_name = "COLUMN")]
+    pub by: Option<String>,
     /// The horizontal axis's title, with its unit (default: the column name).
     #[arg(long)]
     pub x_label: Option<String>,
@@ -125,6 +135,34 @@ pub struct PlotArgs {
 pub fn plot_command(args: &PlotArgs) -> CommandResult {
     let invalid = |message: String| Err(CliError::Invalid(message));
     match args.input.extension().and_then(|e| e.to_str()) {
+        Some("csv") if args.rate.is_some() => {
+            let map_only = [
+                ("--x", args.x.is_some()),
+                ("--y", args.y.is_some()),
+                ("--y-label", args.y_label.is_some()),
+                ("--where", args.filter.is_some()),
+                ("--envelope", args.envelope.is_some()),
+            ];
+            if let Some((name, _)) = map_only.iter().find(|(_, given)| *given) {
+                return invalid(format!(
+                    "{}: {name} is for the outcome map, not for --rate (its axis title is \
+                     --x-label)",
+                    args.input.display()
+                ));
+            }
+            rate::rate_command(
+                &args.input,
+                args.rate.clone().unwrap_or_default(),
+                args.by.clone(),
+                args.x_label.clone(),
+                &args.output,
+                args.force,
+            )
+        }
+        Some("csv") if args.by.is_some() => invalid(format!(
+            "{}: --by goes with --rate KEY",
+            args.input.display()
+        )),
         Some("csv") => outcome::outcome_command(
             &args.input,
             (args.x.clone(), args.y.clone()),
@@ -142,10 +180,12 @@ pub fn plot_command(args: &PlotArgs) -> CommandResult {
                 ("--y-label", args.y_label.is_some()),
                 ("--where", args.filter.is_some()),
                 ("--envelope", args.envelope.is_some()),
+                ("--rate", args.rate.is_some()),
+                ("--by", args.by.is_some()),
             ];
             if let Some((name, _)) = map_only.iter().find(|(_, given)| *given) {
                 return invalid(format!(
-                    "{}: {name} is for the outcome map of a results CSV, not for a run's log",
+                    "{}: {name} is for the figures of a results CSV, not for a run's log",
                     args.input.display()
                 ));
             }

@@ -2,6 +2,7 @@
 //! varied keys, as PNG and SVG, with the SPEC 5.2 boundary when asked (`--envelope SCENARIO`).
 
 use crate::common::{CliError, CommandResult, Outcome as Ended};
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
@@ -376,7 +377,8 @@ pub(super) fn outcome_command(
     match outcome_map(&map, directory, force) {
         Ok(paths) => {
             for path in paths {
-                println!("{}", path.display());
+                // A closed stdout (`| head`) is no reason to fail once the figures are written.
+                drop(writeln!(std::io::stdout().lock(), "{}", path.display()));
             }
             Ok(Ended::Success)
         }

@@ -20,6 +20,7 @@ mod log;
 mod panels;
 mod path;
 
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use plotters::coord::Shift;
@@ -203,7 +204,8 @@ pub fn run_command(log: &Path, directory: &Path, force: bool) -> CommandResult {
     match run_figures(log, directory, force) {
         Ok((written, missing)) => {
             for path in written {
-                println!("{}", path.display());
+                // A closed stdout (`| head`) is no reason to fail once the figures are written.
+                drop(writeln!(std::io::stdout().lock(), "{}", path.display()));
             }
             for reason in missing {
                 eprintln!("not drawn: {reason}");
