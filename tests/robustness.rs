@@ -413,3 +413,42 @@ fn theta_star_has_no_steps_outside_rotate_phases() {
         }
     }
 }
+
+#[test]
+fn both_plans_reach_the_goal_on_every_corner_of_the_compliance_box() {
+    // Issue 19, section 4: the plant's wall law anywhere in the controller's +-50 % box (the
+    // nominal law stays the paper's), with the restitution the redock is designed for (0.7).
+    // The stiffest, least damped corner (2400, 25) is the worst law: no first approach docks on
+    // it, and the redock's press does at its designed third contact.
+    for name in ["paper_dock_undock.toml", "robust_dock.toml"] {
+        for (stiffness, damping) in [(800.0, 25.0), (800.0, 75.0), (2400.0, 25.0), (2400.0, 75.0)] {
+            let overrides: Vec<_> = [
+                format!("vehicle.impact_stiffness={stiffness}"),
+                format!("vehicle.impact_damping={damping}"),
+                "vehicle.restitution=0.7".to_owned(),
+            ]
+            .iter()
+            .map(|o| dfmav_scenario::Override::parse(o).unwrap())
+            .collect();
+            let scenario = common::scenario(name).with_overrides(&overrides).unwrap();
+            // The controller's law is the scenario's [nominal] one, not the plant's.
+            assert_eq!(scenario.config.nominal.impact_stiffness, 1600.0);
+            let report = common::run(&scenario);
+            let s = &report.summary;
+            let case = format!("{name} at (k_e, k_d) = ({stiffness}, {damping})");
+            assert_eq!(s.termination.name(), "mission_complete", "{case}: {s:?}");
+            assert!(s.faults.is_empty(), "{case}: {:?}", s.faults);
+            assert!(s.phases.iter().any(|p| p.phase == "slide"), "{case}");
+            if (stiffness, damping) == (2400.0, 25.0) {
+                // Rebounds first, then redocks through the press (on the wall by the law or by
+                // the plant's resting rule, SPEC 5.5, as the press's contacts accumulate).
+                assert_eq!(s.impacts[0].kind, "elastic", "{case}");
+                assert!(
+                    s.phases.iter().any(|p| p.phase == "press"),
+                    "{case}: {:?}",
+                    s.phases.iter().map(|p| &p.phase).collect::<Vec<_>>()
+                );
+            }
+        }
+    }
+}
