@@ -120,7 +120,7 @@ fn digest(name: &str, overrides: &[&str]) -> (String, String) {
 fn the_paper_run_is_pinned_to_the_bit() {
     assert_eq!(
         digest("paper_dock_undock.toml", &[]),
-        ("3ec1af49c4d68c41".into(), "94043c8206e275c5".into())
+        ("eb363dffb8bd6f4e".into(), "ebaed54dd8bac7fb".into())
     );
 }
 
@@ -131,7 +131,7 @@ fn the_paper_run_with_the_f32_flight_computer_is_pinned_to_the_bit() {
             "paper_dock_undock.toml",
             &["run.controller_precision=\"f32\""]
         ),
-        ("50a5383c8298229d".into(), "0d3400fd00ed6b6c".into())
+        ("4b89e3c7163082f7".into(), "47cc0a56724f3b0a".into())
     );
 }
 
@@ -139,7 +139,7 @@ fn the_paper_run_with_the_f32_flight_computer_is_pinned_to_the_bit() {
 fn the_rigid_plant_is_pinned_to_the_bit() {
     assert_eq!(
         digest("paper_dock_undock.toml", &["run.fidelity=\"rigid\""]),
-        ("84e158f88ec18ea3".into(), "b9a214f374ce675f".into())
+        ("51945d6f0f90a791".into(), "8671909418f20de6".into())
     );
 }
 

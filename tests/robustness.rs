@@ -397,14 +397,10 @@ fn theta_star_has_no_steps_outside_rotate_phases() {
                 if rotating.contains(&phase.phase.as_str()) {
                     continue;
                 }
-                // After a rebound the reference starts at the measured pitch, which differs
-                // from theta* by the attitude tracking error (1.94 deg in the paper scenario,
-                // whose controller assumes half the plant's drag): that one step at the entry.
-                let bound = if ["recovery", "back_off", "retreat"].contains(&phase.phase.as_str()) {
-                    2.0_f64.to_radians()
-                } else {
-                    limit
-                };
+                // After a rebound the reference continues the attitude it was tracking too
+                // (before: the measured pitch, which differed from theta* by the attitude
+                // tracking error, a 1.94 deg step at the paper run's rebound).
+                let bound = limit;
                 assert!(
                     phase.max_step_theta_ref <= bound,
                     "{name} at {wall} m: {phase:?}"

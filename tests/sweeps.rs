@@ -867,7 +867,7 @@ fn realistic(draws: u64) -> Vec<Realistic> {
 #[test]
 fn two_hundred_realistic_draws_meet_the_issues_targets_and_end_in_named_outcomes() {
     // Issue 19, section 5: the shipped sweep's first 200 draws (measured 99.5 % for `robust`,
-    // 94.5 % for `paper`; the whole 1000, 99.8 % and 91.4 %, docs/robustness.md; before the
+    // 94.5 % for `paper`; the whole 1000, 99.8 % and 91.2 %, docs/robustness.md; before the
     // redock and the design over the intervals, 94.5 % and 25.0 %).
     let rows = realistic(200);
     let rate = |wanted: &str| {

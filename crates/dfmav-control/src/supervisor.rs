@@ -495,12 +495,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
 
     /// `g tan(theta*)` of the reference being left (`previous` its law's sample now): the
     /// lateral acceleration, at zero speed, of a reference with that attitude.
-    fn reference_tilt(
-        &self,
-        previous: &TimeLawSample<T>,
-        measured: &Measured<T>,
-        pushes: bool,
-    ) -> T {
+    fn reference_tilt(&self, previous: &TimeLawSample<T>, measured: &Measured<T>) -> T {
         let of_pitch = |pitch: T| {
             let (sin, cos) = pitch.sin_cos();
             if cos > T::ZERO {
@@ -511,7 +506,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         };
         let g = measured.gravity;
         let tilt = match self.shape {
-            _ if self.pending_entry || (self.after_rebound && !pushes) => of_pitch(measured.theta),
+            _ if self.pending_entry => of_pitch(measured.theta),
             Shape::Lateral { .. } => previous.accel + measured.drag * previous.rate,
             Shape::Slide { .. } => of_pitch(self.constant),
             Shape::Rotate { .. } => of_pitch(previous.value),
@@ -540,24 +535,24 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         let rate = resolve(phase.rate, previous.rate, rate_measured);
         // Bumpless (SPEC 13): the new reference starts at the measured position and speed (or
         // the kept or given ones) and continues the attitude the vehicle was tracking: a
-        // lateral law starts at the acceleration whose `theta*` is the previous reference's
-        // (the measured pitch at the run's start, after an invalid measurement or a rebound).
-        // Every change of acceleration is then a ramp at the plan's jerk limit (after a rebound
-        // no faster than the contact point clears, unless the law pushes back towards the
-        // wall), except in a `rotate` phase, which may turn
-        // the vehicle as fast as its law asks. Before the constant changes: a slide's `theta*`
-        // is its constant.
+        // lateral law starts at the acceleration whose `theta*` is the previous reference's,
+        // also after a rebound (the translational rebound keeps the pitch; starting at the
+        // measured pitch instead put the attitude tracking error, 1.94 deg in the paper run,
+        // into `theta*` as a step), and at the measured pitch only at the run's start or after
+        // an invalid measurement. Every change of acceleration is then a ramp at the plan's
+        // jerk limit (after a rebound no faster than the contact point clears, unless the law
+        // pushes back towards the wall), except in a `rotate` phase, which may turn the
+        // vehicle as fast as its law asks. Before the constant changes: a slide's `theta*` is
+        // its constant.
         let jerk = self.plan.max_jerk;
         let (accel, jerk) = match phase.shape {
             Shape::Rotate { .. } => (T::ZERO, None),
             Shape::Lateral { .. } => {
                 // A law that pushes towards the wall (a redock's press) wants the contact
-                // back: the rebound's limit is for laws that move clear, and the attitude the
-                // vehicle was tracking (the push's, with what the feedback adds against a
-                // wind) continues as at any other switch.
+                // back: the rebound's limit is for laws that move clear.
                 let pushes =
                     matches!(phase.law, Primitive::Accelerate { accel, .. } if accel > T::ZERO);
-                let tilt = self.reference_tilt(&previous, measured, pushes);
+                let tilt = self.reference_tilt(&previous, measured);
                 let jerk = if self.after_rebound && !pushes {
                     jerk.map(|limit| limit.min(measured.rebound_jerk(rate)))
                 } else {
