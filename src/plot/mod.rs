@@ -81,6 +81,39 @@ fn write_file(path: &Path, bytes: &[u8], force: bool) -> Result<PathBuf, String>
     partial.commit().map_err(|e| e.to_string())
 }
 
+/// Writes `figure` as `<stem>.png` and `<stem>.svg` into `directory` (the stem's characters
+/// other than ASCII letters, digits and `_` become `_`), after checking that neither output is
+/// `input` or exists without `force`; returns both paths.
+fn write_figure(
+    figure: &impl Figure,
+    stem: &str,
+    input: &Path,
+    directory: &Path,
+    force: bool,
+) -> Result<Vec<PathBuf>, String> {
+    let stem: String = stem
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    let png = directory.join(format!("{stem}.png"));
+    let svg = directory.join(format!("{stem}.svg"));
+    dfmav_log::output::check_outputs(&[input], &[&png, &svg], force).map_err(|e| e.to_string())?;
+    std::fs::create_dir_all(directory)
+        .map_err(|e| format!("cannot create {}: {e}", directory.display()))?;
+    let (png_bytes, svg_text) = render(figure)?;
+    let mut written = Vec::new();
+    for (path, bytes) in [(&png, png_bytes.as_slice()), (&svg, svg_text.as_bytes())] {
+        written.push(write_file(path, bytes, force)?);
+    }
+    Ok(written)
+}
+
 /// A tick label: plotters' own format, without the sign of a zero (`-0.0` -> `0.0`) that a
 /// rounding error below the label's precision leaves.
 fn tick(value: &f64) -> String {

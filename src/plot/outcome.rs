@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
-use super::{Figure, register_font, render, tick, write_file};
+use super::{Figure, register_font, tick, write_figure};
 
 /// Width and height of an outcome map, px (the SVG uses the same units).
 pub const FIGURE_SIZE: (u32, u32) = (1000, 750);
@@ -296,31 +296,17 @@ pub fn outcome_map(
         .as_ref()
         .map(|(k, v)| format!("_where_{k}_{v}"))
         .unwrap_or_default();
-    let stem: String = format!("outcome_{}_{}{selected}", map.x, map.y)
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '_' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect();
-    let png = directory.join(format!("{stem}.png"));
-    let svg = directory.join(format!("{stem}.svg"));
-    dfmav_log::output::check_outputs(&[&map.results], &[&png, &svg], force)
-        .map_err(|e| e.to_string())?;
-    std::fs::create_dir_all(directory)
-        .map_err(|e| format!("cannot create {}: {e}", directory.display()))?;
-    let (png_bytes, svg_text) = render(&MapFigure {
+    let figure = MapFigure {
         map,
         points: &points,
-    })?;
-    let mut written = Vec::new();
-    for (path, bytes) in [(&png, png_bytes.as_slice()), (&svg, svg_text.as_bytes())] {
-        written.push(write_file(path, bytes, force)?);
-    }
-    Ok(written)
+    };
+    write_figure(
+        &figure,
+        &format!("outcome_{}_{}{selected}", map.x, map.y),
+        &map.results,
+        directory,
+        force,
+    )
 }
 
 /// `dfmav plot RESULTS.csv --x KEY --y KEY [--x-label T] [--y-label T] -o DIR [--envelope

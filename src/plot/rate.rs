@@ -11,7 +11,7 @@ use plotters::prelude::*;
 
 use crate::common::{CliError, CommandResult, Outcome as Ended};
 
-use super::{Figure, register_font, render, tick, write_file};
+use super::{Figure, register_font, tick, write_figure};
 
 /// Width and height of a rate figure, px (the SVG uses the same units).
 pub const RATE_FIGURE_SIZE: (u32, u32) = (1000, 650);
@@ -263,32 +263,18 @@ pub fn rate_figure(
         .as_ref()
         .map(|b| format!("_by_{b}"))
         .unwrap_or_default();
-    let stem: String = format!("rate_{}{by}", figure.key)
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '_' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect();
-    let png = directory.join(format!("{stem}.png"));
-    let svg = directory.join(format!("{stem}.svg"));
-    dfmav_log::output::check_outputs(&[&figure.results], &[&png, &svg], force)
-        .map_err(|e| e.to_string())?;
-    std::fs::create_dir_all(directory)
-        .map_err(|e| format!("cannot create {}: {e}", directory.display()))?;
-    let (png_bytes, svg_text) = render(&Drawing {
+    let drawing = Drawing {
         figure,
         range,
         lines: &lines,
-    })?;
-    let mut written = Vec::new();
-    for (path, bytes) in [(&png, png_bytes.as_slice()), (&svg, svg_text.as_bytes())] {
-        written.push(write_file(path, bytes, force)?);
-    }
-    Ok(written)
+    };
+    write_figure(
+        &drawing,
+        &format!("rate_{}{by}", figure.key),
+        &figure.results,
+        directory,
+        force,
+    )
 }
 
 /// `dfmav plot RESULTS.csv --rate KEY [--by COLUMN] [--x-label T] -o DIR [--force]`.

@@ -147,13 +147,16 @@ pub fn design_redock<T: Real>(
     })
 }
 
-/// The redock's first phase: from where the vehicle is, towards the wall at `accel` up to `rate`
-/// (reached far from the wall), at the height it has; its first contact's rebound goes to the
-/// press, phase `press`. The plan adds where a docking goes.
-#[must_use]
-pub const fn creep<T: Copy>(accel: T, rate: T, press: PhaseId) -> Phase<T> {
+/// A lateral phase named `name` that pushes towards the wall at `accel`, up to `rate` if given,
+/// from the measured state at the height it has; a rebound goes to phase `rebound`.
+const fn push<T: Copy>(
+    name: &'static str,
+    accel: T,
+    rate: Option<T>,
+    rebound: PhaseId,
+) -> Phase<T> {
     Phase::new(
-        "creep",
+        name,
         Shape::Lateral {
             height: Source::Keep,
         },
@@ -161,10 +164,18 @@ pub const fn creep<T: Copy>(accel: T, rate: T, press: PhaseId) -> Phase<T> {
         Source::Measured,
         Primitive::Accelerate {
             accel,
-            until_rate: Some(rate),
+            until_rate: rate,
         },
     )
-    .on(Trigger::Rebound, Next::Phase(press))
+    .on(Trigger::Rebound, Next::Phase(rebound))
+}
+
+/// The redock's first phase: from where the vehicle is, towards the wall at `accel` up to `rate`
+/// (reached far from the wall), at the height it has; its first contact's rebound goes to the
+/// press, phase `press`. The plan adds where a docking goes.
+#[must_use]
+pub const fn creep<T: Copy>(accel: T, rate: T, press: PhaseId) -> Phase<T> {
+    push("creep", accel, Some(rate), press)
 }
 
 /// The redock's press, phase `me` of its plan: from the measured state (after a rebound the
@@ -174,19 +185,7 @@ pub const fn creep<T: Copy>(accel: T, rate: T, press: PhaseId) -> Phase<T> {
 /// docking goes.
 #[must_use]
 pub const fn press<T: Copy>(accel: T, me: PhaseId) -> Phase<T> {
-    Phase::new(
-        "press",
-        Shape::Lateral {
-            height: Source::Keep,
-        },
-        Source::Measured,
-        Source::Measured,
-        Primitive::Accelerate {
-            accel,
-            until_rate: None,
-        },
-    )
-    .on(Trigger::Rebound, Next::Phase(me))
+    push("press", accel, None, me)
 }
 
 /// How far below the slide pitch a docking may arrive and still slide at once, rad: below it,
@@ -207,21 +206,9 @@ pub const fn level<T: Real>(
     (accel, rate): (T, T),
     (tilt, slide, press): (PhaseId, PhaseId, PhaseId),
 ) -> Phase<T> {
-    Phase::new(
-        "level",
-        Shape::Rotate {
-            height: Source::Measured,
-        },
-        Source::Measured,
-        Source::Given(T::ZERO),
-        Primitive::Accelerate {
-            accel,
-            until_rate: Some(rate),
-        },
-    )
-    .on(Trigger::ContactLost, Next::Phase(press))
-    .on(Trigger::ValueBelow(band), Next::Phase(tilt))
-    .on(Trigger::ValueBelow(pitch), Next::Phase(slide))
+    rotate_slowly("level", (accel, rate), press)
+        .on(Trigger::ValueBelow(band), Next::Phase(tilt))
+        .on(Trigger::ValueBelow(pitch), Next::Phase(slide))
 }
 
 /// After a docking that arrived below the slide pitch ([`level`]): rotate towards the wall,
@@ -234,8 +221,18 @@ pub const fn tilt<T: Real>(
     (accel, rate): (T, T),
     (slide, press): (PhaseId, PhaseId),
 ) -> Phase<T> {
+    rotate_slowly("tilt", (accel, rate), press).on(Trigger::ValueAbove(pitch), Next::Phase(slide))
+}
+
+/// A `rotate` phase named `name` from the measured pitch at rest, at `accel` up to `rate`; a lost
+/// contact goes to phase `press`.
+const fn rotate_slowly<T: Real>(
+    name: &'static str,
+    (accel, rate): (T, T),
+    press: PhaseId,
+) -> Phase<T> {
     Phase::new(
-        "tilt",
+        name,
         Shape::Rotate {
             height: Source::Measured,
         },
@@ -247,7 +244,6 @@ pub const fn tilt<T: Real>(
         },
     )
     .on(Trigger::ContactLost, Next::Phase(press))
-    .on(Trigger::ValueAbove(pitch), Next::Phase(slide))
 }
 
 #[cfg(test)]
