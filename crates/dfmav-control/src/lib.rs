@@ -24,8 +24,8 @@ mod vi;
 
 pub use approach::{
     ApproachDesign, ApproachSpec, DesignError, MAX_REDOCK_CONTACTS, REDOCK_GRID,
-    REDOCK_MAX_REBOUNDS, ROBUST_PHASES, RedockDesign, TILT_BAND, creep, design_approach,
-    design_redock, level, press, robust_phase, robust_plan, tilt,
+    REDOCK_MAX_REBOUNDS, ROBUST_PHASES, RedockDesign, SLOW_ROTATION, TILT_BAND, creep,
+    design_approach, design_redock, level, press, robust_phase, robust_plan, tilt,
 };
 pub use cast::Precision;
 pub use computer::{

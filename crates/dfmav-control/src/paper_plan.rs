@@ -249,7 +249,7 @@ macro_rules! paper_plan {
             .with(crate::level(
                 PAPER_LEVEL_PITCH as $t,
                 (PAPER_LEVEL_PITCH - crate::TILT_BAND) as $t,
-                (-0.5, -0.05),
+                (-crate::SLOW_ROTATION.0 as $t, -crate::SLOW_ROTATION.1 as $t),
                 (TILT, SLIDE, PRESS),
             ))
             .with(
@@ -284,7 +284,7 @@ macro_rules! paper_plan {
             .with(crate::press(PAPER_PRESS.0 as $t, PRESS).on(Trigger::Docked, Next::Phase(LEVEL)))
             .with(crate::tilt(
                 PAPER_LEVEL_PITCH as $t,
-                (0.5, 0.05),
+                (crate::SLOW_ROTATION.0 as $t, crate::SLOW_ROTATION.1 as $t),
                 (SLIDE, PRESS),
             ))
             .with_special(HOVER, RECOVERY, RETREAT, EMERGENCY_UNDOCK)

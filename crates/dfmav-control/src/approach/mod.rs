@@ -53,8 +53,8 @@ mod redock;
 mod robust;
 
 pub use redock::{
-    MAX_REDOCK_CONTACTS, REDOCK_GRID, REDOCK_MAX_REBOUNDS, RedockDesign, TILT_BAND, creep,
-    design_redock, level, press, tilt,
+    MAX_REDOCK_CONTACTS, REDOCK_GRID, REDOCK_MAX_REBOUNDS, RedockDesign, SLOW_ROTATION, TILT_BAND,
+    creep, design_redock, level, press, tilt,
 };
 pub use robust::{ROBUST_PHASES, robust_phase, robust_plan};
 
@@ -80,7 +80,7 @@ pub struct ApproachSpec<T> {
     /// near end; 0.16 left no room for `wind_allowance`).
     pub near_contact_speed: T,
     /// The rate the exponential growth starts from, m/s, > 0 (0.02). It is also the speed of
-    /// the coast before it and the re-approach's starting rate after a rebound.
+    /// the coast before it.
     pub start_rate: T,
     /// The transit: cruise speed towards the wall, m/s (0.5).
     pub cruise_rate: T,

@@ -24,7 +24,7 @@
 //! grid of the compliance box (the threshold is discontinuous in it, so corners alone do not do)
 //! and the first contact whose ratio is `margin` times above it.
 
-use dfmav_model::{Intervals, Params, Real, inelastic_threshold, settling_time};
+use dfmav_model::{Intervals, Params, Real, inelastic_threshold};
 
 use super::{ApproachSpec, DesignError};
 use crate::{Next, Phase, PhaseId, Primitive, Shape, Source, Trigger};
@@ -64,15 +64,17 @@ pub struct RedockDesign<T> {
 /// The threshold `F_X / (M alpha_V_dot)` of the law `(k_e, k_d)`, with its own impact window;
 /// `None` for a law whose window or threshold does not exist.
 fn threshold_of<T: Real>(params: &Params<T>, stiffness: T, damping: T) -> Option<T> {
-    let window = settling_time(stiffness, damping, T::lit(dfmav_model::SETTLING_BAND))?;
     let law = Params {
         impact_stiffness: stiffness,
         impact_damping: damping,
-        impact_window: window,
         mass: T::ONE,
         ..*params
     };
-    inelastic_threshold(&law)
+    let window = law.derived_impact_window()?;
+    inelastic_threshold(&Params {
+        impact_window: window,
+        ..law
+    })
 }
 
 /// Designs the redock over the compliance and mass intervals (module docs).
@@ -107,9 +109,9 @@ pub fn design_redock<T: Real>(
         (params.impact_stiffness, params.impact_damping),
     );
     for i in 0..REDOCK_GRID {
-        let k_e = stiffness.lower + (stiffness.upper - stiffness.lower) * T::lit(i as f64) * step;
+        let k_e = stiffness.at(T::lit(i as f64) * step);
         for j in 0..REDOCK_GRID {
-            let k_d = damping.lower + (damping.upper - damping.lower) * T::lit(j as f64) * step;
+            let k_d = damping.at(T::lit(j as f64) * step);
             let threshold = threshold_of(params, k_e, k_d).ok_or(DesignError::Invalid(
                 "a law of the compliance intervals has no inelastic threshold",
             ))?;
@@ -187,6 +189,10 @@ pub const fn creep<T: Copy>(accel: T, rate: T, press: PhaseId) -> Phase<T> {
 pub const fn press<T: Copy>(accel: T, me: PhaseId) -> Phase<T> {
     push("press", accel, None, me)
 }
+
+/// The slow rotation of [`level`] and [`tilt`], towards the wall: `(rad/s^2, rad/s)` (level
+/// negates it).
+pub const SLOW_ROTATION: (f64, f64) = (0.5, 0.05);
 
 /// How far below the slide pitch a docking may arrive and still slide at once, rad: below it,
 /// [`level`] hands over to [`tilt`].

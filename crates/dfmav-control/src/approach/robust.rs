@@ -35,7 +35,7 @@ pub mod robust_phase {
     pub const DEPART: PhaseId = 8;
     /// After a rebound: back off about 0.12 m and stop.
     pub const RECOVERY: PhaseId = 9;
-    /// At rest before the re-approach.
+    /// At rest before the redock.
     pub const SETTLE: PhaseId = 10;
     /// Safe phase in free flight: retreat and hover.
     pub const RETREAT: PhaseId = 11;
@@ -181,7 +181,7 @@ fn wall_phases<T: Real>(
     plan.with(level(
         spec.slide_pitch,
         spec.slide_pitch - lit(super::TILT_BAND),
-        (lit(-0.5), lit(-0.05)),
+        (-lit(super::SLOW_ROTATION.0), -lit(super::SLOW_ROTATION.1)),
         (TILT, SLIDE, PRESS),
     ))
     .with(
@@ -335,7 +335,10 @@ fn recovery_phases<T: Real>(
     .with(press(design.redock.accel, PRESS).on(Trigger::Docked, Next::Phase(LEVEL)))
     .with(tilt(
         spec.slide_pitch,
-        (T::lit(0.5), T::lit(0.05)),
+        (
+            T::lit(super::SLOW_ROTATION.0),
+            T::lit(super::SLOW_ROTATION.1),
+        ),
         (robust_phase::SLIDE, PRESS),
     ))
 }
