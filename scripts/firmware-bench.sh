@@ -92,9 +92,9 @@ if grep -q '^firmware_instructions_per_tick ' "$work/figures.txt"; then
 fi
 budget flash "$flash" 32768
 read -r text data _ < <(arm-none-eabi-size "$link_image" | tail -n 1)
-# The flight image's own budget: the tick image's 32 KB plus 6 KB for the link (framing, CRC
-# table, handshake hashes, the signed link's SipHash and replay rule; docs/firmware.md).
-budget link_flash $((text + data)) 38912
+# The flight image's own budget: 64 KB, the flight images' budget of issue 21 (the tick, the
+# link's framing, CRC table, handshake hashes, signed link and replay rule; docs/firmware.md).
+budget link_flash $((text + data)) 65536
 echo "firmware-bench: flight image (link loop) flash=$((text + data))" >&2
 budget stack_tick "${stack_tick:-0}" 1024
 exit "$failed"

@@ -77,6 +77,7 @@ impl<const N: usize> Config<f64, N> {
                 pitch: U::lit(config.limits.pitch),
                 pitch_rate: U::lit(config.limits.pitch_rate),
             },
+            latency_ticks: config.latency_ticks,
         }
     }
 }

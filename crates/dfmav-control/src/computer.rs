@@ -10,8 +10,8 @@ use dfmav_model::{
 };
 
 use crate::{
-    ContactGains, FaultFlags, FaultKind, FreeFlightGains, PhaseId, Plan, PlanError, Shape,
-    Supervisor, contact_control, free_flight_control,
+    ContactGains, FaultFlags, FaultKind, FreeFlightGains, LatencyPredictor, MAX_LATENCY_TICKS,
+    PhaseId, Plan, PlanError, Shape, Supervisor, contact_control, free_flight_control,
     supervisor::{Events, MAX_TRANSITIONS_PER_TICK},
 };
 
@@ -110,6 +110,10 @@ pub struct Config<T, const N: usize> {
     pub period_nanos: i64,
     /// Plausibility limits of measurements.
     pub limits: MeasurementLimits<T>,
+    /// How many ticks old the measured state is (a full-state sensor's latency, which the
+    /// computer compensates by prediction: [`LatencyPredictor`]); 0 to
+    /// [`MAX_LATENCY_TICKS`]. 0: the measurement is current and used as it is.
+    pub latency_ticks: u32,
 }
 
 /// Why a [`Config`] was rejected.
@@ -128,6 +132,8 @@ pub enum ConfigError {
     Period,
     /// A measurement limit is not finite and positive.
     Limits,
+    /// The latency to compensate exceeds [`MAX_LATENCY_TICKS`].
+    Latency(u32),
 }
 
 impl fmt::Display for ConfigError {
@@ -139,6 +145,11 @@ impl fmt::Display for ConfigError {
             Self::Gain(which) => write!(f, "{which} gains must be finite and positive"),
             Self::Period => f.write_str("the tick period must be positive"),
             Self::Limits => f.write_str("measurement limits must be finite and positive"),
+            Self::Latency(ticks) => write!(
+                f,
+                "a latency of {ticks} ticks exceeds the {MAX_LATENCY_TICKS} the flight computer \
+                 compensates"
+            ),
         }
     }
 }
@@ -209,6 +220,7 @@ pub struct Telemetry<T> {
 /// assert!(command.thrust > 14.0 && command.thrust.is_finite());
 /// ```
 #[derive(Clone, Copy, Debug)]
+#[repr(C)]
 pub struct FlightComputer<T, const N: usize> {
     params: Params<T>,
     intervals: Intervals<T>,
@@ -225,6 +237,11 @@ pub struct FlightComputer<T, const N: usize> {
     /// The fault of the last evaluation whose laws could not be evaluated.
     laws_failed: Option<FaultKind>,
     telemetry: Telemetry<T>,
+    /// The measurement's latency compensation (nothing to do at 0). Last, and the struct
+    /// `repr(C)`: its periods would otherwise push the fields every tick touches past the reach
+    /// of the M4F's float load and store offsets (1 226 FF instructions per tick instead of
+    /// 1 157, measured with `scripts/firmware-bench.sh`).
+    predictor: LatencyPredictor<T>,
 }
 
 impl<T: Real, const N: usize> Config<T, N> {
@@ -241,6 +258,7 @@ impl<T: Real, const N: usize> Config<T, N> {
             plan,
             period_nanos,
             limits: MeasurementLimits::default(),
+            latency_ticks: 0,
         }
     }
 
@@ -269,6 +287,9 @@ impl<T: Real, const N: usize> Config<T, N> {
             .all(|v| v.is_finite() && v > T::ZERO);
         if !ok {
             return Err(ConfigError::Limits);
+        }
+        if self.latency_ticks > MAX_LATENCY_TICKS {
+            return Err(ConfigError::Latency(self.latency_ticks));
         }
         Ok(())
     }
@@ -311,6 +332,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             ticks: 0,
             laws_failed: None,
             telemetry: Telemetry::default(),
+            predictor: LatencyPredictor::new(config.latency_ticks),
         })
     }
 
@@ -380,7 +402,25 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
         }
         self.last_time_nanos = Some(now);
         let valid = self.limits.accepts(&sensors.state);
-        let state = valid.then_some(&sensors.state);
+        // The state now: the measurement, or its prediction across the sensor's latency when
+        // that is plausible too.
+        let predicted = if valid && self.predictor.latency() > 0 {
+            Some(self.predictor.predict(
+                &self.params,
+                &sensors.state,
+                now,
+                sensors.contact,
+                sensors.impact_count,
+                interrupt,
+            ))
+        } else {
+            None
+        };
+        let measured = match &predicted {
+            Some(state) if self.limits.accepts(state) => state,
+            _ => &sensors.state,
+        };
+        let state = valid.then_some(measured);
         let mut events = self.supervisor.step(
             &self.params,
             now,
@@ -396,12 +436,12 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
         let mut evaluation = None;
         // The vehicle at the measured pitch, for the laws and the telemetry's `F_X`.
         let attitude = Vehicle::with_arms(&self.params, self.arms)
-            .at(sensors.state.theta)
-            .with_pitch(Pitch::at(sensors.state.theta));
+            .at(measured.theta)
+            .with_pitch(Pitch::at(measured.theta));
         if valid {
             // At most two attempts: the phase's law, then (after a fault) the safe phase's.
             for _ in 0..2 {
-                match self.laws(&sensors.state, &attitude, mode, now) {
+                match self.laws(measured, &attitude, mode, now) {
                     Ok(found) => {
                         evaluation = Some(found);
                         self.laws_failed = None;
@@ -418,7 +458,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
                             kind,
                             &self.params,
                             now,
-                            &sensors.state,
+                            measured,
                             sensors.contact,
                         );
                         merge(&mut events, fault_events);
@@ -438,6 +478,16 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
         } else {
             self.safe_command()
         };
+        if self.predictor.latency() > 0 {
+            // What the prediction of later evaluations crosses: the switches and the command.
+            if interrupt {
+                self.predictor
+                    .record_interrupt(now, sensors.contact, command);
+            } else {
+                self.predictor
+                    .record_tick(now, sensors.contact, sensors.impact_count, command);
+            }
+        }
         let lateral = if valid {
             attitude.lateral_force(command)
         } else {

@@ -18,6 +18,7 @@ mod fault;
 mod ff;
 mod paper_plan;
 mod plan;
+mod predictor;
 pub mod supervisor;
 mod time_law;
 mod vi;
@@ -42,6 +43,7 @@ pub use plan::{
     Goal, MAX_TRIGGERS, Next, Phase, PhaseId, Plan, PlanError, PlanErrorKind, Shape, Source,
     Trigger,
 };
+pub use predictor::{LatencyPredictor, MAX_LATENCY_TICKS};
 pub use supervisor::{MAX_OVERRUN, MAX_TOWARDS_WALL_NANOS, Supervisor};
 pub use time_law::{Primitive, TimeLaw};
 pub use vi::{ContactGains, ContactOutput, contact_control};

@@ -234,7 +234,8 @@ fn params<T: WireReal>(h: &mut Fnv, p: &Params<T>) {
 }
 
 /// The fingerprint of everything but the plan: the nominal vehicle parameters and the
-/// controller's intervals, gains, measurement limits and the tick period.
+/// controller's intervals, gains, measurement limits, the tick period and the latency it
+/// compensates.
 #[must_use]
 pub fn parameter_hash<T: WireReal, const N: usize>(config: &Config<T, N>) -> u64 {
     let mut h = Fnv::new();
@@ -264,5 +265,10 @@ pub fn parameter_hash<T: WireReal, const N: usize>(config: &Config<T, N>) -> u64
         h.real(v);
     }
     h.i64(config.period_nanos);
+    if config.latency_ticks > 0 {
+        // Folded in only when there is a latency to compensate, so that every configuration
+        // without one keeps the fingerprint it had before the field existed.
+        h.i64(i64::from(config.latency_ticks));
+    }
     h.0
 }

@@ -1,6 +1,8 @@
 //! Each table checks and converts itself into what the simulator and the controller take.
 
-use dfmav_control::{ContactGains, FreeFlightGains, FreeFlightRecipe, MeasurementLimits};
+use dfmav_control::{
+    ContactGains, FreeFlightGains, FreeFlightRecipe, MAX_LATENCY_TICKS, MeasurementLimits,
+};
 use dfmav_model::{Interval, Intervals, PARAM_NAMES, ParamErrorKind, Params, STATE_NAMES, State};
 
 use super::check::Checker;
@@ -398,6 +400,30 @@ pub(crate) fn check_sensors(s: &SensorSettings, c: &Checker<'_>) -> Result<(), S
     check_per_state(c, "quantization", &s.quantization)?;
     c.count("sensors.latency_ticks", u64::from(s.latency_ticks))?;
     Ok(())
+}
+
+/// The latency the flight computer compensates: `controller.latency_ticks`, or the sensors'
+/// own when that is absent (then blamed on `sensors.latency_ticks` if it is too long).
+pub(crate) fn compensated_latency(
+    controller: Option<u32>,
+    sensors: &SensorSettings,
+    c: &Checker<'_>,
+) -> Result<u32, ScenarioError> {
+    if let Some(ticks) = controller {
+        c.count("controller.latency_ticks", u64::from(ticks))?;
+        return Ok(ticks);
+    }
+    let ticks = sensors.latency_ticks;
+    if ticks > MAX_LATENCY_TICKS {
+        return Err(c.error(
+            "sensors.latency_ticks",
+            format!(
+                "the flight computer compensates at most {MAX_LATENCY_TICKS} ticks of latency, \
+                 found {ticks}: set controller.latency_ticks (0 flies without compensation)"
+            ),
+        ));
+    }
+    Ok(ticks)
 }
 
 pub(crate) fn check_actuators(a: &ActuatorSettings, c: &Checker<'_>) -> Result<(), ScenarioError> {

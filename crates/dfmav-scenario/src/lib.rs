@@ -253,6 +253,8 @@ fn build(
     let contact = spec.controller.contact.convert(&nominal, c)?;
     let limits = spec.controller.limits.convert(c)?;
     convert::check_sensors(&spec.sensors, c)?;
+    let latency_ticks =
+        convert::compensated_latency(spec.controller.latency_ticks, &spec.sensors, c)?;
     convert::check_actuators(&spec.actuators, c)?;
     convert::check_wind(&spec.wind, c)?;
     let zeno = spec.impact.convert(c)?;
@@ -283,6 +285,7 @@ fn build(
         free_flight,
         contact,
         limits,
+        latency_ticks,
         plan,
         controller_precision: spec.run.controller_precision,
         sensors: spec.sensors,

@@ -103,6 +103,7 @@ pub const KEY_RANGES: &[KeyRange] = &[
     r("controller.limits.speed", 1e-3, 1e4, "m/s"),
     r("controller.limits.pitch", 1e-3, 3.2, "rad"),
     r("controller.limits.pitch_rate", 1e-3, 1e4, "rad/s"),
+    r("controller.latency_ticks", 0.0, 8.0, "ticks"),
     r("sensors.noise.x", 0.0, 1e3, "m"),
     r("sensors.noise.xdot", 0.0, 1e3, "m/s"),
     r("sensors.noise.z", 0.0, 1e3, "m"),

@@ -228,6 +228,9 @@ pub struct ControllerSpec {
     pub contact: ContactSpec,
     /// Measurement limits.
     pub limits: LimitsSpec,
+    /// The sensor latency the flight computer compensates by prediction, ticks. Absent: the
+    /// sensors' own `sensors.latency_ticks` (the computer knows its sensors); 0: none.
+    pub latency_ticks: Option<u32>,
 }
 
 /// `[impact]`: the Zeno guard ([`ZenoSettings`]).

@@ -69,6 +69,7 @@ fn every_numeric_key_has_a_range() {
     spec.controller.free_flight.velocity_level = Some(0.1);
     spec.controller.free_flight.position_gain = Some(0.1);
     spec.controller.free_flight.velocity_gain = Some(0.1);
+    spec.controller.latency_ticks = Some(2);
     spec.wind.steps.push(WindStep::default());
     spec.wind.gusts.push(Gust::default());
     spec.nominal = Params::paper().map(Some);

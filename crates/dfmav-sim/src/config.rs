@@ -43,6 +43,9 @@ pub struct SimConfig {
     pub contact: ContactGains<f64>,
     /// Measurement plausibility limits of the controller.
     pub limits: MeasurementLimits<f64>,
+    /// The sensor latency the flight computer compensates, ticks
+    /// ([`dfmav_control::Config::latency_ticks`]).
+    pub latency_ticks: u32,
     /// The plan.
     pub plan: Plan<f64, MAX_PHASES>,
     /// The flight computer's float precision (`run.controller_precision`). `F32` runs the
@@ -72,6 +75,7 @@ impl SimConfig {
             plan: self.plan,
             period_nanos: self.tick_nanos,
             limits: self.limits,
+            latency_ticks: self.latency_ticks,
         }
     }
 }
