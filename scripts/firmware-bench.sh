@@ -90,11 +90,13 @@ if grep -q '^firmware_instructions_per_tick ' "$work/figures.txt"; then
     budget ff_max "$(figure ff_max)" $((2 * ff_mean))
     budget vi_max "$(figure vi_max)" $((2 * vi_mean))
 fi
-budget flash "$flash" 32768
+# 64 KB like the flight image (issue 21); 32 KB until the estimator (issue 20).
+budget flash "$flash" 65536
 read -r text data _ < <(arm-none-eabi-size "$link_image" | tail -n 1)
 # The flight image's own budget: 64 KB, the flight images' budget of issue 21 (the tick, the
 # link's framing, CRC table, handshake hashes, signed link and replay rule; docs/firmware.md).
 budget link_flash $((text + data)) 65536
 echo "firmware-bench: flight image (link loop) flash=$((text + data))" >&2
-budget stack_tick "${stack_tick:-0}" 1024
+# 2 KB (issue 20: the estimator's budget); 1 KB until the estimator.
+budget stack_tick "${stack_tick:-0}" 2048
 exit "$failed"

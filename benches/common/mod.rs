@@ -35,6 +35,8 @@ impl Recorder for Frames {
             state: sample.measured,
             contact: sample.in_contact,
             impact_count: sample.impact_count,
+            imu: None,
+            fix: None,
         });
         Ok(())
     }
@@ -88,6 +90,8 @@ fn convert<T: Real>(frames: &[SensorFrame<f64>]) -> Vec<SensorFrame<T>> {
             state: f.state.cast(),
             contact: f.contact,
             impact_count: f.impact_count,
+            imu: None,
+            fix: None,
         })
         .collect()
 }

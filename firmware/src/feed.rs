@@ -121,6 +121,8 @@ pub fn decode_frame(bytes: &[u8]) -> Option<SensorFrame<f32>> {
         },
         contact,
         impact_count: word(bytes, 36)?,
+        imu: None,
+        fix: None,
     })
 }
 

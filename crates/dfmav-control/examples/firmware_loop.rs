@@ -68,6 +68,8 @@ impl Board for DesktopBoard {
             state: self.state,
             contact: false,
             impact_count: 0,
+            imu: None,
+            fix: None,
         }
     }
     fn write_actuators(&mut self, command: ActuatorCommand<f32>) {

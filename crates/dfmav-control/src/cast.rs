@@ -7,8 +7,8 @@
 use dfmav_model::Real;
 
 use crate::{
-    Config, ContactGains, FreeFlightGains, MeasurementLimits, Phase, Plan, Primitive, Shape,
-    Source, Trigger,
+    Config, ContactGains, EstimatorConfig, FreeFlightGains, MeasurementLimits, Phase, Plan,
+    Primitive, Shape, Source, Trigger,
 };
 
 /// The float type the flight computer computes in.
@@ -78,6 +78,26 @@ impl<const N: usize> Config<f64, N> {
                 pitch_rate: U::lit(config.limits.pitch_rate),
             },
             latency_ticks: config.latency_ticks,
+            estimator: config.estimator.map(|e| EstimatorConfig {
+                fix_every: e.fix_every,
+                fix_latency: e.fix_latency,
+                gyro_noise: U::lit(e.gyro_noise),
+                accel_noise: U::lit(e.accel_noise),
+                gyro_bias_walk: U::lit(e.gyro_bias_walk),
+                accel_bias_walk: U::lit(e.accel_bias_walk),
+                accel_range: U::lit(e.accel_range),
+                fix_position_noise: U::lit(e.fix_position_noise),
+                fix_pitch_noise: U::lit(e.fix_pitch_noise),
+                initial_speed: U::lit(e.initial_speed),
+                initial_gyro_bias: U::lit(e.initial_gyro_bias),
+                initial_accel_bias: U::lit(e.initial_accel_bias),
+                contact_position_noise: U::lit(e.contact_position_noise),
+                contact_speed_noise: U::lit(e.contact_speed_noise),
+                impact_speed_noise: U::lit(e.impact_speed_noise),
+                gate: U::lit(e.gate),
+                max_rejections: e.max_rejections,
+                max_position_sigma: U::lit(e.max_position_sigma),
+            }),
         }
     }
 }

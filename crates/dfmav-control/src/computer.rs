@@ -10,8 +10,9 @@ use dfmav_model::{
 };
 
 use crate::{
-    ContactGains, FaultFlags, FaultKind, FreeFlightGains, LatencyPredictor, MAX_LATENCY_TICKS,
-    PhaseId, Plan, PlanError, Shape, Supervisor, contact_control, free_flight_control,
+    ContactGains, Ekf, EstimateStatus, Estimator, EstimatorConfig, EstimatorTelemetry, FaultFlags,
+    FaultKind, FreeFlightGains, LatencyPredictor, MAX_LATENCY_TICKS, PhaseId, Plan, PlanError,
+    Shape, Supervisor, contact_control, free_flight_control,
     supervisor::{Events, MAX_TRANSITIONS_PER_TICK},
 };
 
@@ -30,6 +31,40 @@ pub struct SensorFrame<T> {
     /// The latched impact counter: impacts since power-up, wrapping. The flight computer
     /// differences it, so a rebound that starts and ends between two ticks is still seen.
     pub impact_count: u32,
+    /// The inertial sample of the period that ends at this evaluation, from an IMU at the
+    /// centre of mass (`[sensors] kind = "imu"`); `None` from a full-state sensor.
+    pub imu: Option<ImuSample<T>>,
+    /// A position fix that arrived at this evaluation (motion capture or vision), taken at
+    /// [`PositionFix::taken_nanos`]; `None` when none arrived.
+    pub fix: Option<PositionFix<T>>,
+}
+
+/// One IMU sample: the averages over the period since the previous tick of the pitch rate and
+/// of the specific force in the body frame (what an IMU's integrated delta-angle and
+/// delta-velocity outputs give, divided by the period).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ImuSample<T> {
+    /// The gyro: pitch rate, rad/s.
+    pub gyro: T,
+    /// The accelerometer along the body's `x` axis `(cos theta, -sin theta)`, m/s^2.
+    pub accel_x: T,
+    /// The accelerometer along the body's thrust axis `(sin theta, cos theta)`, m/s^2 (`g` in a
+    /// level hover).
+    pub accel_z: T,
+}
+
+/// A position fix `(x, z, theta)`, taken at `taken_nanos` on the controller's clock and
+/// delivered later.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PositionFix<T> {
+    /// When the fix was taken, ns.
+    pub taken_nanos: i64,
+    /// `x`, m.
+    pub x: T,
+    /// `z`, m.
+    pub z: T,
+    /// `theta`, rad.
+    pub theta: T,
 }
 
 /// The flight mode, chosen by the contact sensor.
@@ -114,6 +149,10 @@ pub struct Config<T, const N: usize> {
     /// computer compensates by prediction: [`LatencyPredictor`]); 0 to
     /// [`MAX_LATENCY_TICKS`]. 0: the measurement is current and used as it is.
     pub latency_ticks: u32,
+    /// The state estimator of an IMU with position fixes (`[sensors] kind = "imu"`): the
+    /// frames' `imu` and `fix` are fused by an [`Ekf`] and its estimate replaces the frames'
+    /// `state` (and the latency compensation). `None`: the frames carry the state.
+    pub estimator: Option<EstimatorConfig<T>>,
 }
 
 /// Why a [`Config`] was rejected.
@@ -134,6 +173,8 @@ pub enum ConfigError {
     Limits,
     /// The latency to compensate exceeds [`MAX_LATENCY_TICKS`].
     Latency(u32),
+    /// A setting of the estimator (named) is out of its domain.
+    Estimator(&'static str),
 }
 
 impl fmt::Display for ConfigError {
@@ -150,6 +191,7 @@ impl fmt::Display for ConfigError {
                 "a latency of {ticks} ticks exceeds the {MAX_LATENCY_TICKS} the flight computer \
                  compensates"
             ),
+            Self::Estimator(which) => write!(f, "estimator setting `{which}` is out of its domain"),
         }
     }
 }
@@ -215,13 +257,14 @@ pub struct Telemetry<T> {
 ///     state: State { x: 0.1, z: 2.8, ..State::default() },
 ///     contact: false,
 ///     impact_count: 0,
+///     ..SensorFrame::default()
 /// };
 /// let command = computer.tick(&frame);
 /// assert!(command.thrust > 14.0 && command.thrust.is_finite());
 /// ```
 #[derive(Clone, Copy, Debug)]
 #[repr(C)]
-pub struct FlightComputer<T, const N: usize> {
+pub struct FlightComputer<T, const N: usize, E = Ekf<T>> {
     params: Params<T>,
     intervals: Intervals<T>,
     /// The constant row of `G(theta)`, evaluated once.
@@ -242,6 +285,24 @@ pub struct FlightComputer<T, const N: usize> {
     /// of the M4F's float load and store offsets (1 226 FF instructions per tick instead of
     /// 1 157, measured with `scripts/firmware-bench.sh`).
     predictor: LatencyPredictor<T>,
+    /// The state estimator, when the frames carry an IMU and fixes instead of the state.
+    estimator: Option<E>,
+    /// What it gave at the last evaluation.
+    estimate: EstimateReport<T>,
+}
+
+/// The state the laws used at the last evaluation and where it came from, for the log.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EstimateReport<T> {
+    /// The state the supervisor and the laws used: the measurement, its prediction across
+    /// the sensor's latency, or the estimator's estimate.
+    pub state: State<T>,
+    /// The estimator's status (`Valid` without an estimator whenever the measurement is).
+    pub status: EstimateStatus,
+    /// The wall position the computer used, m (the nominal one until an estimator found it).
+    pub wall: T,
+    /// The estimator's internals (zero without one).
+    pub estimator: EstimatorTelemetry<T>,
 }
 
 impl<T: Real, const N: usize> Config<T, N> {
@@ -259,6 +320,7 @@ impl<T: Real, const N: usize> Config<T, N> {
             period_nanos,
             limits: MeasurementLimits::default(),
             latency_ticks: 0,
+            estimator: None,
         }
     }
 
@@ -291,6 +353,9 @@ impl<T: Real, const N: usize> Config<T, N> {
         if self.latency_ticks > MAX_LATENCY_TICKS {
             return Err(ConfigError::Latency(self.latency_ticks));
         }
+        if let Some(estimator) = &self.estimator {
+            estimator.validate().map_err(ConfigError::Estimator)?;
+        }
         Ok(())
     }
 }
@@ -308,7 +373,7 @@ struct Evaluation<T> {
 }
 
 impl<T: Real, const N: usize> FlightComputer<T, N> {
-    /// Builds a flight computer.
+    /// Builds a flight computer, with the [`Ekf`] when the configuration has an estimator.
     ///
     /// The configuration is borrowed, so that a caller on a small stack does not copy it (a
     /// `Config<f32, 12>` is about a kilobyte) on the way in.
@@ -316,6 +381,24 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
     /// # Errors
     /// The configuration's first problem ([`Config::validate`]).
     pub fn new(config: &Config<T, N>) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let estimator = config
+            .estimator
+            .map(|settings| Ekf::new(settings, config.period_nanos));
+        Self::with_estimator(config, estimator)
+    }
+}
+
+impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
+    /// Builds a flight computer around an estimator of one's own (`None`: the frames carry
+    /// the state). The configuration's own estimator settings are ignored.
+    ///
+    /// # Errors
+    /// The configuration's first problem ([`Config::validate`]).
+    pub fn with_estimator(
+        config: &Config<T, N>,
+        estimator: Option<E>,
+    ) -> Result<Self, ConfigError> {
         config.validate()?;
         Ok(Self {
             params: config.params,
@@ -333,6 +416,11 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             laws_failed: None,
             telemetry: Telemetry::default(),
             predictor: LatencyPredictor::new(config.latency_ticks),
+            estimator,
+            estimate: EstimateReport {
+                wall: config.params.wall_position,
+                ..EstimateReport::default()
+            },
         })
     }
 
@@ -358,6 +446,12 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
     #[must_use]
     pub fn supervisor(&self) -> &Supervisor<T, N> {
         &self.supervisor
+    }
+
+    /// The state the last evaluation used, and the estimator's report.
+    #[must_use]
+    pub fn estimate(&self) -> &EstimateReport<T> {
+        &self.estimate
     }
 
     /// What happened in the last evaluation.
@@ -401,33 +495,26 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             self.supervisor.flag(FaultKind::Timing);
         }
         self.last_time_nanos = Some(now);
-        let valid = self.limits.accepts(&sensors.state);
-        // The state now: the measurement, or its prediction across the sensor's latency when
-        // that is plausible too.
-        let predicted = if valid && self.predictor.latency() > 0 {
-            Some(self.predictor.predict(
+        let observed = self.observe(sensors, interrupt);
+        let measured = observed.state.unwrap_or(sensors.state);
+        let valid = observed.state.is_some();
+        let state = observed.state.as_ref();
+        let mut events = if observed.waiting {
+            // No estimate yet: the supervisor starts at the first one.
+            Events::default()
+        } else if observed.diverged {
+            self.supervisor
+                .lost_state(FaultKind::EstimatorDiverged, sensors.contact)
+        } else {
+            self.supervisor.step(
                 &self.params,
-                &sensors.state,
                 now,
+                state,
                 sensors.contact,
                 sensors.impact_count,
-                interrupt,
-            ))
-        } else {
-            None
+            )
         };
-        let measured = match &predicted {
-            Some(state) if self.limits.accepts(state) => state,
-            _ => &sensors.state,
-        };
-        let state = valid.then_some(measured);
-        let mut events = self.supervisor.step(
-            &self.params,
-            now,
-            state,
-            sensors.contact,
-            sensors.impact_count,
-        );
+        let measured = &measured;
         let mode = if sensors.contact {
             Mode::Contact
         } else {
@@ -478,7 +565,7 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
         } else {
             self.safe_command()
         };
-        if self.predictor.latency() > 0 {
+        if self.predictor.latency() > 0 && self.estimator.is_none() {
             // What the prediction of later evaluations crosses: the switches and the command.
             if interrupt {
                 self.predictor
@@ -517,6 +604,71 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             entered: events.entered,
         };
         command
+    }
+
+    /// The state this evaluation acts on: the estimator's (with the wall it found), or the
+    /// measurement's (predicted across the sensor's latency when that is plausible too).
+    fn observe(&mut self, sensors: &SensorFrame<T>, interrupt: bool) -> Observed<T> {
+        if let Some(estimator) = self.estimator.as_mut() {
+            let estimate = estimator.estimate(&self.params, sensors, interrupt);
+            if let Some(wall) = estimate.wall {
+                if wall.is_finite() {
+                    self.params.wall_position = wall;
+                }
+            }
+            self.estimate = EstimateReport {
+                state: estimate.state,
+                status: estimate.status,
+                wall: self.params.wall_position,
+                estimator: estimator.telemetry(),
+            };
+            return match estimate.status {
+                EstimateStatus::Initialising => Observed {
+                    state: None,
+                    waiting: true,
+                    diverged: false,
+                },
+                EstimateStatus::Diverged => Observed {
+                    state: None,
+                    waiting: false,
+                    diverged: true,
+                },
+                EstimateStatus::Valid => Observed {
+                    state: self
+                        .limits
+                        .accepts(&estimate.state)
+                        .then_some(estimate.state),
+                    waiting: false,
+                    diverged: false,
+                },
+            };
+        }
+        let valid = self.limits.accepts(&sensors.state);
+        let mut state = sensors.state;
+        if valid && self.predictor.latency() > 0 {
+            let predicted = self.predictor.predict(
+                &self.params,
+                &sensors.state,
+                sensors.time_nanos,
+                sensors.contact,
+                sensors.impact_count,
+                interrupt,
+            );
+            if self.limits.accepts(&predicted) {
+                state = predicted;
+            }
+        }
+        self.estimate.state = state;
+        self.estimate.status = if valid {
+            EstimateStatus::Valid
+        } else {
+            EstimateStatus::Initialising
+        };
+        Observed {
+            state: valid.then_some(state),
+            waiting: false,
+            diverged: false,
+        }
     }
 
     /// What the tick reports when no law could be evaluated: the safe command, no reference.
@@ -600,6 +752,16 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             }
         }
     }
+}
+
+/// The state an evaluation acts on.
+struct Observed<T> {
+    /// The state, if there is a usable one.
+    state: Option<State<T>>,
+    /// The estimator has no estimate yet: hold the safe command, the supervisor not started.
+    waiting: bool,
+    /// The estimator diverged at this evaluation.
+    diverged: bool,
 }
 
 fn merge(events: &mut Events, more: Events) {

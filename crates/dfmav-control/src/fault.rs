@@ -26,11 +26,14 @@ pub enum FaultKind {
     /// A docking approach went past the far end of the wall interval without a contact: the
     /// wall is not where the plan was designed for.
     WallNotFound,
+    /// The state estimator diverged (its fixes rejected in a run, or its covariance out of
+    /// bounds); it restarts from the next position fix.
+    EstimatorDiverged,
 }
 
 impl FaultKind {
     /// Every kind, in bit order.
-    pub const ALL: [Self; 9] = [
+    pub const ALL: [Self; 10] = [
         Self::InvalidMeasurement,
         Self::GeometryLimit,
         Self::Singular,
@@ -40,6 +43,7 @@ impl FaultKind {
         Self::UndockFailed,
         Self::Timing,
         Self::WallNotFound,
+        Self::EstimatorDiverged,
     ];
 
     /// A stable `snake_case` name for logs.
@@ -55,6 +59,7 @@ impl FaultKind {
             Self::UndockFailed => "undock_failed",
             Self::Timing => "timing",
             Self::WallNotFound => "wall_not_found",
+            Self::EstimatorDiverged => "estimator_diverged",
         }
     }
 
@@ -75,6 +80,7 @@ impl fmt::Display for FaultKind {
             Self::UndockFailed => "undocking rotation reached its limit in contact",
             Self::Timing => "tick off the periodic grid",
             Self::WallNotFound => "no wall within the designed approach's reach",
+            Self::EstimatorDiverged => "the state estimator diverged",
         })
     }
 }

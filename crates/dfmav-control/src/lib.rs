@@ -14,6 +14,7 @@
 pub mod approach;
 mod cast;
 mod computer;
+mod estimator;
 mod fault;
 mod ff;
 mod paper_plan;
@@ -30,8 +31,12 @@ pub use approach::{
 };
 pub use cast::Precision;
 pub use computer::{
-    ActuatorCommand, Config, ConfigError, FlightComputer, MeasurementLimits, Mode, SensorFrame,
-    Telemetry,
+    ActuatorCommand, Config, ConfigError, EstimateReport, FlightComputer, ImuSample,
+    MeasurementLimits, Mode, PositionFix, SensorFrame, Telemetry,
+};
+pub use estimator::{
+    Ekf, Estimate, EstimateStatus, Estimator, EstimatorConfig, EstimatorTelemetry,
+    MAX_FIX_LATENCY_TICKS,
 };
 pub use fault::{FaultFlags, FaultKind};
 pub use ff::{

@@ -304,10 +304,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         };
 
         let Some(state) = state else {
-            // The counter and the contact edge are left unread: the next valid measurement
-            // sees the impacts and the edge that arrived meanwhile.
-            self.raise(FaultKind::InvalidMeasurement, contact, &mut events);
-            self.pending_entry = true;
+            self.unmeasured(FaultKind::InvalidMeasurement, contact, &mut events);
             return events;
         };
         self.last_impact_count = impact_count;
@@ -374,6 +371,22 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         self.enter(self.phase, now_nanos, &Measured::of(params, state));
         events.record(self.phase);
         events
+    }
+
+    /// An evaluation without a state to act on, for `kind` (an estimator that diverged): the
+    /// fault and the safe phase, whose entry waits for the next state, as for an invalid
+    /// measurement.
+    pub fn lost_state(&mut self, kind: FaultKind, contact: bool) -> Events {
+        let mut events = Events::default();
+        self.unmeasured(kind, contact, &mut events);
+        events
+    }
+
+    fn unmeasured(&mut self, kind: FaultKind, contact: bool, events: &mut Events) {
+        // The counter and the contact edge are left unread: the next valid measurement sees
+        // the impacts and the edge that arrived meanwhile.
+        self.raise(kind, contact, events);
+        self.pending_entry = true;
     }
 
     fn safe_phase(&self, contact: bool) -> PhaseId {

@@ -177,12 +177,14 @@ impl<T: Real> Builder<'_, T> {
     /// From the current rate and acceleration to `target` rate at zero acceleration, with
     /// accelerations of at most `peak` in magnitude (SPEC 9's "`rho''` = a until `rho'` = v",
     /// jerk-limited: ramp, hold, ramp). A rate the ramps cannot reach without overshooting at
-    /// this jerk ends the acceleration at once (a ramp to zero) and coasts past it.
+    /// this jerk (an entry acceleration away from the target, too large to turn in time) ends
+    /// that acceleration first (a ramp to zero, past the target) and then comes back to it: the
+    /// law always ends at its target rate, so its course is continuous in the entry's rate
+    /// and acceleration.
     fn reach(&mut self, target: T, peak: T) {
-        let gap = target - self.end.rate;
-        let direction = gap.sign();
-        let full = direction * peak;
         let Some(limit) = self.jerk else {
+            let gap = target - self.end.rate;
+            let full = gap.sign() * peak;
             self.ramp_to(full);
             if full != T::ZERO {
                 self.hold(gap / full);
@@ -191,22 +193,30 @@ impl<T: Real> Builder<'_, T> {
             self.end.rate = target;
             return;
         };
-        let a = self.end.accel;
         let twice = T::TWO * limit;
-        // The rate the two ramps alone (to `full`, then to zero) change.
-        let ramps = ((a + full) * (full - a).abs() + full * full.abs()) / twice;
-        if gap == T::ZERO {
-            self.ramp_to(T::ZERO);
-        } else if direction * (gap - ramps) >= T::ZERO {
-            self.ramp_to(full);
-            self.hold((gap - ramps) / full);
-            self.ramp_to(T::ZERO);
-        } else if direction * a <= T::ZERO || a * a <= twice * gap.abs() {
-            // A lower peak, with no hold: 2 P^2 - a^2 = 2 J |gap|.
-            let lower = direction * (T::HALF * (twice * gap.abs() + a * a)).sqrt();
-            self.ramp_to(lower.max(-peak).min(peak));
-            self.ramp_to(T::ZERO);
-        } else {
+        // At most twice: the second pass starts at zero acceleration, which always reaches.
+        for _ in 0..2 {
+            let gap = target - self.end.rate;
+            let direction = gap.sign();
+            let full = direction * peak;
+            let a = self.end.accel;
+            // The rate the two ramps alone (to `full`, then to zero) change.
+            let ramps = ((a + full) * (full - a).abs() + full * full.abs()) / twice;
+            if gap == T::ZERO {
+                self.ramp_to(T::ZERO);
+                return;
+            } else if direction * (gap - ramps) >= T::ZERO {
+                self.ramp_to(full);
+                self.hold((gap - ramps) / full);
+                self.ramp_to(T::ZERO);
+                return;
+            } else if direction * a <= T::ZERO || a * a <= twice * gap.abs() {
+                // A lower peak, with no hold: 2 P^2 - a^2 = 2 J |gap|.
+                let lower = direction * (T::HALF * (twice * gap.abs() + a * a)).sqrt();
+                self.ramp_to(lower.max(-peak).min(peak));
+                self.ramp_to(T::ZERO);
+                return;
+            }
             self.ramp_to(T::ZERO);
         }
     }
@@ -325,8 +335,14 @@ impl<T: Real> TimeLaw<T> {
                 if (target - rate) * accel > T::ZERO {
                     law.reach(target, accel.abs());
                 } else {
-                    // Already at or past the target in the direction of `accel`: coast.
+                    // Already at or past the target in the direction of `accel`: coast, once
+                    // the entry's acceleration has ramped out. If that ramp brings the rate
+                    // back short of the target, the law accelerates to it after all: its
+                    // course is continuous in the entry's rate.
                     law.ramp_to(T::ZERO);
+                    if (target - law.end.rate) * accel > T::ZERO {
+                        law.reach(target, accel.abs());
+                    }
                 }
             }
             Primitive::Exponential { gain, until_rate } => {
@@ -630,6 +646,52 @@ mod tests {
         );
         assert_jerk_limited(&past, 10.0, 1.0);
         assert_eq!(past.sample(SECOND).accel, 0.0);
+    }
+
+    #[test]
+    fn a_jerk_limited_law_ends_at_its_rate_whichever_side_of_it_it_is_entered() {
+        // A rebound's recovery: entered near its target rate, -0.5 m/s, with the +0.5 m/s^2
+        // that continues the previous theta*. Its course must not depend on which side of the
+        // target the measured rate falls (a 0.2 mm/s difference once sent the paper run's
+        // second approach 5 cm closer to the wall: the law coasted at -0.4745 m/s).
+        let recovery = |rate: f64| {
+            TimeLaw::start_limited(
+                0,
+                (4.67_f64, rate, 0.5),
+                Primitive::Accelerate {
+                    accel: -5.0,
+                    until_rate: Some(-0.5),
+                },
+                Some(4.9),
+            )
+        };
+        let ends: [TimeLawSample<f64>; 5] =
+            [-0.4990, -0.4999, -0.5, -0.5001, -0.5010].map(|rate| {
+                let law = recovery(rate);
+                assert_jerk_limited(&law, 4.9, 2.0);
+                law.sample(2 * SECOND)
+            });
+        for end in &ends {
+            assert!(
+                (end.rate + 0.5).abs() < 1e-12 && end.accel == 0.0,
+                "{end:?}"
+            );
+        }
+        // And the positions reached differ by about what the entry rates do, not by cm.
+        let spread = ends.iter().map(|e| e.value).fold(f64::MIN, f64::max)
+            - ends.iter().map(|e| e.value).fold(f64::MAX, f64::min);
+        assert!(spread < 5e-3, "{spread}");
+        // Without a jerk limit the ramp is a step: the old behaviour, coasting at the entry.
+        let free = TimeLaw::start_limited(
+            0,
+            (4.67_f64, -0.5001, 0.0),
+            Primitive::Accelerate {
+                accel: -5.0,
+                until_rate: Some(-0.5),
+            },
+            None,
+        );
+        assert_eq!(free.sample(SECOND).rate, -0.5001);
     }
 
     #[test]

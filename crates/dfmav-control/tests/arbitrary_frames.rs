@@ -77,6 +77,8 @@ fn run<T: Real>(
             },
             contact: *contact,
             impact_count: count,
+            imu: None,
+            fix: None,
         };
         let command = if *interrupt {
             computer.interrupt(&frame)

@@ -61,6 +61,8 @@ fn fly<T: Real + dfmav_control::PaperPlan>() -> (usize, State<f64>) {
             state: state.cast::<T>(),
             contact: false,
             impact_count: 0,
+            imu: None,
+            fix: None,
         };
         let command = computer.tick(&frame);
         let input = Input {

@@ -49,6 +49,8 @@ impl Stream {
             state: self.state,
             contact: self.contact,
             impact_count: self.impacts,
+            imu: None,
+            fix: None,
         }
     }
 
@@ -510,6 +512,8 @@ fn rehit_during_push(
         state,
         contact,
         impact_count: impacts,
+        imu: None,
+        fix: None,
     };
     let mut now = 0;
     while computer.supervisor().phase() != phase::PUSH {

@@ -109,6 +109,13 @@ impl<T: WireReal> LinkClient<T> {
         full_telemetry: bool,
         key: Option<LinkKey>,
     ) -> Result<Self, LinkError> {
+        if config.estimator.is_some() {
+            return Err(LinkError::Unsupported(
+                "`[sensors] kind = \"imu\"` is not carried over the HIL link yet (its frames \
+                 hold the state, not the IMU samples and position fixes): fly it in process"
+                    .to_owned(),
+            ));
+        }
         let hello = Hello {
             precision: T::PRECISION,
             session: session_id(),

@@ -30,6 +30,6 @@ pub use frame::{
 };
 pub use framing::{FrameReader, decode, decode_with, encode, encode_signed};
 pub use hash::{Fnv1a, parameter_hash, plan_hash};
-pub use precision::{WireReal, narrow_frame, widen_command, widen_telemetry};
+pub use precision::{WireReal, narrow_frame, widen_command, widen_estimate, widen_telemetry};
 pub use server::{ByteIo, Poll, Server, ServerStats};
 pub use sign::{KEY_LEN, LinkKey, SIGNATURE_LEN, SIGNED, Signature, Signer};

@@ -9,7 +9,9 @@
 //! (before the tick or interrupt, after it), which is what makes a link run bit-identical to
 //! the in-process run of the same precision.
 
-use dfmav_control::{Precision, SensorFrame, Telemetry};
+use dfmav_control::{
+    EstimateReport, EstimatorTelemetry, ImuSample, PositionFix, Precision, SensorFrame, Telemetry,
+};
 use dfmav_model::{ContactState, Input, Real, State, TimeLawSample};
 
 /// A float that goes on the wire: its [`Precision`] and its little-endian IEEE 754 bytes.
@@ -62,6 +64,17 @@ pub fn narrow_frame<T: Real>(frame: &SensorFrame<f64>) -> SensorFrame<T> {
         state: s.map(T::lit),
         contact: frame.contact,
         impact_count: frame.impact_count,
+        imu: frame.imu.map(|imu| ImuSample {
+            gyro: T::lit(imu.gyro),
+            accel_x: T::lit(imu.accel_x),
+            accel_z: T::lit(imu.accel_z),
+        }),
+        fix: frame.fix.map(|fix| PositionFix {
+            taken_nanos: fix.taken_nanos,
+            x: T::lit(fix.x),
+            z: T::lit(fix.z),
+            theta: T::lit(fix.theta),
+        }),
     }
 }
 
@@ -121,6 +134,25 @@ pub fn widen_telemetry<T: Real>(t: &Telemetry<T>) -> Telemetry<f64> {
     }
 }
 
+/// An estimate report of precision `T` in `f64` (exact).
+#[must_use]
+pub fn widen_estimate<T: Real>(e: &EstimateReport<T>) -> EstimateReport<f64> {
+    let t = &e.estimator;
+    EstimateReport {
+        state: widen_state(e.state),
+        status: e.status,
+        wall: e.wall.to_f64(),
+        estimator: EstimatorTelemetry {
+            biases: t.biases.map(Real::to_f64),
+            variances: t.variances.map(Real::to_f64),
+            innovations: t.innovations.map(Real::to_f64),
+            rejected: t.rejected,
+            fused: t.fused,
+            rejections: t.rejections,
+        },
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -139,6 +171,8 @@ mod tests {
             },
             contact: true,
             impact_count: 3,
+            imu: None,
+            fix: None,
         };
         let narrowed: SensorFrame<f64> = narrow_frame(&frame);
         assert_eq!(narrowed.state.xdot.to_bits(), frame.state.xdot.to_bits());

@@ -54,6 +54,8 @@ fn sensor_strategy() -> impl Strategy<Value = SensorMessage<f64>> {
                     state: state(&s),
                     contact,
                     impact_count,
+                    imu: None,
+                    fix: None,
                 },
             },
         )

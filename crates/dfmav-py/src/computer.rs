@@ -105,6 +105,8 @@ impl FlightComputer {
             state: state_from("state", state)?,
             contact,
             impact_count,
+            imu: None,
+            fix: None,
         })
     }
 }

@@ -1,7 +1,8 @@
 //! Each table checks and converts itself into what the simulator and the controller take.
 
 use dfmav_control::{
-    ContactGains, FreeFlightGains, FreeFlightRecipe, MAX_LATENCY_TICKS, MeasurementLimits,
+    ContactGains, FreeFlightGains, FreeFlightRecipe, MAX_FIX_LATENCY_TICKS, MAX_LATENCY_TICKS,
+    MeasurementLimits,
 };
 use dfmav_model::{Interval, Intervals, PARAM_NAMES, ParamErrorKind, Params, STATE_NAMES, State};
 
@@ -13,7 +14,9 @@ use super::spec::{
 use crate::error::ScenarioError;
 use dfmav_log::LogSettings;
 use dfmav_sim::plant::ZenoSettings;
-use dfmav_sim::sensing::{ActuatorSettings, PerState, SensorSettings, WindSettings};
+use dfmav_sim::sensing::{
+    ActuatorSettings, PerState, SensorKind, SensorSettings, WindSettings, fix_schedule,
+};
 
 /// The timing of a run, in nanoseconds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -399,7 +402,66 @@ pub(crate) fn check_sensors(s: &SensorSettings, c: &Checker<'_>) -> Result<(), S
     check_per_state(c, "bias", &s.bias)?;
     check_per_state(c, "quantization", &s.quantization)?;
     c.count("sensors.latency_ticks", u64::from(s.latency_ticks))?;
+    for (name, axis) in [
+        ("gyro", &s.imu.gyro),
+        ("accel_x", &s.imu.accel_x),
+        ("accel_z", &s.imu.accel_z),
+    ] {
+        let key = |field: &str| format!("sensors.imu.{name}.{field}");
+        c.number(&key("noise_density"), axis.noise_density)?;
+        c.number(&key("bias"), axis.bias)?;
+        c.number(&key("bias_walk"), axis.bias_walk)?;
+        c.number(&key("scale"), axis.scale)?;
+        c.number(&key("range"), axis.range)?;
+        c.number(&key("quantization"), axis.quantization)?;
+    }
+    let f = &s.fix;
+    c.number("sensors.fix.rate", f.rate)?;
+    c.number("sensors.fix.latency", f.latency)?;
+    c.number("sensors.fix.noise.x", f.noise.x)?;
+    c.number("sensors.fix.noise.z", f.noise.z)?;
+    c.number("sensors.fix.noise.theta", f.noise.theta)?;
+    c.number("sensors.fix.dropout", f.dropout)?;
+    c.number("sensors.fix.dropout_burst", f.dropout_burst)?;
+    c.number("sensors.fix.outlier", f.outlier)?;
+    c.number("sensors.fix.outlier_position", f.outlier_position)?;
+    c.number("sensors.fix.outlier_theta", f.outlier_theta)?;
     Ok(())
+}
+
+/// `kind = "imu"`: at most one fix per tick, and the estimator's horizon must hold the fixes'
+/// latency. Returns the schedule the estimator is told ([`fix_schedule`]).
+pub(crate) fn check_fix_schedule(
+    s: &SensorSettings,
+    tick_nanos: i64,
+    c: &Checker<'_>,
+) -> Result<Option<(u64, u64)>, ScenarioError> {
+    if s.kind != SensorKind::Imu {
+        return Ok(None);
+    }
+    let tick = tick_nanos as f64 * 1e-9;
+    let Some((every, latency)) = fix_schedule(&s.fix, tick_nanos) else {
+        return Err(c.blame(
+            &["sensors.fix.rate", "run.tick"],
+            format!(
+                "at most one fix per tick: the fix rate must not exceed the tick rate ({} Hz), \
+                 found {} Hz",
+                1.0 / tick,
+                s.fix.rate
+            ),
+        ));
+    };
+    if latency > u64::from(MAX_FIX_LATENCY_TICKS) {
+        return Err(c.blame(
+            &["sensors.fix.latency", "run.tick"],
+            format!(
+                "the estimator holds at most {MAX_FIX_LATENCY_TICKS} ticks of fix latency, \
+                 found {latency} ({} s at {tick} s per tick)",
+                s.fix.latency
+            ),
+        ));
+    }
+    Ok(Some((every, latency)))
 }
 
 /// The latency the flight computer compensates: `controller.latency_ticks`, or the sensors'

@@ -26,6 +26,7 @@ pub use self::overrides::{Override, OverrideError, PathPart};
 use self::ranges::MAX_FILE_BYTES;
 pub use self::run::{RunError, RunOptions, RunReport, run, run_recorded, run_with};
 pub use self::spec::*;
+use dfmav_control::EstimatorConfig;
 pub use dfmav_log::LogSettings;
 use dfmav_sim::SimConfig;
 
@@ -253,6 +254,7 @@ fn build(
     let contact = spec.controller.contact.convert(&nominal, c)?;
     let limits = spec.controller.limits.convert(c)?;
     convert::check_sensors(&spec.sensors, c)?;
+    let fix_schedule = convert::check_fix_schedule(&spec.sensors, timing.tick_nanos, c)?;
     let latency_ticks =
         convert::compensated_latency(spec.controller.latency_ticks, &spec.sensors, c)?;
     convert::check_actuators(&spec.actuators, c)?;
@@ -286,6 +288,12 @@ fn build(
         contact,
         limits,
         latency_ticks,
+        estimator: fix_schedule.map(|(every, latency)| {
+            EstimatorConfig::standard(
+                u32::try_from(every).unwrap_or(u32::MAX),
+                u32::try_from(latency).unwrap_or(u32::MAX),
+            )
+        }),
         plan,
         controller_precision: spec.run.controller_precision,
         sensors: spec.sensors,

@@ -1,7 +1,9 @@
 //! What a run needs, already validated: the bottom floor every other crate builds on (the
 //! scenario files convert into it, the loop runs it).
 
-use dfmav_control::{Config, ContactGains, FreeFlightGains, MeasurementLimits, Plan};
+use dfmav_control::{
+    Config, ContactGains, EstimatorConfig, FreeFlightGains, MeasurementLimits, Plan,
+};
 use dfmav_link::Precision;
 use dfmav_model::{Fidelity, Intervals, Params, ReboundModel, State};
 
@@ -46,6 +48,8 @@ pub struct SimConfig {
     /// The sensor latency the flight computer compensates, ticks
     /// ([`dfmav_control::Config::latency_ticks`]).
     pub latency_ticks: u32,
+    /// The flight computer's state estimator (`[sensors] kind = "imu"`).
+    pub estimator: Option<EstimatorConfig<f64>>,
     /// The plan.
     pub plan: Plan<f64, MAX_PHASES>,
     /// The flight computer's float precision (`run.controller_precision`). `F32` runs the
@@ -76,6 +80,7 @@ impl SimConfig {
             period_nanos: self.tick_nanos,
             limits: self.limits,
             latency_ticks: self.latency_ticks,
+            estimator: self.estimator,
         }
     }
 }

@@ -2,6 +2,7 @@
 
 pub mod config;
 pub mod error;
+pub mod inertial;
 pub mod integrator;
 pub mod onboard;
 pub mod plant;

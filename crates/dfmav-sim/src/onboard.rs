@@ -6,8 +6,8 @@
 //! tick and interrupt, [`dfmav_link::widen_command`] after): an in-process run of a precision
 //! and a link run of the same precision compute the same thing.
 
-use dfmav_control::{Config, FaultFlags, FlightComputer, SensorFrame, Telemetry};
-use dfmav_link::{Precision, narrow_frame, widen_command, widen_telemetry};
+use dfmav_control::{Config, EstimateReport, FaultFlags, FlightComputer, SensorFrame, Telemetry};
+use dfmav_link::{Precision, narrow_frame, widen_command, widen_estimate, widen_telemetry};
 use dfmav_model::Input;
 
 use crate::config::MAX_PHASES;
@@ -107,6 +107,16 @@ impl Onboard {
         }
     }
 
+    /// What the last evaluation's state came from (`None` over a link, which does not carry
+    /// it), in `f64` (exact).
+    pub(crate) fn estimate(&self) -> Option<EstimateReport<f64>> {
+        match self {
+            Self::F64(computer) => Some(*computer.estimate()),
+            Self::F32(computer, _) => Some(widen_estimate(computer.estimate())),
+            Self::Remote(..) => None,
+        }
+    }
+
     /// Every fault raised so far.
     pub(crate) fn faults(&self) -> FaultFlags {
         match self {
@@ -157,6 +167,8 @@ mod tests {
             },
             contact: false,
             impact_count: 0,
+            imu: None,
+            fix: None,
         };
         let command = onboard.evaluate(&frame, false).unwrap();
         let expected = direct.tick(&narrow_frame(&frame));

@@ -1,7 +1,7 @@
 //! What a run reports as it happens: events, tick samples, the [`Recorder`] seam, and how it
 //! ended.
 
-use dfmav_control::{FaultKind, Mode, Telemetry};
+use dfmav_control::{EstimateReport, FaultKind, Mode, Telemetry};
 use dfmav_model::{Input, State};
 use serde::Serialize;
 
@@ -221,6 +221,9 @@ pub struct TickSample<'a> {
     pub normal_force: Option<f64>,
     /// The controller's telemetry.
     pub telemetry: &'a Telemetry<f64>,
+    /// The state the controller used and its estimator's report (`None` for a flight computer
+    /// over a link or an external controller).
+    pub estimate: Option<EstimateReport<f64>>,
 }
 
 /// Receives the run as it happens (the MCAP logger, the summary builder).

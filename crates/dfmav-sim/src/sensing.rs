@@ -2,9 +2,12 @@
 
 use std::collections::VecDeque;
 
+use dfmav_control::{ImuSample, PositionFix};
 use dfmav_model::{Disturbance, Input, Params, State};
 use serde::{Deserialize, Serialize};
 
+pub use crate::inertial::{AxisSettings, FixNoise, FixSettings, ImuSettings};
+use crate::inertial::{Fixes, Imu};
 use crate::rng::Rng;
 
 /// Per-component settings for the six measured states `(x, xdot, z, zdot, theta, thetadot)`:
@@ -12,10 +15,35 @@ use crate::rng::Rng;
 /// names and order ([`dfmav_model::STATE_NAMES`]).
 pub type PerState = State<f64>;
 
-/// Sensor settings. Ideal by default.
+/// What the flight computer is given to measure the state with.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SensorKind {
+    /// The whole state, with the noise, bias, quantisation and latency below (SPEC 7).
+    #[default]
+    State,
+    /// An IMU at the tick and late position fixes ([`ImuSettings`], [`FixSettings`]); the
+    /// flight computer estimates the state.
+    Imu,
+}
+
+impl SensorKind {
+    /// `"state"` or `"imu"`.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::State => "state",
+            Self::Imu => "imu",
+        }
+    }
+}
+
+/// Sensor settings. Ideal full-state sensing by default.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SensorSettings {
+    /// Full state (default) or IMU and position fixes.
+    pub kind: SensorKind,
     /// Standard deviation of white Gaussian noise per component (units of the component).
     pub noise: PerState,
     /// Constant bias per component.
@@ -25,12 +53,53 @@ pub struct SensorSettings {
     /// The measured state is this many controller ticks old (the contact sensor and the impact
     /// counter are not delayed: they are switches).
     pub latency_ticks: u32,
+    /// The IMU of `kind = "imu"`.
+    pub imu: ImuSettings,
+    /// The position fixes of `kind = "imu"`.
+    pub fix: FixSettings,
 }
 
-/// The sensors: delay line, bias, noise, quantisation.
+/// What the estimator is told of the fixes' schedule, in ticks of `tick_nanos`: one fix about
+/// every `every` ticks (the tick rate over the fix rate, rounded, at least 1), and the horizon's
+/// lag, the latency rounded up to whole ticks. `None` for a fix rate above the tick rate or not
+/// positive.
+#[must_use]
+pub fn fix_schedule(fix: &FixSettings, tick_nanos: i64) -> Option<(u64, u64)> {
+    let tick = tick_nanos as f64 * 1e-9;
+    if !(fix.rate > 0.0 && tick > 0.0 && fix.rate * tick <= 1.0 + 1e-9) {
+        return None;
+    }
+    let every = (1.0 / (fix.rate * tick)).round().max(1.0) as u64;
+    let ticks = fix.latency / tick;
+    // Up to whole ticks, forgiving the rounding of a latency that is one already.
+    let lag = (ticks - 1e-9 * ticks.max(1.0)).ceil().max(0.0) as u64;
+    Some((every, lag))
+}
+
+/// What the sensors report at one evaluation.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Measurement {
+    /// The measured state (`kind = "state"`; zero for `"imu"`).
+    pub state: State<f64>,
+    /// The IMU's sample of the period that ends now (`"imu"`, from the second tick on).
+    pub imu: Option<ImuSample<f64>>,
+    /// The position fix that arrives now (`"imu"`).
+    pub fix: Option<PositionFix<f64>>,
+}
+
+/// The IMU and fix sources of `kind = "imu"`, with the true state and time of the last tick.
+#[derive(Clone, Debug)]
+struct Inertial {
+    imu: Imu,
+    fixes: Fixes,
+    last: Option<(i64, State<f64>)>,
+}
+
+/// The sensors: delay line, bias, noise, quantisation; or an IMU and position fixes.
 #[derive(Clone, Debug)]
 pub struct Sensors {
     settings: SensorSettings,
+    inertial: Option<Inertial>,
     history: VecDeque<State<f64>>,
     rng: Rng,
     /// The settings as arrays, and whether any component has noise or quantisation, worked
@@ -41,12 +110,22 @@ pub struct Sensors {
 }
 
 impl Sensors {
-    /// Sensors with a seeded noise generator.
+    /// Sensors with a seeded noise generator, for a controller ticking every `tick_nanos` in a
+    /// world of `gravity` (the IMU's).
     #[must_use]
-    pub fn new(settings: SensorSettings, seed: u64) -> Self {
+    pub fn new(settings: SensorSettings, seed: u64, tick_nanos: i64, gravity: f64) -> Self {
         let any = |values: [f64; 6]| values.iter().any(|v| *v > 0.0).then_some(values);
+        let inertial = (settings.kind == SensorKind::Imu).then(|| {
+            let _ = tick_nanos;
+            Inertial {
+                imu: Imu::new(&settings.imu, gravity, seed ^ 0x1A1A_0001),
+                fixes: Fixes::new(settings.fix, seed ^ 0xF1F1_0002),
+                last: None,
+            }
+        });
         Self {
             settings,
+            inertial,
             history: VecDeque::with_capacity(settings.latency_ticks as usize + 1),
             rng: Rng::new(seed),
             bias: settings.bias.to_array(),
@@ -55,9 +134,57 @@ impl Sensors {
         }
     }
 
+    /// The sensors at a controller tick at `nanos` with the true state `truth`.
+    pub fn tick(&mut self, nanos: i64, truth: &State<f64>) -> Measurement {
+        let Some(inertial) = self.inertial.as_mut() else {
+            self.record_tick(truth);
+            return Measurement {
+                state: self.measure(truth),
+                ..Measurement::default()
+            };
+        };
+        let imu = inertial.last.map(|(then, from)| {
+            let period = (nanos - then) as f64 * 1e-9;
+            inertial.imu.sample(&from, truth, period)
+        });
+        let fix = inertial.fixes.tick(nanos, inertial.last, truth);
+        inertial.last = Some((nanos, *truth));
+        Measurement {
+            imu,
+            fix,
+            ..Measurement::default()
+        }
+    }
+
+    /// The sensors at a contact-sensor interrupt at `nanos` between two ticks: a full-state
+    /// sensor's delay line as at the last tick with fresh noise; an IMU's sample of the part of
+    /// the period up to now (fresh noise, its bias not walked), and no fix.
+    pub fn interrupt(&mut self, nanos: i64, truth: &State<f64>) -> Measurement {
+        let Some(inertial) = self.inertial.as_mut() else {
+            return Measurement {
+                state: self.measure(truth),
+                ..Measurement::default()
+            };
+        };
+        let imu = inertial.last.and_then(|(then, from)| {
+            let period = (nanos - then) as f64 * 1e-9;
+            (period > 0.0).then(|| inertial.imu.sample_part(&from, truth, period))
+        });
+        Measurement {
+            imu,
+            ..Measurement::default()
+        }
+    }
+
+    /// The IMU's biases now `(gyro, accel_x, accel_z)` (`kind = "imu"`).
+    #[must_use]
+    pub fn imu_biases(&self) -> Option<[f64; 3]> {
+        self.inertial.as_ref().map(|i| i.imu.biases())
+    }
+
     /// Records the true state at a controller tick (feeds the delay line; nothing without
     /// latency).
-    pub fn record_tick(&mut self, truth: &State<f64>) {
+    fn record_tick(&mut self, truth: &State<f64>) {
         if self.settings.latency_ticks == 0 {
             return;
         }
@@ -69,7 +196,7 @@ impl Sensors {
 
     /// The measurement: the delayed true state (or `now` when there is no history yet or no
     /// latency) with bias, noise and quantisation.
-    pub fn measure(&mut self, now: &State<f64>) -> State<f64> {
+    fn measure(&mut self, now: &State<f64>) -> State<f64> {
         let source = if self.settings.latency_ticks == 0 {
             *now
         } else {

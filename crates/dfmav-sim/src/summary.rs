@@ -563,6 +563,7 @@ mod tests {
             lateral_force: 0.0,
             normal_force: None,
             telemetry,
+            estimate: None,
         }
     }
 

@@ -101,6 +101,8 @@ pub fn fly_free<T: Real, const N: usize>(
             state: state.cast(),
             contact: false,
             impact_count: 0,
+            imu: None,
+            fix: None,
         };
         let command = computer.tick(&frame);
         observe(k as f64 * STEP, &state, computer.telemetry());
@@ -127,6 +129,8 @@ pub fn fly_contact<const N: usize>(
             state: state.to_free_flight(plant, plant.wall_position),
             contact: true,
             impact_count: 0,
+            imu: None,
+            fix: None,
         };
         let command = computer.tick(&frame);
         observe(k as f64 * STEP, &state, computer.telemetry(), command);

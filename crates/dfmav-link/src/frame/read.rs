@@ -96,6 +96,9 @@ pub(super) fn read_sensor<T: WireReal>(
             state,
             contact: flags & SENSOR_CONTACT != 0,
             impact_count,
+            // Not carried by this protocol version (issue 20, section 5).
+            imu: None,
+            fix: None,
         },
     })
 }

@@ -39,6 +39,8 @@ pub(crate) fn sensor_of(session: u32, counter: u32, time_nanos: i64) -> Frame<f6
             },
             contact: false,
             impact_count: 0,
+            imu: None,
+            fix: None,
         },
     })
 }

@@ -93,7 +93,12 @@ impl Simulation {
             config.initial,
         );
         // Independent, reproducible streams for sensors and wind.
-        let sensors = Sensors::new(config.sensors, config.seed ^ 0x5E45_0005);
+        let sensors = Sensors::new(
+            config.sensors,
+            config.seed ^ 0x5E45_0005,
+            config.tick_nanos,
+            config.truth.gravity,
+        );
         let wind = Wind::new(config.wind.clone(), config.seed ^ 0x0057_14D0);
         let hover = Input {
             thrust: config.truth.hover_thrust(),
@@ -230,13 +235,15 @@ impl Simulation {
     fn measure_tick(&mut self) -> (State<f64>, SensorFrame<f64>) {
         self.plant.release_hold();
         let truth = self.plant.state();
-        self.sensors.record_tick(&truth);
-        let measured = self.sensors.measure(&truth);
+        let time_nanos = self.next_step * self.config.step_nanos;
+        let measured = self.sensors.tick(time_nanos, &truth);
         let frame = SensorFrame {
-            time_nanos: self.next_step * self.config.step_nanos,
-            state: measured,
+            time_nanos,
+            state: measured.state,
             contact: self.plant.in_contact(),
             impact_count: self.impact_count,
+            imu: measured.imu,
+            fix: measured.fix,
         };
         (truth, frame)
     }
@@ -369,9 +376,9 @@ impl Simulation {
             }
         }
         let applied = self.actuators.apply(&self.config.truth, self.command, h);
-        let telemetry = match controller {
-            Controller::Builtin => self.computer.telemetry(),
-            Controller::External(_) => &self.external,
+        let (telemetry, estimate) = match controller {
+            Controller::Builtin => (self.computer.telemetry(), self.computer.estimate()),
+            Controller::External(_) => (&self.external, None),
         };
         let attitude = self.plant.attitude(truth.theta);
         recorder.tick(&TickSample {
@@ -385,6 +392,7 @@ impl Simulation {
             lateral_force: attitude.lateral_force(applied),
             normal_force: self.plant.normal_force(applied, disturbance),
             telemetry,
+            estimate,
         })?;
         Ok(Some(applied))
     }
@@ -448,11 +456,15 @@ impl Simulation {
         recorder: &mut dyn Recorder,
     ) -> Result<Option<Input<f64>>, crate::SimError> {
         let truth = self.plant.state();
+        let time_nanos = (at * 1e9).round() as i64;
+        let measured = self.sensors.interrupt(time_nanos, &truth);
         let frame = SensorFrame {
-            time_nanos: (at * 1e9).round() as i64,
-            state: self.sensors.measure(&truth),
+            time_nanos,
+            state: measured.state,
             contact: false,
             impact_count: self.impact_count,
+            imu: measured.imu,
+            fix: measured.fix,
         };
         let evaluated = self.computer.evaluate(&frame, true);
         self.link_events(at, recorder)?;
