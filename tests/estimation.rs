@@ -39,25 +39,6 @@ impl Recorder for Errors {
             return Ok(());
         }
         let (e, t) = (&estimate.state, &sample.truth);
-        if std::env::var("DBG").is_ok()
-            && sample.time_nanos > 15_058_000_000
-            && sample.time_nanos < 15_400_000_000
-            && sample.time_nanos % 20_000_000 < 2_000_000
-        {
-            eprintln!(
-                "{:.3} ex {:.4} tx {:.4} evx {:.4} tvx {:.4} ref {:.4} {:.4} acc {:.4} cmd {:.3} {:.3}",
-                sample.time_nanos as f64 * 1e-9,
-                e.x,
-                t.x,
-                e.xdot,
-                t.xdot,
-                sample.telemetry.reference.x,
-                sample.telemetry.reference.xdot,
-                sample.telemetry.law.accel,
-                sample.telemetry.command.thrust,
-                sample.telemetry.command.flap
-            );
-        }
         let position = (e.x - t.x).powi(2) + (e.z - t.z).powi(2);
         self.position += position;
         self.velocity += (e.xdot - t.xdot).powi(2) + (e.zdot - t.zdot).powi(2);
@@ -95,12 +76,10 @@ fn errors_of(scenario: &Scenario) -> Errors {
 fn the_paper_scenario_estimates_its_state_within_the_targets() {
     for precision in ["f64", "f32"] {
         let setting = format!("run.controller_precision=\"{precision}\"");
-        let kind = if std::env::var("DBG_STATE").is_ok() {
-            "sensors.kind=\"state\""
-        } else {
-            "sensors.kind=\"imu\""
-        };
-        let scenario = with("paper_dock_undock.toml", &[kind, &setting]);
+        let scenario = with(
+            "paper_dock_undock.toml",
+            &["sensors.kind=\"imu\"", &setting],
+        );
         let errors = errors_of(&scenario);
         let (position, velocity, pitch) = errors.rms();
         eprintln!(
@@ -116,5 +95,61 @@ fn the_paper_scenario_estimates_its_state_within_the_targets() {
         assert!(pitch <= 2e-3, "{precision}: RMS pitch {pitch} rad");
         // The estimator waits for its first fix (10 ms late), then never stops.
         assert_eq!(errors.waiting, 10, "{precision}");
+    }
+}
+
+#[test]
+fn the_paper_scenario_with_an_imu_holds_every_row_of_spec_11() {
+    let summary = common::run(&with("paper_dock_undock.toml", &["sensors.kind=\"imu\""])).summary;
+    assert_eq!(summary.termination.name(), "mission_complete");
+    assert!(summary.input_box_ok && summary.finite);
+    let impacts = &summary.impacts;
+    assert_eq!(impacts.len(), 2, "{impacts:?}");
+    let (first, second) = (&impacts[0], &impacts[1]);
+    assert!(
+        (first.t - 14.9).abs() <= 0.3 && first.kind == "elastic",
+        "{first:?}"
+    );
+    assert!((first.f_x - 1.0).abs() <= 0.3 && (first.contact_speed - 1.0).abs() <= 0.3);
+    assert!(
+        (second.t - 27.9).abs() <= 1.5 && second.kind == "inelastic",
+        "{second:?}"
+    );
+    assert!(
+        (second.contact_speed - 0.22).abs() <= 0.3 * 0.22,
+        "{second:?}"
+    );
+    assert!((second.f_x - 0.57).abs() <= 0.3 * 0.57, "{second:?}");
+    assert_eq!(summary.releases.len(), 1);
+    let release = &summary.releases[0];
+    // 2 s + 6 s after the docking, about 0.2 s into the rotation.
+    assert!((release.t - (second.t + 8.2)).abs() <= 0.3, "{release:?}");
+    assert!(
+        (release.theta.to_degrees() + 8.8).abs() <= 4.0,
+        "{release:?}"
+    );
+    // Free flight away from the wall after the release, no further contact.
+    assert!(summary.impacts.iter().all(|i| i.t < release.t));
+}
+
+#[test]
+fn every_built_in_scenario_reaches_its_goal_on_the_estimate() {
+    for file in [
+        "robust_dock.toml",
+        "dock_slide_undock.toml",
+        "gusty_dock.toml",
+        "hover.toml",
+    ] {
+        for precision in ["f64", "f32"] {
+            let setting = format!("run.controller_precision=\"{precision}\"");
+            let summary = common::run(&with(file, &["sensors.kind=\"imu\"", &setting])).summary;
+            assert_eq!(
+                summary.termination.name(),
+                "mission_complete",
+                "{file} {precision}: {:?}",
+                summary.faults
+            );
+            assert!(summary.faults.is_empty(), "{file} {precision}");
+        }
     }
 }

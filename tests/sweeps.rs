@@ -829,11 +829,15 @@ struct Realistic {
 
 /// The first `draws` draws of `sweeps/realistic.toml`: per plan, the runs and how each ended.
 fn realistic(draws: u64) -> Vec<Realistic> {
-    let file = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/sweeps/realistic.toml"
-    ));
-    let mut sweep = Sweep::load(file).unwrap();
+    realistic_of("realistic.toml", draws)
+}
+
+/// The first `draws` draws of a sweep of `sweeps/`.
+fn realistic_of(name: &str, draws: u64) -> Vec<Realistic> {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("sweeps")
+        .join(name);
+    let mut sweep = Sweep::load(&file).unwrap();
     sweep.draws = draws;
     let (bytes, report) = run_to_bytes(&sweep, SweepOptions::default());
     assert_eq!(report.finished, 2 * draws);
@@ -867,7 +871,7 @@ fn realistic(draws: u64) -> Vec<Realistic> {
 #[test]
 fn two_hundred_realistic_draws_meet_the_issues_targets_and_end_in_named_outcomes() {
     // Issue 19, section 5: the shipped sweep's first 200 draws (measured 99.5 % for `robust`,
-    // 94.5 % for `paper`; the whole 1000, 99.8 % and 91.2 %, docs/robustness.md; before the
+    // 94.5 % for `paper`; the whole 1000, 99.8 % and 91.1 %, docs/robustness.md; before the
     // redock and the design over the intervals, 94.5 % and 25.0 %).
     let rows = realistic(200);
     let rate = |wanted: &str| {
@@ -896,6 +900,40 @@ fn two_hundred_realistic_draws_meet_the_issues_targets_and_end_in_named_outcomes
         );
         // The robust design's contact-speed bound (max_contact_speed, 0.47 m/s) holds in every
         // draw, under the wind, the gust and the turbulence (its wind allowance).
+        if r.plan == "robust" {
+            assert!(
+                r.first_contact_speed <= 0.47,
+                "contact at {} m/s",
+                r.first_contact_speed
+            );
+        }
+    }
+}
+
+#[test]
+fn two_hundred_draws_with_an_imu_and_late_fixes_meet_the_issues_targets() {
+    // Issue 20, section 3: the realistic draws flown on the estimator, the fixes' latency drawn
+    // in 0-20 ms and their rate in 50-200 Hz (measured on the first 200: robust 100 %, paper
+    // 93.5 %; the whole 1000, 100 % and 92.1 %, docs/estimation.md).
+    let rows = realistic_of("realistic_imu.toml", 200);
+    let rate = |wanted: &str| {
+        let runs: Vec<_> = rows.iter().filter(|r| r.plan == wanted).collect();
+        let ok = runs.iter().filter(|r| r.status == "ok").count();
+        ok as f64 / runs.len() as f64
+    };
+    let (robust, paper) = (rate("robust"), rate("paper"));
+    assert!(robust >= 0.99, "robust {robust}");
+    assert!(paper >= 0.9, "paper {paper}");
+    for r in &rows {
+        assert!(
+            (r.status == "ok") == (r.termination == "mission_complete"),
+            "{} {} {}",
+            r.plan,
+            r.status,
+            r.termination
+        );
+        // The estimator never diverged: no run ends in it.
+        assert_ne!(r.termination, "estimator_diverged");
         if r.plan == "robust" {
             assert!(
                 r.first_contact_speed <= 0.47,

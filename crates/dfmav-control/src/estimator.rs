@@ -892,7 +892,30 @@ impl<T: Real> Ekf<T> {
             self.strapdown(params, &mut output, &sample, self.period);
             self.output = output;
         }
-        self.estimate_now(&self.output, imu.gyro)
+        let gyro = if impact {
+            self.rate_after_impact(params, frame.contact, tick)
+        } else {
+            imu.gyro
+        };
+        self.estimate_now(&self.output, gyro)
+    }
+
+    /// The gyro reading that stands for the pitch rate now, after an impact inside the last
+    /// period: the period's average mixes the rates before and after it. Docked, the contact
+    /// constraint gives the rate from the horizontal speed (`xdot = l_V s thetadot`); rebounded,
+    /// the rate before it (the translational rebound keeps the pitch rate).
+    fn rate_after_impact(&self, params: &Params<T>, contact: bool, tick: u64) -> T {
+        let v = &self.output.0;
+        let before = self.sample_at(tick.wrapping_sub(1)).imu.gyro;
+        if !contact {
+            return before;
+        }
+        let arm = params.arm_length * (v[TH] + params.arm_angle).sin();
+        if arm > T::lit(1e-3) {
+            v[VX] / arm + v[BG]
+        } else {
+            before
+        }
     }
 }
 
@@ -952,4 +975,147 @@ fn symmetric<T: Real>(mut p: [[T; N]; N]) -> [[T; N]; N] {
         }
     }
     p
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: i64 = 1_000_000;
+
+    /// A vehicle at rest at `(0.1, 2.8)`, pitched 0.02 rad, seen by an IMU with biases
+    /// `(0.01 rad/s, 0.2, -0.15 m/s^2)` and fixes every 10 ms, 10 ms late, `fix_x` the fix's `x`
+    /// at each tick of taking.
+    struct Bench {
+        params: Params<f64>,
+        ekf: Ekf<f64>,
+        tick: i64,
+    }
+
+    const THETA: f64 = 0.02;
+
+    impl Bench {
+        fn new() -> Self {
+            Self {
+                params: Params::paper_nominal(),
+                ekf: Ekf::new(EstimatorConfig::standard(10, 10), MS),
+                tick: 0,
+            }
+        }
+
+        fn step(&mut self, fix_x: impl Fn(i64) -> f64) -> Estimate<f64> {
+            let g = self.params.gravity;
+            let now = self.tick * MS;
+            let taken = self.tick - 10;
+            let fix = (taken >= 0 && taken % 10 == 0).then(|| PositionFix {
+                taken_nanos: taken * MS,
+                x: fix_x(taken),
+                z: 2.8,
+                theta: THETA,
+            });
+            let frame = SensorFrame {
+                time_nanos: now,
+                state: State::default(),
+                contact: false,
+                impact_count: 0,
+                imu: (self.tick > 0).then_some(ImuSample {
+                    gyro: 0.01,
+                    accel_x: -g * THETA.sin() + 0.2,
+                    accel_z: g * THETA.cos() - 0.15,
+                }),
+                fix,
+            };
+            self.tick += 1;
+            self.ekf.estimate(&self.params, &frame, false)
+        }
+    }
+
+    #[test]
+    fn it_waits_for_its_first_fix_then_learns_the_biases_at_rest() {
+        let mut bench = Bench::new();
+        for k in 0..10 {
+            assert_eq!(
+                bench.step(|_| 0.1).status,
+                EstimateStatus::Initialising,
+                "{k}"
+            );
+        }
+        let mut last = Estimate::default();
+        for _ in 0..10_000 {
+            last = bench.step(|_| 0.1);
+            assert_eq!(last.status, EstimateStatus::Valid);
+        }
+        let biases = bench.ekf.telemetry().biases;
+        assert!((biases[0] - 0.01).abs() < 1e-4, "{biases:?}");
+        assert!((biases[1] - 0.2).abs() < 0.01, "{biases:?}");
+        assert!((biases[2] + 0.15).abs() < 0.01, "{biases:?}");
+        let s = last.state;
+        assert!(
+            (s.x - 0.1).abs() < 1e-4 && (s.z - 2.8).abs() < 1e-4,
+            "{s:?}"
+        );
+        assert!(s.xdot.abs() < 1e-3 && s.zdot.abs() < 1e-3, "{s:?}");
+        assert!(
+            (s.theta - THETA).abs() < 1e-4 && s.thetadot.abs() < 1e-4,
+            "{s:?}"
+        );
+        assert!(last.wall.is_none());
+    }
+
+    #[test]
+    fn an_outlier_is_gated_and_a_run_of_them_is_divergence() {
+        let mut bench = Bench::new();
+        for _ in 0..3_000 {
+            bench.step(|_| 0.1);
+        }
+        // One fix 5 cm off: rejected, the estimate does not move.
+        // The fix taken at tick 3 000 arrives at 3 010, inside the next 30 ticks.
+        let outlier = 3_000;
+        for _ in 0..30 {
+            let e = bench.step(|taken| if taken == outlier { 0.15 } else { 0.1 });
+            assert_eq!(e.status, EstimateStatus::Valid);
+            assert!((e.state.x - 0.1).abs() < 1e-3, "{:?}", e.state);
+        }
+        let t = bench.ekf.telemetry();
+        assert_eq!(t.rejections, 1, "{t:?}");
+        // The fixes jump 1 m for good: 20 rejected in a row, then divergence, then a restart at
+        // the next fix.
+        let mut diverged_at = None;
+        for k in 0..400 {
+            let e = bench.step(|_| 1.1);
+            match e.status {
+                EstimateStatus::Diverged => {
+                    assert!(diverged_at.is_none());
+                    diverged_at = Some(k);
+                }
+                EstimateStatus::Valid if diverged_at.is_some() => {
+                    assert!((e.state.x - 1.1).abs() < 0.01, "{:?}", e.state);
+                }
+                _ => {}
+            }
+        }
+        let at = diverged_at.expect("diverged");
+        assert!((190..=220).contains(&at), "diverged at tick {at}");
+    }
+
+    #[test]
+    fn its_settings_are_checked_by_name() {
+        let good = EstimatorConfig::<f32>::standard(10, 10);
+        assert_eq!(good.validate(), Ok(()));
+        let late = EstimatorConfig {
+            fix_latency: MAX_FIX_LATENCY_TICKS + 1,
+            ..good
+        };
+        assert_eq!(late.validate(), Err("fix_latency"));
+        let noisy = EstimatorConfig {
+            accel_noise: f32::NAN,
+            ..good
+        };
+        assert_eq!(noisy.validate(), Err("accel_noise"));
+        let never = EstimatorConfig {
+            fix_every: 0,
+            ..good
+        };
+        assert_eq!(never.validate(), Err("fix_every"));
+    }
 }

@@ -415,3 +415,178 @@ fn hermite(t0: i64, a: &State<f64>, t1: i64, b: &State<f64>, at: i64) -> State<f
         thetadot: line(a.thetadot, b.thetadot),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const G: f64 = 9.81;
+
+    fn level(x: f64, xdot: f64, theta: f64) -> State<f64> {
+        State {
+            x,
+            xdot,
+            z: 2.8,
+            zdot: 0.0,
+            theta,
+            thetadot: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_accelerometer_reads_the_specific_force_in_the_body_frame() {
+        let imu = Imu::new(&ImuSettings::default(), G, 1);
+        // A level hover: g along the thrust axis.
+        let hover = imu.truth(&level(0.0, 0.0, 0.0), &level(0.0, 0.0, 0.0), 1e-3);
+        assert!(hover.gyro == 0.0 && hover.accel_x.abs() < 1e-12);
+        assert!((hover.accel_z - G).abs() < 1e-12);
+        // Tilted by 0.2 rad, thrust u/m along the body axis accelerating the vehicle sideways:
+        // a = (u/m) (sin, cos) - (0, g); the accelerometer reads (0, u/m).
+        let (theta, thrust) = (0.2_f64, 11.0);
+        let a = (thrust * theta.sin(), thrust * theta.cos() - G);
+        let from = State {
+            theta,
+            ..level(0.0, 0.0, theta)
+        };
+        let to = State {
+            xdot: a.0 * 1e-3,
+            zdot: a.1 * 1e-3,
+            ..from
+        };
+        let sample = imu.truth(&from, &to, 1e-3);
+        assert!(sample.accel_x.abs() < 1e-9, "{sample:?}");
+        assert!((sample.accel_z - thrust).abs() < 1e-9, "{sample:?}");
+    }
+
+    #[test]
+    fn an_axis_has_its_noise_density_bias_scale_range_and_steps() {
+        let settings = AxisSettings {
+            noise_density: 1e-3,
+            bias: 0.05,
+            bias_walk: 0.0,
+            scale: 0.01,
+            range: 0.0,
+            quantization: 0.0,
+        };
+        let mut axis = Axis::new(settings);
+        let mut rng = Rng::new(7);
+        let period = 1e-3;
+        let n = 20_000;
+        let samples: Vec<f64> = (0..n).map(|_| axis.sample(2.0, period, &mut rng)).collect();
+        let mean = samples.iter().sum::<f64>() / n as f64;
+        let sd = (samples.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+        // (1 + scale) 2 + bias, and density / sqrt(T).
+        assert!((mean - 2.07).abs() < 1e-3, "{mean}");
+        assert!((sd / (1e-3 / period.sqrt()) - 1.0).abs() < 0.03, "{sd}");
+        // Saturation then quantisation.
+        let mut clipped = Axis::new(AxisSettings {
+            range: 1.5,
+            quantization: 0.1,
+            ..AxisSettings::default()
+        });
+        assert_eq!(clipped.sample(7.0, period, &mut rng), 1.5);
+        assert!((clipped.sample(0.234, period, &mut rng) - 0.2).abs() < 1e-12);
+        // The walk moves the bias by bias_walk sqrt(T) per sample.
+        let mut walking = Axis::new(AxisSettings {
+            bias_walk: 0.01,
+            ..AxisSettings::default()
+        });
+        let steps: Vec<f64> = (0..n)
+            .map(|_| {
+                let before = walking.bias;
+                walking.sample(0.0, period, &mut rng);
+                walking.bias - before
+            })
+            .collect();
+        let sd = (steps.iter().map(|s| s * s).sum::<f64>() / n as f64).sqrt();
+        assert!((sd / (0.01 * period.sqrt()) - 1.0).abs() < 0.03, "{sd}");
+    }
+
+    /// The fixes delivered over `ticks` ticks of `tick_nanos`, the vehicle at rest.
+    fn deliveries(
+        settings: FixSettings,
+        tick_nanos: i64,
+        ticks: i64,
+    ) -> Vec<(i64, PositionFix<f64>)> {
+        let mut fixes = Fixes::new(settings, 3);
+        let mut last = None;
+        let mut out = Vec::new();
+        for k in 0..ticks {
+            let now = k * tick_nanos;
+            let truth = level(0.1, 0.0, 0.0);
+            if let Some(fix) = fixes.tick(now, last, &truth) {
+                out.push((now, fix));
+            }
+            last = Some((now, truth));
+        }
+        out
+    }
+
+    #[test]
+    fn fixes_arrive_at_their_rate_and_latency() {
+        let clean = FixSettings {
+            dropout: 0.0,
+            outlier: 0.0,
+            ..FixSettings::default()
+        };
+        let got = deliveries(clean, 1_000_000, 1000);
+        // 100 Hz, 10 ms late: taken at 0, 10, ... ms, arriving 10 ms later; 99 in the first second.
+        assert_eq!(got.len(), 99);
+        for (k, (arrival, fix)) in got.iter().enumerate() {
+            assert_eq!(fix.taken_nanos, k as i64 * 10_000_000);
+            assert_eq!(*arrival, fix.taken_nanos + 10_000_000);
+            assert!((fix.x - 0.1).abs() < 5.0 * 0.5e-3);
+        }
+        // 70 Hz on a 2 ms tick, 7 ms late: taken between ticks, arriving at the next tick after.
+        let odd = FixSettings {
+            rate: 70.0,
+            latency: 0.007,
+            ..clean
+        };
+        for (arrival, fix) in deliveries(odd, 2_000_000, 1000) {
+            assert!(
+                arrival >= fix.taken_nanos + 7_000_000 && arrival < fix.taken_nanos + 9_000_000
+            );
+        }
+    }
+
+    #[test]
+    fn fixes_are_lost_in_bursts_at_the_rate_asked() {
+        let lossy = FixSettings {
+            dropout: 0.1,
+            dropout_burst: 4.0,
+            outlier: 0.0,
+            latency: 0.0,
+            ..FixSettings::default()
+        };
+        let got = deliveries(lossy, 1_000_000, 300_000);
+        let taken = 30_000;
+        let lost = taken - got.len();
+        let share = lost as f64 / taken as f64;
+        assert!((share - 0.1).abs() < 0.015, "{share}");
+        // Runs of losses: the gaps between delivered fixes.
+        let mut runs = Vec::new();
+        for pair in got.windows(2) {
+            let gap = (pair[1].1.taken_nanos - pair[0].1.taken_nanos) / 10_000_000 - 1;
+            if gap > 0 {
+                runs.push(gap as f64);
+            }
+        }
+        let mean = runs.iter().sum::<f64>() / runs.len() as f64;
+        assert!((mean - 4.0).abs() < 0.4, "{mean}");
+    }
+
+    #[test]
+    fn hermite_interpolation_is_exact_for_a_cubic_course() {
+        // x(t) = 1 + 2 t - 3 t^2 + 4 t^3 over [0, 0.01].
+        let x = |t: f64| 1.0 + 2.0 * t - 3.0 * t * t + 4.0 * t * t * t;
+        let v = |t: f64| 2.0 - 6.0 * t + 12.0 * t * t;
+        let at = |t: f64| State {
+            x: x(t),
+            xdot: v(t),
+            ..State::default()
+        };
+        let mid = hermite(0, &at(0.0), 10_000_000, &at(0.01), 3_000_000);
+        assert!((mid.x - x(0.003)).abs() < 1e-12, "{mid:?}");
+    }
+}
