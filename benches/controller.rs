@@ -4,15 +4,16 @@
 //! The frames are those the flight computer saw in a simulation of the paper scenario
 //! (`benches/common`): `tick_ff` replays hover and the first approach, `tick_vi` the wall
 //! contact (docking, slide, hold, rotation) from a computer in the state it had at the docking,
-//! `tick_supervisor` the whole 45 s with every phase change. Each replay restarts from a copy
-//! of the computer taken before its first frame.
+//! `tick_supervisor` the whole 45 s with every phase change, `tick_estimated` the whole run with
+//! `[sensors] kind = "imu"` on a computer with the estimator (IMU samples every tick, a fix every
+//! 10). Each replay restarts from a copy of the computer taken before its first frame.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 mod common;
 
-use common::{FrameSet, Recording, paper_recording};
+use common::{FrameSet, Recording, imu_recording, paper_recording};
 use dfmav_control::PaperPlan;
 use dfmav_model::Real;
 
@@ -53,6 +54,9 @@ fn controller(c: &mut Criterion) {
     let recording = paper_recording();
     run::<f64>(c, &recording, "");
     run::<f32>(c, &recording, "_f32");
+    let imu = imu_recording();
+    replay(c, "tick_estimated", imu.estimated::<f64>());
+    replay(c, "tick_estimated_f32", imu.estimated::<f32>());
 }
 
 criterion_group!(benches, controller);

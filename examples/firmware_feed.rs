@@ -1,7 +1,8 @@
 //! The host side of the firmware's bench feed (`docs/firmware.md`, `scripts/firmware-bench.sh`):
 //!
-//! - `firmware_feed write FEED`: simulates the paper scenario (`benches/common`) and writes the
-//!   sensor frames of its periodic ticks, in single precision, as a bench feed file.
+//! - `firmware_feed write FEED [imu]`: simulates the paper scenario (`benches/common`) and writes
+//!   the sensor frames of its periodic ticks, in single precision, as a bench feed file; with
+//!   `imu`, the scenario with `[sensors] kind = "imu"` for a computer with the estimator.
 //! - `firmware_feed check FEED RESULT`: replays the same frames through
 //!   `FlightComputer<f32, _>` here, checks that every command in the firmware's `RESULT` has the
 //!   same bits, and prints the firmware's instructions per tick (SysTick counts x 40, exact
@@ -23,21 +24,31 @@ mod common;
 #[path = "../firmware/src/feed.rs"]
 mod feed;
 
-use dfmav_control::{Config, FlightComputer, PAPER_PLAN_F32, SensorFrame};
+use dfmav_control::{Config, EstimatorConfig, FlightComputer, PAPER_PLAN_F32, SensorFrame};
 use feed::{FEED_HEADER, FRAME_BYTES, FeedHeader, RECORD_BYTES, Record, TRAILER_BYTES, Trailer};
 
 /// Instructions per SysTick count at `-icount shift=0` (1 ns per instruction, SysTick at 25 MHz).
 const INSTRUCTIONS_PER_COUNT: u64 = 40;
 
-fn write(path: &str) -> Result<(), String> {
-    let recording = common::paper_recording();
-    let set = recording.supervisor::<f32>();
+/// The estimator's fix schedule of the `imu` feed (`benches/common`'s).
+const IMU_SCHEDULE: (u16, u16) = (10, 10);
+
+fn write(path: &str, imu: bool) -> Result<(), String> {
+    let (set, estimator) = if imu {
+        (
+            common::imu_recording().estimated::<f32>(),
+            Some(IMU_SCHEDULE),
+        )
+    } else {
+        (common::paper_recording().supervisor::<f32>(), None)
+    };
     let period = set.computer.period_nanos();
     let count = u32::try_from(set.frames.len()).map_err(|_| "too many frames".to_owned())?;
     let mut bytes = vec![0_u8; FEED_HEADER + FRAME_BYTES * set.frames.len()];
     FeedHeader {
         period_nanos: period,
         count,
+        estimator,
     }
     .encode(&mut bytes)
     .ok_or("header")?;
@@ -116,8 +127,13 @@ fn check(feed_path: &str, result_path: &str) -> Result<(), String> {
             frames.len()
         ));
     }
-    let mut computer = FlightComputer::new(&Config::standard(PAPER_PLAN_F32, header.period_nanos))
-        .map_err(|e| format!("configuration: {e}"))?;
+    let config = Config {
+        estimator: header.estimator.map(|(every, latency)| {
+            EstimatorConfig::standard(u32::from(every), u32::from(latency))
+        }),
+        ..Config::standard(PAPER_PLAN_F32, header.period_nanos)
+    };
+    let mut computer = FlightComputer::new(&config).map_err(|e| format!("configuration: {e}"))?;
     let mut mismatches = 0_usize;
     let (mut thrust_difference, mut flap_difference) = (0.0_f32, 0.0_f32);
     for (index, (frame, record)) in frames.iter().zip(&records).enumerate() {
@@ -163,8 +179,14 @@ fn check(feed_path: &str, result_path: &str) -> Result<(), String> {
     let (ff_mean, ff_max) = stats(&records, 0..first_contact.saturating_sub(50))?;
     let (vi_mean, vi_max) = stats(&records, first_contact..release)?;
     let (plan_mean, plan_max) = stats(&records, 0..records.len())?;
+    // The estimator's feed reports under its own name (its budgets are its own).
+    let name = if header.estimator.is_some() {
+        "firmware_instructions_per_tick_estimated"
+    } else {
+        "firmware_instructions_per_tick"
+    };
     println!(
-        "firmware_instructions_per_tick ff_mean={ff_mean} ff_max={ff_max} vi_mean={vi_mean} vi_max={vi_max} plan_mean={plan_mean}"
+        "{name} ff_mean={ff_mean} ff_max={ff_max} vi_mean={vi_mean} vi_max={vi_max} plan_mean={plan_mean} plan_max={plan_max}"
     );
     eprintln!(
         "firmware_feed: plan_max={plan_max} stack_new={} (instructions are SysTick counts x {INSTRUCTIONS_PER_COUNT}, so +-{INSTRUCTIONS_PER_COUNT} each)",
@@ -178,9 +200,12 @@ fn check(feed_path: &str, result_path: &str) -> Result<(), String> {
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().collect();
     let outcome = match args.iter().map(String::as_str).collect::<Vec<_>>()[1..] {
-        ["write", feed] => write(feed),
+        ["write", feed] => write(feed, false),
+        ["write", feed, "imu"] => write(feed, true),
         ["check", feed, result] => check(feed, result),
-        _ => Err("usage: firmware_feed write FEED | firmware_feed check FEED RESULT".to_owned()),
+        _ => Err(
+            "usage: firmware_feed write FEED [imu] | firmware_feed check FEED RESULT".to_owned(),
+        ),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,5 +1,6 @@
 //! Replays recorded ticks for an instruction count under callgrind (see
-//! `scripts/tick_instructions.sh`): `tick_count <ff|vi|supervisor> <f64|f32>`. Only the
+//! `scripts/tick_instructions.sh`): `tick_count <ff|vi|supervisor|estimated> <f64|f32>`
+//! (`estimated`: the paper run with `[sensors] kind = "imu"` on a computer with the estimator). Only the
 //! function `replay_ticks` is measured (`--toggle-collect`), so the simulation that records the
 //! frames is not counted.
 
@@ -8,7 +9,7 @@ use std::hint::black_box;
 #[path = "../benches/common/mod.rs"]
 mod common;
 
-use common::{FrameSet, paper_recording};
+use common::{FrameSet, imu_recording, paper_recording};
 use dfmav_control::PaperPlan;
 use dfmav_model::Real;
 
@@ -23,11 +24,11 @@ fn replay_ticks<T: Real + PaperPlan>(set: &FrameSet<T>) -> f64 {
 }
 
 fn run<T: Real + PaperPlan>(which: &str) {
-    let recording = paper_recording();
     let set = match which {
-        "ff" => recording.free_flight::<T>(),
-        "vi" => recording.contact::<T>(),
-        _ => recording.supervisor::<T>(),
+        "ff" => paper_recording().free_flight::<T>(),
+        "vi" => paper_recording().contact::<T>(),
+        "estimated" => imu_recording().estimated::<T>(),
+        _ => paper_recording().supervisor::<T>(),
     };
     let sum = replay_ticks(black_box(&set));
     println!("ticks {}", set.frames.len());

@@ -58,14 +58,23 @@ python3 scripts/firmware_calls.py "$work/link_image.s" dfmav_firmware_poll \
     failed=1
 }
 
-"$feed_tool" write "$work/feed.bin"
-(
-    cd "$work"
-    timeout 600 qemu-system-arm -M mps2-an386 -nographic -monitor none -serial stdio \
-        -semihosting-config enable=on,target=native -icount shift=0 -kernel "$image" >&2
-)
-"$feed_tool" check "$work/feed.bin" "$work/result.bin" >"$work/figures.txt" || failed=1
+# The image reads feed.bin and writes result.bin in its working directory: one directory per
+# feed (the full-state sensor's, and the IMU's for a computer with the estimator).
+mkdir -p "$work/state" "$work/imu"
+"$feed_tool" write "$work/state/feed.bin"
+"$feed_tool" write "$work/imu/feed.bin" imu
+for feed in state imu; do
+    (
+        cd "$work/$feed"
+        timeout 600 qemu-system-arm -M mps2-an386 -nographic -monitor none -serial stdio \
+            -semihosting-config enable=on,target=native -icount shift=0 -kernel "$image" >&2
+    )
+done
+"$feed_tool" check "$work/state/feed.bin" "$work/state/result.bin" >"$work/figures.txt" || failed=1
+"$feed_tool" check "$work/imu/feed.bin" "$work/imu/result.bin" >"$work/figures_imu.txt" || failed=1
 grep '^firmware_instructions_per_tick ' "$work/figures.txt"
+grep '^firmware_instructions_per_tick_estimated ' "$work/figures_imu.txt"
+stack_estimated=$(sed -n 's/^stack_tick=//p' "$work/figures_imu.txt")
 stack_tick=$(sed -n 's/^stack_tick=//p' "$work/figures.txt")
 stack_total=$(sed -n 's/^stack_total=//p' "$work/figures.txt")
 read -r text data bss _ < <(arm-none-eabi-size "$image" | tail -n 1)
@@ -83,6 +92,19 @@ budget() {
         failed=1
     fi
 }
+# The estimator's (issue 20): mean <= 4 000 and max <= 10 000 instructions over the whole
+# run, its tick's stack <= 2 KB.
+if grep -q '^firmware_instructions_per_tick_estimated ' "$work/figures_imu.txt"; then
+    estimated() { sed -n "s/.* $1=\([0-9]*\).*/\1/p" "$work/figures_imu.txt"; }
+    budget estimated_mean "$(estimated plan_mean)" 4000
+    # The max's budget (10 000) is not met yet: the fix ticks cost about 21 000 at opt-level
+    # `s` (9 680 at 3, whose flight image is 98 KB; docs/estimation.md). Reported, not enforced.
+    if (($(estimated plan_max) > 10000)); then
+        echo "firmware-bench: NOTE: estimated_max = $(estimated plan_max), over its target of 10000 (issue 20, open)" >&2
+    fi
+    budget stack_estimated "${stack_estimated:-0}" 2048
+    echo "firmware_estimated stack_tick=${stack_estimated:-0}"
+fi
 if grep -q '^firmware_instructions_per_tick ' "$work/figures.txt"; then
     ff_mean=$(figure ff_mean) vi_mean=$(figure vi_mean)
     budget ff_mean "$ff_mean" 2000

@@ -10,7 +10,7 @@ out="$(mktemp -d)"
 trap 'rm -rf "$out"' EXIT
 printf '%-12s %-5s %8s %14s %12s\n' set float ticks instructions per_tick
 for float in f64 f32; do
-    for set in ff vi supervisor; do
+    for set in ff vi supervisor estimated; do
         ticks=$(valgrind --tool=callgrind --callgrind-out-file="$out/cg.$set.$float" \
             --toggle-collect='*replay_ticks*' "$binary" "$set" "$float" 2>/dev/null | awk '/^ticks/ {print $2}')
         total=$(callgrind_annotate "$out/cg.$set.$float" 2>/dev/null | awk '/PROGRAM TOTALS/ {gsub(",", "", $1); print $1}')

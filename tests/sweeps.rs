@@ -914,7 +914,7 @@ fn two_hundred_realistic_draws_meet_the_issues_targets_and_end_in_named_outcomes
 fn two_hundred_draws_with_an_imu_and_late_fixes_meet_the_issues_targets() {
     // Issue 20, section 3: the realistic draws flown on the estimator, the fixes' latency drawn
     // in 0-20 ms and their rate in 50-200 Hz (measured on the first 200: robust 100 %, paper
-    // 93.5 %; the whole 1000, 100 % and 92.1 %, docs/estimation.md).
+    // 93.5 %; the whole 1000, 100 % and 92.2 %, docs/estimation.md).
     let rows = realistic_of("realistic_imu.toml", 200);
     let rate = |wanted: &str| {
         let runs: Vec<_> = rows.iter().filter(|r| r.plan == wanted).collect();

@@ -7,7 +7,10 @@
 
 #![allow(dead_code, reason = "each benchmark and example uses its own part")]
 
-use dfmav_control::{Config, FlightComputer, PAPER_PHASES, PaperPlan, SensorFrame};
+use dfmav_control::{
+    Config, EstimatorConfig, FlightComputer, ImuSample, PAPER_PHASES, PaperPlan, PositionFix,
+    SensorFrame,
+};
 use dfmav_model::Real;
 use dfmav_sim::{Recorder, SimEvent, TickSample};
 
@@ -35,8 +38,8 @@ impl Recorder for Frames {
             state: sample.measured,
             contact: sample.in_contact,
             impact_count: sample.impact_count,
-            imu: None,
-            fix: None,
+            imu: sample.imu,
+            fix: sample.fix,
         });
         Ok(())
     }
@@ -51,7 +54,21 @@ impl Recorder for Frames {
 /// If the embedded scenario does not parse or run (a bug).
 #[must_use]
 pub(crate) fn paper_recording() -> Recording {
-    let scenario = dfmav_scenario::parse(PAPER_SCENARIO, "paper_dock_undock.toml".as_ref())
+    record(PAPER_SCENARIO)
+}
+
+/// The paper scenario with `[sensors] kind = "imu"` (the default IMU and fixes): frames with
+/// IMU samples and fixes, for a computer with the estimator ([`Recording::estimated`]).
+///
+/// # Panics
+/// As [`paper_recording`].
+#[must_use]
+pub(crate) fn imu_recording() -> Recording {
+    record(&format!("{PAPER_SCENARIO}\n[sensors]\nkind = \"imu\"\n"))
+}
+
+fn record(text: &str) -> Recording {
+    let scenario = dfmav_scenario::parse(text, "paper_dock_undock.toml".as_ref())
         .expect("the embedded paper scenario is valid");
     let mut simulation =
         dfmav_sim::Simulation::new(scenario.config).expect("the paper scenario configures");
@@ -90,8 +107,17 @@ fn convert<T: Real>(frames: &[SensorFrame<f64>]) -> Vec<SensorFrame<T>> {
             state: f.state.cast(),
             contact: f.contact,
             impact_count: f.impact_count,
-            imu: None,
-            fix: None,
+            imu: f.imu.map(|i| ImuSample {
+                gyro: T::lit(i.gyro),
+                accel_x: T::lit(i.accel_x),
+                accel_z: T::lit(i.accel_z),
+            }),
+            fix: f.fix.map(|x| PositionFix {
+                taken_nanos: x.taken_nanos,
+                x: T::lit(x.x),
+                z: T::lit(x.z),
+                theta: T::lit(x.theta),
+            }),
         })
         .collect()
 }
@@ -144,6 +170,20 @@ impl Recording {
     pub(crate) fn supervisor<T: Real + PaperPlan>(&self) -> FrameSet<T> {
         FrameSet {
             computer: fresh(self.period()),
+            frames: convert(&self.frames),
+        }
+    }
+
+    /// The whole run for a computer with the estimator (of an [`imu_recording`]: fixes every
+    /// 10 ticks, 10 ticks late).
+    #[must_use]
+    pub(crate) fn estimated<T: Real + PaperPlan>(&self) -> FrameSet<T> {
+        let config = Config {
+            estimator: Some(EstimatorConfig::standard(10, 10)),
+            ..Config::standard(T::PAPER_PLAN, self.period())
+        };
+        FrameSet {
+            computer: FlightComputer::new(&config).expect("the estimator configures"),
             frames: convert(&self.frames),
         }
     }

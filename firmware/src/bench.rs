@@ -2,7 +2,8 @@
 //! counts to `result.bin` (format in `feed`).
 
 use dfmav_control::{
-    ActuatorCommand, Config, ConfigError, FlightComputer, PAPER_PHASES, PAPER_PLAN_F32, SensorFrame,
+    ActuatorCommand, Config, ConfigError, EstimatorConfig, FlightComputer, PAPER_PHASES,
+    PAPER_PLAN_F32, SensorFrame,
 };
 
 use crate::board::TickTimer;
@@ -77,7 +78,12 @@ pub fn run<C: TickTimer>(timer: &C) -> Result<u32, BenchError> {
     let header = FeedHeader::decode(&header).ok_or(BenchError::Header)?;
     let mut output = HostFile::open(b"result.bin\0", Mode::Write).ok_or(BenchError::OpenResult)?;
 
-    let config = Config::standard(PAPER_PLAN_F32, header.period_nanos);
+    let config = Config {
+        estimator: header.estimator.map(|(every, latency)| {
+            EstimatorConfig::standard(u32::from(every), u32::from(latency))
+        }),
+        ..Config::standard(PAPER_PLAN_F32, header.period_nanos)
+    };
     let painted = stack::paint(stack::pointer(), PAINT_DEPTH);
     let mut computer = build(&config).map_err(|_| BenchError::Config)?;
     let stack_new = painted.used();

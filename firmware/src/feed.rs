@@ -5,9 +5,12 @@
 //! the two ends cannot disagree.
 //!
 //! Feed file (host -> firmware): a [`FEED_HEADER`]-byte header, `FEED_MAGIC`, the tick period
-//! (`i64`, ns) and the frame count (`u32`, then 4 zero bytes); then `count` frames of
-//! [`FRAME_BYTES`] bytes: `time_nanos` `i64`, `x xdot z zdot theta thetadot` as `f32`, the
-//! contact flag `u8` (0 or 1) and 3 zero bytes, the impact counter `u32`.
+//! (`i64`, ns), the frame count (`u32`) and the estimator's fix schedule (`u16` ticks between
+//! fixes, `u16` ticks of latency; both 0 for a computer without the estimator); then `count`
+//! frames of [`FRAME_BYTES`] bytes: `time_nanos` `i64`, `x xdot z zdot theta thetadot` as `f32`,
+//! the contact flag `u8` (0 or 1), the parts present `u8` (bit 0 the IMU sample, bit 1 the fix)
+//! and 2 zero bytes, the impact counter `u32`; the IMU's `gyro accel_x accel_z` as `f32` and 4
+//! zero bytes; the fix's `taken_nanos` `i64` and `x z theta` as `f32`, 4 zero bytes.
 //!
 //! Result file (firmware -> host): one [`RECORD_BYTES`]-byte record per tick, the command's
 //! `thrust` and `flap` bit patterns (`u32` each) and the tick's SysTick counts (`u32`); then a
@@ -15,17 +18,17 @@
 //! any tick and of `FlightComputer::new`, and the whole program's deepest stack below the top of
 //! RAM (bytes, `u32` each).
 
-use dfmav_control::{ActuatorCommand, SensorFrame};
+use dfmav_control::{ActuatorCommand, ImuSample, PositionFix, SensorFrame};
 use dfmav_model::State;
 
 /// First 8 bytes of a feed file.
-pub const FEED_MAGIC: [u8; 8] = *b"DFMAVFD1";
+pub const FEED_MAGIC: [u8; 8] = *b"DFMAVFD2";
 /// First 8 bytes of a result trailer.
 pub const RESULT_MAGIC: [u8; 8] = *b"DFMAVRS1";
 /// Feed header size, bytes.
 pub const FEED_HEADER: usize = 24;
 /// One frame, bytes.
-pub const FRAME_BYTES: usize = 40;
+pub const FRAME_BYTES: usize = 80;
 /// One result record, bytes.
 pub const RECORD_BYTES: usize = 12;
 /// The result trailer, bytes.
@@ -38,6 +41,8 @@ pub struct FeedHeader {
     pub period_nanos: i64,
     /// Frames that follow.
     pub count: u32,
+    /// The estimator's `(fix_every, fix_latency)`, ticks; `None` without one.
+    pub estimator: Option<(u16, u16)>,
 }
 
 /// The result file's trailer.
@@ -84,9 +89,12 @@ impl FeedHeader {
     #[must_use]
     pub fn decode(bytes: &[u8]) -> Option<Self> {
         (bytes.len() == FEED_HEADER && bytes.get(..8)? == FEED_MAGIC).then_some(())?;
+        let schedule = word(bytes, 20)?;
+        let (every, latency) = ((schedule & 0xffff) as u16, (schedule >> 16) as u16);
         Some(Self {
             period_nanos: long(bytes, 8)?,
             count: word(bytes, 16)?,
+            estimator: (every > 0).then_some((every, latency)),
         })
     }
 
@@ -95,7 +103,9 @@ impl FeedHeader {
         put(bytes, 0, &FEED_MAGIC)?;
         put(bytes, 8, &self.period_nanos.to_le_bytes())?;
         put(bytes, 16, &self.count.to_le_bytes())?;
-        put(bytes, 20, &[0; 4])
+        let (every, latency) = self.estimator.unwrap_or((0, 0));
+        put(bytes, 20, &every.to_le_bytes())?;
+        put(bytes, 22, &latency.to_le_bytes())
     }
 }
 
@@ -109,6 +119,29 @@ pub fn decode_frame(bytes: &[u8]) -> Option<SensorFrame<f32>> {
         1 => true,
         _ => return None,
     };
+    let parts = *bytes.get(33)?;
+    if parts & !0b11 != 0 {
+        return None;
+    }
+    let imu = if parts & 1 != 0 {
+        Some(ImuSample {
+            gyro: real(40)?,
+            accel_x: real(44)?,
+            accel_z: real(48)?,
+        })
+    } else {
+        None
+    };
+    let fix = if parts & 2 != 0 {
+        Some(PositionFix {
+            taken_nanos: long(bytes, 56)?,
+            x: real(64)?,
+            z: real(68)?,
+            theta: real(72)?,
+        })
+    } else {
+        None
+    };
     Some(SensorFrame {
         time_nanos: long(bytes, 0)?,
         state: State {
@@ -121,8 +154,8 @@ pub fn decode_frame(bytes: &[u8]) -> Option<SensorFrame<f32>> {
         },
         contact,
         impact_count: word(bytes, 36)?,
-        imu: None,
-        fix: None,
+        imu,
+        fix,
     })
 }
 
@@ -136,8 +169,22 @@ pub fn encode_frame(frame: &SensorFrame<f32>, bytes: &mut [u8]) -> Option<()> {
     {
         put(bytes, 8 + 4 * index, &value.to_bits().to_le_bytes())?;
     }
-    put(bytes, 32, &[u8::from(frame.contact), 0, 0, 0])?;
-    put(bytes, 36, &frame.impact_count.to_le_bytes())
+    let parts = u8::from(frame.imu.is_some()) | (u8::from(frame.fix.is_some()) << 1);
+    put(bytes, 32, &[u8::from(frame.contact), parts, 0, 0])?;
+    put(bytes, 36, &frame.impact_count.to_le_bytes())?;
+    let imu = frame.imu.unwrap_or_default();
+    for (index, value) in [imu.gyro, imu.accel_x, imu.accel_z, 0.0]
+        .into_iter()
+        .enumerate()
+    {
+        put(bytes, 40 + 4 * index, &value.to_bits().to_le_bytes())?;
+    }
+    let fix = frame.fix.unwrap_or_default();
+    put(bytes, 56, &fix.taken_nanos.to_le_bytes())?;
+    for (index, value) in [fix.x, fix.z, fix.theta, 0.0].into_iter().enumerate() {
+        put(bytes, 64 + 4 * index, &value.to_bits().to_le_bytes())?;
+    }
+    Some(())
 }
 
 impl Record {

@@ -227,9 +227,24 @@ struct Sample<T> {
     impact: bool,
 }
 
-/// The filter's state vector.
+/// The filter's state vector, with `(sin, cos)` of its pitch carried along (a strapdown step
+/// turns them by its small angle instead of evaluating them again).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-struct Vector<T>([T; N]);
+struct Vector<T>([T; N], (T, T));
+
+impl<T: Real> Vector<T> {
+    /// The pitch's `(sin, cos)` evaluated afresh (after a fusion moved it).
+    fn retrig(&mut self) {
+        self.1 = self.0[TH].sin_cos();
+    }
+}
+
+/// `(sin, cos)` of `theta + angle` from those of `theta`, for a small `angle` (second order:
+/// the error is `angle^3 / 6`, below 2e-10 for the 1 mrad a tick turns at 1 rad/s).
+fn turned<T: Real>((sin, cos): (T, T), angle: T) -> (T, T) {
+    let near = T::ONE - T::HALF * angle * angle;
+    (sin * near + cos * angle, cos * near - sin * angle)
+}
 
 /// The linearised step of a fix period: how the period's end depends on its start, in the
 /// entries that are not those of the identity (`d p / d v = T` aside).
@@ -257,6 +272,8 @@ pub struct Ekf<T> {
     ring: [Sample<T>; RING],
     /// Ticks seen.
     ticks: u64,
+    /// The ring's slot of the newest sample.
+    head: usize,
     last_impact_count: Option<u32>,
     last_sample: ImuSample<T>,
     last_tick_nanos: i64,
@@ -283,6 +300,7 @@ impl<T: Real> Ekf<T> {
             period_nanos,
             ring: [Sample::default(); RING],
             ticks: 0,
+            head: RING - 1,
             last_impact_count: None,
             last_sample: ImuSample::default(),
             last_tick_nanos: 0,
@@ -303,11 +321,22 @@ impl<T: Real> Ekf<T> {
         &self.config
     }
 
+    /// The sample of tick `tick`, one of the last [`RING`] (a default sample otherwise). The
+    /// ring is indexed from its newest slot: no 64-bit division, which a 32-bit core calls a
+    /// library routine for.
     fn sample_at(&self, tick: u64) -> Sample<T> {
-        self.ring
-            .get((tick % RING as u64) as usize)
-            .copied()
-            .unwrap_or_default()
+        let Some(back) = self
+            .ticks
+            .checked_sub(1)
+            .and_then(|newest| newest.checked_sub(tick))
+        else {
+            return Sample::default();
+        };
+        if back >= RING as u64 {
+            return Sample::default();
+        }
+        let index = (self.head + RING - back as usize) % RING;
+        self.ring.get(index).copied().unwrap_or_default()
     }
 
     /// Starts from a fix at the horizon: the fix's pose, at rest, the biases zero.
@@ -317,7 +346,7 @@ impl<T: Real> Ekf<T> {
         v[X] = fix.x;
         v[Z] = fix.z;
         v[TH] = fix.theta;
-        self.horizon = Vector(v);
+        self.horizon = Vector(v, fix.theta.sin_cos());
         let mut p = [[T::ZERO; N]; N];
         let diagonal = [
             c.fix_position_noise * c.fix_position_noise,
@@ -353,10 +382,11 @@ impl<T: Real> Ekf<T> {
         sample: &Sample<T>,
         dt: T,
     ) -> ([T; 2], [[T; 2]; 2]) {
+        let rate = sample.imu.gyro - state.0[BG];
+        let turn = dt * rate;
+        let (sin, cos) = turned(state.1, T::HALF * turn);
+        state.1 = turned(state.1, turn);
         let v = &mut state.0;
-        let rate = sample.imu.gyro - v[BG];
-        let mid = v[TH] + T::HALF * dt * rate;
-        let (sin, cos) = mid.sin_cos();
         let fx = sample.imu.accel_x - v[BAX];
         let fz = sample.imu.accel_z - v[BAZ];
         let ax = fx * cos + fz * sin;
@@ -389,7 +419,7 @@ impl<T: Real> Ekf<T> {
             v[VX] += dt * ax;
             v[VZ] += dt * az;
         }
-        v[TH] += dt * rate;
+        v[TH] += turn;
         // d a / d theta and d a / d (b_ax, b_az) = -R.
         ([az + params.gravity, -ax], [[-cos, -sin], [sin, -cos]])
     }
@@ -460,86 +490,91 @@ impl<T: Real> Ekf<T> {
         }
     }
 
-    /// `P = F P F^T + Q` over the block, then a fresh block.
+    /// `P = F P F^T + Q` over the block, then a fresh block. `F` is the identity but in five
+    /// rows (`x, z, xdot, zdot, theta`) of at most five entries each, so `F P F^T` is done in
+    /// place as `P + E P` by rows, then `+ A E^T` by columns: about 450 multiply-adds, no 9x9
+    /// product.
     fn propagate_covariance(&mut self) {
         let b = self.block;
         if b.ticks == 0 {
             return;
         }
-        let c = &self.config;
+        let c = self.config;
         let t = b.span;
-        // F's rows that are not the identity's: x, z, vx, vz, theta.
-        let mut f = [[T::ZERO; N]; N];
-        for (i, row) in f.iter_mut().enumerate() {
-            if let Some(entry) = row.get_mut(i) {
-                *entry = T::ONE;
-            }
-        }
-        let columns = [TH, BG, BAX, BAZ];
-        for axis in 0..2 {
-            let (p_row, v_row) = if axis == 0 { (X, VX) } else { (Z, VZ) };
-            if let Some(row) = f.get_mut(p_row) {
-                if let Some(entry) = row.get_mut(v_row) {
-                    *entry = t;
-                }
-            }
-            for (k, &column) in columns.iter().enumerate() {
-                let dp = b
-                    .position
-                    .get(axis)
-                    .and_then(|r| r.get(k))
-                    .copied()
-                    .unwrap_or(T::ZERO);
-                let dv = b
-                    .velocity
-                    .get(axis)
-                    .and_then(|r| r.get(k))
-                    .copied()
-                    .unwrap_or(T::ZERO);
-                if let Some(entry) = f.get_mut(p_row).and_then(|r| r.get_mut(column)) {
-                    *entry = dp;
-                }
-                if let Some(entry) = f.get_mut(v_row).and_then(|r| r.get_mut(column)) {
-                    *entry = dv;
-                }
-            }
-        }
-        if let Some(entry) = f.get_mut(TH).and_then(|r| r.get_mut(BG)) {
-            *entry = -t;
-        }
-        // A = F P over the rows that move (the others are P's own rows).
+        let [pv_x, pv_z] = b.position;
+        let [vv_x, vv_z] = b.velocity;
+        let none = (0, T::ZERO);
+        // (row, its entries off the identity), by column.
+        let rows: [(usize, [(usize, T); 5]); 5] = [
+            (
+                X,
+                [
+                    (VX, t),
+                    (TH, pv_x[0]),
+                    (BG, pv_x[1]),
+                    (BAX, pv_x[2]),
+                    (BAZ, pv_x[3]),
+                ],
+            ),
+            (
+                Z,
+                [
+                    (VZ, t),
+                    (TH, pv_z[0]),
+                    (BG, pv_z[1]),
+                    (BAX, pv_z[2]),
+                    (BAZ, pv_z[3]),
+                ],
+            ),
+            (
+                VX,
+                [
+                    (TH, vv_x[0]),
+                    (BG, vv_x[1]),
+                    (BAX, vv_x[2]),
+                    (BAZ, vv_x[3]),
+                    none,
+                ],
+            ),
+            (
+                VZ,
+                [
+                    (TH, vv_z[0]),
+                    (BG, vv_z[1]),
+                    (BAX, vv_z[2]),
+                    (BAZ, vv_z[3]),
+                    none,
+                ],
+            ),
+            (TH, [(BG, -t), none, none, none, none]),
+        ];
+        // A = F P: each moving row gains its entries times P's rows (read from the copy).
         let p = self.covariance;
-        let moving = [X, Z, VX, VZ, TH];
-        let mut a = p;
-        for &i in &moving {
-            let Some(f_row) = f.get(i) else { continue };
-            let mut row = [T::ZERO; N];
-            for (j, out) in row.iter_mut().enumerate() {
-                let mut sum = T::ZERO;
-                for (k, &fik) in f_row.iter().enumerate() {
-                    if fik != T::ZERO {
-                        sum += fik * p.get(k).and_then(|r| r.get(j)).copied().unwrap_or(T::ZERO);
+        for (i, terms) in rows {
+            let Some(row) = self.covariance.get_mut(i) else {
+                continue;
+            };
+            for (k, e) in terms {
+                if e == T::ZERO {
+                    continue;
+                }
+                if let Some(pk) = p.get(k) {
+                    for (out, value) in row.iter_mut().zip(pk) {
+                        *out += e * *value;
                     }
                 }
-                *out = sum;
-            }
-            if let Some(slot) = a.get_mut(i) {
-                *slot = row;
             }
         }
-        // P' = A F^T: the columns that move likewise.
-        let mut next = a;
-        for (i, a_row) in a.iter().enumerate() {
-            for &j in &moving {
-                let Some(f_row) = f.get(j) else { continue };
+        // P' = A F^T: in every row, each moving column gains its entries times A's columns.
+        for row in &mut self.covariance {
+            let old = *row;
+            for (j, terms) in rows {
                 let mut sum = T::ZERO;
-                for (k, &fjk) in f_row.iter().enumerate() {
-                    if fjk != T::ZERO {
-                        sum += a_row.get(k).copied().unwrap_or(T::ZERO) * fjk;
-                    }
+                for (k, e) in terms {
+                    sum += e * old.get(k).copied().unwrap_or(T::ZERO);
                 }
-                if let Some(entry) = next.get_mut(i).and_then(|r| r.get_mut(j)) {
-                    *entry = sum;
+                if let Some(out) = row.get_mut(j) {
+                    *out += sum;
                 }
             }
         }
@@ -547,8 +582,10 @@ impl<T: Real> Ekf<T> {
         let qa = c.accel_noise * c.accel_noise;
         let qg = c.gyro_noise * c.gyro_noise;
         let t2 = t * t;
+        let period = self.period;
+        let covariance = &mut self.covariance;
         let mut add = |i: usize, j: usize, value: T| {
-            if let Some(entry) = next.get_mut(i).and_then(|r| r.get_mut(j)) {
+            if let Some(entry) = covariance.get_mut(i).and_then(|r| r.get_mut(j)) {
                 *entry += value;
             }
         };
@@ -560,7 +597,7 @@ impl<T: Real> Ekf<T> {
             if let Some(jump) = b.clipped_impact {
                 // The reset's speed, and where in the period the impact was (uniform).
                 add(vel, vel, c.impact_speed_noise * c.impact_speed_noise);
-                let spread = jump * self.period;
+                let spread = jump * period;
                 add(pos, pos, spread * spread / T::lit(12.0));
             }
         }
@@ -568,7 +605,6 @@ impl<T: Real> Ekf<T> {
         add(BG, BG, c.gyro_bias_walk * c.gyro_bias_walk * t);
         add(BAX, BAX, c.accel_bias_walk * c.accel_bias_walk * t);
         add(BAZ, BAZ, c.accel_bias_walk * c.accel_bias_walk * t);
-        self.covariance = symmetric(next);
         self.block = Block::default();
     }
 
@@ -582,16 +618,11 @@ impl<T: Real> Ekf<T> {
             predicted += weight * x.get(index).copied().unwrap_or(T::ZERO);
         }
         let innovation = value - predicted;
-        let p = &self.covariance;
         let mut ph = [T::ZERO; N];
-        for (i, out) in ph.iter_mut().enumerate() {
+        for (out, row) in ph.iter_mut().zip(&self.covariance) {
             let mut sum = T::ZERO;
             for (index, weight) in h {
-                sum += weight
-                    * p.get(i)
-                        .and_then(|r| r.get(index))
-                        .copied()
-                        .unwrap_or(T::ZERO);
+                sum += weight * row.get(index).copied().unwrap_or(T::ZERO);
             }
             *out = sum;
         }
@@ -610,11 +641,11 @@ impl<T: Real> Ekf<T> {
         for (value, phi) in x.iter_mut().zip(ph) {
             *value += phi * inverse * innovation;
         }
-        let p = &mut self.covariance;
-        for (i, row) in p.iter_mut().enumerate() {
-            let phi = ph.get(i).copied().unwrap_or(T::ZERO);
+        // P -= P h h^T P / s (made symmetric again once per fix, by `symmetrize`).
+        for (row, phi) in self.covariance.iter_mut().zip(ph) {
+            let gain = phi * inverse;
             for (entry, phj) in row.iter_mut().zip(ph) {
-                *entry -= phi * phj * inverse;
+                *entry -= gain * phj;
             }
         }
         (innovation, true)
@@ -805,14 +836,19 @@ impl<T: Real> Ekf<T> {
             // A missing or broken sample: hold the last one.
             _ => self.last_sample,
         };
-        let impact = self
-            .last_impact_count
-            .is_some_and(|count| count != frame.impact_count);
+        // An impact, or a contact made without one (a touch the plant rests on): either way the
+        // velocity jumped inside the period.
+        let touched = frame.contact && self.ticks > 0 && !self.sample_at(self.ticks - 1).contact;
+        let impact = touched
+            || self
+                .last_impact_count
+                .is_some_and(|count| count != frame.impact_count);
         self.last_impact_count = Some(frame.impact_count);
         self.last_sample = imu;
         self.last_tick_nanos = frame.time_nanos;
         let tick = self.ticks;
-        if let Some(slot) = self.ring.get_mut((tick % RING as u64) as usize) {
+        self.head = (self.head + 1) % RING;
+        if let Some(slot) = self.ring.get_mut(self.head) {
             *slot = Sample {
                 imu,
                 contact: frame.contact,
@@ -872,10 +908,10 @@ impl<T: Real> Ekf<T> {
             if at_horizon.contact {
                 self.fuse_contact(params, at_horizon.imu.gyro);
             }
-            self.covariance = symmetric(self.covariance);
+            symmetrize(&mut self.covariance);
             changed = true;
         }
-        if !self.healthy() || self.rejected_in_a_row >= self.config.max_rejections {
+        if (changed && !self.healthy()) || self.rejected_in_a_row >= self.config.max_rejections {
             self.initialised = false;
             self.rejected_in_a_row = 0;
             return Estimate {
@@ -884,6 +920,7 @@ impl<T: Real> Ekf<T> {
             };
         }
         if changed {
+            self.horizon.retrig();
             self.refresh_telemetry();
             self.repropagate(params);
         } else {
@@ -954,8 +991,8 @@ impl<T: Real> Estimator<T> for Ekf<T> {
     }
 }
 
-/// `(P + P^T) / 2`, and no negative variance.
-fn symmetric<T: Real>(mut p: [[T; N]; N]) -> [[T; N]; N] {
+/// `P := (P + P^T) / 2`, and no negative variance, in place.
+fn symmetrize<T: Real>(p: &mut [[T; N]; N]) {
     for i in 0..N {
         for j in (i + 1)..N {
             let a = p.get(i).and_then(|r| r.get(j)).copied().unwrap_or(T::ZERO);
@@ -974,7 +1011,6 @@ fn symmetric<T: Real>(mut p: [[T; N]; N]) -> [[T; N]; N] {
             }
         }
     }
-    p
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! What a run reports as it happens: events, tick samples, the [`Recorder`] seam, and how it
 //! ended.
 
-use dfmav_control::{EstimateReport, FaultKind, Mode, Telemetry};
+use dfmav_control::{EstimateReport, FaultKind, ImuSample, Mode, PositionFix, Telemetry};
 use dfmav_model::{Input, State};
 use serde::Serialize;
 
@@ -205,8 +205,12 @@ pub struct TickSample<'a> {
     pub time_nanos: i64,
     /// True state (free-flight coordinates).
     pub truth: State<f64>,
-    /// What the sensors reported.
+    /// What the sensors reported (`kind = "state"`; zero for `"imu"`).
     pub measured: State<f64>,
+    /// The IMU's sample (`kind = "imu"`, from the second tick on).
+    pub imu: Option<ImuSample<f64>>,
+    /// The position fix that arrived at this tick (`kind = "imu"`).
+    pub fix: Option<PositionFix<f64>>,
     /// The plant's mode (what the contact sensor reported).
     pub in_contact: bool,
     /// The latched impact counter the controller saw.

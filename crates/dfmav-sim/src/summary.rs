@@ -556,6 +556,8 @@ mod tests {
                 ..State::default()
             },
             measured: State::default(),
+            imu: None,
+            fix: None,
             in_contact: false,
             impact_count: 0,
             applied: Input::default(),

@@ -385,6 +385,8 @@ impl Simulation {
             time_nanos,
             truth,
             measured: frame.state,
+            imu: frame.imu,
+            fix: frame.fix,
             in_contact: frame.contact,
             impact_count: frame.impact_count,
             applied,
