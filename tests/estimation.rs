@@ -153,3 +153,45 @@ fn every_built_in_scenario_reaches_its_goal_on_the_estimate() {
         }
     }
 }
+
+#[test]
+fn a_worse_fix_needs_the_estimator_told_and_then_flies() {
+    let worse = [
+        "sensors.kind=\"imu\"",
+        "sensors.fix.noise.x=0.005",
+        "sensors.fix.noise.z=0.005",
+        "sensors.fix.noise.theta=0.01",
+    ];
+    // Tuned for the default 0.5 mm fixes, the gate rejects the 5 mm ones and the filter
+    // diverges: the run ends in the fault, not in a wrong docking.
+    let untold = common::run(&with("robust_dock.toml", &worse)).summary;
+    assert_eq!(untold.termination.name(), "estimator_diverged");
+    assert!(
+        untold.faults.iter().any(|f| f.kind == "estimator_diverged"),
+        "{:?}",
+        untold.faults
+    );
+    let mut told = worse.to_vec();
+    told.extend([
+        "controller.estimator.fix_position_noise=0.005",
+        "controller.estimator.fix_pitch_noise=0.01",
+    ]);
+    let summary = common::run(&with("robust_dock.toml", &told)).summary;
+    assert_eq!(
+        summary.termination.name(),
+        "mission_complete",
+        "{:?}",
+        summary.faults
+    );
+    // A value out of range is refused by name.
+    let error = dfmav_scenario::load_with(
+        &common::repo("scenarios/robust_dock.toml"),
+        &[
+            Override::parse("sensors.kind=\"imu\"").unwrap(),
+            Override::parse("controller.estimator.gate=0.5").unwrap(),
+        ],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(error.contains("controller.estimator.gate"), "{error}");
+}

@@ -1,15 +1,16 @@
 //! Each table checks and converts itself into what the simulator and the controller take.
 
 use dfmav_control::{
-    ContactGains, FreeFlightGains, FreeFlightRecipe, MAX_FIX_LATENCY_TICKS, MAX_LATENCY_TICKS,
-    MeasurementLimits,
+    ContactGains, EstimatorConfig, FreeFlightGains, FreeFlightRecipe, MAX_FIX_LATENCY_TICKS,
+    MAX_LATENCY_TICKS, MeasurementLimits,
 };
 use dfmav_model::{Interval, Intervals, PARAM_NAMES, ParamErrorKind, Params, STATE_NAMES, State};
 
 use super::check::Checker;
 use super::ranges::MAX_STEPS;
 use super::spec::{
-    ContactSpec, FreeFlightSpec, ImpactSpec, InitialSpec, LimitsSpec, RunSpec, UncertaintySpec,
+    ContactSpec, EstimatorSpec, FreeFlightSpec, ImpactSpec, InitialSpec, LimitsSpec, RunSpec,
+    UncertaintySpec,
 };
 use crate::error::ScenarioError;
 use dfmav_log::LogSettings;
@@ -427,6 +428,41 @@ pub(crate) fn check_sensors(s: &SensorSettings, c: &Checker<'_>) -> Result<(), S
     c.number("sensors.fix.outlier_position", f.outlier_position)?;
     c.number("sensors.fix.outlier_theta", f.outlier_theta)?;
     Ok(())
+}
+
+impl EstimatorSpec {
+    /// The estimator of a fix schedule `(every, latency)` with this table's overrides.
+    pub(crate) fn convert(
+        &self,
+        (every, latency): (u64, u64),
+        c: &Checker<'_>,
+    ) -> Result<EstimatorConfig<f64>, ScenarioError> {
+        let mut e = EstimatorConfig::standard(
+            u32::try_from(every).unwrap_or(u32::MAX),
+            u32::try_from(latency).unwrap_or(u32::MAX),
+        );
+        let number = |key: &str, value: Option<f64>, default: f64| match value {
+            Some(v) => c.number(&format!("controller.estimator.{key}"), v),
+            None => Ok(default),
+        };
+        e.gyro_noise = number("gyro_noise", self.gyro_noise, e.gyro_noise)?;
+        e.accel_noise = number("accel_noise", self.accel_noise, e.accel_noise)?;
+        e.gyro_bias_walk = number("gyro_bias_walk", self.gyro_bias_walk, e.gyro_bias_walk)?;
+        e.accel_bias_walk = number("accel_bias_walk", self.accel_bias_walk, e.accel_bias_walk)?;
+        e.accel_range = number("accel_range", self.accel_range, e.accel_range)?;
+        e.fix_position_noise = number(
+            "fix_position_noise",
+            self.fix_position_noise,
+            e.fix_position_noise,
+        )?;
+        e.fix_pitch_noise = number("fix_pitch_noise", self.fix_pitch_noise, e.fix_pitch_noise)?;
+        e.gate = number("gate", self.gate, e.gate)?;
+        if let Some(n) = self.max_rejections {
+            c.count("controller.estimator.max_rejections", u64::from(n))?;
+            e.max_rejections = n;
+        }
+        Ok(e)
+    }
 }
 
 /// `kind = "imu"`: at most one fix per tick, and the estimator's horizon must hold the fixes'

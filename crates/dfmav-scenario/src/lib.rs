@@ -26,7 +26,6 @@ pub use self::overrides::{Override, OverrideError, PathPart};
 use self::ranges::MAX_FILE_BYTES;
 pub use self::run::{RunError, RunOptions, RunReport, run, run_recorded, run_with};
 pub use self::spec::*;
-use dfmav_control::EstimatorConfig;
 pub use dfmav_log::LogSettings;
 use dfmav_sim::SimConfig;
 
@@ -255,6 +254,10 @@ fn build(
     let limits = spec.controller.limits.convert(c)?;
     convert::check_sensors(&spec.sensors, c)?;
     let fix_schedule = convert::check_fix_schedule(&spec.sensors, timing.tick_nanos, c)?;
+    let estimator = match fix_schedule {
+        Some(schedule) => Some(spec.controller.estimator.convert(schedule, c)?),
+        None => None,
+    };
     let latency_ticks =
         convert::compensated_latency(spec.controller.latency_ticks, &spec.sensors, c)?;
     convert::check_actuators(&spec.actuators, c)?;
@@ -288,12 +291,7 @@ fn build(
         contact,
         limits,
         latency_ticks,
-        estimator: fix_schedule.map(|(every, latency)| {
-            EstimatorConfig::standard(
-                u32::try_from(every).unwrap_or(u32::MAX),
-                u32::try_from(latency).unwrap_or(u32::MAX),
-            )
-        }),
+        estimator,
         plan,
         controller_precision: spec.run.controller_precision,
         sensors: spec.sensors,

@@ -187,6 +187,32 @@ impl Default for ContactSpec {
     }
 }
 
+/// `[controller.estimator]`: what the flight computer's estimator is told of its sensors and
+/// its tuning (`kind = "imu"`); each key absent keeps the default parts' figure
+/// ([`dfmav_control::EstimatorConfig::standard`]).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EstimatorSpec {
+    /// Gyro white noise density, rad/s/sqrt(Hz).
+    pub gyro_noise: Option<f64>,
+    /// Accelerometer white noise density, m/s^2/sqrt(Hz).
+    pub accel_noise: Option<f64>,
+    /// Gyro bias random walk, rad/s/sqrt(s).
+    pub gyro_bias_walk: Option<f64>,
+    /// Accelerometer bias random walk, m/s^2/sqrt(s).
+    pub accel_bias_walk: Option<f64>,
+    /// Accelerometer saturation, m/s^2.
+    pub accel_range: Option<f64>,
+    /// A fix's `x` and `z` standard deviation, m.
+    pub fix_position_noise: Option<f64>,
+    /// A fix's `theta` standard deviation, rad.
+    pub fix_pitch_noise: Option<f64>,
+    /// Innovation gate, standard deviations.
+    pub gate: Option<f64>,
+    /// Fixes rejected in a row that mean divergence.
+    pub max_rejections: Option<u32>,
+}
+
 /// `[controller.limits]`: measurement plausibility ([`MeasurementLimits`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -231,6 +257,8 @@ pub struct ControllerSpec {
     /// The sensor latency the flight computer compensates by prediction, ticks. Absent: the
     /// sensors' own `sensors.latency_ticks` (the computer knows its sensors); 0: none.
     pub latency_ticks: Option<u32>,
+    /// The estimator (`[sensors] kind = "imu"`).
+    pub estimator: EstimatorSpec,
 }
 
 /// `[impact]`: the Zeno guard ([`ZenoSettings`]).

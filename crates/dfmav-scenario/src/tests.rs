@@ -70,6 +70,17 @@ fn every_numeric_key_has_a_range() {
     spec.controller.free_flight.position_gain = Some(0.1);
     spec.controller.free_flight.velocity_gain = Some(0.1);
     spec.controller.latency_ticks = Some(2);
+    spec.controller.estimator = crate::spec::EstimatorSpec {
+        gyro_noise: Some(1e-4),
+        accel_noise: Some(1e-3),
+        gyro_bias_walk: Some(1e-4),
+        accel_bias_walk: Some(1e-3),
+        accel_range: Some(100.0),
+        fix_position_noise: Some(1e-3),
+        fix_pitch_noise: Some(1e-3),
+        gate: Some(5.0),
+        max_rejections: Some(20),
+    };
     spec.wind.steps.push(WindStep::default());
     spec.wind.gusts.push(Gust::default());
     spec.nominal = Params::paper().map(Some);
