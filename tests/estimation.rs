@@ -10,12 +10,7 @@ use dfmav_sim::record::{Recorder, SimEvent, TickSample};
 use dfmav_sim::sim::Simulation;
 
 fn with(file: &str, settings: &[&str]) -> Scenario {
-    let overrides: Vec<Override> = settings
-        .iter()
-        .map(|s| Override::parse(s).expect("override parses"))
-        .collect();
-    dfmav_scenario::load_with(&common::repo(&format!("scenarios/{file}")), &overrides)
-        .expect("scenario loads")
+    common::scenario_with(file, settings)
 }
 
 /// Sums of squared estimation errors over the ticks with a valid estimate.

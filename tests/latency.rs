@@ -9,12 +9,8 @@ use dfmav_scenario::{Override, Scenario};
 use dfmav_sim::summary::Summary;
 
 fn with(file: &str, settings: &[String]) -> Scenario {
-    let overrides: Vec<Override> = settings
-        .iter()
-        .map(|s| Override::parse(s).expect("override parses"))
-        .collect();
-    dfmav_scenario::load_with(&common::repo(&format!("scenarios/{file}")), &overrides)
-        .expect("scenario loads")
+    let settings: Vec<&str> = settings.iter().map(String::as_str).collect();
+    common::scenario_with(file, &settings)
 }
 
 fn fly(file: &str, settings: &[String]) -> Summary {

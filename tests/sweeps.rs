@@ -868,22 +868,18 @@ fn realistic_of(name: &str, draws: u64) -> Vec<Realistic> {
         .collect()
 }
 
-#[test]
-fn two_hundred_realistic_draws_meet_the_issues_targets_and_end_in_named_outcomes() {
-    // Issue 19, section 5: the shipped sweep's first 200 draws (measured 99.5 % for `robust`,
-    // 94.5 % for `paper`; the whole 1000, 99.8 % and 91.1 %, docs/robustness.md; before the
-    // redock and the design over the intervals, 94.5 % and 25.0 %).
-    let rows = realistic(200);
-    let rate = |wanted: &str| {
-        let runs: Vec<_> = rows.iter().filter(|r| r.plan == wanted).collect();
-        let ok = runs.iter().filter(|r| r.status == "ok").count();
-        ok as f64 / runs.len() as f64
-    };
-    let (robust, paper) = (rate("robust"), rate("paper"));
-    assert!(robust >= 0.99, "robust {robust}");
-    assert!(paper >= 0.9, "paper {paper}");
-    for r in &rows {
-        // No silent failure: every run that did not reach its goal names why.
+/// The share of `plan`'s runs that reached their goal.
+fn success_rate(rows: &[Realistic], plan: &str) -> f64 {
+    let runs: Vec<_> = rows.iter().filter(|r| r.plan == plan).collect();
+    let ok = runs.iter().filter(|r| r.status == "ok").count();
+    ok as f64 / runs.len() as f64
+}
+
+/// Every run that did not reach its goal names why; the robust design's contact-speed bound
+/// (`max_contact_speed`, 0.47 m/s) holds in every draw, under the wind, the gust and the
+/// turbulence (its wind allowance).
+fn assert_named_outcomes_and_the_speed_bound(rows: &[Realistic]) {
+    for r in rows {
         assert!(
             (r.status == "ok") == (r.termination == "mission_complete"),
             "{} {} {}",
@@ -892,14 +888,6 @@ fn two_hundred_realistic_draws_meet_the_issues_targets_and_end_in_named_outcomes
             r.termination
         );
         assert!(!r.termination.is_empty() && r.termination != "completed");
-        // Docked at the first contact is reported for every run.
-        assert!(
-            r.docked_first == "true" || r.docked_first == "false",
-            "{}",
-            r.docked_first
-        );
-        // The robust design's contact-speed bound (max_contact_speed, 0.47 m/s) holds in every
-        // draw, under the wind, the gust and the turbulence (its wind allowance).
         if r.plan == "robust" {
             assert!(
                 r.first_contact_speed <= 0.47,
@@ -911,35 +899,35 @@ fn two_hundred_realistic_draws_meet_the_issues_targets_and_end_in_named_outcomes
 }
 
 #[test]
+fn two_hundred_realistic_draws_meet_the_issues_targets_and_end_in_named_outcomes() {
+    // Issue 19, section 5: the shipped sweep's first 200 draws (measured 99.5 % for `robust`,
+    // 94.5 % for `paper`; the whole 1000, 99.8 % and 91.1 %, docs/robustness.md; before the
+    // redock and the design over the intervals, 94.5 % and 25.0 %).
+    let rows = realistic(200);
+    let (robust, paper) = (success_rate(&rows, "robust"), success_rate(&rows, "paper"));
+    assert!(robust >= 0.99, "robust {robust}");
+    assert!(paper >= 0.9, "paper {paper}");
+    assert_named_outcomes_and_the_speed_bound(&rows);
+    // Docked at the first contact is reported for every run.
+    for r in &rows {
+        assert!(
+            r.docked_first == "true" || r.docked_first == "false",
+            "{}",
+            r.docked_first
+        );
+    }
+}
+
+#[test]
 fn two_hundred_draws_with_an_imu_and_late_fixes_meet_the_issues_targets() {
     // Issue 20, section 3: the realistic draws flown on the estimator, the fixes' latency drawn
     // in 0-20 ms and their rate in 50-200 Hz (measured on the first 200: robust 100 %, paper
     // 93.5 %; the whole 1000, 100 % and 92.2 %, docs/estimation.md).
     let rows = realistic_of("realistic_imu.toml", 200);
-    let rate = |wanted: &str| {
-        let runs: Vec<_> = rows.iter().filter(|r| r.plan == wanted).collect();
-        let ok = runs.iter().filter(|r| r.status == "ok").count();
-        ok as f64 / runs.len() as f64
-    };
-    let (robust, paper) = (rate("robust"), rate("paper"));
+    let (robust, paper) = (success_rate(&rows, "robust"), success_rate(&rows, "paper"));
     assert!(robust >= 0.99, "robust {robust}");
     assert!(paper >= 0.9, "paper {paper}");
-    for r in &rows {
-        assert!(
-            (r.status == "ok") == (r.termination == "mission_complete"),
-            "{} {} {}",
-            r.plan,
-            r.status,
-            r.termination
-        );
-        // The estimator never diverged: no run ends in it.
-        assert_ne!(r.termination, "estimator_diverged");
-        if r.plan == "robust" {
-            assert!(
-                r.first_contact_speed <= 0.47,
-                "contact at {} m/s",
-                r.first_contact_speed
-            );
-        }
-    }
+    assert_named_outcomes_and_the_speed_bound(&rows);
+    // The estimator never diverged: no run ends in it.
+    assert!(rows.iter().all(|r| r.termination != "estimator_diverged"));
 }

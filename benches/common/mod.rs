@@ -8,8 +8,7 @@
 #![allow(dead_code, reason = "each benchmark and example uses its own part")]
 
 use dfmav_control::{
-    Config, EstimatorConfig, FlightComputer, ImuSample, PAPER_PHASES, PaperPlan, PositionFix,
-    SensorFrame,
+    Config, EstimatorConfig, FlightComputer, PAPER_PHASES, PaperPlan, SensorFrame,
 };
 use dfmav_model::Real;
 use dfmav_sim::{Recorder, SimEvent, TickSample};
@@ -100,26 +99,7 @@ pub(crate) struct FrameSet<T> {
 }
 
 fn convert<T: Real>(frames: &[SensorFrame<f64>]) -> Vec<SensorFrame<T>> {
-    frames
-        .iter()
-        .map(|f| SensorFrame {
-            time_nanos: f.time_nanos,
-            state: f.state.cast(),
-            contact: f.contact,
-            impact_count: f.impact_count,
-            imu: f.imu.map(|i| ImuSample {
-                gyro: T::lit(i.gyro),
-                accel_x: T::lit(i.accel_x),
-                accel_z: T::lit(i.accel_z),
-            }),
-            fix: f.fix.map(|x| PositionFix {
-                taken_nanos: x.taken_nanos,
-                x: T::lit(x.x),
-                z: T::lit(x.z),
-                theta: T::lit(x.theta),
-            }),
-        })
-        .collect()
+    frames.iter().map(dfmav_link::narrow_frame).collect()
 }
 
 fn fresh<T: Real + PaperPlan>(period_nanos: i64) -> FlightComputer<T, PAPER_PHASES> {

@@ -16,6 +16,16 @@ pub fn scenario(name: &str) -> Scenario {
     dfmav_scenario::load(&repo(&format!("scenarios/{name}"))).expect("scenario parses")
 }
 
+/// Loads a scenario of `scenarios/` with `--set` overrides.
+pub fn scenario_with(name: &str, settings: &[&str]) -> Scenario {
+    let overrides: Vec<dfmav_scenario::Override> = settings
+        .iter()
+        .map(|s| dfmav_scenario::Override::parse(s).expect("override parses"))
+        .collect();
+    dfmav_scenario::load_with(&repo(&format!("scenarios/{name}")), &overrides)
+        .expect("scenario loads")
+}
+
 /// Parses scenario text (errors report `test.toml`).
 pub fn parse(text: &str) -> Result<Scenario, dfmav_scenario::ScenarioError> {
     dfmav_scenario::parse(text, "test.toml".as_ref())
