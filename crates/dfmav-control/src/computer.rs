@@ -381,7 +381,6 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
     /// # Errors
     /// The configuration's first problem ([`Config::validate`]).
     pub fn new(config: &Config<T, N>) -> Result<Self, ConfigError> {
-        config.validate()?;
         let estimator = config
             .estimator
             .map(|settings| Ekf::new(settings, config.period_nanos));
@@ -495,26 +494,27 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
             self.supervisor.flag(FaultKind::Timing);
         }
         self.last_time_nanos = Some(now);
-        let observed = self.observe(sensors, interrupt);
-        let measured = observed.state.unwrap_or(sensors.state);
-        let valid = observed.state.is_some();
-        let state = observed.state.as_ref();
-        let mut events = if observed.waiting {
+        let (observed, mut events) = match self.observe(sensors, interrupt) {
             // No estimate yet: the supervisor starts at the first one.
-            Events::default()
-        } else if observed.diverged {
-            self.supervisor
-                .lost_state(FaultKind::EstimatorDiverged, sensors.contact)
-        } else {
-            self.supervisor.step(
-                &self.params,
-                now,
-                state,
-                sensors.contact,
-                sensors.impact_count,
-            )
+            Observed::Waiting => (None, Events::default()),
+            Observed::Diverged => (
+                None,
+                self.supervisor
+                    .lost_state(FaultKind::EstimatorDiverged, sensors.contact),
+            ),
+            Observed::State(state) => {
+                let events = self.supervisor.step(
+                    &self.params,
+                    now,
+                    state.as_ref(),
+                    sensors.contact,
+                    sensors.impact_count,
+                );
+                (state, events)
+            }
         };
-        let measured = &measured;
+        let valid = observed.is_some();
+        let measured = &observed.unwrap_or(sensors.state);
         let mode = if sensors.contact {
             Mode::Contact
         } else {
@@ -623,24 +623,13 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
                 estimator: estimator.telemetry(),
             };
             return match estimate.status {
-                EstimateStatus::Initialising => Observed {
-                    state: None,
-                    waiting: true,
-                    diverged: false,
-                },
-                EstimateStatus::Diverged => Observed {
-                    state: None,
-                    waiting: false,
-                    diverged: true,
-                },
-                EstimateStatus::Valid => Observed {
-                    state: self
-                        .limits
+                EstimateStatus::Initialising => Observed::Waiting,
+                EstimateStatus::Diverged => Observed::Diverged,
+                EstimateStatus::Valid => Observed::State(
+                    self.limits
                         .accepts(&estimate.state)
                         .then_some(estimate.state),
-                    waiting: false,
-                    diverged: false,
-                },
+                ),
             };
         }
         let valid = self.limits.accepts(&sensors.state);
@@ -664,11 +653,7 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
         } else {
             EstimateStatus::Initialising
         };
-        Observed {
-            state: valid.then_some(state),
-            waiting: false,
-            diverged: false,
-        }
+        Observed::State(valid.then_some(state))
     }
 
     /// What the tick reports when no law could be evaluated: the safe command, no reference.
@@ -755,13 +740,13 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
 }
 
 /// The state an evaluation acts on.
-struct Observed<T> {
-    /// The state, if there is a usable one.
-    state: Option<State<T>>,
+enum Observed<T> {
     /// The estimator has no estimate yet: hold the safe command, the supervisor not started.
-    waiting: bool,
+    Waiting,
     /// The estimator diverged at this evaluation.
-    diverged: bool,
+    Diverged,
+    /// The state, if it is a usable one (`None`: an invalid measurement).
+    State(Option<State<T>>),
 }
 
 fn merge(events: &mut Events, more: Events) {

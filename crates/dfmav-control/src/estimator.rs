@@ -610,8 +610,7 @@ impl<T: Real> Ekf<T> {
 
     /// A scalar measurement `h . x = value` with `h` given by up to three `(index, weight)`
     /// pairs, of variance `noise`, fused unless `gated` and its innovation is past the gate.
-    /// Returns `(innovation, accepted)`.
-    fn fuse(&mut self, h: [(usize, T); 3], value: T, noise: T, gated: bool) -> (T, bool) {
+    fn fuse(&mut self, h: [(usize, T); 3], value: T, noise: T, gated: bool) {
         let x = &self.horizon.0;
         let mut predicted = T::ZERO;
         for (index, weight) in h {
@@ -631,10 +630,10 @@ impl<T: Real> Ekf<T> {
             s += weight * ph.get(index).copied().unwrap_or(T::ZERO);
         }
         if !(s > T::ZERO && innovation.is_finite()) {
-            return (innovation, false);
+            return;
         }
         if gated && innovation * innovation > self.config.gate * self.config.gate * s {
-            return (innovation, false);
+            return;
         }
         let inverse = T::ONE / s;
         let x = &mut self.horizon.0;
@@ -648,7 +647,6 @@ impl<T: Real> Ekf<T> {
                 *entry -= gain * phj;
             }
         }
-        (innovation, true)
     }
 
     /// `H P H^T + noise` of a measurement row.

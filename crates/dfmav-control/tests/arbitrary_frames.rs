@@ -2,7 +2,8 @@
 //! the input box, and the tick never panics.
 
 use dfmav_control::{
-    Config, FlightComputer, PAPER_PHASES, PAPER_PLAN_F32, PAPER_PLAN_F64, SensorFrame,
+    Config, EstimatorConfig, FlightComputer, ImuSample, PAPER_PHASES, PAPER_PLAN_F32,
+    PAPER_PLAN_F64, PositionFix, SensorFrame,
 };
 use dfmav_model::{Params, Real, State};
 use proptest::prelude::*;
@@ -59,6 +60,16 @@ fn run<T: Real>(
     computer: &mut FlightComputer<T, PAPER_PHASES>,
     frames: &[(State<f64>, bool, u32, i64, bool)],
 ) -> Result<(), TestCaseError> {
+    run_with(computer, frames, false)
+}
+
+/// As [`run`]; with `inertial`, every frame also carries an IMU sample and a fix made of the
+/// same arbitrary values (the fix taken 10 ms before, give or take the jitter).
+fn run_with<T: Real>(
+    computer: &mut FlightComputer<T, PAPER_PHASES>,
+    frames: &[(State<f64>, bool, u32, i64, bool)],
+    inertial: bool,
+) -> Result<(), TestCaseError> {
     let params = Params::<T>::paper();
     let mut count = 0u32;
     let mut now = 0i64;
@@ -77,8 +88,17 @@ fn run<T: Real>(
             },
             contact: *contact,
             impact_count: count,
-            imu: None,
-            fix: None,
+            imu: inertial.then(|| ImuSample {
+                gyro: T::lit(state.thetadot),
+                accel_x: T::lit(state.xdot),
+                accel_z: T::lit(state.zdot),
+            }),
+            fix: inertial.then(|| PositionFix {
+                taken_nanos: now - 10_000_000 + jitter * 500_000,
+                x: T::lit(state.x),
+                z: T::lit(state.z),
+                theta: T::lit(state.theta),
+            }),
         };
         let command = if *interrupt {
             computer.interrupt(&frame)
@@ -105,6 +125,32 @@ proptest! {
         run(&mut computer, &frames)?;
         let mut computer = FlightComputer::new(&Config::standard(PAPER_PLAN_F32, 1_000_000)).unwrap();
         run(&mut computer, &frames)?;
+    }
+
+    /// The same for a computer that predicts across a latency and one that estimates from an
+    /// IMU and fixes (any values in both, the fixes early, late or on time).
+    #[test]
+    fn every_frame_gives_a_bounded_command_when_predicted_or_estimated(
+        frames in prop::collection::vec(any_frame(), 1..200),
+    ) {
+        let predicting = Config {
+            latency_ticks: 3,
+            ..Config::standard(PAPER_PLAN_F64, 1_000_000)
+        };
+        let mut computer = FlightComputer::new(&predicting).unwrap();
+        run(&mut computer, &frames)?;
+        let estimating = Config {
+            estimator: Some(EstimatorConfig::standard(10, 10)),
+            ..Config::standard(PAPER_PLAN_F64, 1_000_000)
+        };
+        let mut computer = FlightComputer::new(&estimating).unwrap();
+        run_with(&mut computer, &frames, true)?;
+        let estimating = Config {
+            estimator: Some(EstimatorConfig::standard(10, 10)),
+            ..Config::standard(PAPER_PLAN_F32, 1_000_000)
+        };
+        let mut computer = FlightComputer::new(&estimating).unwrap();
+        run_with(&mut computer, &frames, true)?;
     }
 
     /// Plausible frames after a garbage prefix: the computer recovers to normal commands.

@@ -4,6 +4,8 @@
 //! `docs/scenario.md` shows this table (a test keeps the two equal).
 
 use std::f64::consts::FRAC_PI_2;
+
+use dfmav_control::MAX_LATENCY_TICKS;
 use std::fmt::Write as _;
 
 /// The range of one key. Array elements are written `wind.steps[].t`.
@@ -103,7 +105,12 @@ pub const KEY_RANGES: &[KeyRange] = &[
     r("controller.limits.speed", 1e-3, 1e4, "m/s"),
     r("controller.limits.pitch", 1e-3, 3.2, "rad"),
     r("controller.limits.pitch_rate", 1e-3, 1e4, "rad/s"),
-    r("controller.latency_ticks", 0.0, 8.0, "ticks"),
+    r(
+        "controller.latency_ticks",
+        0.0,
+        MAX_LATENCY_TICKS as f64,
+        "ticks",
+    ),
     r(
         "controller.estimator.gyro_noise",
         1e-9,

@@ -184,11 +184,11 @@ impl Axis {
         }
     }
 
-    /// The sample of `value` averaged over `period` s. The draws: the bias walk, then the
-    /// noise (each only when its setting is non-zero).
-    fn sample(&mut self, value: f64, period: f64, rng: &mut Rng) -> f64 {
+    /// The sample of `value` averaged over `period` s. The draws: the bias walk (when `walk`),
+    /// then the noise (each only when its setting is non-zero).
+    fn sample(&mut self, value: f64, period: f64, walk: bool, rng: &mut Rng) -> f64 {
         let s = &self.settings;
-        if s.bias_walk > 0.0 {
+        if walk && s.bias_walk > 0.0 {
             self.bias += s.bias_walk * period.sqrt() * rng.normal();
         }
         let mut out = (1.0 + s.scale) * value + self.bias;
@@ -247,12 +247,7 @@ impl Imu {
     /// The sample of a period: [`Imu::truth`] through the errors. Draws in axis order (gyro,
     /// `x`, `z`).
     pub fn sample(&mut self, from: &State<f64>, to: &State<f64>, period: f64) -> ImuSample<f64> {
-        let truth = self.truth(from, to, period);
-        ImuSample {
-            gyro: self.gyro.sample(truth.gyro, period, &mut self.rng),
-            accel_x: self.accel_x.sample(truth.accel_x, period, &mut self.rng),
-            accel_z: self.accel_z.sample(truth.accel_z, period, &mut self.rng),
-        }
+        self.sample_walking(from, to, period, true)
     }
 
     /// The sample of part of a period (an interrupt between two ticks): as
@@ -264,21 +259,23 @@ impl Imu {
         to: &State<f64>,
         period: f64,
     ) -> ImuSample<f64> {
-        let walks = [
-            self.gyro.settings.bias_walk,
-            self.accel_x.settings.bias_walk,
-            self.accel_z.settings.bias_walk,
-        ];
-        self.gyro.settings.bias_walk = 0.0;
-        self.accel_x.settings.bias_walk = 0.0;
-        self.accel_z.settings.bias_walk = 0.0;
-        let sample = self.sample(from, to, period);
-        [
-            self.gyro.settings.bias_walk,
-            self.accel_x.settings.bias_walk,
-            self.accel_z.settings.bias_walk,
-        ] = walks;
-        sample
+        self.sample_walking(from, to, period, false)
+    }
+
+    fn sample_walking(
+        &mut self,
+        from: &State<f64>,
+        to: &State<f64>,
+        period: f64,
+        walk: bool,
+    ) -> ImuSample<f64> {
+        let truth = self.truth(from, to, period);
+        let rng = &mut self.rng;
+        ImuSample {
+            gyro: self.gyro.sample(truth.gyro, period, walk, rng),
+            accel_x: self.accel_x.sample(truth.accel_x, period, walk, rng),
+            accel_z: self.accel_z.sample(truth.accel_z, period, walk, rng),
+        }
     }
 
     /// The biases now `(gyro, accel_x, accel_z)`, for the log and the tests.
@@ -472,7 +469,9 @@ mod tests {
         let mut rng = Rng::new(7);
         let period = 1e-3;
         let n = 20_000;
-        let samples: Vec<f64> = (0..n).map(|_| axis.sample(2.0, period, &mut rng)).collect();
+        let samples: Vec<f64> = (0..n)
+            .map(|_| axis.sample(2.0, period, true, &mut rng))
+            .collect();
         let mean = samples.iter().sum::<f64>() / n as f64;
         let sd = (samples.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
         // (1 + scale) 2 + bias, and density / sqrt(T).
@@ -484,8 +483,8 @@ mod tests {
             quantization: 0.1,
             ..AxisSettings::default()
         });
-        assert_eq!(clipped.sample(7.0, period, &mut rng), 1.5);
-        assert!((clipped.sample(0.234, period, &mut rng) - 0.2).abs() < 1e-12);
+        assert_eq!(clipped.sample(7.0, period, true, &mut rng), 1.5);
+        assert!((clipped.sample(0.234, period, true, &mut rng) - 0.2).abs() < 1e-12);
         // The walk moves the bias by bias_walk sqrt(T) per sample.
         let mut walking = Axis::new(AxisSettings {
             bias_walk: 0.01,
@@ -494,7 +493,7 @@ mod tests {
         let steps: Vec<f64> = (0..n)
             .map(|_| {
                 let before = walking.bias;
-                walking.sample(0.0, period, &mut rng);
+                walking.sample(0.0, period, true, &mut rng);
                 walking.bias - before
             })
             .collect();

@@ -110,18 +110,14 @@ pub struct Sensors {
 }
 
 impl Sensors {
-    /// Sensors with a seeded noise generator, for a controller ticking every `tick_nanos` in a
-    /// world of `gravity` (the IMU's).
+    /// Sensors with a seeded noise generator, in a world of `gravity` (the IMU's).
     #[must_use]
-    pub fn new(settings: SensorSettings, seed: u64, tick_nanos: i64, gravity: f64) -> Self {
+    pub fn new(settings: SensorSettings, seed: u64, gravity: f64) -> Self {
         let any = |values: [f64; 6]| values.iter().any(|v| *v > 0.0).then_some(values);
-        let inertial = (settings.kind == SensorKind::Imu).then(|| {
-            let _ = tick_nanos;
-            Inertial {
-                imu: Imu::new(&settings.imu, gravity, seed ^ 0x1A1A_0001),
-                fixes: Fixes::new(settings.fix, seed ^ 0xF1F1_0002),
-                last: None,
-            }
+        let inertial = (settings.kind == SensorKind::Imu).then(|| Inertial {
+            imu: Imu::new(&settings.imu, gravity, seed ^ 0x1A1A_0001),
+            fixes: Fixes::new(settings.fix, seed ^ 0xF1F1_0002),
+            last: None,
         });
         Self {
             settings,

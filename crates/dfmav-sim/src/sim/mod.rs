@@ -96,7 +96,6 @@ impl Simulation {
         let sensors = Sensors::new(
             config.sensors,
             config.seed ^ 0x5E45_0005,
-            config.tick_nanos,
             config.truth.gravity,
         );
         let wind = Wind::new(config.wind.clone(), config.seed ^ 0x0057_14D0);
