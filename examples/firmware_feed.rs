@@ -188,8 +188,23 @@ fn check(feed_path: &str, result_path: &str) -> Result<(), String> {
     println!(
         "{name} ff_mean={ff_mean} ff_max={ff_max} vi_mean={vi_mean} vi_max={vi_max} plan_mean={plan_mean} plan_max={plan_max}"
     );
+    // Every tick's count, for a profile (`DFMAV_FEED_COUNTS=FILE`: "tick instructions" lines).
+    if let Some(path) = std::env::var_os("DFMAV_FEED_COUNTS") {
+        let text: String = records
+            .iter()
+            .enumerate()
+            .map(|(index, r)| format!("{index} {}\n", u64::from(r.counts) * INSTRUCTIONS_PER_COUNT))
+            .collect();
+        std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.to_string_lossy()))?;
+    }
+    // Where the longest tick is, to find what it did.
+    let longest = records
+        .iter()
+        .enumerate()
+        .max_by_key(|(index, r)| (r.counts, std::cmp::Reverse(*index)))
+        .map_or(0, |(index, _)| index);
     eprintln!(
-        "firmware_feed: plan_max={plan_max} stack_new={} (instructions are SysTick counts x {INSTRUCTIONS_PER_COUNT}, so +-{INSTRUCTIONS_PER_COUNT} each)",
+        "firmware_feed: plan_max={plan_max} at tick {longest} stack_new={} (instructions are SysTick counts x {INSTRUCTIONS_PER_COUNT}, so +-{INSTRUCTIONS_PER_COUNT} each)",
         trailer.stack_new
     );
     println!("stack_tick={}", trailer.stack_tick);

@@ -97,11 +97,8 @@ budget() {
 if grep -q '^firmware_instructions_per_tick_estimated ' "$work/figures_imu.txt"; then
     estimated() { sed -n "s/.* $1=\([0-9]*\).*/\1/p" "$work/figures_imu.txt"; }
     budget estimated_mean "$(estimated plan_mean)" 4000
-    # The max's budget (10 000) is not met yet: the fix ticks cost about 21 000 at opt-level
-    # `s` (9 680 at 3, whose flight image is 98 KB; docs/estimation.md). Reported, not enforced.
-    if (($(estimated plan_max) > 10000)); then
-        echo "firmware-bench: NOTE: estimated_max = $(estimated plan_max), over its target of 10000 (issue 20, open)" >&2
-    fi
+    # A fix's work is spread over three ticks (docs/estimation.md), so no tick carries it all.
+    budget estimated_max "$(estimated plan_max)" 10000
     budget stack_estimated "${stack_estimated:-0}" 2048
     echo "firmware_estimated stack_tick=${stack_estimated:-0}"
 fi

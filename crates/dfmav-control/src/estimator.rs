@@ -9,13 +9,22 @@
 //! - its covariance is propagated once per fix period through the product of the period's
 //!   linearised steps (accumulated tick by tick, a few multiply-adds each), so the 9x9 work is
 //!   done once per fix, not once per tick;
-//! - the output predictor carries the horizon's estimate to now through the IMU samples since:
-//!   one strapdown step per tick, and after a fusion a re-propagation through the last
-//!   `fix_latency` samples (bounded by [`MAX_FIX_LATENCY_TICKS`]).
+//! - the output predictor carries the horizon's estimate to now: one strapdown step per tick,
+//!   each output kept for [`MAX_FIX_LATENCY_TICKS`] ticks; after a fusion, the difference
+//!   between the horizon and the output kept for the horizon's time is added to every output
+//!   since, carried forward by the kinematics (`p += e_p + tau e_v`, `theta += e_theta -
+//!   tau e_bg`), as EKF2 corrects its output buffer;
+//! - the work of a fix is spread over [`FUSION_TICKS`] ticks (fewer if fixes come sooner), so
+//!   that no tick carries it all:
+//!   the covariance's propagation at the tick the fix arrives, its fusion at the next (the
+//!   horizon then one tick past the fix, which the fusion's offset corrects), the contact
+//!   constraint, the health checks and the output's correction at the third.
 //!
-//! Re-propagation, rather than EKF2's complementary correction of the output, keeps the output
-//! exactly the horizon's estimate carried forward; it costs `fix_latency` strapdown steps once
-//! per fix. The filter's states are `(x, z, xdot, zdot, theta)`, the gyro bias, the two
+//! The output's correction, rather than a re-propagation through the samples since, costs a few
+//! additions per kept output instead of a strapdown step each; what it leaves out (the change
+//! of the rotated specific force with the pitch's correction, an impact between the horizon
+//! and now) is measured again at the next fusion, against the output kept for that time, so it
+//! does not accumulate. The filter's states are `(x, z, xdot, zdot, theta)`, the gyro bias, the two
 //! accelerometer biases (body axes) and the wall position. In wall contact the contact
 //! constraint (the contact point is at the wall, its horizontal speed zero) is fused as a
 //! measurement; the wall's state is initialised at the first contact. An impact that saturates
@@ -30,6 +39,9 @@ use crate::{ImuSample, PositionFix, SensorFrame};
 
 /// The longest fix latency the horizon holds, ticks.
 pub const MAX_FIX_LATENCY_TICKS: u32 = 32;
+
+/// The ticks a fix's work is spread over, when fixes come at most once per this many ticks.
+pub const FUSION_TICKS: u32 = 3;
 
 /// Samples kept: one per tick of the latency and the newest.
 const RING: usize = MAX_FIX_LATENCY_TICKS as usize + 1;
@@ -50,8 +62,9 @@ const WALL: usize = 8;
 /// sensors' datasheet figures; the rest are choices (`docs/estimation.md`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EstimatorConfig<T> {
-    /// Ticks between two fixes, about: the covariance is propagated at every fix, and at
-    /// least this often without one.
+    /// Ticks between two fixes, about: the covariance is propagated at every fix, and a tick
+    /// after this many without one. A fix's work is spread over one tick fewer, at most
+    /// [`FUSION_TICKS`].
     pub fix_every: u32,
     /// The horizon's lag, ticks: the fixes' latency rounded up, at most
     /// [`MAX_FIX_LATENCY_TICKS`]. A fix is fused if it was taken within a tick of the horizon.
@@ -203,6 +216,9 @@ pub struct EstimatorTelemetry<T> {
     pub fused: u32,
     /// Fixes rejected so far.
     pub rejections: u32,
+    /// Fixes that came while the previous one was being fused (sooner than `fix_every - 1`
+    /// ticks after it, or [`FUSION_TICKS`]), not fused.
+    pub skipped: u32,
 }
 
 /// The estimator seam of the flight computer: one call per evaluation.
@@ -262,6 +278,18 @@ struct Block<T> {
     clipped_impact: Option<T>,
 }
 
+/// Where the work of the current fix period stands.
+#[derive(Clone, Copy, Debug, Default)]
+enum Stage<T> {
+    /// No fusion under way.
+    #[default]
+    Idle,
+    /// The covariance is propagated; this fix (if any) is fused at the next tick.
+    Fuse(Option<PositionFix<T>>),
+    /// The fix is fused; the contact constraint, the checks and the output's correction follow.
+    Close,
+}
+
 /// The fusion-horizon EKF with an output predictor (module documentation).
 #[derive(Clone, Copy, Debug)]
 pub struct Ekf<T> {
@@ -285,6 +313,9 @@ pub struct Ekf<T> {
     block: Block<T>,
     /// The state now.
     output: Vector<T>,
+    /// The output after each of the last [`RING`] ticks, in the slots of `ring`.
+    outputs: [Vector<T>; RING],
+    stage: Stage<T>,
     rejected_in_a_row: u32,
     telemetry: EstimatorTelemetry<T>,
 }
@@ -310,6 +341,8 @@ impl<T: Real> Ekf<T> {
             wall_found: false,
             block: Block::default(),
             output: Vector::default(),
+            outputs: [Vector::default(); RING],
+            stage: Stage::Idle,
             rejected_in_a_row: 0,
             telemetry: EstimatorTelemetry::default(),
         }
@@ -325,18 +358,16 @@ impl<T: Real> Ekf<T> {
     /// ring is indexed from its newest slot: no 64-bit division, which a 32-bit core calls a
     /// library routine for.
     fn sample_at(&self, tick: u64) -> Sample<T> {
-        let Some(back) = self
-            .ticks
-            .checked_sub(1)
-            .and_then(|newest| newest.checked_sub(tick))
-        else {
-            return Sample::default();
-        };
-        if back >= RING as u64 {
-            return Sample::default();
-        }
-        let index = (self.head + RING - back as usize) % RING;
-        self.ring.get(index).copied().unwrap_or_default()
+        self.slot(tick)
+            .and_then(|index| self.ring.get(index))
+            .copied()
+            .unwrap_or_default()
+    }
+
+    /// The slot of tick `tick` in `ring` and `outputs`, if it is one of the last [`RING`].
+    fn slot(&self, tick: u64) -> Option<usize> {
+        let back = self.ticks.checked_sub(1)?.checked_sub(tick)?;
+        (back < RING as u64).then(|| (self.head + RING - back as usize) % RING)
     }
 
     /// Starts from a fix at the horizon: the fix's pose, at rest, the biases zero.
@@ -368,6 +399,7 @@ impl<T: Real> Ekf<T> {
         }
         self.covariance = p;
         self.block = Block::default();
+        self.stage = Stage::Idle;
         self.initialised = true;
         self.wall_found = false;
         self.rejected_in_a_row = 0;
@@ -490,10 +522,12 @@ impl<T: Real> Ekf<T> {
         }
     }
 
-    /// `P = F P F^T + Q` over the block, then a fresh block. `F` is the identity but in five
-    /// rows (`x, z, xdot, zdot, theta`) of at most five entries each, so `F P F^T` is done in
-    /// place as `P + E P` by rows, then `+ A E^T` by columns: about 450 multiply-adds, no 9x9
-    /// product.
+    /// `P = F P F^T + Q` over the block, then a fresh block. `F = I + E` is the identity but
+    /// in five rows (`x, z, xdot, zdot, theta`, the *moving* ones) of at most five entries
+    /// each. So, in place and with no 9x9 product: `B = P F^T` row by row (its moving columns
+    /// change, about 170 multiply-adds); then `F B` changes only the moving rows, whose
+    /// entries in the other columns are, by symmetry, the other rows' moving columns of `B`,
+    /// and whose 5x5 block is `B + E B` there (about 100).
     fn propagate_covariance(&mut self) {
         let b = self.block;
         if b.ticks == 0 {
@@ -501,81 +535,59 @@ impl<T: Real> Ekf<T> {
         }
         let c = self.config;
         let t = b.span;
-        let [pv_x, pv_z] = b.position;
-        let [vv_x, vv_z] = b.velocity;
-        let none = (0, T::ZERO);
-        // (row, its entries off the identity), by column.
-        let rows: [(usize, [(usize, T); 5]); 5] = [
-            (
-                X,
-                [
-                    (VX, t),
-                    (TH, pv_x[0]),
-                    (BG, pv_x[1]),
-                    (BAX, pv_x[2]),
-                    (BAZ, pv_x[3]),
-                ],
-            ),
-            (
-                Z,
-                [
-                    (VZ, t),
-                    (TH, pv_z[0]),
-                    (BG, pv_z[1]),
-                    (BAX, pv_z[2]),
-                    (BAZ, pv_z[3]),
-                ],
-            ),
-            (
-                VX,
-                [
-                    (TH, vv_x[0]),
-                    (BG, vv_x[1]),
-                    (BAX, vv_x[2]),
-                    (BAZ, vv_x[3]),
-                    none,
-                ],
-            ),
-            (
-                VZ,
-                [
-                    (TH, vv_z[0]),
-                    (BG, vv_z[1]),
-                    (BAX, vv_z[2]),
-                    (BAZ, vv_z[3]),
-                    none,
-                ],
-            ),
-            (TH, [(BG, -t), none, none, none, none]),
-        ];
-        // A = F P: each moving row gains its entries times P's rows (read from the copy).
-        let p = self.covariance;
-        for (i, terms) in rows {
-            let Some(row) = self.covariance.get_mut(i) else {
-                continue;
-            };
-            for (k, e) in terms {
-                if e == T::ZERO {
-                    continue;
-                }
-                if let Some(pk) = p.get(k) {
-                    for (out, value) in row.iter_mut().zip(pk) {
-                        *out += e * *value;
-                    }
-                }
-            }
-        }
-        // P' = A F^T: in every row, each moving column gains its entries times A's columns.
+        let [px, pz] = b.position;
+        let [vx, vz] = b.velocity;
+        // A row's moving entries after `F^T`, from its entries (the rows of `E`).
+        let moved = |r: &[T; N]| -> [T; 5] {
+            [
+                r[X] + t * r[VX] + px[0] * r[TH] + px[1] * r[BG] + px[2] * r[BAX] + px[3] * r[BAZ],
+                r[Z] + t * r[VZ] + pz[0] * r[TH] + pz[1] * r[BG] + pz[2] * r[BAX] + pz[3] * r[BAZ],
+                r[VX] + vx[0] * r[TH] + vx[1] * r[BG] + vx[2] * r[BAX] + vx[3] * r[BAZ],
+                r[VZ] + vz[0] * r[TH] + vz[1] * r[BG] + vz[2] * r[BAX] + vz[3] * r[BAZ],
+                r[TH] - t * r[BG],
+            ]
+        };
+        // B = P F^T.
         for row in &mut self.covariance {
-            let old = *row;
-            for (j, terms) in rows {
-                let mut sum = T::ZERO;
-                for (k, e) in terms {
-                    sum += e * old.get(k).copied().unwrap_or(T::ZERO);
-                }
-                if let Some(out) = row.get_mut(j) {
-                    *out += sum;
-                }
+            let [x, z, vx, vz, th] = moved(row);
+            row[X] = x;
+            row[Z] = z;
+            row[VX] = vx;
+            row[VZ] = vz;
+            row[TH] = th;
+        }
+        // F B: the moving rows' block is `F` applied to the moving columns of B's rows, that is
+        // `moved` of B's columns; B's columns are its rows' entries at a moving index.
+        let p = &mut self.covariance;
+        let column = |p: &[[T; N]; N], j: usize| -> [T; N] {
+            let mut out = [T::ZERO; N];
+            for (o, row) in out.iter_mut().zip(p) {
+                *o = row.get(j).copied().unwrap_or(T::ZERO);
+            }
+            out
+        };
+        let block = [
+            moved(&column(p, X)),
+            moved(&column(p, Z)),
+            moved(&column(p, VX)),
+            moved(&column(p, VZ)),
+            moved(&column(p, TH)),
+        ];
+        // block[j][i] = (F B)[i][j] for moving i, j; the rest of a moving row mirrors B.
+        for (i, index) in [X, Z, VX, VZ, TH].into_iter().enumerate() {
+            let mut row = [T::ZERO; N];
+            for (j, out) in row.iter_mut().enumerate() {
+                *out = match block.get(j) {
+                    Some(moving) => moving.get(i).copied().unwrap_or(T::ZERO),
+                    None => p
+                        .get(j)
+                        .and_then(|r| r.get(index))
+                        .copied()
+                        .unwrap_or(T::ZERO),
+                };
+            }
+            if let Some(slot) = p.get_mut(index) {
+                *slot = row;
             }
         }
         // Q: the accelerometer's and gyro's white noise and the bias walks over the block.
@@ -775,20 +787,63 @@ impl<T: Real> Ekf<T> {
         ok && self.horizon.0.iter().all(|v| v.is_finite())
     }
 
-    /// Re-propagates the output from the horizon through the samples since.
-    fn repropagate(&mut self, params: &Params<T>) {
+    /// Starts the output at the horizon, carried through the samples since (once, at the
+    /// filter's start), and keeps each step.
+    fn start_output(&mut self, params: &Params<T>) {
         let mut state = self.horizon;
         let latency = u64::from(self.config.fix_latency);
         let newest = self.ticks.saturating_sub(1);
+        let start = newest + 1 - latency;
+        self.keep_output(start.wrapping_sub(1), state);
         for k in 0..RING as u64 {
             if k >= latency {
                 break;
             }
-            let tick = newest + 1 - latency + k;
+            let tick = start + k;
             let sample = self.sample_at(tick);
             self.strapdown(params, &mut state, &sample, self.period);
+            self.keep_output(tick, state);
         }
         self.output = state;
+    }
+
+    fn keep_output(&mut self, tick: u64, state: Vector<T>) {
+        if let Some(slot) = self.slot(tick).and_then(|i| self.outputs.get_mut(i)) {
+            *slot = state;
+        }
+    }
+
+    /// Adds the fusion's correction to the outputs since `horizon_tick` (module documentation):
+    /// the horizon less the output kept for its time, carried forward by the kinematics.
+    fn correct_output(&mut self, horizon_tick: u64) {
+        let Some(base) = self.slot(horizon_tick) else {
+            return;
+        };
+        let kept = self.outputs.get(base).copied().unwrap_or_default();
+        let mut e = [T::ZERO; N];
+        for ((out, h), o) in e.iter_mut().zip(&self.horizon.0).zip(&kept.0) {
+            *out = *h - *o;
+        }
+        let latency = self.config.fix_latency as usize;
+        let mut tau = T::ZERO;
+        for k in 0..RING {
+            if k > latency {
+                break;
+            }
+            if let Some(output) = self.outputs.get_mut((base + k) % RING) {
+                let o = &mut output.0;
+                for (value, d) in o.iter_mut().zip(e) {
+                    *value += d;
+                }
+                o[X] += tau * e[VX];
+                o[Z] += tau * e[VZ];
+                o[TH] -= tau * e[BG];
+            }
+            tau += self.period;
+        }
+        let mut now = self.outputs.get(self.head).copied().unwrap_or_default();
+        now.retrig();
+        self.output = now;
     }
 
     fn state_of(&self, v: &Vector<T>, gyro: T) -> State<T> {
@@ -879,53 +934,92 @@ impl<T: Real> Ekf<T> {
             self.initialise(&fix);
             self.telemetry.fused += 1;
             self.refresh_telemetry();
-            self.repropagate(params);
+            self.start_output(params);
             return self.estimate_now(&self.output, imu.gyro);
         }
-        // The horizon crosses the sample of tick `tick - latency`.
+        // The horizon crosses the sample of tick `tick - latency`, the output this tick's.
         let horizon_tick = tick - latency;
         self.advance_horizon(params, horizon_tick);
-        let due = fix.is_some() || self.block.ticks >= self.config.fix_every;
-        let mut changed = false;
-        if due {
-            self.propagate_covariance();
-            if let Some(fix) = fix {
-                let offset = T::from_nanos(horizon_nanos.saturating_sub(fix.taken_nanos));
-                let gyro = self.sample_at(horizon_tick).imu.gyro;
-                if self.fuse_fix(&fix, offset, gyro) {
-                    self.rejected_in_a_row = 0;
-                    self.telemetry.fused += 1;
-                    self.telemetry.rejected = false;
-                } else {
-                    self.rejected_in_a_row += 1;
-                    self.telemetry.rejections += 1;
-                    self.telemetry.rejected = true;
+        let mut output = self.output;
+        let sample = self.sample_at(tick);
+        self.strapdown(params, &mut output, &sample, self.period);
+        self.output = output;
+        self.keep_output(tick, output);
+        // A fix's work, one stage per tick. Fixes on a clock of their own come every
+        // `fix_every` ticks give or take one, so the stages spread over at most one tick fewer
+        // (folded into the fix's tick when that leaves fewer than FUSION_TICKS), and a period
+        // without a fix is closed one tick late, lest it always start just before the fix.
+        // A fix that comes while the period's covariance waits for one is fused there; one
+        // that comes later in the work is skipped.
+        let busy = !matches!(self.stage, Stage::Idle);
+        if let (Some(fix), true) = (fix, busy) {
+            if let Stage::Fuse(pending @ None) = &mut self.stage {
+                *pending = Some(fix);
+            } else {
+                self.telemetry.skipped += 1;
+            }
+        }
+        let spread = self
+            .config
+            .fix_every
+            .saturating_sub(1)
+            .clamp(1, FUSION_TICKS);
+        let mut steps = if busy {
+            1
+        } else if fix.is_some() || self.block.ticks > self.config.fix_every {
+            1 + FUSION_TICKS - spread
+        } else {
+            0
+        };
+        let mut diverged = false;
+        for _ in 0..FUSION_TICKS {
+            if steps == 0 || diverged {
+                break;
+            }
+            steps -= 1;
+            match self.stage {
+                Stage::Idle => {
+                    self.propagate_covariance();
+                    self.stage = Stage::Fuse(fix);
+                }
+                Stage::Fuse(pending) => {
+                    if let Some(fix) = pending {
+                        let offset = T::from_nanos(horizon_nanos.saturating_sub(fix.taken_nanos));
+                        let gyro = self.sample_at(horizon_tick).imu.gyro;
+                        if self.fuse_fix(&fix, offset, gyro) {
+                            self.rejected_in_a_row = 0;
+                            self.telemetry.fused += 1;
+                            self.telemetry.rejected = false;
+                        } else {
+                            self.rejected_in_a_row += 1;
+                            self.telemetry.rejections += 1;
+                            self.telemetry.rejected = true;
+                            diverged = self.rejected_in_a_row >= self.config.max_rejections;
+                        }
+                    }
+                    self.stage = Stage::Close;
+                }
+                Stage::Close => {
+                    let at_horizon = self.sample_at(horizon_tick);
+                    if at_horizon.contact {
+                        self.fuse_contact(params, at_horizon.imu.gyro);
+                    }
+                    symmetrize(&mut self.covariance);
+                    diverged = !self.healthy();
+                    self.horizon.retrig();
+                    self.refresh_telemetry();
+                    self.correct_output(horizon_tick);
+                    self.stage = Stage::Idle;
                 }
             }
-            let at_horizon = self.sample_at(horizon_tick);
-            if at_horizon.contact {
-                self.fuse_contact(params, at_horizon.imu.gyro);
-            }
-            symmetrize(&mut self.covariance);
-            changed = true;
         }
-        if (changed && !self.healthy()) || self.rejected_in_a_row >= self.config.max_rejections {
+        if diverged {
             self.initialised = false;
             self.rejected_in_a_row = 0;
             return Estimate {
                 status: EstimateStatus::Diverged,
                 ..Estimate::default()
             };
-        }
-        if changed {
-            self.horizon.retrig();
-            self.refresh_telemetry();
-            self.repropagate(params);
-        } else {
-            let sample = self.sample_at(tick);
-            let mut output = self.output;
-            self.strapdown(params, &mut output, &sample, self.period);
-            self.output = output;
         }
         let gyro = if impact {
             self.rate_after_impact(params, frame.contact, tick)
@@ -1130,6 +1224,65 @@ mod tests {
         }
         let at = diverged_at.expect("diverged");
         assert!((190..=220).contains(&at), "diverged at tick {at}");
+    }
+
+    #[test]
+    fn the_covariance_step_in_place_is_f_p_f_transpose() {
+        let config = EstimatorConfig {
+            gyro_noise: 0.0,
+            accel_noise: 0.0,
+            gyro_bias_walk: 0.0,
+            accel_bias_walk: 0.0,
+            ..EstimatorConfig::standard(10, 10)
+        };
+        let mut ekf = Ekf::<f64>::new(config, MS);
+        // A symmetric P with every entry distinct, and a block with every entry distinct.
+        let mut p = [[0.0; N]; N];
+        for (i, row) in p.iter_mut().enumerate() {
+            for (j, entry) in row.iter_mut().enumerate() {
+                *entry = 1.0 / (1.0 + (i + j) as f64) + if i == j { 2.0 } else { 0.0 };
+            }
+        }
+        ekf.covariance = p;
+        ekf.block = Block {
+            span: 0.01,
+            velocity: [[0.1, -0.2, 0.3, -0.4], [0.5, -0.6, 0.7, -0.8]],
+            position: [[0.9, -1.1, 1.2, -1.3], [1.4, -1.5, 1.6, -1.7]],
+            ticks: 10,
+            clipped_impact: None,
+        };
+        let b = ekf.block;
+        let mut f = [[0.0; N]; N];
+        for (i, row) in f.iter_mut().enumerate() {
+            row[i] = 1.0;
+        }
+        for (axis, (pos, vel)) in [(X, VX), (Z, VZ)].into_iter().enumerate() {
+            f[pos][vel] = b.span;
+            for (k, col) in [TH, BG, BAX, BAZ].into_iter().enumerate() {
+                f[pos][col] = b.position[axis][k];
+                f[vel][col] = b.velocity[axis][k];
+            }
+        }
+        f[TH][BG] = -b.span;
+        let mut expected = [[0.0; N]; N];
+        for (i, row) in expected.iter_mut().enumerate() {
+            for (j, entry) in row.iter_mut().enumerate() {
+                for k in 0..N {
+                    for l in 0..N {
+                        *entry += f[i][k] * p[k][l] * f[j][l];
+                    }
+                }
+            }
+        }
+        ekf.propagate_covariance();
+        for (i, (got_row, want_row)) in ekf.covariance.iter().zip(&expected).enumerate() {
+            for (j, (&got, &want)) in got_row.iter().zip(want_row).enumerate() {
+                assert!(
+                    (got - want).abs() < 1e-12 * want.abs().max(1.0),
+                    "P[{i}][{j}]: {got} vs {want}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -35,7 +35,7 @@ pub use computer::{
     MeasurementLimits, Mode, PositionFix, SensorFrame, Telemetry,
 };
 pub use estimator::{
-    Ekf, Estimate, EstimateStatus, Estimator, EstimatorConfig, EstimatorTelemetry,
+    Ekf, Estimate, EstimateStatus, Estimator, EstimatorConfig, EstimatorTelemetry, FUSION_TICKS,
     MAX_FIX_LATENCY_TICKS,
 };
 pub use fault::{FaultFlags, FaultKind};

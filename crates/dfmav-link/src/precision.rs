@@ -149,6 +149,7 @@ pub fn widen_estimate<T: Real>(e: &EstimateReport<T>) -> EstimateReport<f64> {
             rejected: t.rejected,
             fused: t.fused,
             rejections: t.rejections,
+            skipped: t.skipped,
         },
     }
 }
