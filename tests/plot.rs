@@ -186,16 +186,16 @@ fn the_figures_of_a_small_run_are_images_of_the_documented_size() {
         "small_vi",
         "small_inputs",
         "small_impact_1",
+        "small_zoom_impact_1",
     ];
     let expected: Vec<String> = stems
         .iter()
         .flat_map(|s| [format!("{s}.png"), format!("{s}.svg")])
         .collect();
     assert_eq!(written(&plot), expected);
-    assert!(
-        plot.stderr.is_empty(),
-        "{}",
-        String::from_utf8_lossy(&plot.stderr)
+    assert_eq!(
+        String::from_utf8_lossy(&plot.stderr),
+        "not drawn: release window: no release in the log\n"
     );
     let figures = dir.path().join("figures");
     let svgs: Vec<String> = stems.iter().map(|s| check_figure(&figures, s)).collect();
@@ -208,6 +208,11 @@ fn the_figures_of_a_small_run_are_images_of_the_documented_size() {
     );
     assert!(svgs[5].contains("impact 1 (inelastic)"));
     assert!(svgs[6].contains("nu, mm") && svgs[6].contains("inelastic above 2.2547 N s/m"));
+    // The impact's zoom shows every state around it, inputs commanded and applied; the path
+    // has its inset of the wall region.
+    assert!(svgs[7].contains("impact 1 (inelastic) at t = ") && svgs[7].contains("xdot, m/s"));
+    assert!(svgs[7].contains("u_M (commanded)") && svgs[7].contains("alpha_V, m"));
+    assert!(svgs[0].contains("wall region, zoomed") && svgs[0].contains("inset below"));
     // Existing figures are kept without --force (and named), replaced with it.
     let before = std::fs::read(figures.join("small_path.png")).unwrap();
     let again = dfmav(&["plot", "small.mcap", "-o", "figures"], dir.path());
@@ -251,6 +256,7 @@ fn a_log_without_impacts_gives_the_figures_it_can_and_names_the_others() {
     );
     let names = written(&plot);
     assert_eq!(names.len(), 8, "{names:?}");
+    assert!(!names.iter().any(|n| n.contains("zoom")), "{names:?}");
     for stem in [
         "hover_path",
         "hover_ff_1_hover",
@@ -264,9 +270,84 @@ fn a_log_without_impacts_gives_the_figures_it_can_and_names_the_others() {
         stderr.contains("not drawn: impact windows: no impact in the log")
             && stderr.contains(
                 "not drawn: wall-contact tracking: no wall-contact (VI) phase in the log"
-            ),
+            )
+            && stderr.contains("not drawn: release window: no release in the log"),
         "{stderr}"
     );
+    // No wall met: the path has no inset.
+    let path = check_figure(&dir.path().join("figures"), "hover_path");
+    assert!(!path.contains("wall region, zoomed"));
+}
+
+/// Pixels of `png` (a figure's file) in `colour`.
+fn pixels_of(png: &Path, colour: [u8; 3]) -> usize {
+    let image = image::open(png).unwrap().to_rgb8();
+    image.pixels().filter(|p| p.0 == colour).count()
+}
+
+#[test]
+fn the_paper_run_has_its_wall_inset_zoomed_windows_commands_and_slide_speed() {
+    // The paper's Figs. 4-8 beside the run: the wall region zoomed in the path, a window around
+    // each impact and the release, the commanded inputs and the wall's force, the slide speed.
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/paper_dock_undock.toml"
+    );
+    let run = dfmav(&["run", scenario, "-o", "paper.mcap", "-q"], dir.path());
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let plot = dfmav(&["plot", "paper.mcap", "-o", "figures"], dir.path());
+    assert!(
+        plot.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plot.stderr)
+    );
+    assert!(
+        plot.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&plot.stderr)
+    );
+    let names = written(&plot);
+    let figures = dir.path().join("figures");
+    let zooms = [
+        "paper_zoom_impact_1",
+        "paper_zoom_impact_2",
+        "paper_zoom_release_1",
+    ];
+    for stem in zooms {
+        assert!(names.contains(&format!("{stem}.png")), "{names:?}");
+    }
+    let svgs: Vec<String> = zooms.iter().map(|s| check_figure(&figures, s)).collect();
+    assert!(svgs[0].contains("impact 1 (elastic) at t = 15.061 s"));
+    assert!(svgs[1].contains("impact 2 (inelastic) at t = 26.710 s"));
+    // The release's window starts before the rotation and shows the flap at its limit.
+    assert!(svgs[2].contains("rotate phase from ") && svgs[2].contains("limits +-28.6 deg"));
+    assert!(svgs[2].contains("F_X + d_x (on the wall)"));
+    // The inputs: the command in its own colour beside the applied input, the wall's force.
+    let inputs = check_figure(&figures, "paper_inputs");
+    assert!(inputs.contains("u_M (commanded)") && inputs.contains("u_F (commanded)"));
+    assert!(inputs.contains("F_X + d_x (on the wall)"));
+    let command = pixels_of(&figures.join("paper_inputs.png"), [0x00, 0xb4, 0xc8]);
+    assert!(command > 300, "{command} pixels of the commanded inputs");
+    let wall_force = pixels_of(&figures.join("paper_inputs.png"), [0x7b, 0x3f, 0xa0]);
+    assert!(wall_force > 300, "{wall_force} pixels of the wall's force");
+    // The contact figure: one labelling (the true state) and the slide speed with its unit.
+    let vi = check_figure(&figures, "paper_vi");
+    assert!(vi.contains("beta (true)") && vi.contains("theta (true)") && !vi.contains("measured"));
+    assert!(
+        vi.contains("slide speed: peak 0.") && vi.contains(" m/s, mean 0."),
+        "{vi}"
+    );
+    // The path: the inset of the wall region with a sketch at the release and the docking.
+    let path = check_figure(&figures, "paper_path");
+    assert!(path.contains("wall region, zoomed"));
+    assert!(path.contains("release") && path.contains("impact 2 (inelastic), slide"));
+    let release = pixels_of(&figures.join("paper_path.png"), [0x7b, 0x3f, 0xa0]);
+    assert!(release > 100, "{release} pixels of the release's sketch");
 }
 
 #[test]

@@ -6,7 +6,9 @@ use dfmav_model::{Params, State};
 use super::Marker;
 use super::log::{LoggedEvent, RunLog, Sample};
 use super::panels::{Column, Dot, Line, Panel, PanelFigure};
-use super::{CONTACT_BAND, ERROR, FORCE, IMPACT, LIMIT, MEASURED, NORMAL, REFERENCE, WINDOW_BAND};
+use super::{
+    COMMAND, CONTACT_BAND, ERROR, FORCE, IMPACT, LIMIT, MEASURED, NORMAL, REFERENCE, WINDOW_BAND,
+};
 
 pub(super) fn degrees(v: f64) -> f64 {
     v.to_degrees()
@@ -20,7 +22,7 @@ pub(super) fn free_flight(log: &RunLog, visit: usize) -> PanelFigure {
     let name = v.map_or("?", |v| v.name.as_str());
     let signal = |title: &str,
                   unit: &str,
-                  measured: &dyn Fn(&Sample) -> f64,
+                  truth: &dyn Fn(&Sample) -> f64,
                   reference: &dyn Fn(&Sample) -> f64,
                   symbol: &str,
                   span: f64| {
@@ -28,7 +30,7 @@ pub(super) fn free_flight(log: &RunLog, visit: usize) -> PanelFigure {
             title,
             unit,
             vec![
-                Line::of(format!("{symbol} (measured)"), MEASURED, states, measured),
+                Line::of(format!("{symbol} (true)"), MEASURED, states, truth),
                 Line::of(
                     format!("{symbol}* (reference)"),
                     REFERENCE,
@@ -68,16 +70,35 @@ pub(super) fn free_flight(log: &RunLog, visit: usize) -> PanelFigure {
             Line::of("", ERROR, states, |s| degrees(s.theta_err)),
         ),
     ];
-    let markers = log.markers(false);
+    two_columns(
+        log,
+        &format!(
+            "free-flight phase {name}, {:.2}-{:.2} s: references and tracking errors",
+            x_range.0, x_range.1
+        ),
+        (x_range, false),
+        left,
+        right,
+    )
+}
+
+/// A figure of `left` and `right` columns of panels over `x_range` (s), with the wall-contact
+/// bands and the event markers (and the phase starts when `phases`), under `log`'s `title`.
+pub(super) fn two_columns(
+    log: &RunLog,
+    title: &str,
+    (x_range, phases): ((f64, f64), bool),
+    left: Vec<Panel>,
+    right: Vec<Panel>,
+) -> PanelFigure {
+    let markers = log.markers(phases);
     let bands = log.contact_bands();
     let column = |panels| time_column(x_range, panels, markers.clone(), bands.clone());
     PanelFigure {
-        title: log.title(&format!(
-            "free-flight phase {name}, {:.2}-{:.2} s: references and tracking errors",
-            x_range.0, x_range.1
-        )),
+        title: log.title(title),
         note: log.incomplete.clone(),
-        band_legend: (!bands.is_empty()).then_some(("wall contact (VI)", CONTACT_BAND)),
+        // Drawn only where a band shows.
+        band_legend: Some(("wall contact (VI)", CONTACT_BAND)),
         columns: vec![column(left), column(right)],
     }
 }
@@ -126,7 +147,7 @@ pub(super) fn contact(log: &RunLog) -> PanelFigure {
             "theta, deg",
             vec![
                 Line::of(
-                    "theta (measured)",
+                    "theta (true)",
                     MEASURED,
                     states,
                     in_contact(|s| degrees(s.theta)),
@@ -141,6 +162,7 @@ pub(super) fn contact(log: &RunLog) -> PanelFigure {
             ],
         )
         .min_span(1.0),
+        slide_panel(log, states),
     ];
     let right = vec![
         Panel::length_error("error beta - beta*", "beta~", states, |s| {
@@ -151,77 +173,201 @@ pub(super) fn contact(log: &RunLog) -> PanelFigure {
             "theta~, deg",
             Line::of("", ERROR, states, in_contact(|s| degrees(s.theta_err))),
         ),
+        force_panel(log, states),
     ];
-    let markers = log.markers(true);
-    let bands = log.contact_bands();
-    let column = |panels| time_column(x_range, panels, markers.clone(), bands.clone());
-    PanelFigure {
-        title: log.title(&format!(
+    two_columns(
+        log,
+        &format!(
             "wall-contact (VI) phases, {:.2}-{:.2} s: references and tracking errors",
             x_range.0, x_range.1
-        )),
-        note: log.incomplete.clone(),
-        band_legend: Some(("wall contact (VI)", CONTACT_BAND)),
-        columns: vec![column(left), column(right)],
-    }
+        ),
+        (x_range, true),
+        left,
+        right,
+    )
 }
 
 pub(super) fn inputs(log: &RunLog) -> PanelFigure {
-    let states = log.samples.as_slice();
     let x_range = log.span();
-    let mut thrust = vec![Line::of("u_M (applied)", MEASURED, states, |s| s.thrust)];
-    let mut flap = vec![Line::of("u_F (applied)", MEASURED, states, |s| {
-        degrees(s.flap)
-    })];
-    if let Some(p) = &log.params {
-        thrust.push(Line::constant(
-            format!("limits {:.1} and {:.2} N", p.thrust_min, p.thrust_max),
-            LIMIT,
-            p.thrust_min,
-            x_range,
-        ));
-        thrust.push(Line::constant("", LIMIT, p.thrust_max, x_range));
-        let limit = degrees(p.flap_max);
-        flap.push(Line::constant(
-            format!("limits +-{limit:.1} deg"),
-            LIMIT,
-            limit,
-            x_range,
-        ));
-        flap.push(Line::constant("", LIMIT, -limit, x_range));
-    }
-    let mut forces = vec![Line::of("F_X (applied input)", FORCE, states, |s| s.f_x)];
-    if log.rigid {
-        forces.push(Line::of("N (wall's normal force)", NORMAL, states, |s| {
-            s.normal_force
-        }));
-    }
-    let mut force_panel = Panel::new(
-        if log.rigid {
-            "lateral force F_X and the wall's normal force N"
-        } else {
-            "lateral force F_X"
-        },
-        "force, N",
-        forces,
-    );
-    force_panel.zero = true;
     let bands = log.contact_bands();
     PanelFigure {
-        title: log.title("control inputs against their limits, and the lateral force"),
+        title: log.title("control inputs, commanded and applied, and the lateral forces"),
         note: log.incomplete.clone(),
         band_legend: (!bands.is_empty()).then_some(("wall contact (VI)", CONTACT_BAND)),
         columns: vec![time_column(
             x_range,
-            vec![
-                Panel::new("thrust u_M", "u_M, N", thrust),
-                Panel::new("flap angle u_F", "u_F, deg", flap),
-                force_panel,
-            ],
+            input_panels(log, &log.samples, x_range, Limits::Always).into(),
             log.markers(true),
             bands,
         )],
     }
+}
+
+/// When the input panels draw the input box's limits.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(super) enum Limits {
+    Always,
+    /// Only a limit the input comes within 2 % of the box of (a short window, where the far
+    /// limit would flatten the line).
+    WhenReached,
+}
+
+/// The thrust and the flap angle, commanded and applied, against the limits of `log`'s
+/// scenario over `x_range` (s), and the forces of [`force_panel`].
+pub(super) fn input_panels(
+    log: &RunLog,
+    states: &[Sample],
+    x_range: (f64, f64),
+    limits: Limits,
+) -> [Panel; 3] {
+    // The command dashed over the applied input it becomes, so that both read where they
+    // agree and where saturation, lag or a rate limit part them.
+    let input = |symbol: &str, value: fn(&Sample) -> f64, command: fn(&Sample) -> f64| {
+        vec![
+            Line::of(format!("{symbol} (applied)"), MEASURED, states, value),
+            Line::of(format!("{symbol} (commanded)"), COMMAND, states, command).dashed(),
+        ]
+    };
+    let mut thrust = input("u_M", |s| s.thrust, |s| s.thrust_cmd);
+    let mut flap = input("u_F", |s| degrees(s.flap), |s| degrees(s.flap_cmd));
+    if let Some(p) = &log.params {
+        let limit = degrees(p.flap_max);
+        for (lines, (low, high), label) in [
+            (
+                &mut thrust,
+                (p.thrust_min, p.thrust_max),
+                format!("limits {:.1} and {:.2} N", p.thrust_min, p.thrust_max),
+            ),
+            (
+                &mut flap,
+                (-limit, limit),
+                format!("limits +-{limit:.1} deg"),
+            ),
+        ] {
+            let reached = |bound: f64| {
+                limits == Limits::Always
+                    || lines.iter().any(|l| {
+                        l.segments
+                            .iter()
+                            .flatten()
+                            .any(|p| (p.1 - bound).abs() <= 0.02 * (high - low))
+                    })
+            };
+            let shown: Vec<f64> = [low, high].into_iter().filter(|&b| reached(b)).collect();
+            for (k, bound) in shown.into_iter().enumerate() {
+                let label = if k == 0 { label.clone() } else { String::new() };
+                lines.push(Line::constant(label, LIMIT, bound, x_range));
+            }
+        }
+    }
+    [
+        Panel::new("thrust u_M", "u_M, N", thrust),
+        Panel::new("flap angle u_F", "u_F, deg", flap),
+        force_panel(log, states),
+    ]
+}
+
+/// `F_X` of the applied input and, in contact, the wall's force (`F_X + d_x` in `paper`
+/// fidelity, the normal force `N` in `rigid`).
+pub(super) fn force_panel(log: &RunLog, states: &[Sample]) -> Panel {
+    let wall = if log.rigid {
+        "N (wall's normal force)"
+    } else {
+        "F_X + d_x (on the wall)"
+    };
+    let mut panel = Panel::new(
+        if log.rigid {
+            "lateral force F_X and the wall's normal force N"
+        } else {
+            "lateral force F_X and the force on the wall F_X + d_x"
+        },
+        "force, N",
+        vec![
+            Line::of("F_X (applied input)", FORCE, states, |s| s.f_x),
+            // Dashed over `F_X`, which it equals in contact without a disturbance.
+            Line::of(wall, NORMAL, states, |s| s.normal_force).dashed(),
+        ],
+    );
+    panel.zero = true;
+    panel
+}
+
+/// The height rate `zdot` in the slide (the contact phase that moves the vehicle the most in
+/// height), its peak a dot and its mean in the dot's label; in every contact phase when none
+/// moves it 1 cm (the rotation before a release, a fall of the body about `P_V1`, would
+/// flatten the slide).
+fn slide_panel(log: &RunLog, states: &[Sample]) -> Panel {
+    let slide = slide_speed(log);
+    let (from, to) = slide
+        .as_ref()
+        .map_or((f64::NEG_INFINITY, f64::INFINITY), |s| s.span);
+    let mut panel = Panel::new(
+        match &slide {
+            Some(s) => format!("height rate in the {} phase", s.name),
+            None => "height rate in wall contact".to_owned(),
+        },
+        "zdot, m/s",
+        vec![Line::of("zdot (true)", MEASURED, states, |s| {
+            if s.contact && s.t >= from && s.t <= to {
+                s.zdot
+            } else {
+                f64::NAN
+            }
+        })],
+    )
+    .min_span(0.05);
+    panel.zero = true;
+    if let Some(slide) = slide {
+        panel.dots.push(Dot {
+            label: format!(
+                "{} speed: peak {:.3} m/s, mean {:.3} m/s over {:.2}-{:.2} s",
+                slide.name, slide.peak.1, slide.mean, slide.span.0, slide.span.1
+            ),
+            colour: FORCE,
+            at: slide.peak,
+        });
+    }
+    panel
+}
+
+/// The slide of a run: the contact phase visit that moves the vehicle the most in height.
+pub(super) struct Slide {
+    pub(super) name: String,
+    /// Its first and last state's time, s.
+    pub(super) span: (f64, f64),
+    /// The time (s) and value (m/s) of its fastest `zdot`.
+    pub(super) peak: (f64, f64),
+    /// Its height change over its duration, m/s.
+    pub(super) mean: f64,
+}
+
+/// The slide of `log`; `None` without a contact phase that moves the vehicle 1 cm or more.
+pub(super) fn slide_speed(log: &RunLog) -> Option<Slide> {
+    let rise = |states: &[Sample]| match (states.first(), states.last()) {
+        (Some(a), Some(b)) => b.z - a.z,
+        _ => 0.0,
+    };
+    let (visit, states) = log
+        .visits
+        .iter()
+        .filter(|v| v.contact)
+        .filter_map(|v| Some((v, log.samples.get(v.states.0..v.states.1)?)))
+        .filter(|(_, states)| rise(states).is_finite())
+        .max_by(|a, b| rise(a.1).abs().total_cmp(&rise(b.1).abs()))?;
+    let span = span_of(states);
+    if rise(states).abs() < 0.01 || span.1 <= span.0 {
+        return None;
+    }
+    let peak = states
+        .iter()
+        .filter(|s| s.zdot.is_finite())
+        .max_by(|a, b| a.zdot.abs().total_cmp(&b.zdot.abs()))?;
+    Some(Slide {
+        name: visit.name.clone(),
+        span,
+        peak: (peak.t, peak.zdot),
+        mean: rise(states) / (span.1 - span.0),
+    })
 }
 
 /// The impact window of the `k`-th impact; `None` without its force and speed or a scenario.

@@ -18,6 +18,7 @@ pub(super) struct Sample {
     pub(super) x: f64,
     pub(super) xdot: f64,
     pub(super) z: f64,
+    pub(super) zdot: f64,
     pub(super) theta: f64,
     pub(super) thetadot: f64,
     pub(super) x_ref: f64,
@@ -26,12 +27,21 @@ pub(super) struct Sample {
     pub(super) x_err: f64,
     pub(super) z_err: f64,
     pub(super) theta_err: f64,
+    /// `alpha_V`, the contact point's horizontal position, m.
+    pub(super) alpha_v: f64,
     pub(super) beta: f64,
     pub(super) beta_ref: f64,
     pub(super) beta_err: f64,
+    /// The commanded `u_M` (before saturation and lag), N.
+    pub(super) thrust_cmd: f64,
+    /// The commanded `u_F` (before saturation and rate limit), rad.
+    pub(super) flap_cmd: f64,
+    /// The applied `u_M`, N.
     pub(super) thrust: f64,
+    /// The applied `u_F`, rad.
     pub(super) flap: f64,
     pub(super) f_x: f64,
+    /// The wall's force in contact (`F_X + d_x` in `paper` fidelity, `N` in `rigid`), N;
     /// `NaN` when the message has none (free flight).
     pub(super) normal_force: f64,
 }
@@ -46,6 +56,7 @@ impl Sample {
             x: f("x"),
             xdot: f("xdot"),
             z: f("z"),
+            zdot: f("zdot"),
             theta: f("theta"),
             thetadot: f("thetadot"),
             x_ref: f("x_ref"),
@@ -54,9 +65,12 @@ impl Sample {
             x_err: f("x_err"),
             z_err: f("z_err"),
             theta_err: f("theta_err"),
+            alpha_v: f("alpha_v"),
             beta: f("beta"),
             beta_ref: f("beta_ref"),
             beta_err: f("beta_err"),
+            thrust_cmd: f("thrust_cmd"),
+            flap_cmd: f("flap_cmd"),
             thrust: f("thrust"),
             flap: f("flap"),
             f_x: f("f_x"),
@@ -206,6 +220,17 @@ impl RunLog {
 
     pub(super) fn impacts(&self) -> impl Iterator<Item = &LoggedEvent> {
         self.events.iter().filter(|e| e.kind == "impact")
+    }
+
+    pub(super) fn releases(&self) -> impl Iterator<Item = &LoggedEvent> {
+        self.events.iter().filter(|e| e.kind == "release")
+    }
+
+    /// The states from `t0` to `t1` (s).
+    pub(super) fn states_in(&self, (t0, t1): (f64, f64)) -> &[Sample] {
+        let a = self.samples.partition_point(|s| s.t < t0);
+        let b = self.samples.partition_point(|s| s.t <= t1);
+        self.samples.get(a..b).unwrap_or_default()
     }
 
     /// Intervals of wall contact, s.

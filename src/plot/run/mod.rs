@@ -1,24 +1,30 @@
 //! `dfmav plot RUN.mcap -o DIR`: the figures of one run, in the spirit of the paper's Figs. 4-8.
 //!
 //! - `<log>_path`: the x-z path with the wall and sketches of the vehicle at regular intervals
-//!   and at every impact (Fig. 4);
+//!   and at every impact, and a zoomed inset of the wall region with the vehicle at each event
+//!   and phase start there (Fig. 4);
 //! - `<log>_ff_<k>_<phase>`: each free-flight phase visit, `x*`, `z*`, `theta*` against the
-//!   measured values with the tracking errors (Figs. 5 and 8);
-//! - `<log>_vi`: the wall-contact phases, `beta*`, `theta*` against the measured values with the
-//!   errors (Fig. 6);
-//! - `<log>_inputs`: `u_M` and `u_F` against their limits, and `F_X` (with `N` in `rigid`
-//!   fidelity) (Fig. 7);
+//!   true values with the tracking errors (Figs. 5 and 8);
+//! - `<log>_vi`: the wall-contact phases, `beta*`, `theta*` against the true values with the
+//!   errors, the height rate with the slide's speed, and the forces (Fig. 6);
+//! - `<log>_inputs`: `u_M` and `u_F`, commanded and applied, against their limits, and `F_X`
+//!   with the wall's force (`F_X + d_x`, or `N` in `rigid` fidelity) (Fig. 7);
 //! - `<log>_impact_<k>`: each impact's window, the compliance state `nu` of (12) and
-//!   `F_X / alpha_V_dot` against the inelastic threshold (SPEC 5.2).
+//!   `F_X / alpha_V_dot` against the inelastic threshold (SPEC 5.2);
+//! - `<log>_zoom_impact_<k>`, `<log>_zoom_release_<k>`: every state in a short window around
+//!   each impact and each release (with the rotation before it), the contact point, speed and
+//!   pitch beside the inputs and forces.
 //!
 //! The log is read by its embedded schemas through [`dfmav_log::review::read_log`], the reader
 //! of `dfmav info`, so failed, interrupted, cut and recovered logs give every figure their
 //! messages allow; the command names the figures it could not draw and why.
 
 mod figures;
+mod inset;
 mod log;
 mod panels;
 mod path;
+mod zoom;
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -32,6 +38,7 @@ use figures::{contact, contact_span, free_flight, impact, inputs};
 use log::RunLog;
 use panels::draw_panels;
 use path::draw_path;
+use zoom::{Zoom, zoom, zoom_windows};
 
 /// A vertical marker with its label in the strip above the panels.
 #[derive(Clone, Debug)]
@@ -47,6 +54,7 @@ pub(super) struct Marker {
 pub const RUN_FIGURE_SIZE: (u32, u32) = (1400, 1000);
 
 const MEASURED: RGBColor = RGBColor(0x1f, 0x5f, 0xbf);
+const COMMAND: RGBColor = RGBColor(0x00, 0xb4, 0xc8);
 const REFERENCE: RGBColor = RGBColor(0x10, 0x10, 0x10);
 const ERROR: RGBColor = RGBColor(0xc6, 0x28, 0x28);
 const LIMIT: RGBColor = RGBColor(0x70, 0x70, 0x70);
@@ -71,6 +79,7 @@ enum Kind {
     Contact,
     Inputs,
     Impact(usize),
+    Zoom(Zoom),
 }
 
 struct Drawing<'a> {
@@ -87,15 +96,16 @@ impl Figure for Drawing<'_> {
     where
         DB::ErrorType: 'static,
     {
-        match self.kind {
+        match &self.kind {
             Kind::Path => draw_path(root, self.log),
-            Kind::FreeFlight(visit) => draw_panels(root, &free_flight(self.log, visit)),
+            Kind::FreeFlight(visit) => draw_panels(root, &free_flight(self.log, *visit)),
             Kind::Contact => draw_panels(root, &contact(self.log)),
             Kind::Inputs => draw_panels(root, &inputs(self.log)),
-            Kind::Impact(k) => match impact(self.log, k) {
+            Kind::Impact(k) => match impact(self.log, *k) {
                 Some(figure) => draw_panels(root, &figure),
                 None => Err(format!("impact {} has no force or speed logged", k + 1)),
             },
+            Kind::Zoom(window) => draw_panels(root, &zoom(self.log, window)),
         }
     }
 }
@@ -148,6 +158,12 @@ fn plan(log: &RunLog) -> (Vec<(String, Kind)>, Vec<String>) {
         } else {
             figures.push((format!("{stem}_impact_{}", k + 1), Kind::Impact(k)));
         }
+    }
+    if log.releases().next().is_none() {
+        missing.push("release window: no release in the log".into());
+    }
+    for window in zoom_windows(log) {
+        figures.push((format!("{stem}_{}", window.suffix), Kind::Zoom(window)));
     }
     (figures, missing)
 }

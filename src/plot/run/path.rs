@@ -5,16 +5,18 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::log::RunLog;
+use super::inset::Inset;
+use super::log::{RunLog, Sample};
 use super::panels::{
     Chart, LegendMark, Y_LABEL_AREA, draw_legend, draw_title, fail, font, without_sharp_turns,
 };
 use super::{CONTACT_PATH, GRID, IMPACT, MEASURED, SKETCH, WALL, WALL_FILL, tick};
 
 /// A vehicle's pose: `(x, z, theta)`, m, m and rad.
-type Pose = (f64, f64, f64);
+pub(super) type Pose = (f64, f64, f64);
 
-/// The x-z path (paper Fig. 4).
+/// The x-z path (paper Fig. 4), with a zoomed inset of the wall region under it when the run
+/// meets the wall.
 pub(super) fn draw_path<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     log: &RunLog,
@@ -51,48 +53,75 @@ where
     )?;
     let header = 80;
     let reach = params.arm_length;
-    let Some(view) = View::of(log, wall, reach, (width, height - header)) else {
+    let Some(ranges) = View::around(&log.samples, (wall, 0.25), reach, (0.2, 0.45)) else {
         return Err("no finite state to draw".into());
     };
+    let inset = Inset::of(log, params);
+    // With an inset the path takes the height its equal scales need (at least a third of the
+    // figure), and the inset the rest.
+    let main_height = match &inset {
+        Some(_) => {
+            let (plot_w, _) = plot_size((width, height - header));
+            let natural = (ranges.1.1 - ranges.1.0) / (ranges.0.1 - ranges.0.0) * plot_w;
+            (natural.ceil() as i32 + 20 + 60).clamp((height - header) / 3, (height - header) / 2)
+        }
+        None => height - header,
+    };
+    let view = View::fit(ranges, plot_size((width, main_height)));
     let area = root.margin(header, 20, 20, 20);
+    let (area, below) = area.split_vertically(main_height - 20);
     let mut chart = draw_wall_and_axes(&area, &view, wall)?;
-    let segments = mode_segments(log, view.scale);
     let body = 2.0 * reach * params.arm_angle.cos();
     draw_sketches(&mut chart, log, params, body)?;
     let labels = draw_impact_sketches(&mut chart, log, params)?;
     // The path over the sketches, so that the short stretch on the wall stays visible.
-    for (contact, points) in &segments {
-        let colour = if *contact { CONTACT_PATH } else { MEASURED };
-        let pieces = without_sharp_turns(&chart, points);
-        for piece in pieces {
-            chart
-                .draw_series(LineSeries::new(piece, colour.stroke_width(3)))
-                .map_err(fail)?;
-        }
-    }
+    draw_path_line(&mut chart, &log.samples, view.scale)?;
     draw_impact_labels(&mut chart, &labels, wall - 0.05, reach, view.scale)?;
-    draw_ends(&mut chart, log, body)
+    draw_ends(&mut chart, log, body)?;
+    match &inset {
+        Some(inset) => {
+            inset.draw_bounds(&mut chart)?;
+            inset.draw(&below, log, params, view.scale)
+        }
+        None => Ok(()),
+    }
+}
+
+/// The plotting area's width and height, px, of a chart in an area of `(width, height)` px
+/// inside the figure's 20 px margins, with the axes' labels.
+fn plot_size((width, height): (i32, i32)) -> (f64, f64) {
+    (
+        f64::from(width - 2 * 20 - Y_LABEL_AREA),
+        f64::from(height - 20 - 60),
+    )
 }
 
 /// The plane's window on the path, with equal scales on both axes.
-struct View {
+pub(super) struct View {
     /// From the left to the right edge, m.
-    x: (f64, f64),
+    pub(super) x: (f64, f64),
     /// From the bottom to the top edge, m.
-    z: (f64, f64),
+    pub(super) z: (f64, f64),
     /// Metres per pixel on both axes.
-    scale: f64,
+    pub(super) scale: f64,
 }
 
+/// The horizontal and the vertical range of a view, m.
+pub(super) type Ranges = ((f64, f64), (f64, f64));
+
 impl View {
-    /// The window around every finite state of `log` (`reach`, m, around each, and the wall at
-    /// `wall` with 0.25 m behind it), padded and with room for the impact labels above, widened
-    /// to the aspect of the plotting area in a figure of `(width, height)` px below its header;
-    /// `None` without a finite state.
-    fn of(log: &RunLog, wall: f64, reach: f64, (width, height): (i32, i32)) -> Option<Self> {
+    /// The ranges around every finite state of `states` (`reach`, m, around each, and the wall
+    /// at `wall` with `behind` m behind it), padded by `pad` m on every side and `room` m more
+    /// above (for labels); `None` without a finite state.
+    pub(super) fn around(
+        states: &[Sample],
+        (wall, behind): (f64, f64),
+        reach: f64,
+        (pad, room): (f64, f64),
+    ) -> Option<Ranges> {
         let (mut x_low, mut x_high, mut z_low, mut z_high) =
-            (wall, wall + 0.25, f64::INFINITY, f64::NEG_INFINITY);
-        for s in &log.samples {
+            (wall, wall + behind, f64::INFINITY, f64::NEG_INFINITY);
+        for s in states {
             if s.x.is_finite() && s.z.is_finite() {
                 x_low = x_low.min(s.x - reach);
                 x_high = x_high.max(s.x + reach);
@@ -100,30 +129,31 @@ impl View {
                 z_high = z_high.max(s.z + reach);
             }
         }
-        if !z_low.is_finite() {
-            return None;
-        }
-        // Equal scales on both axes: widen the shorter span to the plotting area's aspect.
-        let (plot_w, plot_h) = (
-            f64::from(width - 2 * 20 - Y_LABEL_AREA),
-            f64::from(height - 20 - 60),
-        );
-        let (pad, title_room) = (0.2, 0.45);
-        let (x_low, x_high) = (x_low - pad, x_high + pad);
-        let (z_low, z_high) = (z_low - pad, z_high + pad + title_room);
+        z_low.is_finite().then_some((
+            (x_low - pad, x_high + pad),
+            (z_low - pad, z_high + pad + room),
+        ))
+    }
+
+    /// `ranges` widened to the aspect of a plotting area of `(plot_w, plot_h)` px, so that both
+    /// axes have the same scale.
+    pub(super) fn fit(
+        ((x_low, x_high), (z_low, z_high)): Ranges,
+        (plot_w, plot_h): (f64, f64),
+    ) -> Self {
         let scale = ((x_high - x_low) / plot_w).max((z_high - z_low) / plot_h);
         let (xc, zc) = (0.5 * (x_low + x_high), 0.5 * (z_low + z_high));
-        Some(Self {
+        Self {
             x: (xc - 0.5 * scale * plot_w, xc + 0.5 * scale * plot_w),
             z: (zc - 0.5 * scale * plot_h, zc + 0.5 * scale * plot_h),
             scale,
-        })
+        }
     }
 }
 
 /// The chart of `view` in `area`: the wall at `wall` (m) shaded behind its face, the grid and
 /// the axes.
-fn draw_wall_and_axes<'a, DB: DrawingBackend>(
+pub(super) fn draw_wall_and_axes<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     view: &View,
     wall: f64,
@@ -162,13 +192,34 @@ where
     Ok(chart)
 }
 
+/// Draws the path of `states`, free flight and wall contact in their colours, thinned to points
+/// at least `scale` (m, about a pixel) apart.
+pub(super) fn draw_path_line<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    states: &[Sample],
+    scale: f64,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    for (contact, points) in &mode_segments(states, scale) {
+        let colour = if *contact { CONTACT_PATH } else { MEASURED };
+        for piece in without_sharp_turns(chart, points) {
+            chart
+                .draw_series(LineSeries::new(piece, colour.stroke_width(3)))
+                .map_err(fail)?;
+        }
+    }
+    Ok(())
+}
+
 /// The path, split where the mode changes (wall contact or not, with the contact flag of each
 /// piece), thinned to points at least `scale` (m, about a pixel) apart.
-fn mode_segments(log: &RunLog, scale: f64) -> Vec<(bool, Vec<(f64, f64)>)> {
+fn mode_segments(states: &[Sample], scale: f64) -> Vec<(bool, Vec<(f64, f64)>)> {
     let mut segment: Vec<(f64, f64)> = Vec::new();
-    let mut mode = log.samples.first().is_some_and(|s| s.contact);
+    let mut mode = states.first().is_some_and(|s| s.contact);
     let mut segments = Vec::new();
-    for s in &log.samples {
+    for s in states {
         if !(s.x.is_finite() && s.z.is_finite()) {
             continue;
         }
