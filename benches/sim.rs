@@ -2,7 +2,8 @@
 //! `impact_locate` (a step that crosses the wall: bisection on re-integrated sub-steps, reset),
 //! `paper_scenario_nolog` and `paper_scenario_log` (the whole 45 s scenario as `dfmav run`
 //! runs it: with its summary, and with every tick logged to an MCAP file by the logging
-//! thread).
+//! thread), and `paper_scenario_imu_nolog` / `paper_scenario_imu_log` the same with
+//! `[sensors] kind = "imu"` (the estimator, and its `/dfmav/estimate` channel).
 
 use std::hint::black_box;
 
@@ -89,6 +90,26 @@ fn scenarios(c: &mut Criterion) {
                 ..RunOptions::default()
             };
             black_box(dfmav_scenario::run_with(&scenario, options).expect("runs"))
+        });
+    });
+    // The same with the IMU and its estimator (issue 20): `/dfmav/estimate` at every tick too.
+    let imu = dfmav_scenario::parse_with(
+        PAPER_SCENARIO,
+        "paper_dock_undock.toml".as_ref(),
+        &[dfmav_scenario::Override::parse("sensors.kind=\"imu\"").expect("an override")],
+    )
+    .expect("the paper scenario with an IMU parses");
+    c.bench_function("paper_scenario_imu_nolog", |b| {
+        b.iter(|| black_box(dfmav_scenario::run(&imu, None).expect("runs")));
+    });
+    c.bench_function("paper_scenario_imu_log", |b| {
+        b.iter(|| {
+            let _ = std::fs::remove_file(&path);
+            let options = RunOptions {
+                log: Some(path.clone()),
+                ..RunOptions::default()
+            };
+            black_box(dfmav_scenario::run_with(&imu, options).expect("runs"))
         });
     });
 }

@@ -91,6 +91,51 @@ fn text_report(path: &Path, r: &LogReview) -> String {
             p.max_step_theta_ref.to_degrees()
         );
     }
+    if let Some(e) = &r.estimation {
+        let _ = writeln!(
+            out,
+            "\nestimation (/dfmav/estimate against the true state, {} valid ticks, {} waiting, {} divergences)",
+            e.ticks_valid, e.ticks_waiting, e.divergences
+        );
+        let _ = writeln!(
+            out,
+            "  RMS error      position {:.3} mm, velocity {:.2} mm/s, pitch {:.3} mrad",
+            e.rms_position * 1e3,
+            e.rms_velocity * 1e3,
+            e.rms_theta * 1e3
+        );
+        let _ = writeln!(
+            out,
+            "  worst          position {:.3} mm at {:.3} s",
+            e.max_position * 1e3,
+            e.max_position_at
+        );
+        let [wx, wz, wt] = e.within_3_sigma.map(|w| w * 100.0);
+        let _ = writeln!(
+            out,
+            "  within 3 sigma x {wx:.1} %, z {wz:.1} %, theta {wt:.1} %"
+        );
+        let [fused, rejected, skipped] = e.fixes;
+        let _ = writeln!(
+            out,
+            "  fixes          {fused} fused, {rejected} rejected, {skipped} skipped"
+        );
+        let _ = writeln!(
+            out,
+            "  biases         gyro {:.3} mrad/s, accelerometer x {:.4} z {:.4} m/s^2",
+            e.biases[0] * 1e3,
+            e.biases[1],
+            e.biases[2]
+        );
+        let _ = writeln!(
+            out,
+            "  wall           {:.4} m{}",
+            e.wall,
+            e.wall_error
+                .map(|d| format!(" ({:+.2} mm from the true wall)", d * 1e3))
+                .unwrap_or_default()
+        );
+    }
     let _ = writeln!(
         out,
         "\ninputs inside the box  {}",

@@ -190,3 +190,72 @@ fn a_worse_fix_needs_the_estimator_told_and_then_flies() {
     .to_string();
     assert!(error.contains("controller.estimator.gate"), "{error}");
 }
+
+/// The log carries the estimate (`/dfmav/estimate` beside every `/dfmav/state`), and `dfmav
+/// info` computes from it the errors the run itself measured (to the log's single precision).
+#[test]
+fn the_logged_estimate_gives_info_the_runs_own_errors() {
+    let scenario = with("paper_dock_undock.toml", &["sensors.kind=\"imu\""]);
+    let errors = errors_of(&scenario);
+    let (position, velocity, pitch) = errors.rms();
+    let dir = tempfile::tempdir().unwrap();
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/paper_dock_undock.toml"
+    );
+    let dfmav = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_dfmav"))
+            .args(args)
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        out.stdout
+    };
+    dfmav(&[
+        "run",
+        file,
+        "--set",
+        "sensors.kind=\"imu\"",
+        "-o",
+        "imu.mcap",
+        "-q",
+    ]);
+    let review: serde_json::Value =
+        serde_json::from_slice(&dfmav(&["info", "imu.mcap", "--json"])).unwrap();
+    let e = &review["estimation"];
+    let close = |key: &str, want: f64| {
+        let got = e[key].as_f64().unwrap();
+        assert!((got - want).abs() <= 1e-3 * want, "{key}: {got} vs {want}");
+    };
+    close("rms_position", position);
+    close("rms_velocity", velocity);
+    close("rms_theta", pitch);
+    close("max_position", errors.worst_position);
+    assert_eq!(e["ticks_valid"].as_u64().unwrap(), errors.ticks as u64);
+    assert_eq!(e["ticks_waiting"].as_u64().unwrap(), errors.waiting as u64);
+    assert_eq!(e["divergences"].as_u64().unwrap(), 0);
+    // A consistent filter: nearly every position error inside its 3 sigma.
+    for share in e["within_3_sigma"].as_array().unwrap().iter().take(2) {
+        assert!(share.as_f64().unwrap() > 0.98, "{e}");
+    }
+    // It found the wall where it is (5 m in the paper scenario) to a fraction of a mm.
+    assert!(e["wall_error"].as_f64().unwrap().abs() < 1e-3, "{e}");
+    let fixes = e["fixes"].as_array().unwrap();
+    assert!(fixes[0].as_u64().unwrap() > 4_000, "{e}");
+    let text = String::from_utf8(dfmav(&["info", "imu.mcap"])).unwrap();
+    assert!(
+        text.contains("estimation (/dfmav/estimate against the true state"),
+        "{text}"
+    );
+    assert!(text.contains("RMS error      position"), "{text}");
+    // A run without an estimator has no estimation section.
+    dfmav(&["run", file, "-o", "state.mcap", "-q"]);
+    let review: serde_json::Value =
+        serde_json::from_slice(&dfmav(&["info", "state.mcap", "--json"])).unwrap();
+    assert!(review["estimation"].is_null(), "{}", review["estimation"]);
+}

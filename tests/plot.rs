@@ -274,9 +274,10 @@ fn a_log_without_impacts_gives_the_figures_it_can_and_names_the_others() {
             && stderr.contains("not drawn: release window: no release in the log"),
         "{stderr}"
     );
-    // No wall met: the path has no inset.
+    // No wall met: the path has no inset. No estimator: no estimate figure.
     let path = check_figure(&dir.path().join("figures"), "hover_path");
     assert!(!path.contains("wall region, zoomed"));
+    assert!(!names.iter().any(|n| n.contains("estimate")), "{names:?}");
 }
 
 /// Pixels of `png` (a figure's file) in `colour`.
@@ -543,4 +544,55 @@ fn the_rate_figure_draws_one_line_per_plan_and_leaves_out_what_it_cannot_place()
         let out = plot_bounded(args, dir.path());
         assert_eq!(out.status.code(), Some(2), "{args:?}");
     }
+}
+
+/// A run whose computer estimates its state (`[sensors] kind = "imu"`) gets the estimate
+/// figure: the errors against the truth with the filter's +-3 sigma, the innovations, the
+/// biases and the wall; a run without an estimator has none (above).
+#[test]
+fn an_estimating_run_has_its_estimate_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/hover.toml");
+    let run = dfmav(
+        &[
+            "run",
+            scenario,
+            "-o",
+            "imu.mcap",
+            "-q",
+            "--set",
+            "run.duration=3.0",
+            "--set",
+            "sensors.kind=\"imu\"",
+        ],
+        dir.path(),
+    );
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let plot = dfmav(&["plot", "imu.mcap", "-o", "figures"], dir.path());
+    assert!(
+        plot.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plot.stderr)
+    );
+    let names = written(&plot);
+    assert!(names.contains(&"imu_estimate.png".to_owned()), "{names:?}");
+    let svg = check_figure(&dir.path().join("figures"), "imu_estimate");
+    for text in [
+        "+-3 sigma (filter)",
+        "x~, mm",
+        "theta~, mrad",
+        "fix innovations (",
+        "gyro bias",
+        "the wall the computer uses",
+    ] {
+        assert!(svg.contains(text), "{text}");
+    }
+    // The error line (red) and the sigma lines (grey) are drawn.
+    let png = dir.path().join("figures/imu_estimate.png");
+    assert!(pixels_of(&png, [0xc6, 0x28, 0x28]) > 2_000);
+    assert!(pixels_of(&png, [0x70, 0x70, 0x70]) > 2_000);
 }

@@ -14,9 +14,11 @@ use std::time::{Duration, Instant};
 use dfmav_model::Params;
 use foxglove::Encode;
 
-use super::channels::{Channel, EVENTS, LINK, SCENE_VEHICLE, STATE, SUPERVISOR, TF, Typed};
+use super::channels::{
+    Channel, ESTIMATE, EVENTS, LINK, SCENE_VEHICLE, STATE, SUPERVISOR, TF, Typed,
+};
 use super::live::LiveServer;
-use super::messages::{Event, State, Supervisor};
+use super::messages::{Estimate, Event, State, Supervisor};
 use super::writer::{McapLog, frame_transform, vehicle_scene};
 use dfmav_sim::{Recorder, SimError, SimEvent, TickSample};
 
@@ -241,6 +243,13 @@ impl<W: Write + Seek + Send + 'static> Recorder for LogRecorder<W> {
             let before = self.batch.bytes.len();
             message.encode_into(&mut self.batch.bytes);
             self.record(STATE, nanos, before)?;
+            if settings.estimate
+                && let Some(estimate) = Estimate::of(sample)
+            {
+                let before = self.batch.bytes.len();
+                estimate.encode_into(&mut self.batch.bytes);
+                self.record(ESTIMATE, nanos, before)?;
+            }
         }
         if index.is_multiple_of(u64::from(settings.view_every)) {
             let t = &sample.truth;

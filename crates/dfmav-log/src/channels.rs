@@ -6,7 +6,7 @@
 use foxglove::Encode;
 use foxglove::messages::{FrameTransform, SceneUpdate};
 
-use super::messages::{Event, Link, State, Supervisor};
+use super::messages::{Estimate, Event, Link, State, Supervisor};
 
 /// A channel and the type of its messages, for writes the compiler checks.
 #[derive(Debug)]
@@ -103,6 +103,10 @@ channels! {
     /// `/dfmav/link` ([`Link`]): what a HIL link dropped or repeated (retries, corrupted and
     /// stale frames). Empty in process and on a clean link.
     Link, LINK: "/dfmav/link" => Link, false;
+    /// `/dfmav/estimate` ([`Estimate`]): what the flight computer's estimator made of its
+    /// sensors, beside every `/dfmav/state` of a run that estimates (`[sensors] kind = "imu"`);
+    /// empty otherwise.
+    Estimate, ESTIMATE: "/dfmav/estimate" => Estimate, false;
 }
 
 #[cfg(test)]

@@ -272,6 +272,87 @@ impl State {
     }
 }
 
+impl Estimate {
+    /// The largest encoding: every field present, the varints at their longest.
+    pub const MAX_ENCODED_LEN: usize =
+        9 + 2 + 10 * 5 + 2 + 2 * 5 + 10 * 6 + 3 * (2 + 5) + 3 * 6 + (2 + 8) + 3 * 6;
+
+    /// Appends the message's protobuf encoding to `buf`, the bytes of the derived
+    /// [`Encode::encode`], assembled on the stack as [`State::encode_into`] does (this message
+    /// is encoded at every tick of an estimating run).
+    pub fn encode_into(&self, buf: &mut Vec<u8>) {
+        let mut out = Assembly {
+            bytes: [0; Self::MAX_ENCODED_LEN],
+            len: 0,
+        };
+        out.tag(1, 1);
+        out.put(&self.t.to_le_bytes());
+        out.tag(2, 0);
+        out.varint(self.status as u64);
+        macro_rules! floats {
+            ($($field:ident = $number:literal),* $(,)?) => {
+                $(
+                    out.tag($number, 5);
+                    out.put(&self.$field.to_le_bytes());
+                )*
+            };
+        }
+        floats!(
+            x = 3,
+            xdot = 4,
+            z = 5,
+            zdot = 6,
+            theta = 7,
+            thetadot = 8,
+            wall = 9,
+            innovation_x = 10,
+            innovation_z = 11,
+            innovation_theta = 12,
+        );
+        out.tag(13, 0);
+        out.put(&[u8::from(self.rejected)]);
+        floats!(
+            bias_gyro = 14,
+            bias_accel_x = 15,
+            bias_accel_z = 16,
+            var_x = 17,
+            var_z = 18,
+            var_xdot = 19,
+            var_zdot = 20,
+            var_theta = 21,
+            var_bias_gyro = 22,
+            var_bias_accel_x = 23,
+            var_bias_accel_z = 24,
+            var_wall = 25,
+        );
+        for (number, value) in [(26, self.fused), (27, self.rejections), (28, self.skipped)] {
+            out.tag(number, 0);
+            out.varint(u64::from(value));
+        }
+        for (number, value) in [
+            (29, self.imu_gyro),
+            (30, self.imu_accel_x),
+            (31, self.imu_accel_z),
+        ] {
+            if let Some(value) = value {
+                out.tag(number, 5);
+                out.put(&value.to_le_bytes());
+            }
+        }
+        if let Some(taken) = self.fix_taken {
+            out.tag(32, 1);
+            out.put(&taken.to_le_bytes());
+        }
+        for (number, value) in [(33, self.fix_x), (34, self.fix_z), (35, self.fix_theta)] {
+            if let Some(value) = value {
+                out.tag(number, 5);
+                out.put(&value.to_le_bytes());
+            }
+        }
+        buf.extend_from_slice(out.bytes.get(..out.len).unwrap_or_default());
+    }
+}
+
 /// A message's bytes being assembled ([`State::encode_into`]). Writes past the end are dropped;
 /// the buffer is sized for the longest message, so none are.
 struct Assembly<const N: usize> {
@@ -301,6 +382,167 @@ impl<const N: usize> Assembly<N> {
             value >>= 7;
         }
         self.put(&[value as u8]);
+    }
+}
+
+/// The estimator's status.
+#[derive(Encode, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum EstimateStatus {
+    /// No fix fused yet: no estimate (the computer sends the safe command).
+    #[default]
+    Initialising,
+    /// The estimate is what the laws use.
+    Valid,
+    /// The filter diverged at this tick (`estimator_diverged`); it restarts at the next fix.
+    Diverged,
+}
+
+impl From<dfmav_control::EstimateStatus> for EstimateStatus {
+    fn from(status: dfmav_control::EstimateStatus) -> Self {
+        match status {
+            dfmav_control::EstimateStatus::Initialising => Self::Initialising,
+            dfmav_control::EstimateStatus::Valid => Self::Valid,
+            dfmav_control::EstimateStatus::Diverged => Self::Diverged,
+        }
+    }
+}
+
+/// `/dfmav/estimate`: one controller tick of a computer that estimates its state, beside the
+/// tick's `/dfmav/state` (same time): the estimate the laws used, the filter's internals and
+/// the sensor samples it received. Units SI. The variances are those of the filter's horizon
+/// (the fixes' latency behind the estimate, `docs/estimation.md`); the innovations are the last
+/// fix's, and change when `fused` or `rejections` does.
+#[derive(Encode, Clone, Copy, Debug, Default, PartialEq)]
+pub struct Estimate {
+    /// Simulation time, s.
+    pub t: f64,
+    /// Initialising, valid or diverged.
+    pub status: EstimateStatus,
+    /// The estimated state the laws used (zero unless valid).
+    pub x: f32,
+    /// See `x`.
+    pub xdot: f32,
+    /// See `x`.
+    pub z: f32,
+    /// See `x`.
+    pub zdot: f32,
+    /// See `x`.
+    pub theta: f32,
+    /// See `x`.
+    pub thetadot: f32,
+    /// The wall position the computer used, m (the nominal one until the first contact).
+    pub wall: f32,
+    /// The last fix's innovation in `x`, m.
+    pub innovation_x: f32,
+    /// The last fix's innovation in `z`, m.
+    pub innovation_z: f32,
+    /// The last fix's innovation in `theta`, rad.
+    pub innovation_theta: f32,
+    /// The last fix was rejected by the gate.
+    pub rejected: bool,
+    /// The gyro bias, rad/s.
+    pub bias_gyro: f32,
+    /// The accelerometer's bias along the body `x` axis, m/s^2.
+    pub bias_accel_x: f32,
+    /// The accelerometer's bias along the thrust axis, m/s^2.
+    pub bias_accel_z: f32,
+    /// The covariance's diagonal at the horizon: `x`, m^2.
+    pub var_x: f32,
+    /// `z`, m^2.
+    pub var_z: f32,
+    /// `xdot`, (m/s)^2.
+    pub var_xdot: f32,
+    /// `zdot`, (m/s)^2.
+    pub var_zdot: f32,
+    /// `theta`, rad^2.
+    pub var_theta: f32,
+    /// The gyro bias, (rad/s)^2.
+    pub var_bias_gyro: f32,
+    /// The accelerometer's `x` bias, (m/s^2)^2.
+    pub var_bias_accel_x: f32,
+    /// The accelerometer's `z` bias, (m/s^2)^2.
+    pub var_bias_accel_z: f32,
+    /// The wall position, m^2 (zero before the first contact).
+    pub var_wall: f32,
+    /// Fixes fused so far.
+    pub fused: u32,
+    /// Fixes rejected so far.
+    pub rejections: u32,
+    /// Fixes skipped so far (they came while the previous one was being fused).
+    pub skipped: u32,
+    /// The IMU's gyro sample, rad/s (absent at the first tick).
+    pub imu_gyro: Option<f32>,
+    /// The IMU's accelerometer along the body `x` axis, m/s^2.
+    pub imu_accel_x: Option<f32>,
+    /// The IMU's accelerometer along the thrust axis, m/s^2.
+    pub imu_accel_z: Option<f32>,
+    /// When the fix that arrived at this tick was taken, s (absent without one).
+    pub fix_taken: Option<f64>,
+    /// That fix's `x`, m.
+    pub fix_x: Option<f32>,
+    /// That fix's `z`, m.
+    pub fix_z: Option<f32>,
+    /// That fix's `theta`, rad.
+    pub fix_theta: Option<f32>,
+}
+
+impl Estimate {
+    /// The message of a tick whose computer reported its estimate (`None` otherwise: a
+    /// computer over a link that does not send it).
+    #[must_use]
+    pub fn of(sample: &TickSample<'_>) -> Option<Self> {
+        let report = sample.estimate?;
+        let f = |v: f64| v as f32;
+        let e = &report.estimator;
+        let [
+            var_x,
+            var_z,
+            var_xdot,
+            var_zdot,
+            var_theta,
+            var_bias_gyro,
+            var_bias_accel_x,
+            var_bias_accel_z,
+            var_wall,
+        ] = e.variances.map(f);
+        let s = &report.state;
+        Some(Self {
+            t: sample.time_nanos as f64 * 1e-9,
+            status: report.status.into(),
+            x: f(s.x),
+            xdot: f(s.xdot),
+            z: f(s.z),
+            zdot: f(s.zdot),
+            theta: f(s.theta),
+            thetadot: f(s.thetadot),
+            wall: f(report.wall),
+            innovation_x: f(e.innovations[0]),
+            innovation_z: f(e.innovations[1]),
+            innovation_theta: f(e.innovations[2]),
+            rejected: e.rejected,
+            bias_gyro: f(e.biases[0]),
+            bias_accel_x: f(e.biases[1]),
+            bias_accel_z: f(e.biases[2]),
+            var_x,
+            var_z,
+            var_xdot,
+            var_zdot,
+            var_theta,
+            var_bias_gyro,
+            var_bias_accel_x,
+            var_bias_accel_z,
+            var_wall,
+            fused: e.fused,
+            rejections: e.rejections,
+            skipped: e.skipped,
+            imu_gyro: sample.imu.map(|i| f(i.gyro)),
+            imu_accel_x: sample.imu.map(|i| f(i.accel_x)),
+            imu_accel_z: sample.imu.map(|i| f(i.accel_z)),
+            fix_taken: sample.fix.map(|x| x.taken_nanos as f64 * 1e-9),
+            fix_x: sample.fix.map(|x| f(x.x)),
+            fix_z: sample.fix.map(|x| f(x.z)),
+            fix_theta: sample.fix.map(|x| f(x.theta)),
+        })
     }
 }
 
@@ -686,6 +928,80 @@ mod tests {
             message.encode_into(&mut ours);
             assert_eq!(ours, derived, "{message:?}");
             assert!(ours.len() <= 1 + State::MAX_ENCODED_LEN);
+        }
+    }
+
+    /// The same for `/dfmav/estimate`: every status, present and absent samples and fixes.
+    #[test]
+    fn the_hand_written_estimate_encoder_matches_the_derived_one() {
+        let mut rng = dfmav_sim::rng::Rng::new(11);
+        let specials = [
+            0.0,
+            -0.0,
+            f32::INFINITY,
+            f32::NAN,
+            f32::MIN_POSITIVE / 2.0,
+            f32::MAX,
+        ];
+        let integers = [0, 1, 127, 128, 16_384, u32::MAX];
+        let statuses = [
+            EstimateStatus::Initialising,
+            EstimateStatus::Valid,
+            EstimateStatus::Diverged,
+        ];
+        for k in 0..2_000_usize {
+            let mut next = |i: usize| {
+                if (k + i).is_multiple_of(5) {
+                    specials[(k * 7 + i) % specials.len()]
+                } else {
+                    (rng.normal() * 10.0) as f32
+                }
+            };
+            let imu = !k.is_multiple_of(3);
+            let fix = k.is_multiple_of(4);
+            let message = Estimate {
+                t: k as f64 * 1e-3,
+                status: statuses[k % 3],
+                x: next(1),
+                xdot: next(2),
+                z: next(3),
+                zdot: next(4),
+                theta: next(5),
+                thetadot: next(6),
+                wall: next(7),
+                innovation_x: next(8),
+                innovation_z: next(9),
+                innovation_theta: next(10),
+                rejected: k % 7 == 1,
+                bias_gyro: next(11),
+                bias_accel_x: next(12),
+                bias_accel_z: next(13),
+                var_x: next(14),
+                var_z: next(15),
+                var_xdot: next(16),
+                var_zdot: next(17),
+                var_theta: next(18),
+                var_bias_gyro: next(19),
+                var_bias_accel_x: next(20),
+                var_bias_accel_z: next(21),
+                var_wall: next(22),
+                fused: integers[k % integers.len()],
+                rejections: integers[(k / 3) % integers.len()],
+                skipped: integers[(k / 7) % integers.len()],
+                imu_gyro: imu.then(|| next(23)),
+                imu_accel_x: imu.then(|| next(24)),
+                imu_accel_z: (imu || k % 5 == 2).then(|| next(25)),
+                fix_taken: fix.then_some(k as f64 * 1e-3 - 0.01),
+                fix_x: fix.then(|| next(26)),
+                fix_z: fix.then(|| next(27)),
+                fix_theta: (fix || k % 9 == 4).then(|| next(28)),
+            };
+            let mut derived = vec![0xAA];
+            message.encode(&mut derived).unwrap();
+            let mut ours = vec![0xAA];
+            message.encode_into(&mut ours);
+            assert_eq!(ours, derived, "{message:?}");
+            assert!(ours.len() <= 1 + Estimate::MAX_ENCODED_LEN);
         }
     }
 }

@@ -92,6 +92,9 @@ pub struct LogReview {
     pub inputs_in_box: Option<bool>,
     /// Time of the last `/dfmav/state`, s.
     pub last_state_time: Option<f64>,
+    /// How well the flight computer's estimator followed the true state (`/dfmav/estimate`
+    /// against `/dfmav/state`); `None` for a run without an estimator.
+    pub estimation: Option<EstimationStats>,
     /// `None` for a log read to its end; otherwise why reading stopped early.
     pub damage: Option<String>,
 }
@@ -415,6 +418,114 @@ impl Catalogue {
     }
 }
 
+/// The estimate against the truth over a run's ticks whose estimate is valid (`/dfmav/estimate`
+/// beside `/dfmav/state` at the same time).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct EstimationStats {
+    /// Ticks with a valid estimate.
+    pub ticks_valid: u64,
+    /// Ticks without one (before the first fix, after a divergence).
+    pub ticks_waiting: u64,
+    /// Ticks at which the filter diverged.
+    pub divergences: u64,
+    /// RMS of the position error `|(x, z) - (x, z)_true|`, m.
+    pub rms_position: f64,
+    /// RMS of the velocity error, m/s.
+    pub rms_velocity: f64,
+    /// RMS of the pitch error, rad.
+    pub rms_theta: f64,
+    /// Largest position error, m, and when.
+    pub max_position: f64,
+    /// When the largest position error was, s.
+    pub max_position_at: f64,
+    /// Share of valid ticks whose `x`, `z` and `theta` errors are within three of the filter's
+    /// standard deviations (at its horizon; 0.997 for a consistent Gaussian filter).
+    pub within_3_sigma: [f64; 3],
+    /// Fixes fused, rejected by the gate, and skipped, over the run.
+    pub fixes: [u64; 3],
+    /// The estimated gyro and accelerometer (`x`, `z`) biases at the end, rad/s and m/s^2.
+    pub biases: [f64; 3],
+    /// The wall position the computer used at the end, m.
+    pub wall: f64,
+    /// That less the true wall's (the scenario in the metadata), m; `None` when the scenario
+    /// cannot be rebuilt.
+    pub wall_error: Option<f64>,
+}
+
+/// Accumulates [`EstimationStats`] as the messages come.
+#[derive(Default)]
+struct Estimation {
+    stats: EstimationStats,
+    /// The last `/dfmav/state`: its time and `(x, z, xdot, zdot, theta)`.
+    truth: Option<(f64, [f64; 5])>,
+    squares: [f64; 3],
+    within: [u64; 3],
+    seen: bool,
+}
+
+impl Estimation {
+    fn state(&mut self, t: f64, message: &DynamicMessage) {
+        let get = |f: &str| number(message, f).unwrap_or(f64::NAN);
+        self.truth = Some((
+            t,
+            [get("x"), get("z"), get("xdot"), get("zdot"), get("theta")],
+        ));
+    }
+
+    fn estimate(&mut self, message: &DynamicMessage) {
+        self.seen = true;
+        let get = |f: &str| number(message, f).unwrap_or(f64::NAN);
+        let s = &mut self.stats;
+        s.fixes = [get("fused"), get("rejections"), get("skipped")].map(|v| v as u64);
+        s.biases = [get("bias_gyro"), get("bias_accel_x"), get("bias_accel_z")];
+        s.wall = get("wall");
+        let status = text(message, "status");
+        if status == "diverged" {
+            s.divergences += 1;
+        }
+        let t = get("t");
+        let Some((_, truth)) = self.truth.filter(|(at, _)| *at == t) else {
+            return;
+        };
+        if status != "valid" {
+            s.ticks_waiting += 1;
+            return;
+        }
+        let [x, z, xdot, zdot, theta] = truth;
+        let (ex, ez) = (get("x") - x, get("z") - z);
+        let (evx, evz) = (get("xdot") - xdot, get("zdot") - zdot);
+        let et = get("theta") - theta;
+        let position = ex.hypot(ez);
+        s.ticks_valid += 1;
+        self.squares[0] += position * position;
+        self.squares[1] += evx * evx + evz * evz;
+        self.squares[2] += et * et;
+        if position > s.max_position {
+            s.max_position = position;
+            s.max_position_at = t;
+        }
+        for ((count, error), variance) in self.within.iter_mut().zip([ex, ez, et]).zip([
+            get("var_x"),
+            get("var_z"),
+            get("var_theta"),
+        ]) {
+            *count += u64::from(error * error <= 9.0 * variance);
+        }
+    }
+
+    fn finish(self, wall: Option<f64>) -> Option<EstimationStats> {
+        let mut s = self.stats;
+        if !self.seen {
+            return None;
+        }
+        let n = s.ticks_valid.max(1) as f64;
+        [s.rms_position, s.rms_velocity, s.rms_theta] = self.squares.map(|q| (q / n).sqrt());
+        s.within_3_sigma = self.within.map(|k| k as f64 / n);
+        s.wall_error = wall.map(|w| s.wall - w);
+        Some(s)
+    }
+}
+
 /// The phase visits of `/dfmav/state`, as the messages come.
 #[derive(Default)]
 struct Visits {
@@ -484,13 +595,20 @@ pub fn review(
     let mut phase_names: BTreeMap<u32, String> = BTreeMap::new();
     let mut visits = Visits::default();
     let mut applied = Vec::new();
+    let mut estimation = Estimation::default();
     let contents = read_log(
         path,
-        &["/dfmav/state", "/dfmav/events", "/dfmav/supervisor"],
+        &[
+            "/dfmav/state",
+            "/dfmav/events",
+            "/dfmav/supervisor",
+            "/dfmav/estimate",
+        ],
         |topic, message| match topic {
             "/dfmav/state" => {
                 let t = number(message, "t").unwrap_or(f64::NAN);
                 visits.state(t, message);
+                estimation.state(t, message);
                 review.last_state_time = Some(t);
                 if let (Some(thrust), Some(flap)) =
                     (number(message, "thrust"), number(message, "flap"))
@@ -510,6 +628,7 @@ pub fn review(
                 }
                 review.events.push(line);
             }
+            "/dfmav/estimate" => estimation.estimate(message),
             _ => {
                 let phase = number(message, "phase").unwrap_or(0.0) as u32;
                 phase_names
@@ -530,7 +649,9 @@ pub fn review(
     review.metadata = contents.metadata;
     review.channels = contents.channels;
     review.damage = contents.damage;
-    review.inputs_in_box = params_of(&review.metadata).map(|p| {
+    let params = params_of(&review.metadata);
+    review.estimation = estimation.finish(params.as_ref().map(|p| p.wall_position));
+    review.inputs_in_box = params.map(|p| {
         // The log keeps inputs as f32: compare with the limits rounded the same way.
         let (low, high, flap) = (
             f64::from(p.thrust_min as f32),

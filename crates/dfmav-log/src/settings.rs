@@ -42,6 +42,9 @@ pub struct LogSettings {
     pub scene_every: u32,
     /// Chunk compression.
     pub compression: LogCompression,
+    /// `/dfmav/estimate` beside every `/dfmav/state` (a flight computer that estimates its
+    /// state: `[sensors] kind = "imu"`).
+    pub estimate: bool,
 }
 
 impl Default for LogSettings {
@@ -54,6 +57,7 @@ impl Default for LogSettings {
             status_every: 20,
             scene_every: 1000,
             compression: LogCompression::None,
+            estimate: false,
         }
     }
 }

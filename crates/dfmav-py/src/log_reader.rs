@@ -12,7 +12,9 @@ use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::run::{Columns, MAX_TICKS, Run};
+use crate::run::{
+    Columns, ESTIMATE_VARIANCES, ESTIMATOR_COLUMNS, MAX_TICKS, Run, SENSOR_COLUMNS, status_code,
+};
 
 /// Where a `/dfmav/state` field goes in the columns.
 #[derive(Clone, Copy, Debug)]
@@ -121,6 +123,77 @@ fn push_state(columns: &mut Columns, message: &LoggedMessage) {
     columns.applied.extend(applied);
     columns.contact.extend(contact);
     columns.impact_count.push(impact_count as u32);
+    // Filled by the tick's `/dfmav/estimate`, if the log has one.
+    columns.estimate.extend([f64::NAN; 6]);
+    columns.estimate_var.extend([f64::NAN; ESTIMATE_VARIANCES]);
+    columns.estimator.extend([f64::NAN; ESTIMATOR_COLUMNS]);
+    columns.sensors.extend([f64::NAN; SENSOR_COLUMNS]);
+}
+
+/// A `/dfmav/estimate` message into the columns of the state of the same time (the last one
+/// read: the log writes it right after its state); ignored otherwise.
+fn push_estimate(columns: &mut Columns, message: &LoggedMessage) {
+    let get = |name: &str| review::number(message, name).unwrap_or(f64::NAN);
+    // The sample fields are optional: absent means none (a proto3 field at zero is absent
+    // from the bytes too, but decodes as zero).
+    let sample = |name: &str| {
+        if message.has_field_by_name(name) {
+            get(name)
+        } else {
+            f64::NAN
+        }
+    };
+    if columns.t.last() != Some(&get("t")) {
+        return;
+    }
+    let status = status_code(&review::text(message, "status"));
+    let fill = |column: &mut Vec<f64>, width: usize, values: &[f64]| {
+        let start = column.len().saturating_sub(width);
+        if let Some(row) = column.get_mut(start..) {
+            for (slot, value) in row.iter_mut().zip(values) {
+                *slot = *value;
+            }
+        }
+    };
+    if status == 1.0 {
+        let state = dfmav_log::messages::SIX.map(get);
+        fill(&mut columns.estimate, 6, &state);
+    }
+    let variances = [
+        "var_x",
+        "var_z",
+        "var_xdot",
+        "var_zdot",
+        "var_theta",
+        "var_bias_gyro",
+        "var_bias_accel_x",
+        "var_bias_accel_z",
+        "var_wall",
+    ]
+    .map(get);
+    fill(&mut columns.estimate_var, ESTIMATE_VARIANCES, &variances);
+    let estimator = [
+        status,
+        get("wall"),
+        get("bias_gyro"),
+        get("bias_accel_x"),
+        get("bias_accel_z"),
+        get("innovation_x"),
+        get("innovation_z"),
+        get("innovation_theta"),
+    ];
+    fill(&mut columns.estimator, ESTIMATOR_COLUMNS, &estimator);
+    let sensors = [
+        "imu_gyro",
+        "imu_accel_x",
+        "imu_accel_z",
+        "fix_taken",
+        "fix_x",
+        "fix_z",
+        "fix_theta",
+    ]
+    .map(sample);
+    fill(&mut columns.sensors, SENSOR_COLUMNS, &sensors);
 }
 
 /// One field of an event, decoded without the GIL.
@@ -212,17 +285,21 @@ pub(crate) fn read_log(py: Python<'_>, path: PathBuf) -> PyResult<Run> {
 type Decoded = (Columns, Vec<Vec<(String, Item)>>, Vec<String>);
 
 fn decode(path: &std::path::Path) -> PyResult<Decoded> {
-    let mut columns = Columns::with_capacity(0);
+    let mut columns = Columns::with_capacity(0, false);
     let mut events = Vec::new();
     let state = Channel::State.topic();
+    let estimate = Channel::Estimate.topic();
     let mut too_many = false;
-    let contents = review::read_log(path, &[state, Channel::Events.topic()], |topic, message| {
+    let topics = [state, Channel::Events.topic(), estimate];
+    let contents = review::read_log(path, &topics, |topic, message| {
         if topic == state {
             if columns.t.len() as u64 >= MAX_TICKS {
                 too_many = true;
             } else {
                 push_state(&mut columns, message);
             }
+        } else if topic == estimate {
+            push_estimate(&mut columns, message);
         } else {
             events.push(event(message));
         }

@@ -33,12 +33,46 @@ pub(crate) struct Columns {
     pub(crate) reference: Vec<f64>,
     pub(crate) contact: Vec<f64>,
     pub(crate) impact_count: Vec<u32>,
+    /// The computer estimates its state (`[sensors] kind = "imu"`): the next four are filled.
+    pub(crate) estimates: bool,
+    /// The estimate, 6 per tick (NaN without an estimator or a valid estimate).
+    pub(crate) estimate: Vec<f64>,
+    /// The covariance's diagonal, [`ESTIMATE_VARIANCES`] per tick.
+    pub(crate) estimate_var: Vec<f64>,
+    /// [`ESTIMATOR_COLUMNS`] per tick.
+    pub(crate) estimator: Vec<f64>,
+    /// [`SENSOR_COLUMNS`] per tick.
+    pub(crate) sensors: Vec<f64>,
     pub(crate) events: Vec<SimEvent>,
 }
 
+/// Columns of `Run.estimate_var`.
+pub(crate) const ESTIMATE_VARIANCES: usize = 9;
+/// Columns of `Run.estimator`: status (0 initialising, 1 valid, 2 diverged), the wall used,
+/// the three biases, the last fix's three innovations.
+pub(crate) const ESTIMATOR_COLUMNS: usize = 8;
+/// Columns of `Run.sensors`: the IMU's gyro and accelerometer `x`, `z`; the fix that arrived:
+/// when it was taken, its `x`, `z`, `theta` (NaN when absent).
+pub(crate) const SENSOR_COLUMNS: usize = 7;
+
+/// The `Run.estimator` status code of a status name of the log.
+pub(crate) fn status_code(name: &str) -> f64 {
+    match name {
+        "initialising" => 0.0,
+        "valid" => 1.0,
+        "diverged" => 2.0,
+        _ => f64::NAN,
+    }
+}
+
 impl Columns {
-    pub(crate) fn with_capacity(ticks: usize) -> Self {
+    pub(crate) fn with_capacity(ticks: usize, estimates: bool) -> Self {
         Self {
+            estimates,
+            estimate: Vec::with_capacity(6 * ticks),
+            estimate_var: Vec::with_capacity(ESTIMATE_VARIANCES * ticks),
+            estimator: Vec::with_capacity(ESTIMATOR_COLUMNS * ticks),
+            sensors: Vec::with_capacity(SENSOR_COLUMNS * ticks),
             t: Vec::with_capacity(ticks),
             state: Vec::with_capacity(6 * ticks),
             measured: Vec::with_capacity(6 * ticks),
@@ -73,12 +107,58 @@ impl Recorder for Columns {
             sample.contact_point_x,
         ]);
         self.impact_count.push(sample.impact_count);
+        self.push_estimate(sample);
         Ok(())
     }
 
     fn event(&mut self, event: &SimEvent) -> Result<(), SimError> {
         self.events.push(*event);
         Ok(())
+    }
+}
+
+impl Columns {
+    /// A tick's estimate columns, at the log's precision (`/dfmav/estimate`, f32 but for the
+    /// times), so that a run and its log read back agree; NaN without an estimator.
+    fn push_estimate(&mut self, sample: &TickSample<'_>) {
+        let report = sample.estimate.filter(|_| self.estimates);
+        let nan = f64::NAN;
+        let f = |v: f64| f64::from(v as f32);
+        let Some(r) = report else {
+            self.estimate.extend([nan; 6]);
+            self.estimate_var.extend([nan; ESTIMATE_VARIANCES]);
+            self.estimator.extend([nan; ESTIMATOR_COLUMNS]);
+            self.sensors.extend([nan; SENSOR_COLUMNS]);
+            return;
+        };
+        let valid = r.status == dfmav_control::EstimateStatus::Valid;
+        if valid {
+            self.estimate.extend(r.state.to_array().map(f));
+        } else {
+            self.estimate.extend([nan; 6]);
+        }
+        let e = &r.estimator;
+        self.estimate_var.extend(e.variances.map(f));
+        let status = match r.status {
+            dfmav_control::EstimateStatus::Initialising => 0.0,
+            dfmav_control::EstimateStatus::Valid => 1.0,
+            dfmav_control::EstimateStatus::Diverged => 2.0,
+        };
+        self.estimator.push(status);
+        self.estimator.push(f(r.wall));
+        self.estimator.extend(e.biases.map(f));
+        self.estimator.extend(e.innovations.map(f));
+        let imu = sample
+            .imu
+            .map_or([nan; 3], |i| [i.gyro, i.accel_x, i.accel_z].map(f));
+        self.sensors.extend(imu);
+        match sample.fix {
+            Some(x) => {
+                self.sensors
+                    .extend([x.taken_nanos as f64 * 1e-9, f(x.x), f(x.z), f(x.theta)])
+            }
+            None => self.sensors.extend([nan; 4]),
+        }
     }
 }
 
@@ -185,6 +265,26 @@ pub struct Run {
     /// The latched impact counter the controller saw, `(n,)`.
     #[pyo3(get)]
     impact_count: Py<PyAny>,
+    /// The flight computer's state estimate `(x, xdot, z, zdot, theta, thetadot)`, same
+    /// columns as `state`, `(n, 6)`; NaN without an estimator (`[sensors] kind = "imu"`) and
+    /// while it has no valid estimate. Single precision, as logged.
+    #[pyo3(get)]
+    estimate: Py<PyAny>,
+    /// The estimator's covariance diagonal at its horizon `(x, z, xdot, zdot, theta, b_g, b_ax,
+    /// b_az, wall)`, `(n, 9)` (NaN without an estimator).
+    #[pyo3(get)]
+    estimate_var: Py<PyAny>,
+    /// The estimator's `(status, wall, b_g, b_ax, b_az, innovation_x, innovation_z,
+    /// innovation_theta)`, `(n, 8)`: status 0 initialising, 1 valid, 2 diverged; the wall the
+    /// computer used (m); the biases (rad/s, m/s^2); the last fix's innovations (m, m, rad).
+    #[pyo3(get)]
+    estimator: Py<PyAny>,
+    /// What the estimator received: `(gyro, accel_x, accel_z, fix_taken, fix_x, fix_z,
+    /// fix_theta)`, `(n, 7)`: the IMU sample (rad/s, m/s^2, NaN at the first tick) and the fix
+    /// that arrived at the tick (when it was taken, s, and its pose; NaN at ticks without one).
+    /// NaN without an estimator.
+    #[pyo3(get)]
+    sensors: Py<PyAny>,
     /// Every event in time order, as dicts (the fields of the log's `/dfmav/events`).
     #[pyo3(get)]
     events: Py<PyAny>,
@@ -209,7 +309,7 @@ fn column<T: numpy::Element>(py: Python<'_>, values: Vec<T>) -> Py<PyAny> {
 
 impl Run {
     /// Every attribute but `log`, by name.
-    fn parts(&self) -> [(&'static str, &Py<PyAny>); 13] {
+    fn parts(&self) -> [(&'static str, &Py<PyAny>); 17] {
         [
             ("t", &self.t),
             ("state", &self.state),
@@ -222,6 +322,10 @@ impl Run {
             ("reference", &self.reference),
             ("contact", &self.contact),
             ("impact_count", &self.impact_count),
+            ("estimate", &self.estimate),
+            ("estimate_var", &self.estimate_var),
+            ("estimator", &self.estimator),
+            ("sensors", &self.sensors),
             ("events", &self.events),
             ("summary", &self.summary),
         ]
@@ -274,6 +378,10 @@ impl Run {
             reference: block(py, columns.reference, 6)?,
             contact: block(py, columns.contact, 3)?,
             impact_count: column(py, columns.impact_count),
+            estimate: block(py, columns.estimate, 6)?,
+            estimate_var: block(py, columns.estimate_var, ESTIMATE_VARIANCES)?,
+            estimator: block(py, columns.estimator, ESTIMATOR_COLUMNS)?,
+            sensors: block(py, columns.sensors, SENSOR_COLUMNS)?,
             events,
             summary,
             log: log.map(|p| p.display().to_string()),
@@ -325,6 +433,10 @@ impl Run {
             reference: get("reference")?,
             contact: get("contact")?,
             impact_count: get("impact_count")?,
+            estimate: get("estimate")?,
+            estimate_var: get("estimate_var")?,
+            estimator: get("estimator")?,
+            sensors: get("sensors")?,
             events: get("events")?,
             summary: get("summary")?,
             log,
@@ -354,7 +466,10 @@ pub(crate) fn run(
     force: bool,
 ) -> PyResult<Run> {
     let scenario = &scenario.get().inner;
-    let mut columns = Columns::with_capacity(checked_ticks(scenario)?);
+    let mut columns = Columns::with_capacity(
+        checked_ticks(scenario)?,
+        scenario.config.estimator.is_some(),
+    );
     let options = RunOptions {
         log,
         force,

@@ -71,7 +71,10 @@ impl Simulator {
             simulation: Mutex::new(simulation),
             external,
             summary: SummaryBuilder::new(scenario.phase_names.clone()),
-            columns: Columns::with_capacity(ticks.min(1 << 16)),
+            columns: Columns::with_capacity(
+                ticks.min(1 << 16),
+                scenario.config.estimator.is_some(),
+            ),
             phase_names: scenario.phase_names.clone(),
         })
     }

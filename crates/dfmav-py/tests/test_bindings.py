@@ -312,3 +312,40 @@ def test_a_run_pickles_as_plain_data():
         assert np.array_equal(getattr(back, column), getattr(run, column)), column
     assert np.array_equal(back.contact, run.contact, equal_nan=True)
     assert back.events == run.events and back.summary == run.summary and back.phase_names == run.phase_names and back.log is None
+
+
+def test_an_estimating_run_has_its_estimate_and_sensors_and_its_log_gives_them_back(tmp_path):
+    sc = dfmav.Scenario.load(SCENARIOS / "paper_dock_undock.toml").with_overrides(
+        {"sensors.kind": "imu"}
+    )
+    log = tmp_path / "imu.mcap"
+    run = dfmav.run(sc, log=log)
+    n = len(run)
+    assert run.estimate.shape == (n, 6) and run.estimate_var.shape == (n, 9)
+    assert run.estimator.shape == (n, 8) and run.sensors.shape == (n, 7)
+    status = run.estimator[:, 0]
+    # It waits 10 ticks for its first fix (10 ms late), then is valid to the end.
+    assert (status[:10] == 0).all() and (status[10:] == 1).all()
+    assert np.isnan(run.estimate[:10]).all() and np.isfinite(run.estimate[10:]).all()
+    valid = status == 1
+    error = run.estimate[valid] - run.state[valid]
+    position = np.sqrt(np.mean(error[:, 0] ** 2 + error[:, 2] ** 2))
+    assert position < 2e-3, position
+    # Most errors within the filter's 3 sigma (x: column 0 of both).
+    inside = np.abs(error[:, 0]) <= 3 * np.sqrt(run.estimate_var[valid, 0])
+    assert inside.mean() > 0.98
+    # The IMU from the second tick on; a fix every 10 ticks, taken 10 ms before it arrives.
+    assert np.isnan(run.sensors[0, :3]).all() and np.isfinite(run.sensors[1:, :3]).all()
+    arrived = np.isfinite(run.sensors[:, 3])
+    assert 1000 < arrived.sum() <= n // 10 + 1
+    lag = run.t[arrived] - run.sensors[arrived, 3]
+    assert np.allclose(lag, 0.010, atol=1e-9), lag[:5]
+    # The hover's gyro reads the pitch rate plus its bias, which the filter learns.
+    assert abs(np.nanmedian(run.sensors[:, 0] - run.state[:, 5]) - run.estimator[-1, 2]) < 2e-3
+    # The log gives the same columns, to its precision (the times exactly).
+    read = dfmav.read_log(log)
+    for column in ("estimate", "estimate_var", "estimator", "sensors"):
+        assert np.array_equal(getattr(read, column), getattr(run, column), equal_nan=True), column
+    # A run without an estimator: NaN, in the run and in its log.
+    plain = dfmav.run(dfmav.Scenario.load(SCENARIOS / "paper_dock_undock.toml"))
+    assert np.isnan(plain.estimate).all() and np.isnan(plain.sensors).all()

@@ -78,6 +78,7 @@ impl RunSpec {
                 status_every: self.status_every,
                 scene_every: self.scene_every,
                 compression: self.log_compression,
+                estimate: false,
             },
         ))
     }

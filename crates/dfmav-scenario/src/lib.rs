@@ -245,7 +245,7 @@ fn build(
             ));
         }
     }
-    let (timing, log) = spec.run.convert(c)?;
+    let (timing, mut log) = spec.run.convert(c)?;
     let (truth, nominal) = convert::convert_params(&spec.vehicle, &spec.nominal, c)?;
     let intervals = spec.uncertainty.convert(&nominal, c)?;
     let initial = spec.initial.convert(&truth, c)?;
@@ -258,6 +258,7 @@ fn build(
         Some(schedule) => Some(spec.controller.estimator.convert(schedule, c)?),
         None => None,
     };
+    log.estimate = estimator.is_some();
     let latency_ticks =
         convert::compensated_latency(spec.controller.latency_ticks, &spec.sensors, c)?;
     convert::check_actuators(&spec.actuators, c)?;

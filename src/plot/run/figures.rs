@@ -523,7 +523,7 @@ fn ratio_panel(
 }
 
 /// A column over the run's time axis, with the wall-contact bands and the event markers.
-fn time_column(
+pub(super) fn time_column(
     x_range: (f64, f64),
     panels: Vec<Panel>,
     markers: Vec<Marker>,

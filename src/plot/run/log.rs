@@ -83,6 +83,48 @@ impl Sample {
     }
 }
 
+/// One `/dfmav/estimate` message, the fields the estimate figure uses.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct EstimateSample {
+    pub(super) t: f64,
+    pub(super) valid: bool,
+    pub(super) x: f64,
+    pub(super) xdot: f64,
+    pub(super) z: f64,
+    pub(super) zdot: f64,
+    pub(super) theta: f64,
+    /// The covariance's diagonal `x, z, xdot, zdot, theta` at the filter's horizon.
+    pub(super) var: [f64; 5],
+    /// The last fix's innovations `(x, z, theta)`, m and rad.
+    pub(super) innovations: [f64; 3],
+    pub(super) fused: u64,
+    pub(super) rejections: u64,
+    /// `b_g` (rad/s), `b_ax`, `b_az` (m/s^2).
+    pub(super) biases: [f64; 3],
+    pub(super) wall: f64,
+}
+
+impl EstimateSample {
+    fn of(m: &review::LoggedMessage) -> Self {
+        let f = |name: &str| number(m, name).unwrap_or(f64::NAN);
+        Self {
+            t: f("t"),
+            valid: text(m, "status") == "valid",
+            x: f("x"),
+            xdot: f("xdot"),
+            z: f("z"),
+            zdot: f("zdot"),
+            theta: f("theta"),
+            var: ["var_x", "var_z", "var_xdot", "var_zdot", "var_theta"].map(f),
+            innovations: ["innovation_x", "innovation_z", "innovation_theta"].map(f),
+            fused: number(m, "fused").unwrap_or(0.0) as u64,
+            rejections: number(m, "rejections").unwrap_or(0.0) as u64,
+            biases: ["bias_gyro", "bias_accel_x", "bias_accel_z"].map(f),
+            wall: f("wall"),
+        }
+    }
+}
+
 /// One `/dfmav/events` message.
 #[derive(Clone, Debug)]
 pub(super) struct LoggedEvent {
@@ -112,6 +154,8 @@ pub(super) struct RunLog {
     pub(super) stem: String,
     pub(super) scenario_name: String,
     pub(super) samples: Vec<Sample>,
+    /// `/dfmav/estimate` (a run whose computer estimates its state; empty otherwise).
+    pub(super) estimates: Vec<EstimateSample>,
     pub(super) events: Vec<LoggedEvent>,
     pub(super) visits: Vec<Visit>,
     pub(super) params: Option<Params<f64>>,
@@ -123,13 +167,20 @@ pub(super) struct RunLog {
 impl RunLog {
     pub(super) fn read(path: &Path) -> Result<Self, String> {
         let mut samples = Vec::new();
+        let mut estimates = Vec::new();
         let mut events = Vec::new();
         let mut phase_names: BTreeMap<u32, String> = BTreeMap::new();
         let contents = review::read_log(
             path,
-            &["/dfmav/state", "/dfmav/events", "/dfmav/supervisor"],
+            &[
+                "/dfmav/state",
+                "/dfmav/events",
+                "/dfmav/supervisor",
+                "/dfmav/estimate",
+            ],
             |topic, m| match topic {
                 "/dfmav/state" => samples.push(Sample::of(m)),
+                "/dfmav/estimate" => estimates.push(EstimateSample::of(m)),
                 "/dfmav/events" => {
                     let before = nested(m, "before").map(|b| {
                         let f = |name: &str| number(&b, name).unwrap_or(f64::NAN);
@@ -156,6 +207,7 @@ impl RunLog {
         )
         .map_err(|e| e.to_string())?;
         samples.retain(|s| s.t.is_finite());
+        estimates.retain(|e| e.t.is_finite());
         events.sort_by(|a, b| a.t.total_cmp(&b.t));
         let mut visits: Vec<Visit> = Vec::new();
         let mut start = 0;
@@ -202,6 +254,7 @@ impl RunLog {
             rigid: contents.metadata.get("fidelity").map(String::as_str) == Some("rigid"),
             params: scenario.map(|s| s.config.truth),
             samples,
+            estimates,
             events,
             visits,
             incomplete,

@@ -13,12 +13,16 @@
 //!   `F_X / alpha_V_dot` against the inelastic threshold (SPEC 5.2);
 //! - `<log>_zoom_impact_<k>`, `<log>_zoom_release_<k>`: every state in a short window around
 //!   each impact and each release (with the rotation before it), the contact point, speed and
-//!   pitch beside the inputs and forces.
+//!   pitch beside the inputs and forces;
+//! - `<log>_estimate` (a run whose computer estimates its state, `[sensors] kind = "imu"`): the
+//!   estimate's errors against the true state with the filter's +-3 sigma, the fixes'
+//!   innovations, the biases and the wall the computer uses.
 //!
 //! The log is read by its embedded schemas through [`dfmav_log::review::read_log`], the reader
 //! of `dfmav info`, so failed, interrupted, cut and recovered logs give every figure their
 //! messages allow; the command names the figures it could not draw and why.
 
+mod estimate;
 mod figures;
 mod inset;
 mod log;
@@ -34,6 +38,7 @@ use plotters::prelude::*;
 
 use super::{Figure, register_font, render, tick, write_file};
 use crate::common::{CliError, CommandResult, Outcome};
+use estimate::estimate;
 use figures::{contact, contact_span, free_flight, impact, inputs};
 use log::RunLog;
 use panels::draw_panels;
@@ -80,6 +85,7 @@ enum Kind {
     Inputs,
     Impact(usize),
     Zoom(Zoom),
+    Estimate,
 }
 
 struct Drawing<'a> {
@@ -106,6 +112,10 @@ impl Figure for Drawing<'_> {
                 None => Err(format!("impact {} has no force or speed logged", k + 1)),
             },
             Kind::Zoom(window) => draw_panels(root, &zoom(self.log, window)),
+            Kind::Estimate => match estimate(self.log) {
+                Some(figure) => draw_panels(root, &figure),
+                None => Err("no valid estimate beside a state in /dfmav/estimate".to_owned()),
+            },
         }
     }
 }
@@ -164,6 +174,10 @@ fn plan(log: &RunLog) -> (Vec<(String, Kind)>, Vec<String>) {
     }
     for window in zoom_windows(log) {
         figures.push((format!("{stem}_{}", window.suffix), Kind::Zoom(window)));
+    }
+    // A run whose computer estimates its state (`[sensors] kind = "imu"`).
+    if !log.estimates.is_empty() {
+        figures.push((format!("{stem}_estimate"), Kind::Estimate));
     }
     (figures, missing)
 }

@@ -81,6 +81,18 @@ class Run:
     """``(F_X, N, alpha_V)``: N, N (NaN in free flight), m, ``(n, 3)``."""
     impact_count: npt.NDArray[np.uint32]
     """The latched impact counter, ``(n,)``."""
+    estimate: _Floats
+    """The flight computer's estimate, same columns as ``state``, ``(n, 6)``; NaN without an
+    estimator (``[sensors] kind = "imu"``) or a valid estimate."""
+    estimate_var: _Floats
+    """The estimator's covariance diagonal ``(x, z, xdot, zdot, theta, b_g, b_ax, b_az, wall)``,
+    ``(n, 9)``."""
+    estimator: _Floats
+    """``(status, wall, b_g, b_ax, b_az, innovation_x, innovation_z, innovation_theta)``,
+    ``(n, 8)``; status 0 initialising, 1 valid, 2 diverged."""
+    sensors: _Floats
+    """``(gyro, accel_x, accel_z, fix_taken, fix_x, fix_z, fix_theta)``, ``(n, 7)``: the IMU
+    sample and the fix that arrived at the tick (NaN when absent)."""
     events: list[dict[str, Any]]
     """Every event, in time order."""
     summary: Optional[dict[str, Any]]

@@ -118,6 +118,12 @@ impl Panel {
         }
     }
 
+    /// The panel with one more line.
+    pub(super) fn with(mut self, line: Line) -> Self {
+        self.lines.push(line);
+        self
+    }
+
     pub(super) fn min_span(mut self, span: f64) -> Self {
         self.min_span = span;
         self
