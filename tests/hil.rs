@@ -217,6 +217,37 @@ fn the_paper_scenario_over_udp_is_bit_identical_to_the_in_process_run_in_f64_and
     );
 }
 
+/// `[sensors] kind = "imu"` over the link: the sensor frames carry the IMU samples and the
+/// fixes, the estimator runs in `dfmav fc`, and its report comes back in the full telemetry:
+/// the log (its `/dfmav/estimate` too) is the in-process run's, byte for byte, in f32.
+#[test]
+fn the_paper_scenario_with_the_imu_over_udp_is_bit_identical_to_the_in_process_f32_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = repo(PAPER);
+    let common = [
+        "run",
+        scenario.as_str(),
+        "--set",
+        "run.controller_precision=f32",
+        "--set",
+        "sensors.kind=\"imu\"",
+        "-q",
+    ];
+    let local = dfmav(&[&common[..], &["-o", "in.mcap"]].concat(), dir.path());
+    assert_eq!(local.status.code(), Some(0), "{local:?}");
+    let hil = dfmav(
+        &[&common[..], &["--hil-spawn", "-o", "hil.mcap"]].concat(),
+        dir.path(),
+    );
+    let stderr = String::from_utf8_lossy(&hil.stderr);
+    assert_eq!(hil.status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("45002 evaluated"), "{stderr}");
+    let a = std::fs::read(dir.path().join("in.mcap")).unwrap();
+    let b = std::fs::read(dir.path().join("hil.mcap")).unwrap();
+    assert_eq!(count_topic(&b, "/dfmav/estimate"), 45_001);
+    assert!(a == b, "the logs differ");
+}
+
 #[test]
 fn a_flight_computer_for_another_plan_or_precision_is_refused_at_the_handshake() {
     let dir = tempfile::tempdir().unwrap();

@@ -119,14 +119,28 @@ fn summary(path: &Path) -> serde_json::Value {
 #[test]
 #[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
 fn two_seconds_of_the_paper_plan_on_the_emulated_mcu_are_bit_identical_to_the_in_process_f32_run() {
-    lockstep_is_bit_identical("qemu", Some("run.duration=2"), 2001, false);
+    lockstep_is_bit_identical("qemu", &["run.duration=2"], 2001, false);
+}
+
+#[test]
+#[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
+fn two_seconds_with_the_imu_and_the_estimator_on_the_emulated_mcu_are_bit_identical_too() {
+    // The sensor frames carry the IMU samples and the fixes, the estimator runs on the MCU (the
+    // image's second configuration, chosen by the handshake), and the full telemetry brings
+    // its report back for /dfmav/estimate.
+    lockstep_is_bit_identical(
+        "qemu",
+        &["run.duration=2", "sensors.kind=\"imu\""],
+        2001,
+        false,
+    );
 }
 
 #[test]
 #[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
 fn the_whole_paper_scenario_over_the_semihosting_link_is_bit_identical_to_the_in_process_f32_run() {
     // Fast enough for all of it: both impacts, the wall contact, the release interrupt.
-    lockstep_is_bit_identical("qemu-semihosting", None, 45_002, false);
+    lockstep_is_bit_identical("qemu-semihosting", &[], 45_002, false);
 }
 
 #[test]
@@ -134,12 +148,13 @@ fn the_whole_paper_scenario_over_the_semihosting_link_is_bit_identical_to_the_in
 fn the_paper_scenario_over_a_signed_link_to_the_emulated_mcu_is_bit_identical_too() {
     // The firmware reads link.key at boot (the emulator's stand-in for a provisioned key), then
     // checks and signs every frame.
-    lockstep_is_bit_identical("qemu-semihosting", None, 45_002, true);
+    lockstep_is_bit_identical("qemu-semihosting", &[], 45_002, true);
 }
 
-/// The paper plan (`duration`: a `--set` shortening it) through the firmware in QEMU over
-/// `kind`, against the in-process f32 run: `evaluations` ticks and interrupts, each once.
-fn lockstep_is_bit_identical(kind: &str, duration: Option<&str>, evaluations: u64, signed: bool) {
+/// The paper plan (with `settings`, `--set` arguments: a shorter duration, another sensor)
+/// through the firmware in QEMU over `kind`, against the in-process f32 run: `evaluations`
+/// ticks and interrupts, each once.
+fn lockstep_is_bit_identical(kind: &str, settings: &[&str], evaluations: u64, signed: bool) {
     let image = require_qemu_and_image();
     let spawn = format!("--hil-spawn={kind}");
     let dir = tempfile::tempdir().unwrap();
@@ -166,8 +181,8 @@ fn lockstep_is_bit_identical(kind: &str, duration: Option<&str>, evaluations: u6
         "run.controller_precision=f32",
         "-q",
     ];
-    if let Some(duration) = duration {
-        common.extend(["--set", duration]);
+    for setting in settings {
+        common.extend(["--set", setting]);
     }
     let local = wait_bounded(
         dfmav(
@@ -178,7 +193,8 @@ fn lockstep_is_bit_identical(kind: &str, duration: Option<&str>, evaluations: u6
     );
     // A run cut short of the paper plan's goal ends `timed_out` (exit 3), the whole one
     // `mission_complete` (exit 0).
-    let expected = if duration.is_some() { Some(3) } else { Some(0) };
+    let cut = settings.iter().any(|s| s.starts_with("run.duration="));
+    let expected = if cut { Some(3) } else { Some(0) };
     assert_eq!(local.status.code(), expected, "{local:?}");
     let started = Instant::now();
     let hil = wait_bounded(
@@ -221,14 +237,14 @@ fn lockstep_is_bit_identical(kind: &str, duration: Option<&str>, evaluations: u6
         local == remote,
         "the logs differ: commands, states, events or telemetry"
     );
+    // A run with the IMU logs the estimator's report at every tick, through the link too.
+    let estimates = remote.iter().filter(|m| m.0 == "/dfmav/estimate").count();
+    let imu = settings.iter().any(|s| s.starts_with("sensors.kind"));
+    assert_eq!(estimates > 0, imu, "{estimates} estimates");
     let mut remote = summary(&dir.path().join("hil.json"));
     let link = remote.as_object_mut().unwrap().remove("link").unwrap();
     assert_eq!(summary(&dir.path().join("in.json")), remote);
-    let ending = if duration.is_some() {
-        "timed_out"
-    } else {
-        "mission_complete"
-    };
+    let ending = if cut { "timed_out" } else { "mission_complete" };
     assert_eq!(remote["termination"], ending);
     assert_eq!(link["requests"], evaluations, "{link}");
     assert_eq!(link["answered"], evaluations);

@@ -8,7 +8,7 @@
 
 use core::convert::Infallible;
 
-use dfmav_control::{Config, PAPER_PHASES, PAPER_PLAN_F32};
+use dfmav_control::{Config, EstimatorConfig, PAPER_PHASES, PAPER_PLAN_F32};
 use dfmav_link::{ByteIo, Poll, Server};
 
 use crate::board::{ByteLink, TickTimer};
@@ -40,6 +40,22 @@ pub fn config() -> Config<f32, PAPER_PHASES> {
         params: built::PAPER_PARAMS,
         intervals: built::PAPER_INTERVALS,
         ..Config::standard(PAPER_PLAN_F32, PERIOD_NANOS)
+    }
+}
+
+/// The fixes of the default `[sensors] kind = "imu"`: every 10 ticks (100 Hz), 10 ticks
+/// (10 ms) late.
+pub const IMU_SCHEDULE: (u32, u32) = (10, 10);
+
+/// [`config`] with the estimator of the default IMU and fixes: the simulator's configuration
+/// of the paper scenario with `[sensors] kind = "imu"` (`build.rs` checks its hash too). The
+/// link's server flies either, as the simulator's handshake asks.
+#[inline]
+#[must_use]
+pub fn config_imu() -> Config<f32, PAPER_PHASES> {
+    Config {
+        estimator: Some(EstimatorConfig::standard(IMU_SCHEDULE.0, IMU_SCHEDULE.1)),
+        ..config()
     }
 }
 

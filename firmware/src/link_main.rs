@@ -104,7 +104,9 @@ fn main() -> ! {
             semihosting::exit(false)
         }
     };
-    let mut server = match LinkServer::with_key(&flight::config(), key) {
+    let server = LinkServer::with_key(&flight::config(), key)
+        .and_then(|server| server.with_alternative(&flight::config_imu()));
+    let mut server = match server {
         Ok(server) => server,
         Err(_) => {
             semihosting::console(

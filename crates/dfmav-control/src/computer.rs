@@ -453,6 +453,12 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
         &self.estimate
     }
 
+    /// The computer estimates its state (it has an estimator).
+    #[must_use]
+    pub fn estimates(&self) -> bool {
+        self.estimator.is_some()
+    }
+
     /// What happened in the last evaluation.
     #[must_use]
     pub fn telemetry(&self) -> &Telemetry<T> {

@@ -4,11 +4,11 @@
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-use dfmav_control::{Config, SensorFrame, Telemetry};
+use dfmav_control::{Config, EstimateReport, SensorFrame, Telemetry};
 use dfmav_link::{
     DecodeError, EncodeError, Frame, FrameReader, Hello, LinkKey, MAX_WIRE_LEN, Received, Refusal,
     SensorMessage, Signature, Signer, VERSION, WireReal, encode, encode_signed, narrow_frame,
-    parameter_hash, plan_hash, widen_telemetry,
+    parameter_hash, plan_hash, widen_estimate, widen_telemetry,
 };
 
 use dfmav_sim::{
@@ -79,6 +79,8 @@ pub struct LinkClient<T> {
     histogram: Vec<u64>,
     overflow_max: Duration,
     closed: bool,
+    /// The estimate report of the last answer (a computer that estimates, full telemetry).
+    estimate: Option<EstimateReport<f64>>,
 }
 
 impl<T> std::fmt::Debug for LinkClient<T> {
@@ -109,13 +111,6 @@ impl<T: WireReal> LinkClient<T> {
         full_telemetry: bool,
         key: Option<LinkKey>,
     ) -> Result<Self, LinkError> {
-        if config.estimator.is_some() {
-            return Err(LinkError::Unsupported(
-                "`[sensors] kind = \"imu\"` is not carried over the HIL link yet (its frames \
-                 hold the state, not the IMU samples and position fixes): fly it in process"
-                    .to_owned(),
-            ));
-        }
         let hello = Hello {
             precision: T::PRECISION,
             session: session_id(),
@@ -144,6 +139,7 @@ impl<T: WireReal> LinkClient<T> {
             histogram: vec![0; HISTOGRAM_MICROS + 1],
             overflow_max: Duration::ZERO,
             closed: false,
+            estimate: None,
         };
         client.handshake(&hello, address)?;
         Ok(client)
@@ -432,6 +428,7 @@ impl<T: WireReal> RemoteComputer for LinkClient<T> {
                         self.record_round_trip(start.elapsed());
                         self.stats.answered += 1;
                         self.counter = self.counter.wrapping_add(1);
+                        self.estimate = answer.estimate.as_ref().map(widen_estimate);
                         return Ok(widen_telemetry(&answer.telemetry));
                     }
                     Ok(Frame::Actuator(answer)) => {
@@ -471,6 +468,10 @@ impl<T: WireReal> RemoteComputer for LinkClient<T> {
             round_trip_max_us: max,
             ..self.stats.clone()
         }
+    }
+
+    fn estimate(&self) -> Option<EstimateReport<f64>> {
+        self.estimate
     }
 
     fn close(&mut self) {
@@ -642,6 +643,7 @@ mod tests {
                                 session: m.session,
                                 counter: m.counter,
                                 full: false,
+                                estimate: None,
                                 telemetry: Telemetry::default(),
                             })
                         }

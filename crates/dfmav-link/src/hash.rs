@@ -270,5 +270,30 @@ pub fn parameter_hash<T: WireReal, const N: usize>(config: &Config<T, N>) -> u64
         // without one keeps the fingerprint it had before the field existed.
         h.i64(i64::from(config.latency_ticks));
     }
+    if let Some(e) = &config.estimator {
+        // Likewise only with an estimator: its schedule, noise model, tuning and limits.
+        h.i64(i64::from(e.fix_every));
+        h.i64(i64::from(e.fix_latency));
+        for v in [
+            e.gyro_noise,
+            e.accel_noise,
+            e.gyro_bias_walk,
+            e.accel_bias_walk,
+            e.accel_range,
+            e.fix_position_noise,
+            e.fix_pitch_noise,
+            e.initial_speed,
+            e.initial_gyro_bias,
+            e.initial_accel_bias,
+            e.contact_position_noise,
+            e.contact_speed_noise,
+            e.impact_speed_noise,
+            e.gate,
+            e.max_position_sigma,
+        ] {
+            h.real(v);
+        }
+        h.i64(i64::from(e.max_rejections));
+    }
     h.0
 }

@@ -26,7 +26,8 @@ pub use dfmav_control::Precision;
 pub use error::{DecodeError, EncodeError};
 pub use frame::{
     ActuatorMessage, ENTERED_LEN, Frame, Hello, HelloReply, Kind, MAGIC, MAX_FRAME_LEN,
-    MAX_WIRE_LEN, Received, Refusal, SensorMessage, VERSION, frame_size,
+    MAX_WIRE_LEN, Received, Refusal, SensorMessage, VERSION, estimate_frame_size, frame_size,
+    sensor_frame_size,
 };
 pub use framing::{FrameReader, decode, decode_with, encode, encode_signed};
 pub use hash::{Fnv1a, parameter_hash, plan_hash};

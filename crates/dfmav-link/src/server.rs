@@ -119,6 +119,19 @@ pub struct Server<T, const N: usize> {
     reader: FrameReader,
     stats: ServerStats,
     signer: Option<Signer>,
+    /// A second configuration it flies too, chosen by a `Hello` that matches it
+    /// ([`Server::with_alternative`]).
+    alternative: Option<Alternative<T, N>>,
+}
+
+/// A configuration a server holds besides its own: its computer as built, and what the
+/// handshake compares.
+#[derive(Clone, Debug)]
+struct Alternative<T, const N: usize> {
+    computer: FlightComputer<T, N>,
+    period_nanos: i64,
+    plan_hash: u64,
+    parameter_hash: u64,
 }
 
 /// Bytes one [`Server::poll`] reads at most before returning [`Poll::Idle`], so a stream of
@@ -159,7 +172,47 @@ impl<T: WireReal, const N: usize> Server<T, N> {
             reader: FrameReader::new(),
             stats: ServerStats::default(),
             signer: key.map(Signer::new),
+            alternative: None,
         })
+    }
+
+    /// The server that also flies `config`: a `Hello` that matches it (its period, plan and
+    /// parameter hashes) while no session is open makes it the one served (and the current one
+    /// the alternative), so one image serves, say, a paper run with the full-state sensor and
+    /// one with the IMU and its estimator.
+    ///
+    /// # Errors
+    /// The configuration's first problem.
+    pub fn with_alternative(mut self, config: &Config<T, N>) -> Result<Self, ConfigError> {
+        self.alternative = Some(Alternative {
+            computer: FlightComputer::new(config)?,
+            period_nanos: config.period_nanos,
+            plan_hash: plan_hash(&config.plan),
+            parameter_hash: parameter_hash(config),
+        });
+        Ok(self)
+    }
+
+    /// Makes the alternative the served configuration if `hello` asks for it and not for the
+    /// current one, and no session is open.
+    fn choose(&mut self, hello: &Hello) {
+        let asks = |period: i64, plan: u64, parameters: u64| {
+            hello.period_nanos == period
+                && hello.plan_hash == plan
+                && hello.parameter_hash == parameters
+        };
+        if self.session.is_some() || asks(self.period_nanos, self.plan_hash, self.parameter_hash) {
+            return;
+        }
+        let Some(alt) = self.alternative.as_mut() else {
+            return;
+        };
+        if asks(alt.period_nanos, alt.plan_hash, alt.parameter_hash) {
+            core::mem::swap(&mut self.fresh, &mut alt.computer);
+            core::mem::swap(&mut self.period_nanos, &mut alt.period_nanos);
+            core::mem::swap(&mut self.plan_hash, &mut alt.plan_hash);
+            core::mem::swap(&mut self.parameter_hash, &mut alt.parameter_hash);
+        }
     }
 
     /// A keyed server refuses, from now on, every timestamp at or before `floor` (a host with a
@@ -408,6 +461,7 @@ impl<T: WireReal, const N: usize> Server<T, N> {
             }
             Frame::Hello(hello) => {
                 self.stats.handshakes += 1;
+                self.choose(&hello);
                 let refusal = if hello.precision != T::PRECISION {
                     Some(Refusal::Precision)
                 } else if hello.period_nanos != self.period_nanos {
@@ -503,6 +557,8 @@ impl<T: WireReal, const N: usize> Server<T, N> {
             counter,
             full: session.telemetry,
             telemetry: *self.computer.telemetry(),
+            estimate: (session.telemetry && self.computer.estimates())
+                .then(|| *self.computer.estimate()),
         });
         session.last = Some(counter);
         session.reply_len = match self.signer.as_mut() {

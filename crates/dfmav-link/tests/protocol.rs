@@ -1,8 +1,9 @@
 //! The wire protocol: round trips, rejection reasons, and the firmware-side server.
 
 use dfmav_control::{
-    Config, FaultFlags, FaultKind, FlightComputer, Mode, PAPER_PLAN_F32, PAPER_PLAN_F64,
-    SensorFrame, Telemetry,
+    Config, EstimateReport, EstimateStatus, EstimatorTelemetry, FaultFlags, FaultKind,
+    FlightComputer, ImuSample, Mode, PAPER_PLAN_F32, PAPER_PLAN_F64, PositionFix, SensorFrame,
+    Telemetry,
 };
 use dfmav_link::{
     ActuatorMessage, DecodeError, Frame, FrameReader, Hello, HelloReply, Kind, MAX_FRAME_LEN,
@@ -43,22 +44,67 @@ fn sensor_strategy() -> impl Strategy<Value = SensorMessage<f64>> {
         prop::collection::vec(any::<f64>(), 6),
         any::<bool>(),
         any::<u32>(),
+        prop::option::of(any::<(f64, f64, f64)>()),
+        prop::option::of(any::<(i64, f64, f64, f64)>()),
     )
         .prop_map(
-            |((session, counter), interrupt, time_nanos, s, contact, impact_count)| SensorMessage {
-                session,
-                counter,
-                interrupt,
-                frame: SensorFrame {
-                    time_nanos,
-                    state: state(&s),
-                    contact,
-                    impact_count,
-                    imu: None,
-                    fix: None,
-                },
+            |((session, counter), interrupt, time_nanos, s, contact, impact_count, imu, fix)| {
+                SensorMessage {
+                    session,
+                    counter,
+                    interrupt,
+                    frame: SensorFrame {
+                        time_nanos,
+                        state: state(&s),
+                        contact,
+                        impact_count,
+                        imu: imu.map(|(gyro, accel_x, accel_z)| ImuSample {
+                            gyro,
+                            accel_x,
+                            accel_z,
+                        }),
+                        fix: fix.map(|(taken_nanos, x, z, theta)| PositionFix {
+                            taken_nanos,
+                            x,
+                            z,
+                            theta,
+                        }),
+                    },
+                }
             },
         )
+}
+
+fn estimate_strategy() -> impl Strategy<Value = Option<EstimateReport<f64>>> {
+    prop::option::of(
+        (
+            prop::collection::vec(any::<f64>(), 22),
+            0_u8..3,
+            any::<(bool, u32, u32, u32)>(),
+        )
+            .prop_map(|(r, status, (rejected, fused, rejections, skipped))| {
+                let mut estimator = EstimatorTelemetry {
+                    rejected,
+                    fused,
+                    rejections,
+                    skipped,
+                    ..EstimatorTelemetry::default()
+                };
+                estimator.biases.copy_from_slice(&r[7..10]);
+                estimator.variances.copy_from_slice(&r[10..19]);
+                estimator.innovations.copy_from_slice(&r[19..22]);
+                EstimateReport {
+                    state: state(&r[..6]),
+                    status: [
+                        EstimateStatus::Initialising,
+                        EstimateStatus::Valid,
+                        EstimateStatus::Diverged,
+                    ][usize::from(status)],
+                    wall: r[6],
+                    estimator,
+                }
+            }),
+    )
 }
 
 fn actuator_strategy() -> impl Strategy<Value = ActuatorMessage<f64>> {
@@ -69,9 +115,18 @@ fn actuator_strategy() -> impl Strategy<Value = ActuatorMessage<f64>> {
         any::<(u8, u8, u16, bool, bool, bool)>(),
         (any::<i64>(), any::<u64>(), any::<i64>(), any::<u32>()),
         (0_usize..=FaultKind::ALL.len(), any::<[u8; 4]>()),
+        estimate_strategy(),
     )
         .prop_map(
-            |(counter, full, r, (phase, transitions, faults, a, b, c), ints, (fault, entered))| {
+            |(
+                counter,
+                full,
+                r,
+                (phase, transitions, faults, a, b, c),
+                ints,
+                (fault, entered),
+                estimate,
+            )| {
                 let mut flags = FaultFlags::NONE;
                 for (i, kind) in FaultKind::ALL.iter().enumerate() {
                     if faults & (1 << i) != 0 {
@@ -128,6 +183,8 @@ fn actuator_strategy() -> impl Strategy<Value = ActuatorMessage<f64>> {
                     counter,
                     full,
                     telemetry: t,
+                    // Carried in full frames only.
+                    estimate: estimate.filter(|_| full),
                 }
             },
         )
@@ -165,6 +222,20 @@ fn narrowed(frame: &Frame<f64>) -> Frame<f32> {
             counter: m.counter,
             full: m.full,
             telemetry: telemetry_f32(&m.telemetry),
+            estimate: m.estimate.map(|e| EstimateReport {
+                state: e.state.map(|v| v as f32),
+                status: e.status,
+                wall: e.wall as f32,
+                estimator: EstimatorTelemetry {
+                    biases: e.estimator.biases.map(|v| v as f32),
+                    variances: e.estimator.variances.map(|v| v as f32),
+                    innovations: e.estimator.innovations.map(|v| v as f32),
+                    rejected: e.estimator.rejected,
+                    fused: e.estimator.fused,
+                    rejections: e.estimator.rejections,
+                    skipped: e.estimator.skipped,
+                },
+            }),
         }),
         Frame::Hello(h) => Frame::Hello(h),
         Frame::HelloReply(r) => Frame::HelloReply(r),
@@ -271,8 +342,10 @@ proptest! {
         bytes[i] ^= 1 << bit;
         let result = Frame::<f64>::decode(&bytes);
         prop_assert!(result.is_err(), "{:?}", result);
-        let actuator_flags = matches!(frame, Frame::Actuator(_)) && i == 12;
-        if i >= 4 && !actuator_flags {
+        // A sensor's or an actuator's flags byte also says the frame's length: flipped, the
+        // frame is refused as of the wrong length first.
+        let flags = matches!(frame, Frame::Actuator(_) | Frame::Sensor(_)) && i == 12;
+        if i >= 4 && !flags {
             // Payload and CRC are covered by the CRC alone.
             prop_assert!(matches!(result, Err(DecodeError::Crc { .. })), "{:?}", result);
         }
@@ -309,7 +382,15 @@ fn frame_sizes_are_the_documented_ones() {
     assert_eq!(frame_size(Kind::Hello, F64, false), 37);
     assert_eq!(frame_size(Kind::HelloReply, F64, false), 37);
     assert_eq!(frame_size(Kind::Bye, F64, false), 12);
-    assert_eq!(MAX_FRAME_LEN, 295 + dfmav_link::SIGNATURE_LEN);
+    // Protocol 3: an IMU sample (3 reals) and a fix (i64 + 3 reals) in a sensor frame, the
+    // estimate report (14 bytes + 22 reals) in a full actuator frame.
+    assert_eq!(dfmav_link::sensor_frame_size(F64, true, false), 101);
+    assert_eq!(dfmav_link::sensor_frame_size(F32, true, false), 65);
+    assert_eq!(dfmav_link::sensor_frame_size(F64, true, true), 133);
+    assert_eq!(dfmav_link::sensor_frame_size(F32, true, true), 85);
+    assert_eq!(dfmav_link::estimate_frame_size(F64), 485);
+    assert_eq!(dfmav_link::estimate_frame_size(F32), 277);
+    assert_eq!(MAX_FRAME_LEN, 485 + dfmav_link::SIGNATURE_LEN);
 }
 
 #[test]
@@ -607,5 +688,49 @@ fn a_firmware_configuration_rounded_from_f64_hashes_like_the_simulators() {
     assert_eq!(
         dfmav_link::Server::new(&rounded).unwrap().parameter_hash(),
         parameter_hash(&rounded)
+    );
+}
+
+/// A server with an alternative configuration (the firmware's paper plan with and without the
+/// IMU's estimator) serves whichever a `Hello` asks for, one session at a time, and refuses a
+/// third; the estimator's settings are in the parameter hash, and a computer that estimates
+/// sends its report in full telemetry.
+#[test]
+fn a_server_with_an_alternative_serves_either_configuration_by_the_hello() {
+    let state = paper_config();
+    let imu = Config {
+        estimator: Some(dfmav_control::EstimatorConfig::standard(10, 10)),
+        ..paper_config()
+    };
+    assert_ne!(parameter_hash(&state), parameter_hash(&imu));
+    let tuned = Config {
+        estimator: Some(dfmav_control::EstimatorConfig {
+            gate: 4.0,
+            ..dfmav_control::EstimatorConfig::standard(10, 10)
+        }),
+        ..paper_config()
+    };
+    assert_ne!(parameter_hash(&imu), parameter_hash(&tuned));
+    let mut server = Server::new(&state).unwrap().with_alternative(&imu).unwrap();
+    let mut io = Loop::default();
+    for (session, config, estimates) in [(1, &imu, true), (2, &state, false), (3, &imu, true)] {
+        io.input.extend(wire(&hello(config, session)));
+        assert_eq!(server.poll(&mut io), Ok(Poll::Handshake(None)), "{session}");
+        answer(&mut io);
+        assert_eq!(server.parameter_hash(), parameter_hash(config));
+        assert_eq!(server.computer().estimates(), estimates);
+        io.input.extend(wire(&sensor_of(session, 0, 0)));
+        assert_eq!(server.poll(&mut io), Ok(Poll::Evaluated(0)));
+        let Frame::Actuator(reply) = answer(&mut io) else {
+            panic!("not an actuator frame")
+        };
+        assert_eq!(reply.estimate.is_some(), estimates, "{session}");
+        io.input.extend(wire(&Frame::<f64>::Bye { session }));
+        assert_eq!(server.poll(&mut io), Ok(Poll::Ended));
+    }
+    io.input.extend(wire(&hello(&tuned, 4)));
+    assert_eq!(
+        server.poll(&mut io),
+        Ok(Poll::Handshake(Some(Refusal::Parameters)))
     );
 }

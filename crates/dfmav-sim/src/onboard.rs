@@ -107,13 +107,13 @@ impl Onboard {
         }
     }
 
-    /// What the last evaluation's state came from (`None` over a link, which does not carry
-    /// it), in `f64` (exact).
+    /// What the last evaluation's state came from, in `f64` (exact): over a link, the report
+    /// its full telemetry carries (a computer that estimates), `None` otherwise.
     pub(crate) fn estimate(&self) -> Option<EstimateReport<f64>> {
         match self {
             Self::F64(computer) => Some(*computer.estimate()),
             Self::F32(computer, _) => Some(widen_estimate(computer.estimate())),
-            Self::Remote(..) => None,
+            Self::Remote(remote, ..) => remote.estimate(),
         }
     }
 

@@ -2,7 +2,7 @@
 //! trait the loop ticks, how a link run can fail, and what the link reports. Pure data: no
 //! transport lives here.
 
-use dfmav_control::{SensorFrame, Telemetry};
+use dfmav_control::{EstimateReport, SensorFrame, Telemetry};
 use dfmav_link::DecodeError;
 use serde::Serialize;
 
@@ -146,6 +146,11 @@ pub trait RemoteComputer: Send {
     fn drain_events(&mut self, into: &mut Vec<LinkEvent>);
     /// The counts so far.
     fn stats(&self) -> LinkStats;
+    /// The estimate report of the last evaluation, when the flight computer estimates its
+    /// state and sends it (full telemetry); `None` otherwise.
+    fn estimate(&self) -> Option<EstimateReport<f64>> {
+        None
+    }
     /// Ends the session (`Bye`); later evaluations fail.
     fn close(&mut self);
 }

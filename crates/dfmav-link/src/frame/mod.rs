@@ -5,7 +5,10 @@
 //! little-endian. On the wire a frame is COBS-stuffed and ends with a `0x00` delimiter
 //! ([`crate::encode`], [`crate::FrameReader`]).
 
-use dfmav_control::{FaultFlags, FaultKind, Mode, SensorFrame, Telemetry};
+use dfmav_control::{
+    EstimateReport, EstimateStatus, EstimatorTelemetry, FaultFlags, FaultKind, ImuSample, Mode,
+    PositionFix, SensorFrame, Telemetry,
+};
 use dfmav_model::{ContactState, Input, State, TimeLawSample};
 
 use crate::error::DecodeError;
@@ -20,7 +23,7 @@ use read::{check_crc, read_actuator, read_hello, read_reply, read_sensor, verify
 /// First byte of every frame.
 pub const MAGIC: u8 = 0xDF;
 /// The protocol version this crate speaks. Both sides must speak the same one.
-pub const VERSION: u8 = 2;
+pub const VERSION: u8 = 3;
 
 /// Phase changes an actuator frame reports ([`Telemetry::entered`]).
 pub const ENTERED_LEN: usize = dfmav_control::supervisor::MAX_TRANSITIONS_PER_TICK;
@@ -195,6 +198,9 @@ pub struct ActuatorMessage<T> {
     pub full: bool,
     /// The telemetry ([`Telemetry::command`] is the command).
     pub telemetry: Telemetry<T>,
+    /// The computer's estimate and its estimator's report, in a full frame of a computer that
+    /// estimates its state (`[sensors] kind = "imu"`); `None` otherwise.
+    pub estimate: Option<EstimateReport<T>>,
 }
 
 /// Any frame.
@@ -218,6 +224,16 @@ pub enum Frame<T> {
 const HELLO_PAYLOAD: usize = 4 + 8 + 8 + 8 + 1;
 const REPLY_PAYLOAD: usize = 1 + 4 + 8 + 8 + 8;
 const SENSOR_FIXED: usize = 4 + 4 + 1 + 8 + 4;
+/// An IMU sample: gyro, accelerometer `x`, `z`.
+const IMU_REALS: usize = 3;
+/// A fix: when it was taken (i64), then `x`, `z`, `theta`.
+const FIX_FIXED: usize = 8;
+const FIX_REALS: usize = 3;
+/// An estimate report: status, rejected, fused, rejections, skipped; then the state (6), the
+/// wall, the biases (3), the variances (9), the innovations (3).
+const ESTIMATE_FIXED: usize = 1 + 1 + 4 + 4 + 4;
+const ESTIMATE_REALS: usize = 6 + 1 + 3 + 9 + 3;
+const SENSOR_FLAGS_AT: usize = HEADER_LEN + 4 + 4;
 const ACTUATOR_FIXED: usize = 4 + 4 + 1 + 1 + 1 + 1 + ENTERED_LEN + 2 + 1;
 const BYE_PAYLOAD: usize = 4;
 /// Where an actuator frame's flags byte is: after the header, the session and the counter.
@@ -228,18 +244,38 @@ const TELEMETRY_FIXED: usize = 8 + 8 + 8 + 4;
 const TELEMETRY_REALS: usize = 28;
 
 /// Bytes of a frame of `kind` with floats of `size` bytes (`full`: actuator telemetry).
-const fn frame_len(kind: Kind, size: usize, full: bool) -> usize {
+/// A frame's length from its kind, float size and flags byte (the sensor's or the actuator's:
+/// what optional parts it carries).
+const fn frame_len(kind: Kind, size: usize, flags: u8) -> usize {
     HEADER_LEN
         + CRC_LEN
         + match kind {
             Kind::Hello => HELLO_PAYLOAD,
             Kind::HelloReply => REPLY_PAYLOAD,
-            Kind::Sensor => SENSOR_FIXED + 6 * size,
+            Kind::Sensor => {
+                SENSOR_FIXED
+                    + 6 * size
+                    + if flags & SENSOR_IMU != 0 {
+                        IMU_REALS * size
+                    } else {
+                        0
+                    }
+                    + if flags & SENSOR_FIX != 0 {
+                        FIX_FIXED + FIX_REALS * size
+                    } else {
+                        0
+                    }
+            }
             Kind::Actuator => {
                 ACTUATOR_FIXED
                     + 2 * size
-                    + if full {
+                    + if flags & ACT_FULL != 0 {
                         TELEMETRY_FIXED + TELEMETRY_REALS * size
+                    } else {
+                        0
+                    }
+                    + if flags & ACT_ESTIMATE != 0 {
+                        ESTIMATE_FIXED + ESTIMATE_REALS * size
                     } else {
                         0
                     }
@@ -249,7 +285,8 @@ const fn frame_len(kind: Kind, size: usize, full: bool) -> usize {
 }
 
 /// The longest frame before COBS: a signed full actuator frame in `f64` (311 bytes).
-pub const MAX_FRAME_LEN: usize = frame_len(Kind::Actuator, 8, true) + SIGNATURE_LEN;
+pub const MAX_FRAME_LEN: usize =
+    frame_len(Kind::Actuator, 8, ACT_FULL | ACT_ESTIMATE) + SIGNATURE_LEN;
 /// The longest frame on the wire: COBS adds at most one byte per 254 and one more, then the
 /// delimiter.
 pub const MAX_WIRE_LEN: usize = MAX_FRAME_LEN + MAX_FRAME_LEN / 254 + 2;
@@ -258,7 +295,35 @@ pub const MAX_WIRE_LEN: usize = MAX_FRAME_LEN + MAX_FRAME_LEN / 254 + 2;
 /// one has [`SIGNATURE_LEN`] more).
 #[must_use]
 pub const fn frame_size(kind: Kind, precision: Precision, full: bool) -> usize {
-    frame_len(kind, precision.float_size(), full)
+    frame_len(
+        kind,
+        precision.float_size(),
+        if full { ACT_FULL } else { 0 },
+    )
+}
+
+/// The length of a sensor frame with an IMU sample and a fix or without ([`frame_size`] is
+/// that of one with neither).
+#[must_use]
+pub const fn sensor_frame_size(precision: Precision, imu: bool, fix: bool) -> usize {
+    let mut flags = 0;
+    if imu {
+        flags |= SENSOR_IMU;
+    }
+    if fix {
+        flags |= SENSOR_FIX;
+    }
+    frame_len(Kind::Sensor, precision.float_size(), flags)
+}
+
+/// The length of a full actuator frame with the estimate report.
+#[must_use]
+pub const fn estimate_frame_size(precision: Precision) -> usize {
+    frame_len(
+        Kind::Actuator,
+        precision.float_size(),
+        ACT_FULL | ACT_ESTIMATE,
+    )
 }
 
 /// A frame as received: the frame, and what its signature says.
@@ -274,8 +339,14 @@ const ACT_FULL: u8 = 1;
 const ACT_INTERRUPT: u8 = 1 << 1;
 const ACT_SAFE: u8 = 1 << 2;
 const ACT_REBOUND: u8 = 1 << 3;
+/// The full telemetry carries the estimate report (only with `ACT_FULL`).
+const ACT_ESTIMATE: u8 = 1 << 4;
 const SENSOR_CONTACT: u8 = 1;
 const SENSOR_INTERRUPT: u8 = 1 << 1;
+/// The frame carries an IMU sample.
+const SENSOR_IMU: u8 = 1 << 2;
+/// The frame carries a position fix.
+const SENSOR_FIX: u8 = 1 << 3;
 
 pub(crate) const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
@@ -316,10 +387,49 @@ fn write_sensor<T: WireReal>(w: &mut Writer<'_>, m: &SensorMessage<T>) {
     if m.interrupt {
         flags |= SENSOR_INTERRUPT;
     }
+    if m.frame.imu.is_some() {
+        flags |= SENSOR_IMU;
+    }
+    if m.frame.fix.is_some() {
+        flags |= SENSOR_FIX;
+    }
     w.u8(flags);
     w.i64(m.frame.time_nanos);
     w.u32(m.frame.impact_count);
     write_state(w, &m.frame.state);
+    if let Some(imu) = &m.frame.imu {
+        for v in [imu.gyro, imu.accel_x, imu.accel_z] {
+            w.real(v);
+        }
+    }
+    if let Some(fix) = &m.frame.fix {
+        w.i64(fix.taken_nanos);
+        for v in [fix.x, fix.z, fix.theta] {
+            w.real(v);
+        }
+    }
+}
+
+const fn status_code(status: EstimateStatus) -> u8 {
+    match status {
+        EstimateStatus::Initialising => 0,
+        EstimateStatus::Valid => 1,
+        EstimateStatus::Diverged => 2,
+    }
+}
+
+fn write_estimate<T: WireReal>(w: &mut Writer<'_>, e: &EstimateReport<T>) {
+    let t = &e.estimator;
+    w.u8(status_code(e.status));
+    w.u8(u8::from(t.rejected));
+    w.u32(t.fused);
+    w.u32(t.rejections);
+    w.u32(t.skipped);
+    write_state(w, &e.state);
+    w.real(e.wall);
+    for v in t.biases.iter().chain(&t.variances).chain(&t.innovations) {
+        w.real(*v);
+    }
 }
 
 /// An actuator frame's payload: session, counter, flags, mode, phase, transitions, faults and
@@ -329,11 +439,13 @@ fn write_actuator<T: WireReal>(w: &mut Writer<'_>, m: &ActuatorMessage<T>) {
     w.u32(m.session);
     w.u32(m.counter);
     let mut flags = 0;
+    let estimate = m.estimate.filter(|_| m.full);
     for (set, bit) in [
         (m.full, ACT_FULL),
         (t.interrupt, ACT_INTERRUPT),
         (t.safe_command, ACT_SAFE),
         (t.rebound, ACT_REBOUND),
+        (estimate.is_some(), ACT_ESTIMATE),
     ] {
         if set {
             flags |= bit;
@@ -366,6 +478,9 @@ fn write_actuator<T: WireReal>(w: &mut Writer<'_>, m: &ActuatorMessage<T>) {
         write_state(w, &t.error);
         write_contact(w, &t.contact_error);
         w.real(t.lateral_force);
+    }
+    if let Some(e) = &estimate {
+        write_estimate(w, e);
     }
 }
 
@@ -500,11 +615,21 @@ impl<T: WireReal> Frame<T> {
         let kind = Kind::from_byte(kind_byte).ok_or(DecodeError::Kind(kind_byte))?;
         let precision =
             precision_of_byte(precision_byte).ok_or(DecodeError::Precision(precision_byte))?;
-        let full = kind == Kind::Actuator
-            && bytes
-                .get(ACTUATOR_FLAGS_AT)
-                .is_some_and(|f| f & ACT_FULL != 0);
-        let expected = frame_len(kind, precision.float_size(), full) + tail;
+        // The flags byte says which optional parts the frame carries (a byte the CRC checks
+        // next; a flag that is not one is refused by the field's reader).
+        let flags = match kind {
+            Kind::Actuator => bytes.get(ACTUATOR_FLAGS_AT).copied().unwrap_or(0),
+            Kind::Sensor => bytes.get(SENSOR_FLAGS_AT).copied().unwrap_or(0),
+            _ => 0,
+        };
+        let expected = frame_len(kind, precision.float_size(), flags) + tail;
+        if length != expected && signed {
+            // A signed frame whose flags do not match its length: a forger's flipped flag (the
+            // CRC mended) is the signature's to refuse, as any other altered bit is.
+            if let Some(key) = key {
+                verify(bytes, key)?;
+            }
+        }
         if length < expected {
             return Err(DecodeError::Truncated { length, expected });
         }

@@ -81,12 +81,23 @@ pub(super) fn read_sensor<T: WireReal>(
     let session = r.u32();
     let counter = r.u32();
     let flags = r.u8();
-    if flags & !(SENSOR_CONTACT | SENSOR_INTERRUPT) != 0 {
+    if flags & !(SENSOR_CONTACT | SENSOR_INTERRUPT | SENSOR_IMU | SENSOR_FIX) != 0 {
         return Err(DecodeError::Field("sensor flags"));
     }
     let time_nanos = r.i64();
     let impact_count = r.u32();
     let state = read_state(r);
+    let imu = (flags & SENSOR_IMU != 0).then(|| ImuSample {
+        gyro: r.real(),
+        accel_x: r.real(),
+        accel_z: r.real(),
+    });
+    let fix = (flags & SENSOR_FIX != 0).then(|| PositionFix {
+        taken_nanos: r.i64(),
+        x: r.real(),
+        z: r.real(),
+        theta: r.real(),
+    });
     Ok(SensorMessage {
         session,
         counter,
@@ -96,9 +107,8 @@ pub(super) fn read_sensor<T: WireReal>(
             state,
             contact: flags & SENSOR_CONTACT != 0,
             impact_count,
-            // Not carried by this protocol version (issue 20, section 5).
-            imu: None,
-            fix: None,
+            imu,
+            fix,
         },
     })
 }
@@ -109,7 +119,9 @@ pub(super) fn read_actuator<T: WireReal>(
     let session = r.u32();
     let counter = r.u32();
     let flags = r.u8();
-    if flags & !(ACT_FULL | ACT_INTERRUPT | ACT_SAFE | ACT_REBOUND) != 0 {
+    if flags & !(ACT_FULL | ACT_INTERRUPT | ACT_SAFE | ACT_REBOUND | ACT_ESTIMATE) != 0
+        || (flags & ACT_ESTIMATE != 0 && flags & ACT_FULL == 0)
+    {
         return Err(DecodeError::Field("actuator flags"));
     }
     let mode = match r.u8() {
@@ -189,11 +201,55 @@ pub(super) fn read_actuator<T: WireReal>(
         telemetry.contact_error = read_contact(r);
         telemetry.lateral_force = r.real();
     }
+    let estimate = if flags & ACT_ESTIMATE != 0 {
+        Some(read_estimate(r)?)
+    } else {
+        None
+    };
     Ok(ActuatorMessage {
         session,
         counter,
         full,
         telemetry,
+        estimate,
+    })
+}
+
+fn read_estimate<T: WireReal>(r: &mut Reader<'_>) -> Result<EstimateReport<T>, DecodeError> {
+    let status = match r.u8() {
+        0 => EstimateStatus::Initialising,
+        1 => EstimateStatus::Valid,
+        2 => EstimateStatus::Diverged,
+        _ => return Err(DecodeError::Field("estimate status")),
+    };
+    let rejected = match r.u8() {
+        0 => false,
+        1 => true,
+        _ => return Err(DecodeError::Field("estimate rejected")),
+    };
+    let (fused, rejections, skipped) = (r.u32(), r.u32(), r.u32());
+    let state = read_state(r);
+    let wall = r.real();
+    let mut reals = |out: &mut [T]| {
+        for slot in out {
+            *slot = r.real();
+        }
+    };
+    let mut estimator = EstimatorTelemetry {
+        rejected,
+        fused,
+        rejections,
+        skipped,
+        ..EstimatorTelemetry::default()
+    };
+    reals(&mut estimator.biases);
+    reals(&mut estimator.variances);
+    reals(&mut estimator.innovations);
+    Ok(EstimateReport {
+        state,
+        status,
+        wall,
+        estimator,
     })
 }
 
