@@ -1,4 +1,5 @@
-//! Puts `memory.x` on the linker's search path, where cortex-m-rt's `link.x` looks for it, and
+//! Puts the board's memory map (`memory-mps2.x`, or `memory-stm32f405.x` with the `stm32f405`
+//! feature) on the linker's search path as `memory.x`, where cortex-m-rt's `link.x` looks for it, and
 //! computes the flight mode's vehicle parameters on the host (`$OUT_DIR/flight_config.rs`).
 //!
 //! The link's handshake compares the flight computer's parameters bit for bit with the
@@ -24,9 +25,17 @@ const PERIOD_NANOS: i64 = 1_000_000;
 /// Every field of `Params` (a field added there fails the generated struct literal's build).
 fn main() {
     let out = PathBuf::from(env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
-    fs::copy("memory.x", out.join("memory.x")).expect("memory.x is readable");
+    // The board's memory map: the STM32F405's with its feature, the MPS2's otherwise. Neither
+    // file is named `memory.x` in the package, where the linker would find it first.
+    let memory = if env::var_os("CARGO_FEATURE_STM32F405").is_some() {
+        "memory-stm32f405.x"
+    } else {
+        "memory-mps2.x"
+    };
+    fs::copy(memory, out.join("memory.x")).expect("the memory map is readable");
     println!("cargo:rustc-link-search={}", out.display());
-    println!("cargo:rerun-if-changed=memory.x");
+    println!("cargo:rerun-if-changed=memory-mps2.x");
+    println!("cargo:rerun-if-changed=memory-stm32f405.x");
     println!("cargo:rerun-if-changed=build.rs");
 
     let rounded: Config<f32, PAPER_PHASES> = Config::standard(PAPER_PLAN_F64, PERIOD_NANOS).cast();

@@ -17,6 +17,10 @@ export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}"
 image="$CARGO_TARGET_DIR/firmware/thumbv7em-none-eabihf/release/dfmav-firmware"
 # The flight mode: the HIL link's serving loop on UART0 (`dfmav run --hil-spawn=qemu`).
 link_image="$CARGO_TARGET_DIR/firmware/thumbv7em-none-eabihf/release/dfmav-firmware-link"
+# The second board: the same flight loop on the STM32F405 of QEMU's netduinoplus2, on its
+# vendor PAC (`--features stm32f405`; `dfmav run --hil-spawn=qemu-stm32`). Its own target
+# directory: another memory map and feature set.
+stm32_image="$CARGO_TARGET_DIR/firmware-stm32/thumbv7em-none-eabihf/release/dfmav-firmware-link"
 # The host side (records the frames, replays them, compares). Built in the test profile by default,
 # which shares the test suite's artifacts; f32 results do not depend on the optimisation level
 # (no fast-math in Rust), which the bit-for-bit check below would catch.
@@ -31,12 +35,14 @@ trap 'rm -rf "$work"' EXIT
 
 # From firmware/, so that its .cargo/config.toml (target, linker script) applies.
 (cd firmware && cargo build --locked --release --target-dir "$CARGO_TARGET_DIR/firmware" >&2)
+(cd firmware && cargo build --locked --release --features stm32f405 --bin dfmav-firmware-link \
+    --target-dir "$CARGO_TARGET_DIR/firmware-stm32" >&2)
 cargo build --locked --profile "$feed_profile" --example firmware_feed >&2
 
 # No panic path anywhere in either image: with nothing calling into core::panicking, the
 # linker discards it (and the panic handler) entirely.
 failed=0
-for checked in "$image" "$link_image"; do
+for checked in "$image" "$link_image" "$stm32_image"; do
     if arm-none-eabi-nm -C "$checked" | grep -i 'panic' >&2; then
         echo "firmware-bench: FAIL: $(basename "$checked") contains panic symbols (above)" >&2
         failed=1
@@ -55,6 +61,12 @@ arm-none-eabi-objdump -d --no-show-raw-insn "$link_image" >"$work/link_image.s"
 python3 scripts/firmware_calls.py "$work/link_image.s" dfmav_firmware_poll \
     "${soft_double[@]}" >"$work/poll_calls.txt" || {
     echo "firmware-bench: FAIL: the link loop's poll reaches soft-double routines (above)" >&2
+    failed=1
+}
+arm-none-eabi-objdump -d --no-show-raw-insn "$stm32_image" >"$work/stm32_image.s"
+python3 scripts/firmware_calls.py "$work/stm32_image.s" dfmav_firmware_poll \
+    "${soft_double[@]}" >"$work/stm32_poll_calls.txt" || {
+    echo "firmware-bench: FAIL: the STM32F405 link loop's poll reaches soft-double routines (above)" >&2
     failed=1
 }
 
@@ -116,6 +128,9 @@ read -r text data _ < <(arm-none-eabi-size "$link_image" | tail -n 1)
 # link's framing, CRC table, handshake hashes, signed link and replay rule; docs/firmware.md).
 budget link_flash $((text + data)) 65536
 echo "firmware-bench: flight image (link loop) flash=$((text + data))" >&2
+read -r text data _ < <(arm-none-eabi-size "$stm32_image" | tail -n 1)
+budget stm32_link_flash $((text + data)) 65536
+echo "firmware-bench: STM32F405 flight image (link loop) flash=$((text + data))" >&2
 # 2 KB (issue 20: the estimator's budget); 1 KB until the estimator.
 budget stack_tick "${stack_tick:-0}" 2048
 exit "$failed"

@@ -87,7 +87,9 @@ pub struct HilArgs {
     /// Hardware in the loop with a `dfmav fc` this command starts itself on a free loopback
     /// port (`udp`, the default, or `tcp`) or on pipes (`stdio`), or with the firmware
     /// image booted in QEMU's mps2-an386 over its UART (`qemu`: the paper plan in f32 at
-    /// 1 kHz only, `docs/firmware.md`), and reaps at the end.
+    /// 1 kHz only, `docs/firmware.md`; `qemu-semihosting` on semihosting pipes) or the
+    /// STM32F405 image in QEMU's netduinoplus2 over its USART1 (`qemu-stm32`), and reaps at the
+    /// end.
     #[arg(id = "hil_spawn", long = "hil-spawn", value_name = "KIND", num_args = 0..=1, default_missing_value = "udp", conflicts_with = "live")]
     pub spawn: Option<String>,
     /// With a link: wait this long for each answer before sending the frame again, ms
@@ -208,7 +210,10 @@ pub fn connect(
     hil: &HilArgs,
 ) -> Result<Connected, CliError> {
     let mut policy = RetryPolicy::default();
-    if matches!(hil.spawn.as_deref(), Some("qemu" | "qemu-semihosting")) {
+    if matches!(
+        hil.spawn.as_deref(),
+        Some("qemu" | "qemu-semihosting" | "qemu-stm32")
+    ) {
         policy.timeout = dfmav_hil::qemu::ANSWER_TIMEOUT;
     }
     if let Some(ms) = hil.timeout_ms {

@@ -23,12 +23,22 @@ fn repo(path: &str) -> String {
     format!("{}/{path}", env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The flight image where the binary under test looks for it (`src/hil_qemu.rs`).
-fn image() -> PathBuf {
-    if let Some(path) = std::env::var_os("DFMAV_FIRMWARE") {
+/// The flight image of a `--hil-spawn` kind where the binary under test looks for it
+/// (`dfmav_hil::qemu::image`), and QEMU's machine for it.
+fn image_of(kind: &str) -> (PathBuf, &'static str) {
+    let (variable, dir, machine) = if kind == "qemu-stm32" {
+        ("DFMAV_FIRMWARE_STM32", "firmware-stm32", "netduinoplus2")
+    } else {
+        ("DFMAV_FIRMWARE", "firmware", "mps2-an386")
+    };
+    (image_in(variable, dir), machine)
+}
+
+fn image_in(variable: &str, dir: &str) -> PathBuf {
+    if let Some(path) = std::env::var_os(variable) {
         return path.into();
     }
-    let tail = "firmware/thumbv7em-none-eabihf/release/dfmav-firmware-link";
+    let tail = format!("{dir}/thumbv7em-none-eabihf/release/dfmav-firmware-link");
     match std::env::var_os("CARGO_TARGET_DIR") {
         Some(target) => Path::new(&target).join(tail),
         None => Path::new(env!("CARGO_BIN_EXE_dfmav"))
@@ -41,7 +51,7 @@ fn image() -> PathBuf {
 
 /// Fails, saying what to run, when the emulator or the image is missing: in CI both are
 /// installed and built before this test runs, so a missing one is a broken setup, not a skip.
-fn require_qemu_and_image() -> PathBuf {
+fn require_qemu_and_image(kind: &str) -> (PathBuf, &'static str) {
     let qemu = std::env::var("DFMAV_QEMU").unwrap_or_else(|_| "qemu-system-arm".into());
     let found = Command::new(&qemu)
         .arg("--version")
@@ -53,17 +63,17 @@ fn require_qemu_and_image() -> PathBuf {
         found,
         "{qemu} is not installed: run scripts/firmware-setup.sh (as root) first"
     );
-    let image = image();
+    let (image, machine) = image_of(kind);
     assert!(
         image.is_file(),
         "the firmware image {} is missing: run scripts/firmware-bench.sh first",
         image.display()
     );
-    image
+    (image, machine)
 }
 
-/// QEMU processes still running this worktree's image.
-fn emulators_of(image: &Path) -> Vec<u32> {
+/// QEMU processes still running this worktree's image on `machine`.
+fn emulators_of(image: &Path, machine: &str) -> Vec<u32> {
     let needle = image.to_string_lossy().into_owned();
     std::fs::read_dir("/proc")
         .unwrap()
@@ -72,7 +82,7 @@ fn emulators_of(image: &Path) -> Vec<u32> {
         .filter(|pid| {
             std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|cmdline| {
                 let text = String::from_utf8_lossy(&cmdline);
-                text.contains("mps2-an386") && text.contains(&needle)
+                text.contains(machine) && text.contains(&needle)
             })
         })
         .collect()
@@ -124,6 +134,14 @@ fn two_seconds_of_the_paper_plan_on_the_emulated_mcu_are_bit_identical_to_the_in
 
 #[test]
 #[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
+fn two_seconds_on_the_stm32f405_over_its_usart_are_bit_identical_to_the_in_process_f32_run() {
+    // The second board (issue 21): the same flight loop on the vendor PAC's USART1, in QEMU's
+    // netduinoplus2.
+    lockstep_is_bit_identical("qemu-stm32", &["run.duration=2"], 2001, false);
+}
+
+#[test]
+#[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
 fn two_seconds_with_the_imu_and_the_estimator_on_the_emulated_mcu_are_bit_identical_too() {
     // The sensor frames carry the IMU samples and the fixes, the estimator runs on the MCU (the
     // image's second configuration, chosen by the handshake), and the full telemetry brings
@@ -155,7 +173,7 @@ fn the_paper_scenario_over_a_signed_link_to_the_emulated_mcu_is_bit_identical_to
 /// through the firmware in QEMU over `kind`, against the in-process f32 run: `evaluations`
 /// ticks and interrupts, each once.
 fn lockstep_is_bit_identical(kind: &str, settings: &[&str], evaluations: u64, signed: bool) {
-    let image = require_qemu_and_image();
+    let (image, machine) = require_qemu_and_image(kind);
     let spawn = format!("--hil-spawn={kind}");
     let dir = tempfile::tempdir().unwrap();
     let key = dir.path().join("link.key");
@@ -250,7 +268,7 @@ fn lockstep_is_bit_identical(kind: &str, settings: &[&str], evaluations: u64, si
     assert_eq!(link["answered"], evaluations);
     assert_eq!(link["precision"], "f32");
     assert!(
-        emulators_of(&image).is_empty(),
+        emulators_of(&image, machine).is_empty(),
         "QEMU still runs after the run"
     );
     eprintln!(
@@ -262,7 +280,7 @@ fn lockstep_is_bit_identical(kind: &str, settings: &[&str], evaluations: u64, si
 #[test]
 #[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
 fn qemu_is_reaped_after_a_refused_handshake_and_after_ctrl_c() {
-    let image = require_qemu_and_image();
+    let (image, machine) = require_qemu_and_image("qemu");
     let _one = ONE_AT_A_TIME
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
@@ -285,7 +303,10 @@ fn qemu_is_reaped_after_a_refused_handshake_and_after_ctrl_c() {
     let stderr = String::from_utf8_lossy(&refused.stderr);
     assert_eq!(refused.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("refused the handshake"), "{stderr}");
-    assert!(emulators_of(&image).is_empty(), "QEMU left after a refusal");
+    assert!(
+        emulators_of(&image, machine).is_empty(),
+        "QEMU left after a refusal"
+    );
 
     // SIGINT mid-run: the run stops as interrupted with a valid log, and QEMU goes.
     let mut child = dfmav(
@@ -302,7 +323,7 @@ fn qemu_is_reaped_after_a_refused_handshake_and_after_ctrl_c() {
         dir.path(),
     );
     let deadline = Instant::now() + Duration::from_secs(60);
-    while emulators_of(&image).is_empty() {
+    while emulators_of(&image, machine).is_empty() {
         assert!(Instant::now() < deadline, "QEMU never started");
         assert!(child.try_wait().unwrap().is_none(), "the run ended early");
         std::thread::sleep(Duration::from_millis(20));
@@ -321,7 +342,10 @@ fn qemu_is_reaped_after_a_refused_handshake_and_after_ctrl_c() {
     assert!(stderr.contains("dfmav-firmware: session ended"), "{stderr}");
     let log = std::fs::read(dir.path().join("cut.failed.mcap")).unwrap();
     assert!(!messages_without_link(&log).is_empty());
-    assert!(emulators_of(&image).is_empty(), "QEMU left after Ctrl-C");
+    assert!(
+        emulators_of(&image, machine).is_empty(),
+        "QEMU left after Ctrl-C"
+    );
 }
 
 /// Runs without QEMU: what `--hil-spawn=qemu` says when the emulator or the image is missing.

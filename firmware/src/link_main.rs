@@ -1,4 +1,4 @@
-//! The flight computer as Cortex-M4F firmware, for QEMU's `mps2-an386`, in its flight mode:
+//! The flight computer as Cortex-M4F firmware, for QEMU's `mps2-an386` or `netduinoplus2`, in its flight mode:
 //! the HIL link's serving loop on UART0 (`flight`), in lockstep with the simulator
 //! (`dfmav run SCENARIO --hil-spawn=qemu`, `docs/firmware.md`).
 //!
@@ -22,7 +22,7 @@ use cortex_m_rt::entry;
 use dfmav_firmware::board::TickTimer as _;
 use dfmav_firmware::flight::{self, Ending, LinkServer, UartIo};
 use dfmav_firmware::semihosting::{HostFile, HostPipes, Mode, PipeClosed};
-use dfmav_firmware::{mps2, semihosting};
+use dfmav_firmware::{semihosting, stack, target};
 use dfmav_link::{ByteIo, LinkKey, Poll};
 
 /// Never reached: `scripts/firmware-bench.sh` checks that the image has no panic path (see
@@ -35,7 +35,7 @@ fn panic(_info: &core::panic::PanicInfo<'_>) -> ! {
 /// The link the firmware serves on: UART0, or the emulator-only semihosting pipes. One type
 /// for both, so that the serving loop is instantiated once (flash).
 enum Link<'a> {
-    Uart(UartIo<'a, mps2::Uart0>),
+    Uart(UartIo<'a, target::Uart>),
     Pipes(HostPipes),
 }
 
@@ -89,12 +89,19 @@ fn provisioned_key() -> Result<Option<LinkKey>, ()> {
         .ok_or(())
 }
 
+/// Stack painted below `main`'s frame at boot, bytes: more than the serving loop uses, less
+/// than either board's RAM.
+const PAINT_DEPTH: usize = 56 * 1024;
+
 #[entry]
 fn main() -> ! {
+    // The RAM the image uses is its stack (no data, no bss): `main`'s frame, which holds the
+    // server and its computers, and what the serving loop uses below it.
+    let painted = stack::paint(stack::pointer(), PAINT_DEPTH);
     // SAFETY: the only UART0 and SysTick owners in the program.
-    let mut uart = unsafe { mps2::Uart0::new(115_200) };
+    let mut uart = unsafe { target::Uart::new(115_200) };
     // SAFETY: as above.
-    let timer = unsafe { mps2::SysTick::new() };
+    let timer = unsafe { target::SysTick::new() };
     let key = match provisioned_key() {
         Ok(key) => key,
         Err(()) => {
@@ -156,8 +163,13 @@ fn main() -> ! {
     line.push(b" max ");
     line.decimal(cost.max_counts);
     line.push(b" (SysTick at ");
-    line.decimal(mps2::SysTick::COUNTS_PER_SECOND);
-    line.push(b" Hz)\n");
+    line.decimal(target::SysTick::COUNTS_PER_SECOND);
+    line.push(b" Hz); stack ");
+    line.decimal(
+        u32::try_from(stack::top().saturating_sub(painted.start()) + painted.used())
+            .unwrap_or(u32::MAX),
+    );
+    line.push(b" bytes\n");
     match ending {
         Ending::Ended => {}
         Ending::Idle => {

@@ -18,7 +18,7 @@
 )]
 
 use cortex_m_rt::entry;
-use dfmav_firmware::{bench, board::ByteLink, mps2, semihosting};
+use dfmav_firmware::{bench, board::ByteLink, semihosting, target};
 
 /// Never reached from the firmware's code: `scripts/firmware-bench.sh` checks that the linked
 /// image contains no panic path at all (no `core::panicking` symbol, so this handler is
@@ -31,9 +31,9 @@ fn panic(_info: &core::panic::PanicInfo<'_>) -> ! {
 #[entry]
 fn main() -> ! {
     // SAFETY: the only UART0 and SysTick owners in the program.
-    let mut uart = unsafe { mps2::Uart0::new(115_200) };
+    let mut uart = unsafe { target::Uart::new(115_200) };
     // SAFETY: as above.
-    let timer = unsafe { mps2::SysTick::new() };
+    let timer = unsafe { target::SysTick::new() };
     uart.write_all(b"dfmav-firmware: bench feed\r\n");
     let outcome = bench::run(&timer);
     match outcome {

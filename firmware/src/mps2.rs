@@ -1,5 +1,5 @@
 //! The board support for QEMU's `mps2-an386` (ARM AN386: Cortex-M4F on the MPS2 board):
-//! the CMSDK APB UART0 at `0x4000_4000` and the core's SysTick timer.
+//! the CMSDK APB UART0 at `0x4000_4000` and the core's SysTick timer ([`crate::systick`]).
 //!
 //! No published driver crate covers the CMSDK APB UART, so it is these few registers
 //! (ARM DDI 0479, "Cortex-M System Design Kit", section 4.3):
@@ -13,7 +13,7 @@
 
 use core::ptr::{read_volatile, write_volatile};
 
-use crate::board::{ByteLink, TickTimer};
+use crate::board::ByteLink;
 
 /// The board's peripheral clock, Hz (25 MHz on the MPS2 FPGA images, and in QEMU).
 pub const SYSTEM_CLOCK_HZ: u32 = 25_000_000;
@@ -74,46 +74,12 @@ impl ByteLink for Uart0 {
     }
 }
 
-const SYST_CSR: usize = 0xE000_E010;
-const SYST_RVR: usize = 0xE000_E014;
-const SYST_CVR: usize = 0xE000_E018;
-/// `ENABLE` and `CLKSOURCE` (the processor clock), no interrupt.
-const SYST_CSR_RUN: u32 = 0b101;
-const SYST_MAX: u32 = 0x00FF_FFFF;
+/// The core's SysTick at the 25 MHz processor clock: one count is exactly 40 instructions in
+/// QEMU with `-icount shift=0` (`docs/firmware.md`, "Measuring").
+pub type SysTick = crate::systick::SysTick<SYSTEM_CLOCK_HZ>;
 
-/// SysTick as a free-running 24-bit up-counter at the 25 MHz processor clock.
-///
-/// In QEMU with `-icount shift=0` each instruction takes 1 ns of virtual time, so one count is
-/// exactly 40 instructions (`docs/firmware.md`, "Measuring").
-pub struct SysTick {
-    _private: (),
-}
+/// The link's serial port.
+pub type Uart = Uart0;
 
-impl SysTick {
-    /// Starts SysTick free-running from its largest reload value.
-    ///
-    /// # Safety
-    /// At most one `SysTick` may exist, and nothing else may use the SysTick registers.
-    pub unsafe fn new() -> Self {
-        // SAFETY: the core's SysTick registers, owned by the caller.
-        unsafe {
-            write_volatile(SYST_CSR as *mut u32, 0);
-            write_volatile(SYST_RVR as *mut u32, SYST_MAX);
-            write_volatile(SYST_CVR as *mut u32, 0);
-            write_volatile(SYST_CSR as *mut u32, SYST_CSR_RUN);
-        }
-        Self { _private: () }
-    }
-}
-
-impl TickTimer for SysTick {
-    const COUNTS_PER_SECOND: u32 = SYSTEM_CLOCK_HZ;
-    const BITS: u32 = 24;
-
-    fn counts(&self) -> u32 {
-        // SAFETY: reading the current value has no side effect. SysTick counts down, so the
-        // complement counts up.
-        let down = unsafe { read_volatile(SYST_CVR as *const u32) };
-        SYST_MAX - (down & SYST_MAX)
-    }
-}
+/// The board's name, for messages.
+pub const BOARD: &str = "mps2-an386";

@@ -184,7 +184,7 @@ pub fn console(text: &[u8]) {
 /// A console line built without formatting machinery (which would bring panic paths): text
 /// and decimal numbers into a fixed buffer; whatever does not fit is dropped.
 pub struct Line {
-    bytes: [u8; 256],
+    bytes: [u8; 384],
     len: usize,
 }
 
@@ -199,7 +199,7 @@ impl Line {
     #[must_use]
     pub const fn new() -> Self {
         Self {
-            bytes: [0; 256],
+            bytes: [0; 384],
             len: 0,
         }
     }

@@ -2,7 +2,9 @@
 //! `dfmav-firmware-link` binary) booted in `qemu-system-arm -M mps2-an386`, its UART0 on a
 //! loopback TCP connection to this process (`docs/firmware.md`, "Flight mode");
 //! `--hil-spawn=qemu-semihosting`: the same image with the link on two FIFOs it reads and
-//! writes through semihosting instead (emulator only, about 50 times faster).
+//! writes through semihosting instead (emulator only, about 50 times faster);
+//! `--hil-spawn=qemu-stm32`: the STM32F405 image (the firmware's `stm32f405` feature) booted
+//! in `-M netduinoplus2`, its USART1 on the loopback connection.
 
 use std::fs::OpenOptions;
 use std::net::{SocketAddr, TcpListener};
@@ -17,10 +19,64 @@ use crate::transport::{Pipe, Tcp};
 /// The flight image's file name, in the firmware's target directory.
 pub const IMAGE_NAME: &str = "dfmav-firmware-link";
 
-/// Where `scripts/firmware-bench.sh` builds the image, below a Cargo target directory.
-const IMAGE_IN_TARGET: &str = "firmware/thumbv7em-none-eabihf/release/dfmav-firmware-link";
+/// The emulated board a flight image is built for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Board {
+    /// ARM's AN386 on the MPS2 (Cortex-M4F, the CMSDK UART0): `-M mps2-an386`.
+    Mps2An386,
+    /// An STM32F405 (USART1, on the vendor's PAC): `-M netduinoplus2`.
+    Netduinoplus2,
+}
 
-/// The environment variable naming the image (overrides the search).
+impl Board {
+    /// QEMU's machine name.
+    #[must_use]
+    pub const fn machine(self) -> &'static str {
+        match self {
+            Self::Mps2An386 => "mps2-an386",
+            Self::Netduinoplus2 => "netduinoplus2",
+        }
+    }
+
+    /// The serial port the link is on (QEMU's first `-serial`).
+    #[must_use]
+    pub const fn uart(self) -> &'static str {
+        match self {
+            Self::Mps2An386 => "UART0",
+            Self::Netduinoplus2 => "USART1",
+        }
+    }
+
+    /// Where `scripts/firmware-bench.sh` builds its image, below a Cargo target directory.
+    const fn image_in_target(self) -> &'static str {
+        match self {
+            Self::Mps2An386 => "firmware/thumbv7em-none-eabihf/release/dfmav-firmware-link",
+            Self::Netduinoplus2 => {
+                "firmware-stm32/thumbv7em-none-eabihf/release/dfmav-firmware-link"
+            }
+        }
+    }
+
+    /// The environment variable naming its image (overrides the search).
+    #[must_use]
+    pub const fn image_variable(self) -> &'static str {
+        match self {
+            Self::Mps2An386 => IMAGE_VARIABLE,
+            Self::Netduinoplus2 => "DFMAV_FIRMWARE_STM32",
+        }
+    }
+
+    /// The `--hil-spawn` kind that boots it over its UART.
+    const fn spawn_kind(self) -> &'static str {
+        match self {
+            Self::Mps2An386 => "qemu",
+            Self::Netduinoplus2 => "qemu-stm32",
+        }
+    }
+}
+
+/// The environment variable naming the `mps2-an386` image (overrides the search;
+/// [`Board::image_variable`] names each board's).
 pub const IMAGE_VARIABLE: &str = "DFMAV_FIRMWARE";
 
 /// The environment variable naming the emulator (default `qemu-system-arm` on the `PATH`).
@@ -38,40 +94,42 @@ pub const ANSWER_TIMEOUT: Duration = Duration::from_millis(500);
 /// What to do when the emulator or the image is missing.
 const SETUP_HINT: &str = "run scripts/firmware-setup.sh (the target, QEMU, binutils), then scripts/firmware-bench.sh (builds the image)";
 
-/// The flight image: `$DFMAV_FIRMWARE`, else the firmware target directory below
-/// `$CARGO_TARGET_DIR`, else below the target directory this program was built in (it runs
-/// from `target/debug` or `target/release`).
+/// The flight image of `board`: its variable ([`Board::image_variable`]), else the firmware
+/// target directory below `$CARGO_TARGET_DIR`, else below the target directory this program
+/// was built in (it runs from `target/debug` or `target/release`).
 ///
 /// # Errors
 /// Where it looked, and how to build it.
-pub fn image() -> Result<PathBuf, String> {
-    if let Some(path) = std::env::var_os(IMAGE_VARIABLE) {
+pub fn image(board: Board) -> Result<PathBuf, String> {
+    let (variable, kind) = (board.image_variable(), board.spawn_kind());
+    if let Some(path) = std::env::var_os(variable) {
         let path = PathBuf::from(path);
         return if path.is_file() {
             Ok(path)
         } else {
             Err(format!(
-                "--hil-spawn=qemu: {IMAGE_VARIABLE}={} is not a file",
+                "--hil-spawn={kind}: {variable}={} is not a file",
                 path.display()
             ))
         };
     }
     let mut candidates = Vec::new();
     if let Some(target) = std::env::var_os("CARGO_TARGET_DIR") {
-        candidates.push(Path::new(&target).join(IMAGE_IN_TARGET));
+        candidates.push(Path::new(&target).join(board.image_in_target()));
     }
     if let Some(target) = std::env::current_exe()
         .ok()
         .and_then(|exe| Some(exe.parent()?.parent()?.to_path_buf()))
     {
-        candidates.push(target.join(IMAGE_IN_TARGET));
+        candidates.push(target.join(board.image_in_target()));
     }
     if let Some(found) = candidates.iter().find(|path| path.is_file()) {
         return Ok(found.clone());
     }
     let looked: Vec<String> = candidates.iter().map(|p| p.display().to_string()).collect();
     Err(format!(
-        "--hil-spawn=qemu: the firmware image {IMAGE_NAME} was not found (looked for {}): {SETUP_HINT}, or set {IMAGE_VARIABLE} to the image",
+        "--hil-spawn={kind}: the firmware image {IMAGE_NAME} for {} was not found (looked for {}): {SETUP_HINT}, or set {variable} to the image",
+        board.machine(),
         looked.join(", ")
     ))
 }
@@ -79,9 +137,10 @@ pub fn image() -> Result<PathBuf, String> {
 /// How the firmware and this process talk.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum QemuLink {
-    /// UART0 (the CMSDK UART model) on a loopback TCP connection: the flight path, the same
-    /// bytes a board's UART carries. QEMU 7.2 moves one received byte per main-loop pass.
-    Uart,
+    /// The board's UART (the CMSDK UART0 model, the STM32's USART1) on a loopback TCP
+    /// connection: the flight path, the same bytes a board's UART carries. QEMU 7.2 moves one
+    /// received byte per main-loop pass.
+    Uart(Board),
     /// Two FIFOs the firmware reads and writes with semihosting calls: no UART model, whole
     /// frames per call. Emulator only (a board has no semihosting host).
     Semihosting,
@@ -94,11 +153,18 @@ pub enum QemuLink {
 /// `nodelay=on` matters: with Nagle's algorithm and delayed ACKs each small frame waits about
 /// 45 ms. Semihosting carries the firmware's diagnostics (QEMU's standard error) and its exit.
 #[must_use]
-pub fn command(qemu: &Path, image: &Path, uart: Option<SocketAddr>) -> Command {
+pub fn command(qemu: &Path, image: &Path, board: Board, uart: Option<SocketAddr>) -> Command {
     // QEMU dies with this process (even a SIGKILLed one), never left spinning.
     let mut command = crate::dying_with_parent(qemu.as_os_str());
     command
-        .args(["-M", "mps2-an386", "-display", "none", "-monitor", "none"])
+        .args([
+            "-M",
+            board.machine(),
+            "-display",
+            "none",
+            "-monitor",
+            "none",
+        ])
         .arg("-serial");
     match uart {
         Some(uart) => command.arg(format!("tcp:{uart},nodelay=on")),
@@ -161,17 +227,18 @@ fn start(mut command: Command, qemu: &Path) -> Result<Child, String> {
 /// emulator's stand-in for a key provisioned in a board's flash.
 pub fn boot(link: QemuLink, timeout: Duration, key_file: Option<&Path>) -> Result<Booted, String> {
     match link {
-        QemuLink::Uart => {
+        QemuLink::Uart(board) => {
             // A fresh working directory either way: the firmware takes a `link.key` it finds
             // there, so it must not be whatever directory the user runs in.
-            let scratch = scratch_dir().map_err(|e| format!("--hil-spawn=qemu: {e}"))?;
+            let kind = board.spawn_kind();
+            let scratch = scratch_dir().map_err(|e| format!("--hil-spawn={kind}: {e}"))?;
             let booted = match key_file {
                 Some(key_file) => {
-                    provision(&scratch, key_file).map_err(|e| format!("--hil-spawn=qemu: {e}"))
+                    provision(&scratch, key_file).map_err(|e| format!("--hil-spawn={kind}: {e}"))
                 }
                 None => Ok(()),
             }
-            .and_then(|()| boot_uart(timeout, &scratch));
+            .and_then(|()| boot_uart(board, timeout, &scratch));
             match booted {
                 Ok((child, tcp, uart)) => Ok(Booted {
                     child,
@@ -219,7 +286,7 @@ fn provision(scratch: &Path, key_file: &Path) -> std::io::Result<()> {
 /// ends the run `link_timeout` (after the retry policy) rather than `link_lost`. The firmware
 /// does see the end of `link.in` when this process exits, however it exits, and stops.
 fn boot_semihosting(key_file: Option<&Path>) -> Result<Booted, String> {
-    let image = image()?;
+    let image = image(Board::Mps2An386)?;
     let qemu = qemu_program();
     let fail = |e: std::io::Error| format!("--hil-spawn=qemu-semihosting: {e}");
     let scratch = scratch_dir().map_err(fail)?;
@@ -244,7 +311,7 @@ fn boot_semihosting(key_file: Option<&Path>) -> Result<Booted, String> {
         let to_firmware = both.open(scratch.join("link.in")).map_err(fail)?;
         let from_firmware = both.open(scratch.join("link.out")).map_err(fail)?;
         let pipe = Pipe::new(Box::new(from_firmware), Box::new(to_firmware)).map_err(fail)?;
-        let mut command = command(&qemu, &image, None);
+        let mut command = command(&qemu, &image, Board::Mps2An386, None);
         command.current_dir(&scratch);
         let child = start(command, &qemu)?;
         Ok((child, pipe))
@@ -265,37 +332,45 @@ fn boot_semihosting(key_file: Option<&Path>) -> Result<Booted, String> {
 
 /// Boots QEMU with UART0 connected to a listener on a free loopback port and accepts its
 /// connection within `timeout`.
-fn boot_uart(timeout: Duration, working_dir: &Path) -> Result<(Child, Tcp, SocketAddr), String> {
-    let image = image()?;
+fn boot_uart(
+    board: Board,
+    timeout: Duration,
+    working_dir: &Path,
+) -> Result<(Child, Tcp, SocketAddr), String> {
+    let image = image(board)?;
+    let kind = board.spawn_kind();
+    let uart_name = board.uart();
     let qemu = qemu_program();
     let listener = TcpListener::bind(("127.0.0.1", 0))
-        .map_err(|e| format!("--hil-spawn=qemu: cannot listen on loopback: {e}"))?;
+        .map_err(|e| format!("--hil-spawn={kind}: cannot listen on loopback: {e}"))?;
     let local = listener
         .local_addr()
-        .map_err(|e| format!("--hil-spawn=qemu: cannot listen on loopback: {e}"))?;
+        .map_err(|e| format!("--hil-spawn={kind}: cannot listen on loopback: {e}"))?;
     listener
         .set_nonblocking(true)
-        .map_err(|e| format!("--hil-spawn=qemu: {e}"))?;
-    let mut command = command(&qemu, &image, Some(local));
+        .map_err(|e| format!("--hil-spawn={kind}: {e}"))?;
+    let mut command = command(&qemu, &image, board, Some(local));
     command.current_dir(working_dir);
     let mut child = start(command, &qemu)?;
     let start = Instant::now();
     loop {
         match listener.accept() {
             Ok((stream, _)) => {
-                let tcp = Tcp::new(stream).map_err(|e| format!("--hil-spawn=qemu: {e}"))?;
+                let tcp = Tcp::new(stream).map_err(|e| format!("--hil-spawn={kind}: {e}"))?;
                 return Ok((child, tcp, local));
             }
             Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {}
             Err(e) => {
                 let _ = child.kill();
                 let _ = child.wait();
-                return Err(format!("--hil-spawn=qemu: accepting QEMU's UART: {e}"));
+                return Err(format!(
+                    "--hil-spawn={kind}: accepting QEMU's {uart_name}: {e}"
+                ));
             }
         }
         if let Ok(Some(status)) = child.try_wait() {
             return Err(format!(
-                "--hil-spawn=qemu: {} exited ({status}) before connecting its UART (its messages are above)",
+                "--hil-spawn={kind}: {} exited ({status}) before connecting its {uart_name} (its messages are above)",
                 qemu.display()
             ));
         }
@@ -303,7 +378,7 @@ fn boot_uart(timeout: Duration, working_dir: &Path) -> Result<(Child, Tcp, Socke
             let _ = child.kill();
             let _ = child.wait();
             return Err(format!(
-                "--hil-spawn=qemu: QEMU did not connect its UART within {} s",
+                "--hil-spawn={kind}: QEMU did not connect its {uart_name} within {} s",
                 timeout.as_secs()
             ));
         }

@@ -9,7 +9,7 @@ use std::process::{Child, ChildStderr, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use crate::qemu::QemuLink;
+use crate::qemu::{Board, QemuLink};
 use crate::transport::Pipe;
 use crate::{LISTENING, LinkAddress, Transport};
 
@@ -111,7 +111,14 @@ pub struct Spawned {
 }
 
 /// What `--hil-spawn=KIND` takes.
-pub const SPAWN_KINDS: [&str; 5] = ["udp", "tcp", "stdio", "qemu", "qemu-semihosting"];
+pub const SPAWN_KINDS: [&str; 6] = [
+    "udp",
+    "tcp",
+    "stdio",
+    "qemu",
+    "qemu-semihosting",
+    "qemu-stm32",
+];
 
 /// Starts `program fc` (the `dfmav` binary: the CLI passes its own path) for the scenario at
 /// `scenario_path` with the overrides `set` and the link key file `key_file`, on a free
@@ -131,11 +138,12 @@ pub fn spawn(
         "udp" => "udp://127.0.0.1:0",
         "tcp" => "tcp://127.0.0.1:0",
         "stdio" => "stdio",
-        "qemu" => return spawn_qemu(QemuLink::Uart, key_file),
+        "qemu" => return spawn_qemu(QemuLink::Uart(Board::Mps2An386), key_file),
         "qemu-semihosting" => return spawn_qemu(QemuLink::Semihosting, key_file),
+        "qemu-stm32" => return spawn_qemu(QemuLink::Uart(Board::Netduinoplus2), key_file),
         other => {
             return Err(format!(
-                "--hil-spawn={other}: expected udp, tcp, stdio, qemu or qemu-semihosting"
+                "--hil-spawn={other}: expected udp, tcp, stdio, qemu, qemu-semihosting or qemu-stm32"
             ));
         }
     };
@@ -212,9 +220,15 @@ fn spawn_qemu(link: QemuLink, key_file: Option<&Path>) -> Result<Spawned, String
             scratch: booted.scratch,
             forwarder,
         },
-        label: Some(match booted.uart {
-            Some(uart) => format!("qemu mps2-an386 UART0 over tcp://{uart}"),
-            None => "qemu mps2-an386 semihosting pipes".to_owned(),
+        label: Some(match (link, booted.uart) {
+            (QemuLink::Uart(board), Some(uart)) => {
+                format!(
+                    "qemu {} {} over tcp://{uart}",
+                    board.machine(),
+                    board.uart()
+                )
+            }
+            _ => "qemu mps2-an386 semihosting pipes".to_owned(),
         }),
         address: booted.uart.map_or(LinkAddress::Stdio, LinkAddress::Tcp),
         transport: Some(booted.transport),
