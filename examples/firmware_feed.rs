@@ -3,10 +3,11 @@
 //! - `firmware_feed write FEED [imu]`: simulates the paper scenario (`benches/common`) and writes
 //!   the sensor frames of its periodic ticks, in single precision, as a bench feed file; with
 //!   `imu`, the scenario with `[sensors] kind = "imu"` for a computer with the estimator.
-//! - `firmware_feed check FEED RESULT`: replays the same frames through
+//! - `firmware_feed check FEED RESULT [SYSTICK_HZ]`: replays the same frames through
 //!   `FlightComputer<f32, _>` here, checks that every command in the firmware's `RESULT` has the
-//!   same bits, and prints the firmware's instructions per tick (SysTick counts x 40, exact
-//!   under `qemu-system-arm -icount shift=0`) for FF, VI and the whole plan, and the stack
+//!   same bits, and prints the firmware's instructions per tick (SysTick counts at
+//!   `SYSTICK_HZ`, 25 MHz by default: the MPS2's 40 instructions a count, exact under
+//!   `qemu-system-arm -icount shift=0`; 168000000 for the STM32F405) for FF, VI and the whole plan, and the stack
 //!   depths. FF is the frames before the first contact less the last 50, VI the frames from the
 //!   first contact to the release, the windows of `benches/controller.rs`.
 //!
@@ -27,8 +28,14 @@ mod feed;
 use dfmav_control::{Config, EstimatorConfig, FlightComputer, PAPER_PLAN_F32, SensorFrame};
 use feed::{FEED_HEADER, FRAME_BYTES, FeedHeader, RECORD_BYTES, Record, TRAILER_BYTES, Trailer};
 
-/// Instructions per SysTick count at `-icount shift=0` (1 ns per instruction, SysTick at 25 MHz).
-const INSTRUCTIONS_PER_COUNT: u64 = 40;
+/// SysTick's rate on the MPS2 (25 MHz): at `-icount shift=0` (1 ns per instruction) one count
+/// is 40 instructions. The STM32F405's is QEMU's 168 MHz core clock (`check`'s third argument).
+const MPS2_COUNTS_PER_SECOND: u64 = 25_000_000;
+
+/// Instructions of `counts` SysTick counts at `counts_per_second`, at 1 ns per instruction.
+fn instructions(counts: u32, counts_per_second: u64) -> u64 {
+    (u64::from(counts) * 1_000_000_000 + counts_per_second / 2) / counts_per_second.max(1)
+}
 
 /// The estimator's fix schedule of the `imu` feed (`benches/common`'s).
 const IMU_SCHEDULE: (u16, u16) = (10, 10);
@@ -104,19 +111,23 @@ fn read_result(path: &str) -> Result<(Vec<Record>, Trailer), String> {
 }
 
 /// Mean (rounded) and max instructions of the ticks in `window`.
-fn stats(records: &[Record], window: std::ops::Range<usize>) -> Result<(u64, u64), String> {
+fn stats(
+    records: &[Record],
+    window: std::ops::Range<usize>,
+    counts_per_second: u64,
+) -> Result<(u64, u64), String> {
     let counts: Vec<u64> = records
         .get(window.clone())
         .ok_or_else(|| format!("window {window:?} is outside the {} ticks", records.len()))?
         .iter()
-        .map(|r| u64::from(r.counts) * INSTRUCTIONS_PER_COUNT)
+        .map(|r| instructions(r.counts, counts_per_second))
         .collect();
     let n = counts.len().max(1) as u64;
     let sum: u64 = counts.iter().sum();
     Ok(((sum + n / 2) / n, counts.iter().copied().max().unwrap_or(0)))
 }
 
-fn check(feed_path: &str, result_path: &str) -> Result<(), String> {
+fn check(feed_path: &str, result_path: &str, counts_per_second: u64) -> Result<(), String> {
     let (header, frames) = read_feed(feed_path)?;
     let (records, trailer) = read_result(result_path)?;
     if records.len() != frames.len() || trailer.ticks as usize != frames.len() {
@@ -176,9 +187,13 @@ fn check(feed_path: &str, result_path: &str) -> Result<(), String> {
         .skip(first_contact)
         .position(|f| !f.contact)
         .map_or(frames.len(), |p| p + first_contact);
-    let (ff_mean, ff_max) = stats(&records, 0..first_contact.saturating_sub(50))?;
-    let (vi_mean, vi_max) = stats(&records, first_contact..release)?;
-    let (plan_mean, plan_max) = stats(&records, 0..records.len())?;
+    let (ff_mean, ff_max) = stats(
+        &records,
+        0..first_contact.saturating_sub(50),
+        counts_per_second,
+    )?;
+    let (vi_mean, vi_max) = stats(&records, first_contact..release, counts_per_second)?;
+    let (plan_mean, plan_max) = stats(&records, 0..records.len(), counts_per_second)?;
     // The estimator's feed reports under its own name (its budgets are its own).
     let name = if header.estimator.is_some() {
         "firmware_instructions_per_tick_estimated"
@@ -193,7 +208,7 @@ fn check(feed_path: &str, result_path: &str) -> Result<(), String> {
         let text: String = records
             .iter()
             .enumerate()
-            .map(|(index, r)| format!("{index} {}\n", u64::from(r.counts) * INSTRUCTIONS_PER_COUNT))
+            .map(|(index, r)| format!("{index} {}\n", instructions(r.counts, counts_per_second)))
             .collect();
         std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.to_string_lossy()))?;
     }
@@ -204,8 +219,9 @@ fn check(feed_path: &str, result_path: &str) -> Result<(), String> {
         .max_by_key(|(index, r)| (r.counts, std::cmp::Reverse(*index)))
         .map_or(0, |(index, _)| index);
     eprintln!(
-        "firmware_feed: plan_max={plan_max} at tick {longest} stack_new={} (instructions are SysTick counts x {INSTRUCTIONS_PER_COUNT}, so +-{INSTRUCTIONS_PER_COUNT} each)",
-        trailer.stack_new
+        "firmware_feed: plan_max={plan_max} at tick {longest} stack_new={} (instructions are SysTick counts at {counts_per_second} Hz, 1 ns each: +-{} each)",
+        trailer.stack_new,
+        instructions(1, counts_per_second)
     );
     println!("stack_tick={}", trailer.stack_tick);
     println!("stack_total={}", trailer.stack_total);
@@ -217,9 +233,14 @@ fn main() -> ExitCode {
     let outcome = match args.iter().map(String::as_str).collect::<Vec<_>>()[1..] {
         ["write", feed] => write(feed, false),
         ["write", feed, "imu"] => write(feed, true),
-        ["check", feed, result] => check(feed, result),
+        ["check", feed, result] => check(feed, result, MPS2_COUNTS_PER_SECOND),
+        ["check", feed, result, rate] => match rate.parse::<u64>() {
+            Ok(rate) if rate > 0 => check(feed, result, rate),
+            _ => Err(format!("{rate}: not a SysTick rate in Hz")),
+        },
         _ => Err(
-            "usage: firmware_feed write FEED [imu] | firmware_feed check FEED RESULT".to_owned(),
+            "usage: firmware_feed write FEED [imu] | firmware_feed check FEED RESULT [SYSTICK_HZ]"
+                .to_owned(),
         ),
     };
     match outcome {

@@ -35,14 +35,15 @@ trap 'rm -rf "$work"' EXIT
 
 # From firmware/, so that its .cargo/config.toml (target, linker script) applies.
 (cd firmware && cargo build --locked --release --target-dir "$CARGO_TARGET_DIR/firmware" >&2)
-(cd firmware && cargo build --locked --release --features stm32f405 --bin dfmav-firmware-link \
+(cd firmware && cargo build --locked --release --features stm32f405 \
     --target-dir "$CARGO_TARGET_DIR/firmware-stm32" >&2)
+stm32_bench="$CARGO_TARGET_DIR/firmware-stm32/thumbv7em-none-eabihf/release/dfmav-firmware"
 cargo build --locked --profile "$feed_profile" --example firmware_feed >&2
 
 # No panic path anywhere in either image: with nothing calling into core::panicking, the
 # linker discards it (and the panic handler) entirely.
 failed=0
-for checked in "$image" "$link_image" "$stm32_image"; do
+for checked in "$image" "$link_image" "$stm32_bench" "$stm32_image"; do
     if arm-none-eabi-nm -C "$checked" | grep -i 'panic' >&2; then
         echo "firmware-bench: FAIL: $(basename "$checked") contains panic symbols (above)" >&2
         failed=1
@@ -86,6 +87,19 @@ done
 "$feed_tool" check "$work/imu/feed.bin" "$work/imu/result.bin" >"$work/figures_imu.txt" || failed=1
 grep '^firmware_instructions_per_tick ' "$work/figures.txt"
 grep '^firmware_instructions_per_tick_estimated ' "$work/figures_imu.txt"
+# The second board: the IMU feed through the STM32F405 bench image in QEMU's netduinoplus2
+# (the same tick; its SysTick counts at QEMU's 168 MHz core clock), bit-identical too.
+mkdir -p "$work/stm32"
+cp "$work/imu/feed.bin" "$work/stm32/feed.bin"
+(
+    cd "$work/stm32"
+    timeout 600 qemu-system-arm -M netduinoplus2 -nographic -monitor none -serial stdio \
+        -semihosting-config enable=on,target=native -icount shift=0 -kernel "$stm32_bench" >&2
+)
+"$feed_tool" check "$work/stm32/feed.bin" "$work/stm32/result.bin" 168000000 \
+    >"$work/figures_stm32.txt" || failed=1
+sed -n 's/^firmware_instructions_per_tick_estimated /firmware_stm32_instructions_per_tick_estimated /p' \
+    "$work/figures_stm32.txt"
 stack_estimated=$(sed -n 's/^stack_tick=//p' "$work/figures_imu.txt")
 stack_tick=$(sed -n 's/^stack_tick=//p' "$work/figures.txt")
 stack_total=$(sed -n 's/^stack_total=//p' "$work/figures.txt")
