@@ -15,7 +15,7 @@
 use std::fmt::Write as _;
 use std::{env, fs, path::PathBuf};
 
-use dfmav_control::{Config, EstimatorConfig, PAPER_PHASES, PAPER_PLAN_F32, PAPER_PLAN_F64};
+use dfmav_control::{Config, PAPER_PHASES, PAPER_PLAN_F32, PAPER_PLAN_F64};
 use dfmav_link::{parameter_hash, plan_hash};
 use dfmav_model::PARAM_NAMES;
 
@@ -50,22 +50,6 @@ fn main() {
         "firmware/build.rs: Config::standard(PAPER_PLAN_F32) differs from the f64 configuration \
          rounded to f32 in more than the vehicle parameters: the flight image must take those \
          values from the build too, or the link's handshake will refuse it"
-    );
-    // The same for the image's second configuration, with the default IMU's estimator (fixes
-    // every 10 ticks, 10 late: `flight::IMU_SCHEDULE`), built in f32 there.
-    let rounded_imu: Config<f32, PAPER_PHASES> = Config {
-        estimator: Some(EstimatorConfig::standard(10, 10)),
-        ..Config::standard(PAPER_PLAN_F64, PERIOD_NANOS)
-    }
-    .cast();
-    let firmware_imu = Config {
-        estimator: Some(EstimatorConfig::<f32>::standard(10, 10)),
-        ..firmware
-    };
-    assert!(
-        parameter_hash(&firmware_imu) == parameter_hash(&rounded_imu),
-        "firmware/build.rs: the estimator's settings built in f32 differ from the simulator's \
-         rounded ones: the handshake of a run with `[sensors] kind = \"imu\"` would refuse the image"
     );
     // Every field, through the model's one field list.
     let fields = PARAM_NAMES

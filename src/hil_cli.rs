@@ -110,6 +110,11 @@ pub struct HilArgs {
     /// spawned `dfmav fc` gets the same key.
     #[arg(long = "hil-key-file", value_name = "FILE")]
     pub key_file: Option<std::path::PathBuf>,
+    /// With a link: do not send this run's configuration to a flight computer that refuses
+    /// its plan, parameters or period (by default it is uploaded, validated there and flown;
+    /// `docs/hil.md`, "Uploading the configuration"); refuse instead.
+    #[arg(long = "hil-no-upload")]
+    pub no_upload: bool,
 }
 
 impl HilArgs {
@@ -167,7 +172,7 @@ pub fn fc_command(args: &FcArgs) -> CommandResult {
             let s = report.stats;
             if let Some(refusal) = report.refused {
                 return Err(CliError::invalid(format!(
-                    "dfmav fc: refused a simulator whose {} differs from {}'s",
+                    "dfmav fc: refused a simulator whose {} differs from {}'s (and no configuration upload followed)",
                     refusal.describe(),
                     args.scenario.display()
                 )));
@@ -226,6 +231,7 @@ pub fn connect(
     // user's input; anything else is the link failing.
     let code = |e: &LinkError| match e {
         LinkError::Refused(_)
+        | LinkError::UploadRefused(_)
         | LinkError::Version { .. }
         | LinkError::Unsupported(_)
         | LinkError::Key(_) => CliError::invalid(e),
@@ -279,15 +285,24 @@ pub fn connect(
         policy: RetryPolicy,
         full: bool,
         key: Option<dfmav_link::LinkKey>,
+        upload: bool,
     ) -> Result<Box<dyn RemoteComputer>, LinkError> {
-        LinkClient::<T>::connect(transport, name, &config.cast(), policy, full, key)
+        LinkClient::<T>::connect(transport, name, &config.cast(), policy, full, key, upload)
             .map(|client| Box::new(client) as Box<dyn RemoteComputer>)
     }
     let connect = match scenario.config.controller_precision {
         Precision::F64 => client::<f64>,
         Precision::F32 => client::<f32>,
     };
-    let remote =
-        connect(transport, &name, &config, policy, !hil.short, key).map_err(|e| code(&e))?;
+    let remote = connect(
+        transport,
+        &name,
+        &config,
+        policy,
+        !hil.short,
+        key,
+        !hil.no_upload,
+    )
+    .map_err(|e| code(&e))?;
     Ok(Connected { remote, child })
 }

@@ -250,24 +250,30 @@ fn the_paper_scenario_with_the_imu_over_udp_is_bit_identical_to_the_in_process_f
 
 #[test]
 fn a_flight_computer_for_another_plan_or_precision_is_refused_at_the_handshake() {
+    // Without the upload (`--hil-no-upload`) a plan, parameters or a period that differ are
+    // refused; a precision that differs is refused with or without it (the precision is the
+    // flight computer's build, not its configuration).
     let dir = tempfile::tempdir().unwrap();
     let scenario = repo(PAPER);
-    for (fc_set, what) in [
-        ("plan.builtin=robust", "plan differs"),
+    for (fc_set, what, upload) in [
+        ("plan.builtin=robust", "plan differs", false),
         (
             "run.controller_precision=f32",
             "controller precision differs",
+            true,
         ),
         (
             "controller.limits.speed=40",
             "parameters, gains or limits differ",
+            false,
         ),
     ] {
-        let fc = Fc::start(&["--set", fc_set]);
-        let run = dfmav(
-            &["run", &scenario, "--hil", &fc.address, "--no-log", "-q"],
-            dir.path(),
-        );
+        let fc = Fc::start(&["--set", fc_set, "--idle-timeout", "1"]);
+        let mut args = vec!["run", &scenario, "--hil", &fc.address, "--no-log", "-q"];
+        if !upload {
+            args.push("--hil-no-upload");
+        }
+        let run = dfmav(&args, dir.path());
         let stderr = String::from_utf8_lossy(&run.stderr);
         assert_eq!(run.status.code(), Some(2), "{fc_set}: {stderr}");
         assert!(stderr.contains("refused the handshake"), "{stderr}");
@@ -276,9 +282,73 @@ fn a_flight_computer_for_another_plan_or_precision_is_refused_at_the_handshake()
             stderr.contains("plan hash 0x"),
             "both sides' hashes are shown: {stderr}"
         );
+        if !upload {
+            assert!(stderr.contains("not --hil-no-upload"), "{stderr}");
+        }
+        // The flight computer waits its idle timeout for an upload, then says why it stopped.
         let (code, fc_stderr) = fc.wait();
         assert_eq!(code, Some(2), "{fc_stderr}");
         assert!(fc_stderr.contains("refused a simulator"), "{fc_stderr}");
+    }
+}
+
+/// One `dfmav fc`, started for the paper scenario, serves another scenario: the handshake's
+/// refusal is mended by the configuration upload, and the run is the in-process one, byte for
+/// byte (the summary's `link.upload` says what the upload cost).
+#[test]
+fn a_flight_computer_started_for_one_scenario_flies_another_after_its_upload() {
+    for (scenario, precision) in [
+        ("scenarios/robust_dock.toml", "f64"),
+        ("scenarios/hover.toml", "f32"),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let scenario = repo(scenario);
+        let fc = Fc::start(&["--set", &format!("run.controller_precision={precision}")]);
+        let common = [
+            "run",
+            scenario.as_str(),
+            "--set",
+            &format!("run.controller_precision={precision}"),
+            "-q",
+        ];
+        let local = dfmav(
+            &[&common[..], &["-o", "in.mcap", "--summary-json", "in.json"]].concat(),
+            dir.path(),
+        );
+        let hil = dfmav(
+            &[
+                &common[..],
+                &[
+                    "--hil",
+                    &fc.address,
+                    "-o",
+                    "hil.mcap",
+                    "--summary-json",
+                    "hil.json",
+                ],
+            ]
+            .concat(),
+            dir.path(),
+        );
+        let stderr = String::from_utf8_lossy(&hil.stderr);
+        assert!(matches!(local.status.code(), Some(0 | 3)), "{local:?}");
+        assert_eq!(hil.status.code(), local.status.code(), "{stderr}");
+        let a = std::fs::read(dir.path().join("in.mcap")).unwrap();
+        let b = std::fs::read(dir.path().join("hil.mcap")).unwrap();
+        assert!(a == b, "{scenario}: the logs differ");
+        let (local, _) = summary_without_link(&dir.path().join("in.json"));
+        let (remote, link) = summary_without_link(&dir.path().join("hil.json"));
+        assert_eq!(local, remote, "{scenario}");
+        let upload = &link["upload"];
+        assert!(upload["records"].as_u64().unwrap() >= 4, "{link}");
+        assert!(upload["bytes"].as_u64().unwrap() > 300, "{link}");
+        assert!(upload["seconds"].as_f64().unwrap() > 0.0, "{link}");
+        let (code, fc_stderr) = fc.wait();
+        assert_eq!(code, Some(0), "{fc_stderr}");
+        assert!(
+            fc_stderr.contains("flying an uploaded configuration"),
+            "{fc_stderr}"
+        );
     }
 }
 

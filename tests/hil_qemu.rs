@@ -14,6 +14,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 const PAPER: &str = "scenarios/paper_dock_undock.toml";
+const ROBUST: &str = "scenarios/robust_dock.toml";
 const NEEDS: &str = "needs qemu-system-arm and the firmware image: scripts/test.sh runs it after firmware-bench.sh (cargo test --test hil_qemu -- --ignored)";
 
 /// The tests look for leftover emulators of the same image, so they run one at a time.
@@ -129,26 +130,66 @@ fn summary(path: &Path) -> serde_json::Value {
 #[test]
 #[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
 fn two_seconds_of_the_paper_plan_on_the_emulated_mcu_are_bit_identical_to_the_in_process_f32_run() {
-    lockstep_is_bit_identical("qemu", &["run.duration=2"], 2001, false);
+    lockstep_is_bit_identical("qemu", PAPER, &["run.duration=2"], 2001, false);
 }
 
 #[test]
 #[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
 fn two_seconds_on_the_stm32f405_over_its_usart_are_bit_identical_to_the_in_process_f32_run() {
     // The second board (issue 21): the same flight loop on the vendor PAC's USART1, in QEMU's
-    // netduinoplus2.
-    lockstep_is_bit_identical("qemu-stm32", &["run.duration=2"], 2001, false);
+    // netduinoplus2; the robust plan arrives in the upload over that USART.
+    lockstep_is_bit_identical("qemu-stm32", PAPER, &["run.duration=2"], 2001, false);
+    lockstep_is_bit_identical("qemu-stm32", ROBUST, &["run.duration=2"], 2001, false);
 }
 
 #[test]
 #[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
 fn two_seconds_with_the_imu_and_the_estimator_on_the_emulated_mcu_are_bit_identical_too() {
-    // The sensor frames carry the IMU samples and the fixes, the estimator runs on the MCU (the
-    // image's second configuration, chosen by the handshake), and the full telemetry brings
-    // its report back for /dfmav/estimate.
+    // The sensor frames carry the IMU samples and the fixes, the estimator runs on the MCU (its
+    // settings arrive in the upload), and the full telemetry brings its report back for
+    // /dfmav/estimate.
     lockstep_is_bit_identical(
         "qemu",
+        PAPER,
         &["run.duration=2", "sensors.kind=\"imu\""],
+        2001,
+        false,
+    );
+}
+
+/// Every scenario of `scenarios/` but the paper's (the image's default) reaches the image in
+/// the handshake's upload, over UART0, and flies there as it does in process.
+#[test]
+#[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
+fn every_scenario_is_uploaded_to_the_emulated_mcu_and_flown_bit_identically() {
+    for scenario in [
+        "scenarios/hover.toml",
+        ROBUST,
+        "scenarios/dock_slide_undock.toml",
+        "scenarios/gusty_dock.toml",
+    ] {
+        lockstep_is_bit_identical("qemu", scenario, &["run.duration=2"], 2001, false);
+    }
+}
+
+/// The worked example of `docs/scenario.md` (a custom plan, taken from the document itself).
+#[test]
+#[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
+fn the_custom_plan_of_the_scenario_guide_is_uploaded_and_flown_bit_identically() {
+    let guide = std::fs::read_to_string(repo("docs/scenario.md")).unwrap();
+    let example = guide
+        .split("## Worked example: a custom plan")
+        .nth(1)
+        .and_then(|rest| rest.split("```toml\n").nth(1))
+        .and_then(|rest| rest.split("```").next())
+        .expect("the guide's worked example");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("hover_dock_slide.toml");
+    std::fs::write(&path, example).unwrap();
+    lockstep_is_bit_identical(
+        "qemu",
+        path.to_str().unwrap(),
+        &["run.duration=2"],
         2001,
         false,
     );
@@ -158,7 +199,15 @@ fn two_seconds_with_the_imu_and_the_estimator_on_the_emulated_mcu_are_bit_identi
 #[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
 fn the_whole_paper_scenario_over_the_semihosting_link_is_bit_identical_to_the_in_process_f32_run() {
     // Fast enough for all of it: both impacts, the wall contact, the release interrupt.
-    lockstep_is_bit_identical("qemu-semihosting", &[], 45_002, false);
+    lockstep_is_bit_identical("qemu-semihosting", PAPER, &[], 45_002, false);
+}
+
+#[test]
+#[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
+fn the_whole_robust_scenario_uploaded_over_the_semihosting_link_is_bit_identical_too() {
+    // The robust plan is not the image's: all of it, docking, slide, release and departure,
+    // flown on the configuration the handshake uploaded.
+    lockstep_is_bit_identical("qemu-semihosting", ROBUST, &[], 40_002, false);
 }
 
 #[test]
@@ -166,13 +215,20 @@ fn the_whole_paper_scenario_over_the_semihosting_link_is_bit_identical_to_the_in
 fn the_paper_scenario_over_a_signed_link_to_the_emulated_mcu_is_bit_identical_too() {
     // The firmware reads link.key at boot (the emulator's stand-in for a provisioned key), then
     // checks and signs every frame.
-    lockstep_is_bit_identical("qemu-semihosting", &[], 45_002, true);
+    lockstep_is_bit_identical("qemu-semihosting", PAPER, &[], 45_002, true);
 }
 
-/// The paper plan (with `settings`, `--set` arguments: a shorter duration, another sensor)
+/// A scenario (with `settings`, `--set` arguments: a shorter duration, another sensor)
 /// through the firmware in QEMU over `kind`, against the in-process f32 run: `evaluations`
-/// ticks and interrupts, each once.
-fn lockstep_is_bit_identical(kind: &str, settings: &[&str], evaluations: u64, signed: bool) {
+/// ticks and interrupts, each once. A scenario that is not the image's default (the paper
+/// plan) reaches it in the handshake's upload, whose cost is printed.
+fn lockstep_is_bit_identical(
+    kind: &str,
+    scenario: &str,
+    settings: &[&str],
+    evaluations: u64,
+    signed: bool,
+) {
     let (image, machine) = require_qemu_and_image(kind);
     let spawn = format!("--hil-spawn={kind}");
     let dir = tempfile::tempdir().unwrap();
@@ -188,7 +244,11 @@ fn lockstep_is_bit_identical(kind: &str, settings: &[&str], evaluations: u64, si
     } else {
         &[]
     };
-    let scenario = repo(PAPER);
+    let scenario = if scenario.starts_with('/') {
+        scenario.to_owned()
+    } else {
+        repo(scenario)
+    };
     let _one = ONE_AT_A_TIME
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
@@ -209,11 +269,10 @@ fn lockstep_is_bit_identical(kind: &str, settings: &[&str], evaluations: u64, si
         ),
         Duration::from_secs(60),
     );
-    // A run cut short of the paper plan's goal ends `timed_out` (exit 3), the whole one
+    // A run cut short of its plan's goal ends `timed_out` (exit 3), a whole one
     // `mission_complete` (exit 0).
-    let cut = settings.iter().any(|s| s.starts_with("run.duration="));
-    let expected = if cut { Some(3) } else { Some(0) };
-    assert_eq!(local.status.code(), expected, "{local:?}");
+    let expected = local.status.code();
+    assert!(matches!(expected, Some(0 | 3)), "{local:?}");
     let started = Instant::now();
     let hil = wait_bounded(
         dfmav(
@@ -262,8 +321,15 @@ fn lockstep_is_bit_identical(kind: &str, settings: &[&str], evaluations: u64, si
     let mut remote = summary(&dir.path().join("hil.json"));
     let link = remote.as_object_mut().unwrap().remove("link").unwrap();
     assert_eq!(summary(&dir.path().join("in.json")), remote);
-    let ending = if cut { "timed_out" } else { "mission_complete" };
+    let ending = if expected == Some(3) {
+        "timed_out"
+    } else {
+        "mission_complete"
+    };
     assert_eq!(remote["termination"], ending);
+    // The paper plan is the image's own; any other came in the upload.
+    let default = scenario.ends_with(PAPER) && !imu;
+    assert_eq!(link["upload"].is_null(), default, "{link}");
     assert_eq!(link["requests"], evaluations, "{link}");
     assert_eq!(link["answered"], evaluations);
     assert_eq!(link["precision"], "f32");
@@ -272,8 +338,10 @@ fn lockstep_is_bit_identical(kind: &str, settings: &[&str], evaluations: u64, si
         "QEMU still runs after the run"
     );
     eprintln!(
-        "{kind}: {evaluations} lockstep evaluations through the emulated MCU in {:.1} s (boot included)",
-        started.elapsed().as_secs_f64()
+        "{kind}: {} {evaluations} lockstep evaluations through the emulated MCU in {:.1} s (boot included); upload {}",
+        Path::new(&scenario).file_name().unwrap().to_string_lossy(),
+        started.elapsed().as_secs_f64(),
+        link["upload"]
     );
 }
 
@@ -345,6 +413,58 @@ fn qemu_is_reaped_after_a_refused_handshake_and_after_ctrl_c() {
     assert!(
         emulators_of(&image, machine).is_empty(),
         "QEMU left after Ctrl-C"
+    );
+}
+
+/// A plan longer than the image holds (24 phases) is refused at the upload's first record, in
+/// the firmware's words, exit 2, and QEMU is gone.
+#[test]
+#[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
+fn a_plan_longer_than_the_image_holds_is_refused_by_name() {
+    let (image, machine) = require_qemu_and_image("qemu");
+    let _one = ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let dir = tempfile::tempdir().unwrap();
+    // 23 hover phases in a cycle, and hover.toml's two safe phases: 25.
+    let hover = std::fs::read_to_string(repo("scenarios/hover.toml")).unwrap();
+    let safe = &hover[hover.find("[[plan.phase]]\nname = \"retreat\"").unwrap()..];
+    let mut scenario = String::from(
+        "name = \"long_hover\"\n[run]\nduration = 30.0\ncontroller_precision = \"f32\"\n",
+    );
+    for k in 0..23 {
+        scenario.push_str(&format!(
+            "[[plan.phase]]\nname = \"p{k}\"\nshape = \"lateral\"\nconstant = 3.0\nvalue = 0.0\nrate = 0.0\ntriggers = [{{ elapsed = 1.0, next = \"p{}\" }}]\n",
+            (k + 1) % 23
+        ));
+    }
+    scenario.push_str(safe);
+    let path = dir.path().join("long_hover.toml");
+    std::fs::write(&path, scenario).unwrap();
+    let out = wait_bounded(
+        dfmav(
+            &[
+                "run",
+                path.to_str().unwrap(),
+                "--hil-spawn=qemu",
+                "-q",
+                "--no-log",
+            ],
+            dir.path(),
+        ),
+        Duration::from_secs(60),
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains(
+            "refused this run's configuration: plan: more phases than this flight computer holds"
+        ),
+        "{stderr}"
+    );
+    assert!(
+        emulators_of(&image, machine).is_empty(),
+        "QEMU left after a refused upload"
     );
 }
 

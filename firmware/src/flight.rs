@@ -8,13 +8,19 @@
 
 use core::convert::Infallible;
 
-use dfmav_control::{Config, EstimatorConfig, PAPER_PHASES, PAPER_PLAN_F32};
+use dfmav_control::{Config, PAPER_PLAN_F32};
 use dfmav_link::{ByteIo, Poll, Server};
 
 use crate::board::{ByteLink, TickTimer};
 
-/// The flight computer behind the link: the paper plan in single precision.
-pub type LinkServer = Server<f32, PAPER_PHASES>;
+/// Phases a plan flown by the image may have: every built-in plan (the paper's has 18, the
+/// robust one 17) and a custom plan of up to 24; a longer one is refused at the upload's first
+/// record, by name ("more phases than this flight computer holds").
+pub const PHASES: usize = 24;
+
+/// The flight computer behind the link, in single precision: it boots with the paper plan
+/// ([`config`]) and flies whatever configuration the simulator uploads.
+pub type LinkServer = Server<f32, PHASES>;
 
 mod built {
     include!(concat!(env!("OUT_DIR"), "/flight_config.rs"));
@@ -26,36 +32,22 @@ pub use built::{PARAMETER_HASH, PERIOD_NANOS};
 /// without saying `Bye` does not run forever).
 pub const IDLE_SECONDS: u32 = 30;
 
-/// The firmware's configuration, equal bit for bit to the simulator's for the paper scenario
-/// at `run.controller_precision = "f32"`: `Config::cast` of the standard `f64`
-/// configuration of the paper plan. Everything but the vehicle parameters and the intervals is
-/// built here in `f32`; those, derived in `f64`, come from `build.rs`, which
-/// derives them on the host exactly as the simulator does and checks that the rest agrees.
+/// The configuration the image boots with (and flies without a host's upload): the paper
+/// plan, equal bit for bit to the simulator's for the paper scenario at
+/// `run.controller_precision = "f32"` (`Config::cast` of the standard `f64` configuration).
+/// Everything but the vehicle parameters and the intervals is built here in `f32`; those,
+/// derived in `f64`, come from `build.rs`, which derives them on the host exactly as the
+/// simulator does and checks that the rest agrees. Any other configuration arrives in the
+/// handshake's upload (`docs/hil.md`), already rounded by the simulator.
 // `inline`: instantiated in the flight binary only, so the library's own code, and with it the
 // bench image's, is what it is without the flight mode.
 #[inline]
 #[must_use]
-pub fn config() -> Config<f32, PAPER_PHASES> {
+pub fn config() -> Config<f32, PHASES> {
     Config {
         params: built::PAPER_PARAMS,
         intervals: built::PAPER_INTERVALS,
-        ..Config::standard(PAPER_PLAN_F32, PERIOD_NANOS)
-    }
-}
-
-/// The fixes of the default `[sensors] kind = "imu"`: every 10 ticks (100 Hz), 10 ticks
-/// (10 ms) late.
-pub const IMU_SCHEDULE: (u32, u32) = (10, 10);
-
-/// [`config`] with the estimator of the default IMU and fixes: the simulator's configuration
-/// of the paper scenario with `[sensors] kind = "imu"` (`build.rs` checks its hash too). The
-/// link's server flies either, as the simulator's handshake asks.
-#[inline]
-#[must_use]
-pub fn config_imu() -> Config<f32, PAPER_PHASES> {
-    Config {
-        estimator: Some(EstimatorConfig::standard(IMU_SCHEDULE.0, IMU_SCHEDULE.1)),
-        ..config()
+        ..Config::standard(PAPER_PLAN_F32.resized(), PERIOD_NANOS)
     }
 }
 

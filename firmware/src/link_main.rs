@@ -111,9 +111,7 @@ fn main() -> ! {
             semihosting::exit(false)
         }
     };
-    let server = LinkServer::with_key(&flight::config(), key)
-        .and_then(|server| server.with_alternative(&flight::config_imu()));
-    let mut server = match server {
+    let mut server = match LinkServer::with_key(&flight::config(), key) {
         Ok(server) => server,
         Err(_) => {
             semihosting::console(

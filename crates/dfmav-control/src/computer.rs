@@ -386,6 +386,43 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
             .map(|settings| Ekf::new(settings, config.period_nanos));
         Self::with_estimator(config, estimator)
     }
+
+    /// The computer of `config`, built again in place (as [`FlightComputer::new`] builds it,
+    /// without a second computer on the stack); unchanged if `config` is refused.
+    ///
+    /// # Errors
+    /// The configuration's first problem ([`Config::validate`]).
+    pub fn rebuild(&mut self, config: &Config<T, N>) -> Result<(), ConfigError> {
+        config.validate()?;
+        // Field by field, as `build` makes them: `*self = Self::build(..)` would put a whole
+        // computer (kilobytes: the plan, the estimator's buffers) on the stack first.
+        self.params = config.params;
+        self.intervals = config.intervals;
+        self.arms = ActuatorArms::new(&config.params);
+        self.free_flight = config.free_flight;
+        self.contact = config.contact;
+        self.limits = config.limits;
+        self.period_nanos = config.period_nanos;
+        self.supervisor.reset_from(
+            &config.plan,
+            &config.params,
+            config.intervals.wall_position.upper,
+        );
+        self.next_tick_nanos = None;
+        self.last_time_nanos = None;
+        self.ticks = 0;
+        self.laws_failed = None;
+        self.telemetry = Telemetry::default();
+        self.predictor = LatencyPredictor::new(config.latency_ticks);
+        self.estimator = config
+            .estimator
+            .map(|settings| Ekf::new(settings, config.period_nanos));
+        self.estimate = EstimateReport {
+            wall: config.params.wall_position,
+            ..EstimateReport::default()
+        };
+        Ok(())
+    }
 }
 
 impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
@@ -399,7 +436,12 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
         estimator: Option<E>,
     ) -> Result<Self, ConfigError> {
         config.validate()?;
-        Ok(Self {
+        Ok(Self::build(config, estimator))
+    }
+
+    /// The computer of a valid `config`.
+    fn build(config: &Config<T, N>, estimator: Option<E>) -> Self {
+        Self {
             params: config.params,
             intervals: config.intervals,
             arms: ActuatorArms::new(&config.params),
@@ -420,7 +462,22 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
                 wall: config.params.wall_position,
                 ..EstimateReport::default()
             },
-        })
+        }
+    }
+
+    /// Its configuration written into `out` (in place: a configuration is kilobytes): the one
+    /// it was built with, up to the estimator's settings, which only an estimator that reports
+    /// them ([`Estimator::settings`], the [`Ekf`]) gives back.
+    pub fn write_config(&self, out: &mut Config<T, N>) {
+        out.params = self.params;
+        out.intervals = self.intervals;
+        out.free_flight = self.free_flight;
+        out.contact = self.contact;
+        out.plan = *self.supervisor.plan();
+        out.period_nanos = self.period_nanos;
+        out.limits = self.limits;
+        out.latency_ticks = self.predictor.latency();
+        out.estimator = self.estimator.as_ref().and_then(Estimator::settings);
     }
 
     /// The tick period, ns.

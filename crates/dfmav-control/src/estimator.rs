@@ -232,6 +232,11 @@ pub trait Estimator<T> {
     ) -> Estimate<T>;
     /// What to log of its internals.
     fn telemetry(&self) -> EstimatorTelemetry<T>;
+    /// The settings it was built with, if they are [`EstimatorConfig`]'s (the link reads a
+    /// running computer's configuration back through them).
+    fn settings(&self) -> Option<EstimatorConfig<T>> {
+        None
+    }
 }
 
 /// One tick's IMU sample and switches, as the horizon crosses them.
@@ -1049,6 +1054,10 @@ impl<T: Real> Ekf<T> {
 }
 
 impl<T: Real> Estimator<T> for Ekf<T> {
+    fn settings(&self) -> Option<EstimatorConfig<T>> {
+        Some(self.config)
+    }
+
     // Out of line: a computer without an estimator does not carry its frame on its stack.
     #[inline(never)]
     fn estimate(

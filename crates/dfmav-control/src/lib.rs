@@ -45,8 +45,8 @@ pub use ff::{
 pub use paper_plan::{PAPER_PHASES, PAPER_PLAN_F32, PAPER_PLAN_F64, PaperPlan, phase};
 pub use plan::DEFAULT_MAX_JERK;
 pub use plan::{
-    Goal, MAX_TRIGGERS, Next, Phase, PhaseId, Plan, PlanError, PlanErrorKind, Shape, Source,
-    Trigger,
+    Goal, MAX_TRIGGERS, Next, PHASE_NAMES, Phase, PhaseId, Plan, PlanError, PlanErrorKind, Shape,
+    Source, Trigger, known_phase_name,
 };
 pub use predictor::{LatencyPredictor, MAX_LATENCY_TICKS};
 pub use supervisor::{MAX_OVERRUN, MAX_TOWARDS_WALL_NANOS, Supervisor};

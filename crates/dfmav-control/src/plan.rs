@@ -159,6 +159,42 @@ impl<T: Copy> Phase<T> {
 
 const OVERFLOW_NAME: &str = "\u{0}overflow";
 
+/// Every phase name a flight computer knows: those of the built-in plans, and `"scenario"`
+/// for a scenario file's phases (which keep their own names on the simulator's side). A phase
+/// name is a `&'static str`, so a configuration received over a link
+/// (`dfmav_link::upload`) names its phases from this table.
+pub const PHASE_NAMES: [&str; 21] = [
+    "scenario",
+    "approach",
+    "back_off",
+    "brake",
+    "creep",
+    "depart",
+    "dock",
+    "emergency_undock",
+    "hold",
+    "hover",
+    "level",
+    "press",
+    "push",
+    "recovery",
+    "retreat",
+    "rotate",
+    "settle",
+    "slide",
+    "tilt",
+    "transit",
+    "wall_hold",
+];
+
+/// The name of [`PHASE_NAMES`] spelled by `bytes`, if it is one.
+#[must_use]
+pub fn known_phase_name(bytes: &[u8]) -> Option<&'static str> {
+    PHASE_NAMES
+        .into_iter()
+        .find(|name| name.as_bytes() == bytes)
+}
+
 /// A plan of at most `N` phases, with its special phases.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Plan<T, const N: usize> {
@@ -324,6 +360,16 @@ impl<T: Copy, const N: usize> Plan<T, N> {
         plan.goal = self.goal;
         plan.max_jerk = max_jerk;
         plan
+    }
+
+    /// Removes every phase (in place: a plan is kilobytes, too much for a copy on a small
+    /// stack); the special phases and settings stay.
+    pub fn clear(&mut self) {
+        for slot in &mut self.phases {
+            *slot = None;
+        }
+        self.len = 0;
+        self.overflow = false;
     }
 
     /// Appends a phase and returns its id.

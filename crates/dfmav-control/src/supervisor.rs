@@ -195,6 +195,38 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         }
     }
 
+    /// This supervisor made again, in place, as [`Supervisor::from_plan`] of `plan` with
+    /// [`Supervisor::with_wall_bound`] makes it (a flight computer rebuilt after an upload
+    /// holds no second supervisor on the stack). The field list is `from_plan`'s; a test checks
+    /// that both give the same supervisor.
+    pub(crate) fn reset_from(&mut self, plan: &Plan<T, N>, params: &Params<T>, wall_upper: T) {
+        self.plan = *plan;
+        let start = plan.start;
+        self.shape = plan.phase(start).map_or(
+            Shape::Lateral {
+                height: Source::Measured,
+            },
+            |p| p.shape,
+        );
+        self.phase = start;
+        self.entered_nanos = 0;
+        self.law = TimeLaw::at_rest(0, T::ZERO);
+        self.constant = T::ZERO;
+        self.pending_entry = true;
+        self.started = false;
+        self.last_impact_count = 0;
+        self.previous_contact = false;
+        self.rebounds_in_a_row = 0;
+        self.faults = FaultFlags::NONE;
+        self.active_fault = None;
+        self.reach = None;
+        self.approaching_since = None;
+        self.wall_lost = false;
+        self.after_rebound = false;
+        let level = params.arm_length * params.arm_angle.cos();
+        self.reach = Some(wall_upper + T::lit(MAX_OVERRUN) - level);
+    }
+
     /// Bounds every approach (SPEC 13): a free-flight reference whose contact point, at level
     /// pitch, passes [`MAX_OVERRUN`] beyond `wall_upper`, or that moves towards the wall for
     /// longer than [`MAX_TOWARDS_WALL_NANOS`] without a contact, raises

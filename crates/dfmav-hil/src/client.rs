@@ -5,15 +5,16 @@ use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use dfmav_control::{Config, EstimateReport, SensorFrame, Telemetry};
+use dfmav_link::upload::{RECORD_MAX, record_count, write_record};
 use dfmav_link::{
     DecodeError, EncodeError, Frame, FrameReader, Hello, LinkKey, MAX_WIRE_LEN, Received, Refusal,
-    SensorMessage, Signature, Signer, VERSION, WireReal, encode, encode_signed, narrow_frame,
-    parameter_hash, plan_hash, widen_estimate, widen_telemetry,
+    SensorMessage, Signature, Signer, UploadMessage, UploadStatus, VERSION, WireReal, encode,
+    encode_signed, narrow_frame, parameter_hash, plan_hash, widen_estimate, widen_telemetry,
 };
 
 use dfmav_sim::{
     LinkEvent, LinkEventKind, LinkFailure, LinkStats, MAX_LINK_EVENTS_PER_SECOND, MAX_PHASES,
-    RemoteComputer,
+    RemoteComputer, UploadStats,
 };
 
 use crate::{LinkError, Transport};
@@ -54,6 +55,27 @@ const KINDS: [LinkEventKind; 5] = [
     LinkEventKind::Unexpected,
     LinkEventKind::Foreign,
 ];
+
+/// The least wait for an upload record's answer: a record is a few hundred bytes, which a
+/// 115 200 baud UART carries in about 25 ms.
+const UPLOAD_MIN_TIMEOUT: Duration = Duration::from_millis(200);
+
+/// Why a handshake did not open a session.
+enum Handshake {
+    /// Refused, for this reason (and the message that says so).
+    Refused(Refusal, String),
+    /// Anything else.
+    Failed(LinkError),
+}
+
+impl Handshake {
+    fn error(self) -> LinkError {
+        match self {
+            Self::Refused(_, message) => LinkError::Refused(message),
+            Self::Failed(error) => error,
+        }
+    }
+}
 
 /// Round-trip time buckets: 1 us wide up to this many us, then one overflow bucket.
 const HISTOGRAM_MICROS: usize = 20_000;
@@ -98,11 +120,13 @@ impl<T: WireReal> LinkClient<T> {
     /// in-process one); without it, only the command, mode, phase, faults and phase changes
     /// (the run and its events are the same, the logged references and errors are zero).
     /// With a `key`, every frame is signed and only frames signed with it, each later than the
-    /// last, are accepted (`docs/hil.md`, "Authentication").
+    /// last, are accepted (`docs/hil.md`, "Authentication"). With `upload`, a flight computer
+    /// that refuses the plan, parameters or period is sent `config` (`docs/hil.md`,
+    /// "Uploading the configuration") and asked again.
     ///
     /// # Errors
-    /// No answer within the policy's handshake timeout, a refusal (with what differs), another
-    /// protocol version, or a transport error.
+    /// No answer within the policy's handshake timeout, a refusal (with what differs), a
+    /// refused upload (with the field), another protocol version, or a transport error.
     pub fn connect(
         transport: Box<dyn Transport>,
         address: &str,
@@ -110,6 +134,7 @@ impl<T: WireReal> LinkClient<T> {
         policy: RetryPolicy,
         full_telemetry: bool,
         key: Option<LinkKey>,
+        upload: bool,
     ) -> Result<Self, LinkError> {
         let hello = Hello {
             precision: T::PRECISION,
@@ -141,14 +166,112 @@ impl<T: WireReal> LinkClient<T> {
             closed: false,
             estimate: None,
         };
-        client.handshake(&hello, address)?;
+        match client.handshake(&hello, address) {
+            Err(Handshake::Refused(refusal, _))
+                if upload
+                    && matches!(
+                        refusal,
+                        Refusal::Plan | Refusal::Parameters | Refusal::Period
+                    ) =>
+            {
+                client.upload(config, address)?;
+                client
+                    .handshake(&hello, address)
+                    .map_err(Handshake::error)?;
+            }
+            other => other.map_err(Handshake::error)?,
+        }
         Ok(client)
     }
 
-    fn handshake(&mut self, hello: &Hello, address: &str) -> Result<(), LinkError> {
+    /// Sends `config` record by record, each until acknowledged (`docs/hil.md`).
+    fn upload(&mut self, config: &Config<T, MAX_PHASES>, address: &str) -> Result<(), LinkError> {
         let io = |context: &str| {
             let context = format!("{context} {address}");
             move |source| LinkError::Io { context, source }
+        };
+        let count = record_count(config);
+        let count_byte = u8::try_from(count)
+            .map_err(|_| LinkError::UploadRefused(format!("{count} records is too many")))?;
+        let start = Instant::now();
+        let mut stats = UploadStats::default();
+        let mut wire = [0_u8; MAX_WIRE_LEN];
+        for index in 0..count {
+            let mut body = [0_u8; RECORD_MAX];
+            let len = write_record(config, index, &mut body).ok_or_else(|| {
+                LinkError::UploadRefused(format!(
+                    "record {index} of the configuration does not fit a frame (a phase name over 32 bytes?)"
+                ))
+            })?;
+            let message = UploadMessage {
+                session: self.session,
+                index: u8::try_from(index).unwrap_or(u8::MAX),
+                count: count_byte,
+                len: u8::try_from(len).unwrap_or(u8::MAX),
+                body,
+            };
+            let mut attempts = 0;
+            let ack = 'answered: loop {
+                if attempts > self.policy.retries {
+                    return Err(LinkError::NoAnswer {
+                        address: address.to_owned(),
+                        seconds: start.elapsed().as_secs_f64(),
+                        keyed: self.signer.is_some(),
+                    });
+                }
+                if attempts > 0 {
+                    stats.retries += 1;
+                }
+                attempts += 1;
+                let len = self
+                    .encode(&Frame::Upload(message), &mut wire)
+                    .map_err(|e| {
+                        LinkError::UploadRefused(format!("cannot encode a record: {e}"))
+                    })?;
+                self.transport
+                    .send(&wire[..len])
+                    .map_err(io("cannot send the configuration to"))?;
+                if attempts == 1 {
+                    stats.records += 1;
+                    stats.bytes += len as u64;
+                }
+                let deadline = Instant::now() + self.policy.timeout.max(UPLOAD_MIN_TIMEOUT);
+                while let Some(result) = self
+                    .next_frame(deadline)
+                    .map_err(io("the link failed during the upload to"))?
+                {
+                    let Ok(received) = result else { continue };
+                    if let Ok(Frame::UploadAck(ack)) = self.authenticate(received)
+                        && ack.session == self.session
+                        && ack.index == message.index
+                    {
+                        break 'answered ack;
+                    }
+                }
+            };
+            match ack.status {
+                UploadStatus::Stored if index + 1 < count => {}
+                UploadStatus::Accepted if index + 1 == count => {}
+                UploadStatus::Stored | UploadStatus::Accepted => {
+                    return Err(LinkError::UploadRefused(format!(
+                        "record {index} of {count} answered {:?}",
+                        ack.status
+                    )));
+                }
+                UploadStatus::Refused | UploadStatus::Busy | UploadStatus::OutOfOrder => {
+                    return Err(LinkError::UploadRefused(ack.text.as_str().to_owned()));
+                }
+            }
+        }
+        stats.seconds = start.elapsed().as_secs_f64();
+        self.stats.upload = Some(stats);
+        Ok(())
+    }
+
+    fn handshake(&mut self, hello: &Hello, address: &str) -> Result<(), Handshake> {
+        let io = |context: &str| {
+            let context = format!("{context} {address}");
+            move |source| Handshake::Failed(LinkError::Io { context, source })
         };
         let mut wire = [0_u8; MAX_WIRE_LEN];
         let start = Instant::now();
@@ -173,7 +296,7 @@ impl<T: WireReal> LinkClient<T> {
                     && reply.session == hello.session
                     && reply.refusal == Some(Refusal::Authentication)
                 {
-                    return Err(self.key_mismatch());
+                    return Err(Handshake::Failed(self.key_mismatch()));
                 }
                 let result = match result {
                     Ok(received) => match self.authenticate(received) {
@@ -188,41 +311,50 @@ impl<T: WireReal> LinkClient<T> {
                         let Some(refusal) = reply.refusal else {
                             return Ok(());
                         };
-                        return Err(LinkError::Refused(format!(
-                            "its {} differs from this run's (flight computer: {} precision, tick {} ns, plan hash {:#018x}, parameter hash {:#018x}; simulator: {} precision, tick {} ns, plan hash {:#018x}, parameter hash {:#018x}): run `dfmav fc` with the same scenario, overrides and run.controller_precision",
-                            refusal.describe(),
-                            reply.precision,
-                            reply.period_nanos,
-                            reply.plan_hash,
-                            reply.parameter_hash,
-                            hello.precision,
-                            hello.period_nanos,
-                            hello.plan_hash,
-                            hello.parameter_hash,
-                        )));
+                        return Err(Handshake::Refused(
+                            refusal,
+                            format!(
+                                "its {} differs from this run's (flight computer: {} precision, tick {} ns, plan hash {:#018x}, parameter hash {:#018x}; simulator: {} precision, tick {} ns, plan hash {:#018x}, parameter hash {:#018x}){}",
+                                refusal.describe(),
+                                reply.precision,
+                                reply.period_nanos,
+                                reply.plan_hash,
+                                reply.parameter_hash,
+                                hello.precision,
+                                hello.period_nanos,
+                                hello.plan_hash,
+                                hello.parameter_hash,
+                                match refusal {
+                                    Refusal::Precision =>
+                                        ": set run.controller_precision to the flight computer's",
+                                    _ =>
+                                        ": run with the configuration upload (the default; not --hil-no-upload), or start `dfmav fc` with the same scenario, overrides and run.controller_precision",
+                                },
+                            ),
+                        ));
                     }
                     Ok(Frame::HelloReply(reply)) if reply.refusal.is_some() => {
                         // A refusal in another version carries no session of ours.
-                        return Err(LinkError::Refused(format!(
+                        return Err(Handshake::Failed(LinkError::Refused(format!(
                             "its {} differs",
                             reply.refusal.map_or("configuration", |r| r.describe())
-                        )));
+                        ))));
                     }
                     Err(DecodeError::Version { version, .. }) => {
-                        return Err(LinkError::Version {
+                        return Err(Handshake::Failed(LinkError::Version {
                             theirs: version,
                             ours: VERSION,
-                        });
+                        }));
                     }
                     _ => {}
                 }
             }
         }
-        Err(LinkError::NoAnswer {
+        Err(Handshake::Failed(LinkError::NoAnswer {
             address: address.to_owned(),
             seconds: self.policy.handshake_timeout.as_secs_f64(),
             keyed: self.signer.is_some(),
-        })
+        }))
     }
 
     /// Why a flight computer answered `link key`, from this side's setting.
@@ -556,7 +688,15 @@ mod tests {
         transport: impl Transport + 'static,
         full: bool,
     ) -> Result<LinkClient<f64>, LinkError> {
-        LinkClient::connect(Box::new(transport), "test", &config(), policy(), full, None)
+        LinkClient::connect(
+            Box::new(transport),
+            "test",
+            &config(),
+            policy(),
+            full,
+            None,
+            true,
+        )
     }
 
     fn policy() -> RetryPolicy {

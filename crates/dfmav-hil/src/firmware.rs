@@ -5,7 +5,8 @@ use std::time::{Duration, Instant};
 
 use dfmav_control::Config;
 use dfmav_link::{
-    ByteIo, LinkKey, MAX_WIRE_LEN, Poll, Precision, Refusal, Server, ServerStats, WireReal,
+    ByteIo, LinkKey, MAX_WIRE_LEN, Poll, Precision, Refusal, Server, ServerStats, UploadStatus,
+    WireReal,
 };
 
 use dfmav_sim::MAX_PHASES;
@@ -144,6 +145,9 @@ fn serve_as<T: WireReal>(
         len: 0,
     };
     let mut last_frame = Instant::now();
+    // A refusal an upload can mend (plan, parameters, period): the serving goes on, and ends
+    // with it only if nothing follows within the idle timeout.
+    let mut refused = None;
     loop {
         let poll = if datagrams {
             let n = stream
@@ -173,13 +177,35 @@ fn serve_as<T: WireReal>(
             }
             // Anyone can send a Hello without the key: it is answered, and the serving goes on.
             Poll::Handshake(Some(Refusal::Authentication)) => {}
+            Poll::Handshake(Some(
+                refusal @ (Refusal::Plan | Refusal::Parameters | Refusal::Period),
+            )) => {
+                eprintln!(
+                    "dfmav fc: refused a simulator whose {} differs; waiting for its configuration upload",
+                    refusal.describe()
+                );
+                refused = Some(refusal);
+                last_frame = Instant::now();
+            }
             Poll::Handshake(Some(refusal)) => {
-                // A desktop process stops here and says why; firmware's `Server::serve` keeps
-                // waiting for a simulator it can serve.
+                // Nothing the simulator can send mends it: a desktop process stops here and
+                // says why; firmware's `Server::serve` keeps waiting for a simulator it can
+                // serve.
                 return Ok(report(&server, &*stream.transport, Some(refusal)));
             }
             Poll::Handshake(None) => {
                 stream.transport.bind_to_peer(true);
+                refused = None;
+                last_frame = Instant::now();
+            }
+            Poll::Uploaded(status) => {
+                if status == UploadStatus::Accepted {
+                    eprintln!(
+                        "dfmav fc: flying an uploaded configuration (plan hash {:#018x}, parameter hash {:#018x})",
+                        server.plan_hash(),
+                        server.parameter_hash()
+                    );
+                }
                 last_frame = Instant::now();
             }
             Poll::Evaluated(_) | Poll::Repeated(_) => last_frame = Instant::now(),
@@ -195,6 +221,9 @@ fn serve_as<T: WireReal>(
         if let Some(limit) = timeouts.idle
             && last_frame.elapsed() > limit
         {
+            if refused.is_some() {
+                return Ok(report(&server, &*stream.transport, refused));
+            }
             return Err(LinkError::Idle(limit.as_secs_f64()));
         }
     }

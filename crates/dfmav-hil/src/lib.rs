@@ -90,6 +90,9 @@ pub enum LinkError {
     /// The flight computer refused the session.
     #[error("the flight computer refused the handshake: {0}")]
     Refused(String),
+    /// The flight computer refused the configuration uploaded to it (the field and why).
+    #[error("the flight computer refused this run's configuration: {0}")]
+    UploadRefused(String),
     /// The flight computer speaks another protocol version.
     #[error(
         "the flight computer speaks link protocol version {theirs}, this simulator version {ours}: use the same dfmav release on both sides"

@@ -4,7 +4,7 @@
 
 use crate::WireReal;
 use crate::error::{DecodeError, EncodeError};
-use crate::frame::{Frame, MAX_FRAME_LEN, MAX_WIRE_LEN, Received};
+use crate::frame::{Frame, MAX_FRAME_LEN, MAX_WIRE_LEN, Reading, Received};
 use crate::sign::LinkKey;
 
 /// `frame` as it goes on the wire (COBS, then the `0x00` delimiter) into `out`; returns the
@@ -72,6 +72,15 @@ pub fn decode_with<T: WireReal>(
     wire: &[u8],
     key: Option<&LinkKey>,
 ) -> Result<Received<T>, DecodeError> {
+    decode_as(wire, key, Reading::Any)
+}
+
+/// [`decode_with`] of the kinds `reading` takes ([`Frame::open_as`]).
+fn decode_as<T: WireReal>(
+    wire: &[u8],
+    key: Option<&LinkKey>,
+    reading: Reading,
+) -> Result<Received<T>, DecodeError> {
     let wire = match wire.split_last() {
         Some((0, rest)) => rest,
         _ => wire,
@@ -88,9 +97,10 @@ pub fn decode_with<T: WireReal>(
         // A delimiter inside the bytes: two frames, or a frame and noise.
         return Err(DecodeError::Cobs);
     }
-    Frame::open(
+    Frame::open_as(
         raw.get(..report.frame_size()).ok_or(DecodeError::Cobs)?,
         key,
+        reading,
     )
 }
 
@@ -137,6 +147,25 @@ impl FrameReader {
         byte: u8,
         key: Option<&LinkKey>,
     ) -> Option<Result<Received<T>, DecodeError>> {
+        self.push_as(byte, key, Reading::Any)
+    }
+
+    /// [`FrameReader::push_with`] decoding only what a flight computer receives: any other
+    /// kind is [`DecodeError::Kind`].
+    pub(crate) fn push_to_computer<T: WireReal>(
+        &mut self,
+        byte: u8,
+        key: Option<&LinkKey>,
+    ) -> Option<Result<Received<T>, DecodeError>> {
+        self.push_as(byte, key, Reading::ToComputer)
+    }
+
+    fn push_as<T: WireReal>(
+        &mut self,
+        byte: u8,
+        key: Option<&LinkKey>,
+        reading: Reading,
+    ) -> Option<Result<Received<T>, DecodeError>> {
         if byte != 0 {
             match self.buffer.get_mut(self.len) {
                 Some(slot) => {
@@ -150,7 +179,11 @@ impl FrameReader {
         let result = if self.overlong {
             Err(DecodeError::Overlong)
         } else {
-            decode_with(self.buffer.get(..self.len).unwrap_or_default(), key)
+            decode_as(
+                self.buffer.get(..self.len).unwrap_or_default(),
+                key,
+                reading,
+            )
         };
         self.clear();
         Some(result)

@@ -18,6 +18,7 @@ mod hash;
 mod precision;
 mod server;
 mod sign;
+pub mod upload;
 mod wire;
 
 /// The precision is the controller's ([`dfmav_control::Precision`]); re-exported for the
@@ -26,11 +27,12 @@ pub use dfmav_control::Precision;
 pub use error::{DecodeError, EncodeError};
 pub use frame::{
     ActuatorMessage, ENTERED_LEN, Frame, Hello, HelloReply, Kind, MAGIC, MAX_FRAME_LEN,
-    MAX_WIRE_LEN, Received, Refusal, SensorMessage, VERSION, estimate_frame_size, frame_size,
-    sensor_frame_size,
+    MAX_WIRE_LEN, Received, Refusal, SensorMessage, UploadAck, UploadMessage, UploadStatus,
+    VERSION, estimate_frame_size, frame_size, sensor_frame_size,
 };
 pub use framing::{FrameReader, decode, decode_with, encode, encode_signed};
 pub use hash::{Fnv1a, parameter_hash, plan_hash};
 pub use precision::{WireReal, narrow_frame, widen_command, widen_estimate, widen_telemetry};
 pub use server::{ByteIo, Poll, Server, ServerStats};
 pub use sign::{KEY_LEN, LinkKey, SIGNATURE_LEN, SIGNED, Signature, Signer};
+pub use upload::{Text, UploadError};

@@ -18,11 +18,12 @@ use crate::WireReal;
 use crate::error::DecodeError;
 use crate::frame::{
     ActuatorMessage, Frame, Hello, HelloReply, Kind, MAX_FRAME_LEN, MAX_WIRE_LEN, Received,
-    Refusal, SensorMessage,
+    Refusal, SensorMessage, UploadAck, UploadMessage, UploadStatus,
 };
 use crate::framing::{FrameReader, encode, encode_signed, stuff_raw};
 use crate::hash::{parameter_hash, plan_hash};
 use crate::sign::{LinkKey, Signature, Signer, restamp};
+use crate::upload::{HEADER_RECORDS, Text, Upload, describe_config_error, read_record};
 
 /// The byte transport under the link: a UART, a USB CDC endpoint, a socket.
 ///
@@ -73,6 +74,9 @@ pub enum Poll {
     Replayed,
     /// The simulator ended the session.
     Ended,
+    /// A record of a configuration upload was answered ([`UploadStatus::Accepted`]: the
+    /// uploaded configuration is the one flown from now on).
+    Uploaded(UploadStatus),
 }
 
 /// Counters of everything the server dropped or repeated.
@@ -94,6 +98,10 @@ pub struct ServerStats {
     pub unauthenticated: u64,
     /// Signed frames dropped as played back ([`Poll::Replayed`]).
     pub replayed: u64,
+    /// Configuration uploads accepted.
+    pub uploads: u64,
+    /// Upload records refused (unreadable, invalid, out of order, or during a flight).
+    pub upload_refusals: u64,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -108,30 +116,24 @@ struct Session {
 }
 
 /// The flight computer behind the link, with the session state.
+///
+/// It holds one configuration and the computer built from it (the configuration doubles as
+/// the staging area of an upload, so a board holds no second one: an upload refused or
+/// abandoned is undone from the computer, which is only rebuilt once a whole upload
+/// validates).
 #[derive(Clone, Debug)]
 pub struct Server<T, const N: usize> {
-    fresh: FlightComputer<T, N>,
+    /// The configuration flown, or, while an upload is in progress, the one being received.
+    config: Config<T, N>,
     computer: FlightComputer<T, N>,
     period_nanos: i64,
     plan_hash: u64,
     parameter_hash: u64,
     session: Option<Session>,
+    upload: Option<Upload>,
     reader: FrameReader,
     stats: ServerStats,
     signer: Option<Signer>,
-    /// A second configuration it flies too, chosen by a `Hello` that matches it
-    /// ([`Server::with_alternative`]).
-    alternative: Option<Alternative<T, N>>,
-}
-
-/// A configuration a server holds besides its own: its computer as built, and what the
-/// handshake compares.
-#[derive(Clone, Debug)]
-struct Alternative<T, const N: usize> {
-    computer: FlightComputer<T, N>,
-    period_nanos: i64,
-    plan_hash: u64,
-    parameter_hash: u64,
 }
 
 /// Bytes one [`Server::poll`] reads at most before returning [`Poll::Idle`], so a stream of
@@ -161,58 +163,38 @@ impl<T: WireReal, const N: usize> Server<T, N> {
     /// # Errors
     /// The configuration's first problem.
     pub fn with_key(config: &Config<T, N>, key: Option<LinkKey>) -> Result<Self, ConfigError> {
-        let computer = FlightComputer::new(config)?;
         Ok(Self {
-            fresh: computer,
-            computer,
-            period_nanos: config.period_nanos,
-            plan_hash: plan_hash(&config.plan),
-            parameter_hash: parameter_hash(config),
-            session: None,
-            reader: FrameReader::new(),
-            stats: ServerStats::default(),
-            signer: key.map(Signer::new),
-            alternative: None,
-        })
-    }
-
-    /// The server that also flies `config`: a `Hello` that matches it (its period, plan and
-    /// parameter hashes) while no session is open makes it the one served (and the current one
-    /// the alternative), so one image serves, say, a paper run with the full-state sensor and
-    /// one with the IMU and its estimator.
-    ///
-    /// # Errors
-    /// The configuration's first problem.
-    pub fn with_alternative(mut self, config: &Config<T, N>) -> Result<Self, ConfigError> {
-        self.alternative = Some(Alternative {
+            config: *config,
             computer: FlightComputer::new(config)?,
             period_nanos: config.period_nanos,
             plan_hash: plan_hash(&config.plan),
             parameter_hash: parameter_hash(config),
-        });
-        Ok(self)
+            session: None,
+            upload: None,
+            reader: FrameReader::new(),
+            stats: ServerStats::default(),
+            signer: key.map(Signer::new),
+        })
     }
 
-    /// Makes the alternative the served configuration if `hello` asks for it and not for the
-    /// current one, and no session is open.
-    fn choose(&mut self, hello: &Hello) {
-        let asks = |period: i64, plan: u64, parameters: u64| {
-            hello.period_nanos == period
-                && hello.plan_hash == plan
-                && hello.parameter_hash == parameters
-        };
-        if self.session.is_some() || asks(self.period_nanos, self.plan_hash, self.parameter_hash) {
-            return;
+    /// The configuration flown.
+    #[must_use]
+    pub fn config(&self) -> &Config<T, N> {
+        &self.config
+    }
+
+    /// Whether an upload has started and not ended.
+    fn uploading(&self) -> bool {
+        self.upload.is_some_and(|u| !u.accepted)
+    }
+
+    /// Ends an upload in progress and restores the configuration flown (from the computer,
+    /// which an upload leaves as it was).
+    fn abandon_upload(&mut self) {
+        if self.uploading() {
+            self.computer.write_config(&mut self.config);
         }
-        let Some(alt) = self.alternative.as_mut() else {
-            return;
-        };
-        if asks(alt.period_nanos, alt.plan_hash, alt.parameter_hash) {
-            core::mem::swap(&mut self.fresh, &mut alt.computer);
-            core::mem::swap(&mut self.period_nanos, &mut alt.period_nanos);
-            core::mem::swap(&mut self.plan_hash, &mut alt.plan_hash);
-            core::mem::swap(&mut self.parameter_hash, &mut alt.parameter_hash);
-        }
+        self.upload = None;
     }
 
     /// A keyed server refuses, from now on, every timestamp at or before `floor` (a host with a
@@ -260,7 +242,7 @@ impl<T: WireReal, const N: usize> Server<T, N> {
                 return Ok(Poll::Idle);
             };
             let key = self.signer.as_ref().map(Signer::key);
-            if let Some(result) = self.reader.push_with::<T>(byte, key) {
+            if let Some(result) = self.reader.push_to_computer::<T>(byte, key) {
                 return self.handle(result, io);
             }
         }
@@ -278,7 +260,7 @@ impl<T: WireReal, const N: usize> Server<T, N> {
         let mut poll = None;
         let key = self.signer.as_ref().map(Signer::key);
         for &byte in datagram {
-            if let Some(result) = self.reader.push_with::<T>(byte, key) {
+            if let Some(result) = self.reader.push_to_computer::<T>(byte, key) {
                 poll = Some(result);
                 break;
             }
@@ -461,7 +443,7 @@ impl<T: WireReal, const N: usize> Server<T, N> {
             }
             Frame::Hello(hello) => {
                 self.stats.handshakes += 1;
-                self.choose(&hello);
+                self.abandon_upload();
                 let refusal = if hello.precision != T::PRECISION {
                     Some(Refusal::Precision)
                 } else if hello.period_nanos != self.period_nanos {
@@ -473,8 +455,17 @@ impl<T: WireReal, const N: usize> Server<T, N> {
                 } else {
                     None
                 };
+                let refusal = match refusal {
+                    None if self.session.is_none_or(|s| s.id != hello.session) => {
+                        // The computer afresh, built in place from the configuration flown.
+                        self.computer
+                            .rebuild(&self.config)
+                            .err()
+                            .map(|_| Refusal::Parameters)
+                    }
+                    other => other,
+                };
                 if refusal.is_none() && self.session.is_none_or(|s| s.id != hello.session) {
-                    self.computer = self.fresh;
                     self.session = Some(Session {
                         id: hello.session,
                         telemetry: hello.telemetry,
@@ -498,12 +489,124 @@ impl<T: WireReal, const N: usize> Server<T, N> {
                 self.stats.foreign += 1;
                 Ok(Poll::Foreign)
             }
-            Frame::HelloReply(_) | Frame::Actuator(_) => {
+            Frame::Upload(message) => self.upload(&message, io),
+            Frame::HelloReply(_) | Frame::Actuator(_) | Frame::UploadAck(_) => {
                 self.stats.rejected += 1;
                 Ok(Poll::Rejected(DecodeError::Kind(match frame {
                     Frame::HelloReply(_) => Kind::HelloReply as u8,
+                    Frame::UploadAck(_) => Kind::UploadAck as u8,
                     _ => Kind::Actuator as u8,
                 })))
+            }
+        }
+    }
+
+    /// Answers one upload record: reads it into the staging configuration, and after the
+    /// last one validates the whole and rebuilds the computer from it.
+    fn upload<IO: ByteIo>(
+        &mut self,
+        message: &UploadMessage,
+        io: &mut IO,
+    ) -> Result<Poll, IO::Error> {
+        let index = usize::from(message.index);
+        let count = usize::from(message.count);
+        let mut text = Text::new();
+        let status = if self.session.is_some() {
+            text.push("a flight session is open: the configuration changes only between flights");
+            UploadStatus::Busy
+        } else {
+            match self.upload {
+                Some(u) if index != 0 && u.session != message.session => {
+                    // Another simulator's upload is in progress: this one learns nothing.
+                    self.stats.foreign += 1;
+                    return Ok(Poll::Foreign);
+                }
+                // A retry of the record answered last: the same answer again.
+                Some(u) if index > 0 && index + 1 == u.received && count == u.count => {
+                    if u.accepted {
+                        UploadStatus::Accepted
+                    } else {
+                        UploadStatus::Stored
+                    }
+                }
+                Some(u) if index > 0 && (index != u.received || count != u.count) => {
+                    text.push("expected record ");
+                    text.decimal(u32::try_from(u.received).unwrap_or(u32::MAX));
+                    UploadStatus::OutOfOrder
+                }
+                None if index > 0 => {
+                    text.push("expected record 0: no upload is in progress");
+                    UploadStatus::OutOfOrder
+                }
+                _ => self.read(message, &mut text),
+            }
+        };
+        if !matches!(status, UploadStatus::Stored | UploadStatus::Accepted) {
+            self.stats.upload_refusals += 1;
+        }
+        let answer = Frame::UploadAck(UploadAck {
+            session: message.session,
+            index: message.index,
+            status,
+            plan_hash: self.plan_hash,
+            parameter_hash: self.parameter_hash,
+            text,
+        });
+        self.send(io, &answer, true)?;
+        Ok(Poll::Uploaded(status))
+    }
+
+    /// Reads a record in order (record 0 starts the upload).
+    fn read(&mut self, message: &UploadMessage, text: &mut Text) -> UploadStatus {
+        let index = usize::from(message.index);
+        let count = usize::from(message.count);
+        if index == 0 {
+            self.abandon_upload();
+            self.upload = Some(Upload {
+                session: message.session,
+                received: 0,
+                count,
+                accepted: false,
+            });
+        }
+        let refuse = |server: &mut Self| {
+            server.abandon_upload();
+            UploadStatus::Refused
+        };
+        let phases = match read_record(&mut self.config, index, message.record()) {
+            Ok(phases) => phases,
+            Err(error) => {
+                error.describe(text);
+                return refuse(self);
+            }
+        };
+        if index == 0 && count != HEADER_RECORDS + usize::from(phases) {
+            text.push("plan: the upload's record count does not match its phases");
+            return refuse(self);
+        }
+        let Some(upload) = self.upload.as_mut() else {
+            return refuse(self);
+        };
+        upload.received += 1;
+        if upload.received < upload.count {
+            return UploadStatus::Stored;
+        }
+        if upload.received > upload.count {
+            text.push("more records than the upload announced");
+            return refuse(self);
+        }
+        match self.computer.rebuild(&self.config) {
+            Ok(()) => {
+                upload.accepted = true;
+                self.period_nanos = self.config.period_nanos;
+                self.plan_hash = plan_hash(&self.config.plan);
+                self.parameter_hash = parameter_hash(&self.config);
+                self.stats.uploads += 1;
+                UploadStatus::Accepted
+            }
+            Err(error) => {
+                describe_config_error(&error, text);
+                refuse(self)
             }
         }
     }

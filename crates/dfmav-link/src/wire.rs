@@ -129,6 +129,11 @@ impl<'a> Reader<'a> {
         }
     }
 
+    /// `true` if every byte was read.
+    pub(crate) fn at_end(&self) -> bool {
+        self.at == self.bytes.len()
+    }
+
     /// `true` if every read was inside the bytes.
     pub(crate) fn complete(&self) -> bool {
         !self.short

@@ -240,6 +240,8 @@ fn narrowed(frame: &Frame<f64>) -> Frame<f32> {
         Frame::Hello(h) => Frame::Hello(h),
         Frame::HelloReply(r) => Frame::HelloReply(r),
         Frame::Bye { session } => Frame::Bye { session },
+        Frame::Upload(m) => Frame::Upload(m),
+        Frame::UploadAck(a) => Frame::UploadAck(a),
     }
 }
 
@@ -688,49 +690,5 @@ fn a_firmware_configuration_rounded_from_f64_hashes_like_the_simulators() {
     assert_eq!(
         dfmav_link::Server::new(&rounded).unwrap().parameter_hash(),
         parameter_hash(&rounded)
-    );
-}
-
-/// A server with an alternative configuration (the firmware's paper plan with and without the
-/// IMU's estimator) serves whichever a `Hello` asks for, one session at a time, and refuses a
-/// third; the estimator's settings are in the parameter hash, and a computer that estimates
-/// sends its report in full telemetry.
-#[test]
-fn a_server_with_an_alternative_serves_either_configuration_by_the_hello() {
-    let state = paper_config();
-    let imu = Config {
-        estimator: Some(dfmav_control::EstimatorConfig::standard(10, 10)),
-        ..paper_config()
-    };
-    assert_ne!(parameter_hash(&state), parameter_hash(&imu));
-    let tuned = Config {
-        estimator: Some(dfmav_control::EstimatorConfig {
-            gate: 4.0,
-            ..dfmav_control::EstimatorConfig::standard(10, 10)
-        }),
-        ..paper_config()
-    };
-    assert_ne!(parameter_hash(&imu), parameter_hash(&tuned));
-    let mut server = Server::new(&state).unwrap().with_alternative(&imu).unwrap();
-    let mut io = Loop::default();
-    for (session, config, estimates) in [(1, &imu, true), (2, &state, false), (3, &imu, true)] {
-        io.input.extend(wire(&hello(config, session)));
-        assert_eq!(server.poll(&mut io), Ok(Poll::Handshake(None)), "{session}");
-        answer(&mut io);
-        assert_eq!(server.parameter_hash(), parameter_hash(config));
-        assert_eq!(server.computer().estimates(), estimates);
-        io.input.extend(wire(&sensor_of(session, 0, 0)));
-        assert_eq!(server.poll(&mut io), Ok(Poll::Evaluated(0)));
-        let Frame::Actuator(reply) = answer(&mut io) else {
-            panic!("not an actuator frame")
-        };
-        assert_eq!(reply.estimate.is_some(), estimates, "{session}");
-        io.input.extend(wire(&Frame::<f64>::Bye { session }));
-        assert_eq!(server.poll(&mut io), Ok(Poll::Ended));
-    }
-    io.input.extend(wire(&hello(&tuned, 4)));
-    assert_eq!(
-        server.poll(&mut io),
-        Ok(Poll::Handshake(Some(Refusal::Parameters)))
     );
 }

@@ -18,6 +18,7 @@ pub use error::SimError;
 pub use record::{Both, NoRecorder, Outcome, Recorder, Signal, SimEvent, Termination, TickSample};
 pub use remote::{
     LinkEvent, LinkEventKind, LinkFailure, LinkStats, MAX_LINK_EVENTS_PER_SECOND, RemoteComputer,
+    UploadStats,
 };
 pub use sim::{Controller, Progress, Simulation};
 pub use summary::{Summary, SummaryBuilder};

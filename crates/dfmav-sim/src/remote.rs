@@ -128,6 +128,21 @@ pub struct LinkStats {
     pub round_trip_p99_us: Option<f64>,
     /// Largest round trip, us.
     pub round_trip_max_us: Option<f64>,
+    /// The configuration upload the handshake needed, if it needed one.
+    pub upload: Option<UploadStats>,
+}
+
+/// A configuration sent to the flight computer before the run (`docs/hil.md`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct UploadStats {
+    /// Records (frames) sent, retries not counted.
+    pub records: u64,
+    /// Their bytes on the wire (COBS-stuffed and delimited).
+    pub bytes: u64,
+    /// Records sent again after a timeout.
+    pub retries: u64,
+    /// From the first record to the acceptance, s.
+    pub seconds: f64,
 }
 
 /// A flight computer at the other end of a link, as the simulation ticks it.

@@ -13,17 +13,21 @@ use dfmav_model::{ContactState, Input, State, TimeLawSample};
 
 use crate::error::DecodeError;
 use crate::sign::{LinkKey, SIGNATURE_LEN, SIGNED, Signature};
+use crate::upload::{RECORD_MAX, Text};
 use crate::wire::{Reader, Writer};
 use crate::{Precision, WireReal};
 
 mod read;
 
-use read::{check_crc, read_actuator, read_hello, read_reply, read_sensor, verify};
+use read::{
+    check_crc, read_actuator, read_hello, read_reply, read_sensor, read_upload, read_upload_ack,
+    verify,
+};
 
 /// First byte of every frame.
 pub const MAGIC: u8 = 0xDF;
 /// The protocol version this crate speaks. Both sides must speak the same one.
-pub const VERSION: u8 = 3;
+pub const VERSION: u8 = 4;
 
 /// Phase changes an actuator frame reports ([`Telemetry::entered`]).
 pub const ENTERED_LEN: usize = dfmav_control::supervisor::MAX_TRANSITIONS_PER_TICK;
@@ -45,6 +49,10 @@ pub enum Kind {
     Actuator = 4,
     /// Simulator -> flight computer: the run is over.
     Bye = 5,
+    /// Simulator -> flight computer: one record of a configuration ([`UploadMessage`]).
+    Upload = 6,
+    /// Flight computer -> simulator: a record's answer ([`UploadAck`]).
+    UploadAck = 7,
 }
 
 impl Kind {
@@ -55,6 +63,8 @@ impl Kind {
             3 => Some(Self::Sensor),
             4 => Some(Self::Actuator),
             5 => Some(Self::Bye),
+            6 => Some(Self::Upload),
+            7 => Some(Self::UploadAck),
             _ => None,
         }
     }
@@ -203,6 +213,95 @@ pub struct ActuatorMessage<T> {
     pub estimate: Option<EstimateReport<T>>,
 }
 
+/// Which frames a reader decodes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Reading {
+    /// Every kind.
+    Any,
+    /// What a simulator sends a flight computer (`Hello`, sensor, `Bye`, upload).
+    ToComputer,
+}
+
+/// One record of a configuration upload ([`crate::upload`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct UploadMessage {
+    /// The uploading simulator's session (of the `Hello` the flight computer refused).
+    pub session: u32,
+    /// The record's index: 0 starts an upload (and abandons one in progress).
+    pub index: u8,
+    /// How many records the upload has ([`crate::upload::record_count`]).
+    pub count: u8,
+    /// The record's length.
+    pub len: u8,
+    /// The record, in its first `len` bytes.
+    pub body: [u8; RECORD_MAX],
+}
+
+impl UploadMessage {
+    /// The record's bytes.
+    #[must_use]
+    pub fn record(&self) -> &[u8] {
+        self.body.get(..usize::from(self.len)).unwrap_or_default()
+    }
+}
+
+/// What became of an upload's record.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum UploadStatus {
+    /// Read; the next may follow.
+    Stored,
+    /// The last record: the whole configuration was validated and is the one flown now (the
+    /// answer carries its hashes).
+    Accepted,
+    /// Not read, or refused by validation: the answer's text names the field; the previous
+    /// configuration stays.
+    Refused,
+    /// A flight session is open: nothing is changed during a flight.
+    Busy,
+    /// Not the record expected next (the text says which is); nothing changed.
+    OutOfOrder,
+}
+
+impl UploadStatus {
+    const fn code(self) -> u8 {
+        match self {
+            Self::Stored => 0,
+            Self::Accepted => 1,
+            Self::Refused => 2,
+            Self::Busy => 3,
+            Self::OutOfOrder => 4,
+        }
+    }
+
+    const fn from_code(code: u8) -> Option<Self> {
+        match code {
+            0 => Some(Self::Stored),
+            1 => Some(Self::Accepted),
+            2 => Some(Self::Refused),
+            3 => Some(Self::Busy),
+            4 => Some(Self::OutOfOrder),
+            _ => None,
+        }
+    }
+}
+
+/// The flight computer's answer to an [`UploadMessage`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct UploadAck {
+    /// The session of the record answered.
+    pub session: u32,
+    /// Its index.
+    pub index: u8,
+    /// What became of it.
+    pub status: UploadStatus,
+    /// The plan hash of the configuration flown now (the new one after `Accepted`).
+    pub plan_hash: u64,
+    /// Its parameter hash.
+    pub parameter_hash: u64,
+    /// Why, for `Refused`, `Busy` and `OutOfOrder` (empty otherwise).
+    pub text: Text,
+}
+
 /// Any frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Frame<T> {
@@ -219,6 +318,10 @@ pub enum Frame<T> {
         /// The session ended.
         session: u32,
     },
+    /// [`UploadMessage`].
+    Upload(UploadMessage),
+    /// [`UploadAck`].
+    UploadAck(UploadAck),
 }
 
 const HELLO_PAYLOAD: usize = 4 + 8 + 8 + 8 + 1;
@@ -236,6 +339,12 @@ const ESTIMATE_REALS: usize = 6 + 1 + 3 + 9 + 3;
 const SENSOR_FLAGS_AT: usize = HEADER_LEN + 4 + 4;
 const ACTUATOR_FIXED: usize = 4 + 4 + 1 + 1 + 1 + 1 + ENTERED_LEN + 2 + 1;
 const BYE_PAYLOAD: usize = 4;
+/// An upload record: session, index, count, length, then the record.
+const UPLOAD_FIXED: usize = 4 + 1 + 1 + 1;
+/// An upload's answer: session, index, status, text length, the two hashes, then the text.
+const UPLOAD_ACK_FIXED: usize = 4 + 1 + 1 + 1 + 8 + 8;
+/// Where the length byte of an upload frame or its answer is.
+const UPLOAD_LEN_AT: usize = HEADER_LEN + 4 + 1 + 1;
 /// Where an actuator frame's flags byte is: after the header, the session and the counter.
 const ACTUATOR_FLAGS_AT: usize = HEADER_LEN + 4 + 4;
 const TELEMETRY_FIXED: usize = 8 + 8 + 8 + 4;
@@ -281,6 +390,9 @@ const fn frame_len(kind: Kind, size: usize, flags: u8) -> usize {
                     }
             }
             Kind::Bye => BYE_PAYLOAD,
+            // `flags` is the length byte there.
+            Kind::Upload => UPLOAD_FIXED + flags as usize,
+            Kind::UploadAck => UPLOAD_ACK_FIXED + flags as usize,
         }
 }
 
@@ -552,6 +664,25 @@ impl<T: WireReal> Frame<T> {
                 header(&mut w, Kind::Bye, T::PRECISION, signed);
                 w.u32(*session);
             }
+            Self::Upload(m) => {
+                header(&mut w, Kind::Upload, T::PRECISION, signed);
+                w.u32(m.session);
+                w.u8(m.index);
+                w.u8(m.count);
+                w.u8(m.len);
+                w.bytes(m.record());
+            }
+            Self::UploadAck(a) => {
+                header(&mut w, Kind::UploadAck, T::PRECISION, signed);
+                w.u32(a.session);
+                w.u8(a.index);
+                w.u8(a.status.code());
+                let text = a.text.as_bytes();
+                w.u8(u8::try_from(text.len()).unwrap_or(0));
+                w.u64(a.plan_hash);
+                w.u64(a.parameter_hash);
+                w.bytes(text);
+            }
         }
         let len = w.finish()?;
         seal(out, len, signature)
@@ -584,6 +715,17 @@ impl<T: WireReal> Frame<T> {
     /// Why the bytes are not a frame, or [`DecodeError::Signature`] for a tag that does not
     /// check with `key`.
     pub fn open(bytes: &[u8], key: Option<&LinkKey>) -> Result<Received<T>, DecodeError> {
+        Self::open_as(bytes, key, Reading::Any)
+    }
+
+    /// [`Frame::open`] for a reader that takes only some kinds: a frame of another kind is
+    /// [`DecodeError::Kind`] once its CRC and signature check, and its fields are never read
+    /// (so a flight computer's image holds no reader of the frames it only sends).
+    pub(crate) fn open_as(
+        bytes: &[u8],
+        key: Option<&LinkKey>,
+        reading: Reading,
+    ) -> Result<Received<T>, DecodeError> {
         let length = bytes.len();
         let (&magic, &version, &kind_byte, &precision_byte) =
             match (bytes.first(), bytes.get(1), bytes.get(2), bytes.get(3)) {
@@ -620,6 +762,7 @@ impl<T: WireReal> Frame<T> {
         let flags = match kind {
             Kind::Actuator => bytes.get(ACTUATOR_FLAGS_AT).copied().unwrap_or(0),
             Kind::Sensor => bytes.get(SENSOR_FLAGS_AT).copied().unwrap_or(0),
+            Kind::Upload | Kind::UploadAck => bytes.get(UPLOAD_LEN_AT).copied().unwrap_or(0),
             _ => 0,
         };
         let expected = frame_len(kind, precision.float_size(), flags) + tail;
@@ -642,17 +785,27 @@ impl<T: WireReal> Frame<T> {
             (true, None) => Signature::Unchecked,
             (true, Some(key)) => Signature::Verified(verify(bytes, key)?),
         };
-        if matches!(kind, Kind::Sensor | Kind::Actuator | Kind::Bye) && precision != T::PRECISION {
+        if matches!(
+            kind,
+            Kind::Sensor | Kind::Actuator | Kind::Bye | Kind::Upload | Kind::UploadAck
+        ) && precision != T::PRECISION
+        {
             return Err(DecodeError::Precision(precision_byte));
         }
         let length = body.len();
         let mut r = Reader::new(bytes.get(HEADER_LEN..length - CRC_LEN).unwrap_or_default());
+        let to_computer = matches!(kind, Kind::Hello | Kind::Sensor | Kind::Bye | Kind::Upload);
+        if reading == Reading::ToComputer && !to_computer {
+            return Err(DecodeError::Kind(kind_byte));
+        }
         let frame = match kind {
             Kind::Hello => Self::Hello(read_hello(&mut r, precision)?),
             Kind::HelloReply => Self::HelloReply(read_reply(&mut r, precision)?),
             Kind::Sensor => Self::Sensor(read_sensor(&mut r)?),
             Kind::Actuator => Self::Actuator(read_actuator(&mut r)?),
             Kind::Bye => Self::Bye { session: r.u32() },
+            Kind::Upload => Self::Upload(read_upload(&mut r)),
+            Kind::UploadAck => Self::UploadAck(read_upload_ack(&mut r)?),
         };
         if r.complete() {
             Ok(Received { frame, signature })

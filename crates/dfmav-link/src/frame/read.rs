@@ -274,3 +274,45 @@ pub(super) fn check_crc(bytes: &[u8]) -> Result<(), DecodeError> {
         Err(DecodeError::Crc { received, computed })
     }
 }
+
+pub(super) fn read_upload(r: &mut Reader<'_>) -> UploadMessage {
+    let session = r.u32();
+    let index = r.u8();
+    let count = r.u8();
+    let len = r.u8();
+    let mut body = [0_u8; RECORD_MAX];
+    for b in body.iter_mut().take(usize::from(len)) {
+        *b = r.u8();
+    }
+    UploadMessage {
+        session,
+        index,
+        count,
+        len,
+        body,
+    }
+}
+
+pub(super) fn read_upload_ack(r: &mut Reader<'_>) -> Result<UploadAck, DecodeError> {
+    let session = r.u32();
+    let index = r.u8();
+    let status = UploadStatus::from_code(r.u8()).ok_or(DecodeError::Field("upload status"))?;
+    let len = usize::from(r.u8());
+    let plan_hash = r.u64();
+    let parameter_hash = r.u64();
+    let mut text = [0_u8; crate::upload::TEXT_MAX];
+    let bytes = text
+        .get_mut(..len)
+        .ok_or(DecodeError::Field("upload text"))?;
+    for b in bytes.iter_mut() {
+        *b = r.u8();
+    }
+    Ok(UploadAck {
+        session,
+        index,
+        status,
+        plan_hash,
+        parameter_hash,
+        text: Text::from_bytes(bytes),
+    })
+}
