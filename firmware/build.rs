@@ -33,6 +33,13 @@ fn main() {
         "memory-mps2.x"
     };
     fs::copy(memory, out.join("memory.x")).expect("the memory map is readable");
+    // cortex-m-rt's `device` feature includes the device crate's handler names; the images
+    // name none (src/vectors.rs).
+    fs::write(
+        out.join("device.x"),
+        "/* no device interrupt handlers: src/vectors.rs */\n",
+    )
+    .expect("OUT_DIR is writable");
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed=memory-mps2.x");
     println!("cargo:rerun-if-changed=memory-stm32f405.x");

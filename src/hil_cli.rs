@@ -232,6 +232,7 @@ pub fn connect(
     let code = |e: &LinkError| match e {
         LinkError::Refused(_)
         | LinkError::UploadRefused(_)
+        | LinkError::Param(_)
         | LinkError::Version { .. }
         | LinkError::Unsupported(_)
         | LinkError::Key(_) => CliError::invalid(e),
@@ -305,4 +306,106 @@ pub fn connect(
     )
     .map_err(|e| code(&e))?;
     Ok(Connected { remote, child })
+}
+
+/// `dfmav param`: the flight computer's parameters between flights (`docs/hil.md`,
+/// "Parameters").
+#[derive(Clone, Debug, clap::Args)]
+pub struct ParamArgs {
+    /// What to do.
+    #[command(subcommand)]
+    pub action: ParamAction,
+    /// Milliseconds to wait for each answer (default 500).
+    #[arg(long = "timeout", value_name = "MS", value_parser = positive_millis, global = true)]
+    pub timeout_ms: Option<u64>,
+    /// Sign with the 128-bit key in FILE, as the flight computer's `--key-file`.
+    #[arg(long = "key-file", value_name = "FILE", global = true)]
+    pub key_file: Option<std::path::PathBuf>,
+}
+
+/// A parameter command.
+#[derive(Clone, Debug, clap::Subcommand)]
+pub enum ParamAction {
+    /// Print every parameter (`name = value`) and the parameter hash.
+    List {
+        /// The flight computer's link: `udp://HOST:PORT`, `tcp://HOST:PORT`,
+        /// `serial:/dev/ttyX[@BAUD]`.
+        link: String,
+    },
+    /// Print one parameter.
+    Get {
+        /// The flight computer's link.
+        link: String,
+        /// Its name: `params.mass`, `limits.speed` (`dfmav param list` names them all).
+        name: String,
+    },
+    /// Set one parameter (refused during a flight, or if the configuration with it does not
+    /// validate); prints the old and new values and hashes.
+    Set {
+        /// The flight computer's link.
+        link: String,
+        /// Its name.
+        name: String,
+        /// The new value.
+        #[arg(allow_negative_numbers = true)]
+        value: f64,
+    },
+}
+
+/// `dfmav param list|get|set`.
+///
+/// # Errors
+/// A link that cannot be opened or does not answer (exit 1); an unknown name, a refused value
+/// or a flight in progress (exit 2).
+pub fn param_command(args: &ParamArgs) -> CommandResult {
+    let link = match &args.action {
+        ParamAction::List { link }
+        | ParamAction::Get { link, .. }
+        | ParamAction::Set { link, .. } => link,
+    };
+    let address = LinkAddress::parse(link).map_err(CliError::invalid)?;
+    let key = args
+        .key_file
+        .as_deref()
+        .map(dfmav_hil::read_key_file)
+        .transpose()
+        .map_err(CliError::invalid)?;
+    let timeout = Duration::from_millis(args.timeout_ms.unwrap_or(500));
+    let transport = dfmav_hil::open_client(&address, timeout).map_err(CliError::failed)?;
+    let mut client = dfmav_hil::param::ParamClient::new(transport, link, key, timeout);
+    let fail = |e: LinkError| match e {
+        LinkError::Param(_) => CliError::invalid(format!("dfmav param: {e}")),
+        other => CliError::failed(format!("dfmav param: {other}")),
+    };
+    match &args.action {
+        ParamAction::List { .. } => {
+            let (all, answer) = client.list().map_err(fail)?;
+            for p in &all {
+                println!("{} = {}", p.name, p.value);
+            }
+            println!(
+                "{} parameters ({}), parameter hash {:#018x}",
+                all.len(),
+                answer.precision,
+                answer.parameter_hash
+            );
+        }
+        ParamAction::Get { name, .. } => {
+            let answer = client.get(name).map_err(fail)?;
+            if let Some(p) = answer.parameter {
+                println!("{} = {}", p.name, p.value);
+            }
+        }
+        ParamAction::Set { name, value, .. } => {
+            let before = client.get(name).map_err(fail)?;
+            let after = client.set(name, *value).map_err(fail)?;
+            let old = before.parameter.map_or(f64::NAN, |p| p.value);
+            let new = after.parameter.map_or(f64::NAN, |p| p.value);
+            println!(
+                "{name}: {old} -> {new}; parameter hash {:#018x} -> {:#018x}",
+                before.parameter_hash, after.parameter_hash
+            );
+        }
+    }
+    Ok(Outcome::Success)
 }

@@ -10,7 +10,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use dfmav::common::Overrides;
 use dfmav::plot::PlotArgs;
-use dfmav::{FcArgs, RunArgs, SweepArgs};
+use dfmav::{FcArgs, ParamArgs, RunArgs, SweepArgs};
 
 #[derive(Parser)]
 #[command(
@@ -31,6 +31,9 @@ enum Command {
     /// `dfmav run --hil` (`docs/hil.md`): the firmware's serving loop, configured from the
     /// scenario (plan, gains, parameters, `run.controller_precision`).
     Fc(FcArgs),
+    /// Read and set the parameters of an idle flight computer over its link (`dfmav fc` or
+    /// the firmware): `list`, `get NAME`, `set NAME VALUE` (`docs/hil.md`, "Parameters").
+    Param(ParamArgs),
     /// Check a scenario file without running it.
     Check {
         /// The scenario file (TOML).
@@ -113,6 +116,7 @@ fn main() -> ExitCode {
         } => dfmav::check_command(&scenario, &overrides.set),
         Command::Run(args) => dfmav::run_command(&args),
         Command::Fc(args) => dfmav::fc_command(&args),
+        Command::Param(args) => dfmav::param_command(&args),
         Command::Sweep {
             command:
                 Some(SweepCommand::Merge {

@@ -352,6 +352,93 @@ fn a_flight_computer_started_for_one_scenario_flies_another_after_its_upload() {
     }
 }
 
+/// `dfmav param` against an idle `dfmav fc`: list, get, set; a set changes the hash the next
+/// handshake compares; a refused value and an unknown name are exit 2, with the reason.
+#[test]
+fn parameters_of_an_idle_flight_computer_are_listed_read_and_set() {
+    let dir = tempfile::tempdir().unwrap();
+    let fc = Fc::start(&["--idle-timeout", "2"]);
+    let param = |args: &[&str]| {
+        let out = dfmav(&[&["param"][..], args].concat(), dir.path());
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let (code, list, stderr) = param(&["list", &fc.address]);
+    assert_eq!(code, Some(0), "{stderr}");
+    let lines: Vec<&str> = list.lines().collect();
+    assert_eq!(lines.len(), 46, "{list}");
+    assert_eq!(lines[0], "params.mass = 1.5", "{list}");
+    assert!(lines.contains(&"limits.speed = 50"), "{list}");
+    assert!(
+        lines[45].starts_with("45 parameters (f64), parameter hash 0x"),
+        "{list}"
+    );
+    let (code, out, _) = param(&["get", &fc.address, "limits.speed"]);
+    assert_eq!((code, out.trim()), (Some(0), "limits.speed = 50"));
+    let (code, out, stderr) = param(&["set", &fc.address, "limits.speed", "40"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        out.starts_with("limits.speed: 50 -> 40; parameter hash 0x"),
+        "{out}"
+    );
+    let (code, _, stderr) = param(&["set", &fc.address, "params.mass", "-1"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("refused params.mass = -1: params.mass: must be greater than 0"),
+        "{stderr}"
+    );
+    let (code, _, stderr) = param(&["get", &fc.address, "params.nope"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("no parameter \"params.nope\""), "{stderr}");
+    // The set is what the next handshake sees: the paper scenario's configuration is refused
+    // without the upload, and the one with the set value flies.
+    let run = dfmav(
+        &[
+            "run",
+            &repo(PAPER),
+            "--hil",
+            &fc.address,
+            "--hil-no-upload",
+            "--no-log",
+            "-q",
+        ],
+        dir.path(),
+    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("parameters, gains or limits differ"),
+        "{stderr}"
+    );
+    let run = dfmav(
+        &[
+            "run",
+            &repo(PAPER),
+            "--set",
+            "controller.limits.speed=40",
+            "--set",
+            "run.duration=1",
+            "--hil",
+            &fc.address,
+            "--hil-no-upload",
+            "--no-log",
+            "-q",
+        ],
+        dir.path(),
+    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(3), "{stderr}");
+    let (code, fc_stderr) = fc.wait();
+    assert_eq!(code, Some(0), "{fc_stderr}");
+    assert!(
+        fc_stderr.contains("dfmav fc: a parameter was set"),
+        "{fc_stderr}"
+    );
+}
+
 #[test]
 fn nothing_listening_is_a_clear_error_within_the_handshake_timeout() {
     let dir = tempfile::tempdir().unwrap();

@@ -302,7 +302,7 @@ fn lockstep_is_bit_identical(
         "{stderr}"
     );
     assert_eq!(
-        stderr.contains(" replayed (signed link); poll counts"),
+        stderr.contains(" replayed (signed link); "),
         signed,
         "{stderr}"
     );
@@ -466,6 +466,89 @@ fn a_plan_longer_than_the_image_holds_is_refused_by_name() {
         emulators_of(&image, machine).is_empty(),
         "QEMU left after a refused upload"
     );
+}
+
+/// `dfmav param` against the firmware in QEMU, its UART0 on a TCP port: the image's 45
+/// parameters in f32, a set that the next `get` sees with a new hash, a refused value named in
+/// the firmware's words.
+#[test]
+#[ignore = "needs qemu-system-arm and the firmware image (scripts/test.sh runs it)"]
+fn the_firmware_lists_gets_and_sets_its_parameters() {
+    let (image, machine) = require_qemu_and_image("qemu");
+    let _one = ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let dir = tempfile::tempdir().unwrap();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let qemu = std::env::var("DFMAV_QEMU").unwrap_or_else(|_| "qemu-system-arm".into());
+    let mut emulator = Command::new(qemu)
+        .args([
+            "-M", machine, "-display", "none", "-monitor", "none", "-serial",
+        ])
+        .arg(format!(
+            "tcp:127.0.0.1:{port},server=on,wait=off,nodelay=on"
+        ))
+        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+        .arg(&image)
+        .current_dir(dir.path())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let link = format!("tcp://127.0.0.1:{port}");
+    let param = |args: &[&str]| {
+        let (action, rest) = args.split_first().unwrap();
+        let out = wait_bounded(
+            dfmav(&[&["param", action, &link][..], rest].concat(), dir.path()),
+            Duration::from_secs(30),
+        );
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    // QEMU listens once it has started.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let list = loop {
+        let (code, out, stderr) = param(&["list"]);
+        if code == Some(0) {
+            break out;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "no answer from the firmware: {stderr}"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    let last = list.lines().last().unwrap();
+    assert!(
+        last.starts_with("45 parameters (f32), parameter hash 0x"),
+        "{list}"
+    );
+    assert!(list.contains("\nlimits.speed = 50\n"), "{list}");
+    let (code, out, stderr) = param(&["set", "limits.speed", "40"]);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        out.starts_with("limits.speed: 50 -> 40; parameter hash"),
+        "{out}"
+    );
+    let (code, out, _) = param(&["get", "limits.speed"]);
+    assert_eq!((code, out.trim()), (Some(0), "limits.speed = 40"));
+    let (code, _, stderr) = param(&["set", "params.mass", "-1"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("params.mass: must be greater than 0"),
+        "{stderr}"
+    );
+    let _ = emulator.kill();
+    let _ = emulator.wait();
+    assert!(emulators_of(&image, machine).is_empty());
 }
 
 /// Runs without QEMU: what `--hil-spawn=qemu` says when the emulator or the image is missing.

@@ -8,15 +8,15 @@
 
 use core::convert::Infallible;
 
-use dfmav_control::{Config, PAPER_PLAN_F32};
+use dfmav_control::{Config, ContactGains, FreeFlightGains, MeasurementLimits, PAPER_PLAN_F32};
 use dfmav_link::{ByteIo, Poll, Server};
 
 use crate::board::{ByteLink, TickTimer};
 
 /// Phases a plan flown by the image may have: every built-in plan (the paper's has 18, the
-/// robust one 17) and a custom plan of up to 24; a longer one is refused at the upload's first
+/// robust one 17) and a custom plan of up to 20; a longer one is refused at the upload's first
 /// record, by name ("more phases than this flight computer holds").
-pub const PHASES: usize = 24;
+pub const PHASES: usize = 20;
 
 /// The flight computer behind the link, in single precision: it boots with the paper plan
 /// ([`config`]) and flies whatever configuration the simulator uploads.
@@ -44,10 +44,19 @@ pub const IDLE_SECONDS: u32 = 30;
 #[inline]
 #[must_use]
 pub fn config() -> Config<f32, PHASES> {
+    // `Config::standard`'s fields, but the derived ones from the build: `standard` would derive
+    // the paper's parameters at boot (a settling-time search and f64 rounding, code in the
+    // image for values then thrown away). build.rs checks that the two agree.
     Config {
         params: built::PAPER_PARAMS,
         intervals: built::PAPER_INTERVALS,
-        ..Config::standard(PAPER_PLAN_F32.resized(), PERIOD_NANOS)
+        free_flight: FreeFlightGains::standard(),
+        contact: ContactGains::standard(),
+        plan: PAPER_PLAN_F32.resized(),
+        period_nanos: PERIOD_NANOS,
+        limits: MeasurementLimits::default(),
+        latency_ticks: 0,
+        estimator: None,
     }
 }
 

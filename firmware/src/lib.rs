@@ -24,6 +24,7 @@ pub mod stack;
 #[cfg(feature = "stm32f405")]
 pub mod stm32;
 pub mod systick;
+pub mod vectors;
 
 /// The board the image is built for: QEMU's `mps2-an386` by default, the STM32F405 of QEMU's
 /// `netduinoplus2` with the `stm32f405` feature (`docs/firmware.md`, "A second board").

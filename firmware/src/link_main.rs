@@ -153,10 +153,16 @@ fn main() -> ! {
     line.push(b" unauthenticated, ");
     line.decimal(stats.replayed as u32);
     line.push(if key.is_some() {
-        &b" replayed (signed link); poll counts mean "[..]
+        &b" replayed (signed link); "[..]
     } else {
-        &b" replayed; poll counts mean "[..]
+        &b" replayed; "[..]
     });
+    line.decimal(stats.uploads as u32);
+    line.push(b" uploads, ");
+    line.decimal(stats.param_sets as u32);
+    line.push(b" parameters set, ");
+    line.decimal((stats.upload_refusals + stats.param_refusals) as u32);
+    line.push(b" upload or parameter requests refused; poll counts mean ");
     line.decimal(cost.mean_counts());
     line.push(b" max ");
     line.decimal(cost.max_counts);

@@ -633,7 +633,7 @@ pub(crate) fn now_micros() -> u64 {
 /// A random session number (the standard library's per-process hash keys come from the
 /// operating system's random source), mixed with the time: a flight computer that served an
 /// earlier run resets for this one, and a stranger cannot guess it.
-fn session_id() -> u32 {
+pub(crate) fn session_id() -> u32 {
     use std::hash::{BuildHasher as _, Hasher as _};
     let mut hasher = std::collections::hash_map::RandomState::new().build_hasher();
     let nanos = std::time::SystemTime::now()

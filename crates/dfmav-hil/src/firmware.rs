@@ -5,8 +5,8 @@ use std::time::{Duration, Instant};
 
 use dfmav_control::Config;
 use dfmav_link::{
-    ByteIo, LinkKey, MAX_WIRE_LEN, Poll, Precision, Refusal, Server, ServerStats, UploadStatus,
-    WireReal,
+    ByteIo, LinkKey, MAX_WIRE_LEN, ParamStatus, Poll, Precision, Refusal, Server, ServerStats,
+    UploadStatus, WireReal,
 };
 
 use dfmav_sim::MAX_PHASES;
@@ -207,6 +207,19 @@ fn serve_as<T: WireReal>(
                     );
                 }
                 last_frame = Instant::now();
+            }
+            Poll::Param(status, written) => {
+                if written {
+                    eprintln!(
+                        "dfmav fc: a parameter was set (parameter hash now {:#018x})",
+                        server.parameter_hash()
+                    );
+                } else if status == ParamStatus::Busy {
+                    eprintln!("dfmav fc: refused a parameter request during a flight session");
+                }
+                if !server.in_session() {
+                    last_frame = Instant::now();
+                }
             }
             Poll::Evaluated(_) | Poll::Repeated(_) => last_frame = Instant::now(),
             // Noise, strangers and frames out of sequence keep nothing alive.

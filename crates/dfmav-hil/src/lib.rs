@@ -5,6 +5,7 @@ pub mod client;
 pub mod firmware;
 pub mod key;
 mod open;
+pub mod param;
 pub mod qemu;
 pub mod spawn;
 pub mod transport;
@@ -90,6 +91,10 @@ pub enum LinkError {
     /// The flight computer refused the session.
     #[error("the flight computer refused the handshake: {0}")]
     Refused(String),
+    /// A parameter request was refused: an unknown name, a value the validation refused, a
+    /// flight in progress (`dfmav param`).
+    #[error("{0}")]
+    Param(String),
     /// The flight computer refused the configuration uploaded to it (the field and why).
     #[error("the flight computer refused this run's configuration: {0}")]
     UploadRefused(String),

@@ -16,6 +16,20 @@ pub fn encode<T: WireReal>(frame: &Frame<T>, out: &mut [u8]) -> Result<usize, En
     stuff(frame, None, out)
 }
 
+/// [`encode`] or [`encode_signed`] on the flight computer's side: only the frames it answers
+/// with ([`Frame::write`]).
+pub(crate) fn encode_answer<T: WireReal>(
+    frame: &Frame<T>,
+    signature: Option<(&LinkKey, u64)>,
+    out: &mut [u8],
+) -> Result<usize, EncodeError> {
+    let mut raw = [0_u8; MAX_FRAME_LEN];
+    let len = frame
+        .write_answer(&mut raw, signature)
+        .ok_or(EncodeError::BufferTooSmall)?;
+    stuff_raw(raw.get(..len).ok_or(EncodeError::BufferTooSmall)?, out)
+}
+
 /// `frame` signed with `key` at `timestamp` ([`Frame::write_signed`]) as it goes on the wire
 /// into `out`; returns the length. [`MAX_WIRE_LEN`] bytes always suffice.
 ///
@@ -36,11 +50,9 @@ fn stuff<T: WireReal>(
     out: &mut [u8],
 ) -> Result<usize, EncodeError> {
     let mut raw = [0_u8; MAX_FRAME_LEN];
-    let len = match signature {
-        None => frame.write_raw(&mut raw),
-        Some((key, timestamp)) => frame.write_signed(&mut raw, key, timestamp),
-    }
-    .ok_or(EncodeError::BufferTooSmall)?;
+    let len = frame
+        .write(&mut raw, signature)
+        .ok_or(EncodeError::BufferTooSmall)?;
     stuff_raw(raw.get(..len).ok_or(EncodeError::BufferTooSmall)?, out)
 }
 

@@ -15,6 +15,7 @@ mod error;
 mod frame;
 mod framing;
 mod hash;
+pub mod param;
 mod precision;
 mod server;
 mod sign;
@@ -27,8 +28,9 @@ pub use dfmav_control::Precision;
 pub use error::{DecodeError, EncodeError};
 pub use frame::{
     ActuatorMessage, ENTERED_LEN, Frame, Hello, HelloReply, Kind, MAGIC, MAX_FRAME_LEN,
-    MAX_WIRE_LEN, Received, Refusal, SensorMessage, UploadAck, UploadMessage, UploadStatus,
-    VERSION, estimate_frame_size, frame_size, sensor_frame_size,
+    MAX_WIRE_LEN, ParamOp, ParamReply, ParamRequest, ParamStatus, Received, Refusal, SensorMessage,
+    UploadAck, UploadMessage, UploadStatus, VERSION, estimate_frame_size, frame_size,
+    sensor_frame_size,
 };
 pub use framing::{FrameReader, decode, decode_with, encode, encode_signed};
 pub use hash::{Fnv1a, parameter_hash, plan_hash};

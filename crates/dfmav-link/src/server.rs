@@ -17,11 +17,13 @@ use dfmav_control::{Config, ConfigError, FlightComputer};
 use crate::WireReal;
 use crate::error::DecodeError;
 use crate::frame::{
-    ActuatorMessage, Frame, Hello, HelloReply, Kind, MAX_FRAME_LEN, MAX_WIRE_LEN, Received,
-    Refusal, SensorMessage, UploadAck, UploadMessage, UploadStatus,
+    ActuatorMessage, Frame, Hello, HelloReply, Kind, MAX_FRAME_LEN, MAX_WIRE_LEN, ParamOp,
+    ParamReply, ParamRequest, ParamStatus, Received, Refusal, SensorMessage, UploadAck,
+    UploadMessage, UploadStatus,
 };
-use crate::framing::{FrameReader, encode, encode_signed, stuff_raw};
+use crate::framing::{FrameReader, encode_answer, stuff_raw};
 use crate::hash::{parameter_hash, plan_hash};
+use crate::param;
 use crate::sign::{LinkKey, Signature, Signer, restamp};
 use crate::upload::{HEADER_RECORDS, Text, Upload, describe_config_error, read_record};
 
@@ -77,6 +79,8 @@ pub enum Poll {
     /// A record of a configuration upload was answered ([`UploadStatus::Accepted`]: the
     /// uploaded configuration is the one flown from now on).
     Uploaded(UploadStatus),
+    /// A parameter request was answered (`set`: whether a value was written).
+    Param(ParamStatus, bool),
 }
 
 /// Counters of everything the server dropped or repeated.
@@ -102,6 +106,11 @@ pub struct ServerStats {
     pub uploads: u64,
     /// Upload records refused (unreadable, invalid, out of order, or during a flight).
     pub upload_refusals: u64,
+    /// Parameters written ([`crate::param`]).
+    pub param_sets: u64,
+    /// Parameter requests refused: a value the validation refused, or any request during a
+    /// flight session or an upload.
+    pub param_refusals: u64,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -340,9 +349,9 @@ impl<T: WireReal, const N: usize> Server<T, N> {
         let encoded = match self.signer.as_mut().filter(|_| sign) {
             Some(signer) => {
                 let timestamp = signer.next_timestamp(0);
-                encode_signed(frame, signer.key(), timestamp, &mut out)
+                encode_answer(frame, Some((signer.key(), timestamp)), &mut out)
             }
-            None => encode(frame, &mut out),
+            None => encode_answer(frame, None, &mut out),
         };
         if let Ok(len) = encoded {
             io.write_bytes(out.get(..len).unwrap_or_default())?;
@@ -490,11 +499,16 @@ impl<T: WireReal, const N: usize> Server<T, N> {
                 Ok(Poll::Foreign)
             }
             Frame::Upload(message) => self.upload(&message, io),
-            Frame::HelloReply(_) | Frame::Actuator(_) | Frame::UploadAck(_) => {
+            Frame::Param(request) => self.param(&request, io),
+            Frame::HelloReply(_)
+            | Frame::Actuator(_)
+            | Frame::UploadAck(_)
+            | Frame::ParamReply(_) => {
                 self.stats.rejected += 1;
                 Ok(Poll::Rejected(DecodeError::Kind(match frame {
                     Frame::HelloReply(_) => Kind::HelloReply as u8,
                     Frame::UploadAck(_) => Kind::UploadAck as u8,
+                    Frame::ParamReply(_) => Kind::ParamReply as u8,
                     _ => Kind::Actuator as u8,
                 })))
             }
@@ -611,6 +625,69 @@ impl<T: WireReal, const N: usize> Server<T, N> {
         }
     }
 
+    /// Answers a parameter request: reads one, or writes one and rebuilds the computer with
+    /// it, between flights only.
+    fn param<IO: ByteIo>(
+        &mut self,
+        request: &ParamRequest<T>,
+        io: &mut IO,
+    ) -> Result<Poll, IO::Error> {
+        let mut text = Text::new();
+        let mut value = T::ZERO;
+        let mut written = false;
+        let index = match request.op {
+            ParamOp::Get => Some(usize::from(request.index)),
+            ParamOp::Find | ParamOp::Set => param::index_of(&self.config, request.name.as_bytes()),
+        };
+        let status = if self.session.is_some() || self.uploading() {
+            text.push(if self.session.is_some() {
+                "a flight session is open: parameters are read and set between flights"
+            } else {
+                "a configuration upload is in progress"
+            });
+            ParamStatus::Busy
+        } else if let Some(index) = index.filter(|&k| k < param::count(&self.config)) {
+            let old = param::get(&self.config, index).unwrap_or(T::ZERO);
+            if request.op == ParamOp::Set {
+                param::set(&mut self.config, index, request.value);
+                match self.computer.rebuild(&self.config) {
+                    Ok(()) => {
+                        written = true;
+                        self.parameter_hash = parameter_hash(&self.config);
+                        self.stats.param_sets += 1;
+                    }
+                    Err(error) => {
+                        param::set(&mut self.config, index, old);
+                        describe_config_error(&error, &mut text);
+                    }
+                }
+            }
+            if text.as_bytes().is_empty() {
+                value = param::get(&self.config, index).unwrap_or(T::ZERO);
+                param::name_of(&self.config, index, &mut text);
+                ParamStatus::Value
+            } else {
+                ParamStatus::Refused
+            }
+        } else {
+            ParamStatus::Unknown
+        };
+        if matches!(status, ParamStatus::Busy | ParamStatus::Refused) {
+            self.stats.param_refusals += 1;
+        }
+        let answer = Frame::ParamReply(ParamReply {
+            session: request.session,
+            status,
+            index: index.and_then(|k| u8::try_from(k).ok()).unwrap_or(u8::MAX),
+            count: u8::try_from(param::count(&self.config)).unwrap_or(u8::MAX),
+            value,
+            parameter_hash: self.parameter_hash,
+            text,
+        });
+        self.send(io, &answer, true)?;
+        Ok(Poll::Param(status, written))
+    }
+
     fn sensor<IO: ByteIo>(
         &mut self,
         message: SensorMessage<T>,
@@ -667,9 +744,9 @@ impl<T: WireReal, const N: usize> Server<T, N> {
         session.reply_len = match self.signer.as_mut() {
             Some(signer) => {
                 let timestamp = signer.next_timestamp(0);
-                answer.write_signed(&mut session.reply, signer.key(), timestamp)
+                answer.write_answer(&mut session.reply, Some((signer.key(), timestamp)))
             }
-            None => answer.write_raw(&mut session.reply),
+            None => answer.write_answer(&mut session.reply, None),
         }
         .unwrap_or(0);
         self.stats.evaluated += 1;

@@ -350,7 +350,7 @@ fn write_controller<T: WireReal, const N: usize>(w: &mut Writer<'_>, config: &Co
     }
 }
 
-fn free_flight_reals<T: Copy, const N: usize>(config: &Config<T, N>) -> [T; 8] {
+pub(crate) fn free_flight_reals<T: Copy, const N: usize>(config: &Config<T, N>) -> [T; 8] {
     let g = &config.free_flight;
     [
         g.height_gain,
@@ -365,7 +365,7 @@ fn free_flight_reals<T: Copy, const N: usize>(config: &Config<T, N>) -> [T; 8] {
 }
 
 /// The estimator's reals in their wire order (its declaration order).
-fn estimator_reals<T: Copy>(e: &EstimatorConfig<T>) -> [T; 15] {
+pub(crate) fn estimator_reals<T: Copy>(e: &EstimatorConfig<T>) -> [T; 15] {
     [
         e.gyro_noise,
         e.accel_noise,

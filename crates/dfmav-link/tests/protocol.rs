@@ -242,6 +242,22 @@ fn narrowed(frame: &Frame<f64>) -> Frame<f32> {
         Frame::Bye { session } => Frame::Bye { session },
         Frame::Upload(m) => Frame::Upload(m),
         Frame::UploadAck(a) => Frame::UploadAck(a),
+        Frame::Param(m) => Frame::Param(dfmav_link::ParamRequest {
+            session: m.session,
+            op: m.op,
+            index: m.index,
+            value: m.value as f32,
+            name: m.name,
+        }),
+        Frame::ParamReply(r) => Frame::ParamReply(dfmav_link::ParamReply {
+            session: r.session,
+            status: r.status,
+            index: r.index,
+            count: r.count,
+            value: r.value as f32,
+            parameter_hash: r.parameter_hash,
+            text: r.text,
+        }),
     }
 }
 

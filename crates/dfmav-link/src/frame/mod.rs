@@ -20,8 +20,8 @@ use crate::{Precision, WireReal};
 mod read;
 
 use read::{
-    check_crc, read_actuator, read_hello, read_reply, read_sensor, read_upload, read_upload_ack,
-    verify,
+    check_crc, read_actuator, read_hello, read_param, read_param_reply, read_reply, read_sensor,
+    read_upload, read_upload_ack, verify,
 };
 
 /// First byte of every frame.
@@ -53,6 +53,11 @@ pub enum Kind {
     Upload = 6,
     /// Flight computer -> simulator: a record's answer ([`UploadAck`]).
     UploadAck = 7,
+    /// A parameter client -> flight computer: list, get or set one parameter
+    /// ([`ParamRequest`]).
+    Param = 8,
+    /// Flight computer -> parameter client: its answer ([`ParamReply`]).
+    ParamReply = 9,
 }
 
 impl Kind {
@@ -65,6 +70,8 @@ impl Kind {
             5 => Some(Self::Bye),
             6 => Some(Self::Upload),
             7 => Some(Self::UploadAck),
+            8 => Some(Self::Param),
+            9 => Some(Self::ParamReply),
             _ => None,
         }
     }
@@ -218,7 +225,8 @@ pub struct ActuatorMessage<T> {
 pub(crate) enum Reading {
     /// Every kind.
     Any,
-    /// What a simulator sends a flight computer (`Hello`, sensor, `Bye`, upload).
+    /// What a simulator sends a flight computer (`Hello`, sensor, `Bye`, upload, parameter
+    /// requests).
     ToComputer,
 }
 
@@ -302,6 +310,88 @@ pub struct UploadAck {
     pub text: Text,
 }
 
+/// What a [`ParamRequest`] asks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ParamOp {
+    /// The parameter of index `index` (a list asks for 0, 1, ... until `Unknown`).
+    Get,
+    /// The parameter named `name`.
+    Find,
+    /// Set the parameter named `name` to `value`.
+    Set,
+}
+
+/// A request of the parameter protocol ([`crate::param`]): answered only while no flight
+/// session is open.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParamRequest<T> {
+    /// The client's session id (echoed; not a flight session).
+    pub session: u32,
+    /// What it asks.
+    pub op: ParamOp,
+    /// The index asked for ([`ParamOp::Get`]).
+    pub index: u8,
+    /// The new value ([`ParamOp::Set`]).
+    pub value: T,
+    /// The name ([`ParamOp::Find`], [`ParamOp::Set`]): `params.mass`, `limits.speed`.
+    pub name: Text,
+}
+
+/// What became of a [`ParamRequest`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ParamStatus {
+    /// The parameter, as it is (for a set: the new value, and the hash changed).
+    Value,
+    /// No parameter of that index or name (the end of a list).
+    Unknown,
+    /// The value is refused by the configuration's validation (the text says why); nothing
+    /// changed.
+    Refused,
+    /// A flight session (or an upload) is in progress: nothing is changed or read during a
+    /// flight.
+    Busy,
+}
+
+impl ParamStatus {
+    const fn code(self) -> u8 {
+        match self {
+            Self::Value => 0,
+            Self::Unknown => 1,
+            Self::Refused => 2,
+            Self::Busy => 3,
+        }
+    }
+
+    const fn from_code(code: u8) -> Option<Self> {
+        match code {
+            0 => Some(Self::Value),
+            1 => Some(Self::Unknown),
+            2 => Some(Self::Refused),
+            3 => Some(Self::Busy),
+            _ => None,
+        }
+    }
+}
+
+/// The flight computer's answer to a [`ParamRequest`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParamReply<T> {
+    /// The request's session.
+    pub session: u32,
+    /// What became of it.
+    pub status: ParamStatus,
+    /// The parameter's index.
+    pub index: u8,
+    /// How many parameters the flight computer has.
+    pub count: u8,
+    /// Its value (0 unless `Value`).
+    pub value: T,
+    /// The parameter hash of the configuration flown now (after a set, the new one).
+    pub parameter_hash: u64,
+    /// The parameter's name for `Value`, why for `Refused` and `Busy`.
+    pub text: Text,
+}
+
 /// Any frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Frame<T> {
@@ -320,6 +410,10 @@ pub enum Frame<T> {
     },
     /// [`UploadMessage`].
     Upload(UploadMessage),
+    /// [`ParamRequest`].
+    Param(ParamRequest<T>),
+    /// [`ParamReply`].
+    ParamReply(ParamReply<T>),
     /// [`UploadAck`].
     UploadAck(UploadAck),
 }
@@ -343,7 +437,12 @@ const BYE_PAYLOAD: usize = 4;
 const UPLOAD_FIXED: usize = 4 + 1 + 1 + 1;
 /// An upload's answer: session, index, status, text length, the two hashes, then the text.
 const UPLOAD_ACK_FIXED: usize = 4 + 1 + 1 + 1 + 8 + 8;
-/// Where the length byte of an upload frame or its answer is.
+/// A parameter request: session, op, index, name length; then the value and the name.
+const PARAM_FIXED: usize = 4 + 1 + 1 + 1;
+/// Its answer: session, status, index, text length, count, the parameter hash; then the value
+/// and the text.
+const PARAM_REPLY_FIXED: usize = 4 + 1 + 1 + 1 + 1 + 8;
+/// Where the length byte of an upload or parameter frame, or of their answers, is.
 const UPLOAD_LEN_AT: usize = HEADER_LEN + 4 + 1 + 1;
 /// Where an actuator frame's flags byte is: after the header, the session and the counter.
 const ACTUATOR_FLAGS_AT: usize = HEADER_LEN + 4 + 4;
@@ -393,6 +492,8 @@ const fn frame_len(kind: Kind, size: usize, flags: u8) -> usize {
             // `flags` is the length byte there.
             Kind::Upload => UPLOAD_FIXED + flags as usize,
             Kind::UploadAck => UPLOAD_ACK_FIXED + flags as usize,
+            Kind::Param => PARAM_FIXED + size + flags as usize,
+            Kind::ParamReply => PARAM_REPLY_FIXED + size + flags as usize,
         }
 }
 
@@ -631,8 +732,20 @@ impl<T: WireReal> Frame<T> {
         self.write(out, Some((key, timestamp)))
     }
 
-    /// The header and payload, then [`seal`]: the CRC, and with `signature` the timestamp and tag.
-    fn write(&self, out: &mut [u8], signature: Option<(&LinkKey, u64)>) -> Option<usize> {
+    /// The header and payload, then [`seal`]: the CRC, and with `signature` the timestamp and
+    /// tag; the answers of a flight computer through [`Frame::write_answer`], which a flight
+    /// computer's side calls alone.
+    pub(crate) fn write(
+        &self,
+        out: &mut [u8],
+        signature: Option<(&LinkKey, u64)>,
+    ) -> Option<usize> {
+        if matches!(
+            self,
+            Self::HelloReply(_) | Self::Actuator(_) | Self::UploadAck(_) | Self::ParamReply(_)
+        ) {
+            return self.write_answer(out, signature);
+        }
         let signed = signature.is_some();
         let mut w = Writer::new(out);
         match self {
@@ -644,21 +757,9 @@ impl<T: WireReal> Frame<T> {
                 w.u64(hello.parameter_hash);
                 w.u8(u8::from(hello.telemetry));
             }
-            Self::HelloReply(reply) => {
-                header(&mut w, Kind::HelloReply, reply.precision, signed);
-                w.u8(reply.refusal.map_or(0, Refusal::code));
-                w.u32(reply.session);
-                w.i64(reply.period_nanos);
-                w.u64(reply.plan_hash);
-                w.u64(reply.parameter_hash);
-            }
             Self::Sensor(m) => {
                 header(&mut w, Kind::Sensor, T::PRECISION, signed);
                 write_sensor(&mut w, m);
-            }
-            Self::Actuator(m) => {
-                header(&mut w, Kind::Actuator, T::PRECISION, signed);
-                write_actuator(&mut w, m);
             }
             Self::Bye { session } => {
                 header(&mut w, Kind::Bye, T::PRECISION, signed);
@@ -672,6 +773,48 @@ impl<T: WireReal> Frame<T> {
                 w.u8(m.len);
                 w.bytes(m.record());
             }
+            Self::Param(m) => {
+                header(&mut w, Kind::Param, T::PRECISION, signed);
+                w.u32(m.session);
+                w.u8(match m.op {
+                    ParamOp::Get => 0,
+                    ParamOp::Find => 1,
+                    ParamOp::Set => 2,
+                });
+                w.u8(m.index);
+                let name = m.name.as_bytes();
+                w.u8(u8::try_from(name.len()).unwrap_or(0));
+                w.real(m.value);
+                w.bytes(name);
+            }
+            _ => return None,
+        }
+        let len = w.finish()?;
+        seal(out, len, signature)
+    }
+
+    /// [`Frame::write`] of the frames a flight computer answers with (`None` for the others):
+    /// a function of its own, so that an image that only answers holds only these.
+    pub(crate) fn write_answer(
+        &self,
+        out: &mut [u8],
+        signature: Option<(&LinkKey, u64)>,
+    ) -> Option<usize> {
+        let signed = signature.is_some();
+        let mut w = Writer::new(out);
+        match self {
+            Self::HelloReply(reply) => {
+                header(&mut w, Kind::HelloReply, reply.precision, signed);
+                w.u8(reply.refusal.map_or(0, Refusal::code));
+                w.u32(reply.session);
+                w.i64(reply.period_nanos);
+                w.u64(reply.plan_hash);
+                w.u64(reply.parameter_hash);
+            }
+            Self::Actuator(m) => {
+                header(&mut w, Kind::Actuator, T::PRECISION, signed);
+                write_actuator(&mut w, m);
+            }
             Self::UploadAck(a) => {
                 header(&mut w, Kind::UploadAck, T::PRECISION, signed);
                 w.u32(a.session);
@@ -683,6 +826,19 @@ impl<T: WireReal> Frame<T> {
                 w.u64(a.parameter_hash);
                 w.bytes(text);
             }
+            Self::ParamReply(a) => {
+                header(&mut w, Kind::ParamReply, T::PRECISION, signed);
+                w.u32(a.session);
+                w.u8(a.status.code());
+                w.u8(a.index);
+                let text = a.text.as_bytes();
+                w.u8(u8::try_from(text.len()).unwrap_or(0));
+                w.u8(a.count);
+                w.u64(a.parameter_hash);
+                w.real(a.value);
+                w.bytes(text);
+            }
+            _ => return None,
         }
         let len = w.finish()?;
         seal(out, len, signature)
@@ -762,7 +918,9 @@ impl<T: WireReal> Frame<T> {
         let flags = match kind {
             Kind::Actuator => bytes.get(ACTUATOR_FLAGS_AT).copied().unwrap_or(0),
             Kind::Sensor => bytes.get(SENSOR_FLAGS_AT).copied().unwrap_or(0),
-            Kind::Upload | Kind::UploadAck => bytes.get(UPLOAD_LEN_AT).copied().unwrap_or(0),
+            Kind::Upload | Kind::UploadAck | Kind::Param | Kind::ParamReply => {
+                bytes.get(UPLOAD_LEN_AT).copied().unwrap_or(0)
+            }
             _ => 0,
         };
         let expected = frame_len(kind, precision.float_size(), flags) + tail;
@@ -787,14 +945,23 @@ impl<T: WireReal> Frame<T> {
         };
         if matches!(
             kind,
-            Kind::Sensor | Kind::Actuator | Kind::Bye | Kind::Upload | Kind::UploadAck
+            Kind::Sensor
+                | Kind::Actuator
+                | Kind::Bye
+                | Kind::Upload
+                | Kind::UploadAck
+                | Kind::Param
+                | Kind::ParamReply
         ) && precision != T::PRECISION
         {
             return Err(DecodeError::Precision(precision_byte));
         }
         let length = body.len();
         let mut r = Reader::new(bytes.get(HEADER_LEN..length - CRC_LEN).unwrap_or_default());
-        let to_computer = matches!(kind, Kind::Hello | Kind::Sensor | Kind::Bye | Kind::Upload);
+        let to_computer = matches!(
+            kind,
+            Kind::Hello | Kind::Sensor | Kind::Bye | Kind::Upload | Kind::Param
+        );
         if reading == Reading::ToComputer && !to_computer {
             return Err(DecodeError::Kind(kind_byte));
         }
@@ -806,6 +973,8 @@ impl<T: WireReal> Frame<T> {
             Kind::Bye => Self::Bye { session: r.u32() },
             Kind::Upload => Self::Upload(read_upload(&mut r)),
             Kind::UploadAck => Self::UploadAck(read_upload_ack(&mut r)?),
+            Kind::Param => Self::Param(read_param(&mut r)?),
+            Kind::ParamReply => Self::ParamReply(read_param_reply(&mut r)?),
         };
         if r.complete() {
             Ok(Received { frame, signature })

@@ -316,3 +316,56 @@ pub(super) fn read_upload_ack(r: &mut Reader<'_>) -> Result<UploadAck, DecodeErr
         text: Text::from_bytes(bytes),
     })
 }
+
+/// A text of `len` bytes (at most [`crate::upload::TEXT_MAX`]).
+fn read_text(r: &mut Reader<'_>, len: usize) -> Result<Text, DecodeError> {
+    let mut text = [0_u8; crate::upload::TEXT_MAX];
+    let bytes = text
+        .get_mut(..len)
+        .ok_or(DecodeError::Field("text length"))?;
+    for b in bytes.iter_mut() {
+        *b = r.u8();
+    }
+    Ok(Text::from_bytes(bytes))
+}
+
+pub(super) fn read_param<T: WireReal>(r: &mut Reader<'_>) -> Result<ParamRequest<T>, DecodeError> {
+    let session = r.u32();
+    let op = match r.u8() {
+        0 => ParamOp::Get,
+        1 => ParamOp::Find,
+        2 => ParamOp::Set,
+        _ => return Err(DecodeError::Field("parameter op")),
+    };
+    let index = r.u8();
+    let len = usize::from(r.u8());
+    let value = r.real();
+    Ok(ParamRequest {
+        session,
+        op,
+        index,
+        value,
+        name: read_text(r, len)?,
+    })
+}
+
+pub(super) fn read_param_reply<T: WireReal>(
+    r: &mut Reader<'_>,
+) -> Result<ParamReply<T>, DecodeError> {
+    let session = r.u32();
+    let status = ParamStatus::from_code(r.u8()).ok_or(DecodeError::Field("parameter status"))?;
+    let index = r.u8();
+    let len = usize::from(r.u8());
+    let count = r.u8();
+    let parameter_hash = r.u64();
+    let value = r.real();
+    Ok(ParamReply {
+        session,
+        status,
+        index,
+        count,
+        value,
+        parameter_hash,
+        text: read_text(r, len)?,
+    })
+}
