@@ -81,7 +81,60 @@ fn main() {
     for bits in rounded.intervals.to_array().map(f32::to_bits) {
         writeln!(code, "    {bits:#010x},").unwrap();
     }
-    code.push_str("]);\n/// The handshake's parameter hash of the flight configuration.\n");
+    // The gains and limits, so that the whole flight configuration is a `static` in flash
+    // (the server is built from it in place at boot: docs/firmware.md, "RAM").
+    let g = &rounded.free_flight;
+    let c = &rounded.contact;
+    let l = &rounded.limits;
+    let structs: [(&str, &str, Vec<(&str, f32)>); 3] = [
+        (
+            "FREE_FLIGHT",
+            "dfmav_control::FreeFlightGains",
+            vec![
+                ("height_gain", g.height_gain),
+                ("height_rate_gain", g.height_rate_gain),
+                ("attitude_gain", g.attitude_gain),
+                ("attitude_rate_weight", g.attitude_rate_weight),
+                ("position_level", g.position_level),
+                ("velocity_level", g.velocity_level),
+                ("position_gain", g.position_gain),
+                ("velocity_gain", g.velocity_gain),
+            ],
+        ),
+        (
+            "CONTACT",
+            "dfmav_control::ContactGains",
+            vec![
+                ("stiffness", c.stiffness),
+                ("rate_weight", c.rate_weight),
+                ("pitch_margin", c.pitch_margin),
+            ],
+        ),
+        (
+            "LIMITS",
+            "dfmav_control::MeasurementLimits",
+            vec![
+                ("position", l.position),
+                ("speed", l.speed),
+                ("pitch", l.pitch),
+                ("pitch_rate", l.pitch_rate),
+            ],
+        ),
+    ];
+    code.push_str("]);\n");
+    for (name, ty, fields) in structs {
+        writeln!(code, "/// The standard configuration's, rounded to `f32`.\npub const {name}: {ty}<f32> = {ty} {{").unwrap();
+        for (field, value) in fields {
+            writeln!(
+                code,
+                "    {field}: f32::from_bits({:#010x}),",
+                value.to_bits()
+            )
+            .unwrap();
+        }
+        code.push_str("};\n");
+    }
+    code.push_str("/// The handshake's parameter hash of the flight configuration.\n");
     writeln!(
         code,
         "pub const PARAMETER_HASH: u64 = {:#018x};",

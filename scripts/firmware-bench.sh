@@ -4,9 +4,12 @@
 #
 #   firmware_instructions_per_tick ff_mean=N ff_max=N vi_mean=N vi_max=N plan_mean=N
 #   firmware_image flash=BYTES ram=BYTES stack_tick=BYTES
+#   firmware_flight_image board=mps2 flash=BYTES ram=BYTES bss=BYTES stack_bound=BYTES
+#   firmware_flight_image board=stm32 flash=BYTES ram=BYTES bss=BYTES stack_bound=BYTES
 #
 # Also builds the flight image (the HIL link's loop, `dfmav-firmware-link`) and checks it the
-# same way (no panic path, no soft-double from its poll, flash). Fails if an image has a panic
+# same way (no panic path, no soft-double from its poll, flash, RAM with the stack's static
+# bound from scripts/firmware_stack.py), for both boards. Fails if an image has a panic
 # path, if the tick or the link loop can reach a soft-double routine, if any f32
 # command differs by a bit from the same tick on the host, or if a budget of docs/firmware.md
 # is exceeded. Needs scripts/firmware-setup.sh to have run (the target, QEMU, binutils).
@@ -137,14 +140,27 @@ if grep -q '^firmware_instructions_per_tick ' "$work/figures.txt"; then
 fi
 # 64 KB like the flight image (issue 21); 32 KB until the estimator (issue 20).
 budget flash "$flash" 65536
-read -r text data _ < <(arm-none-eabi-size "$link_image" | tail -n 1)
-# The flight image's own budget: 64 KB, the flight images' budget of issue 21 (the tick, the
-# link's framing, CRC table, handshake hashes, signed link and replay rule; docs/firmware.md).
-budget link_flash $((text + data)) 65536
-echo "firmware-bench: flight image (link loop) flash=$((text + data))" >&2
-read -r text data _ < <(arm-none-eabi-size "$stm32_image" | tail -n 1)
-budget stm32_link_flash $((text + data)) 65536
-echo "firmware-bench: STM32F405 flight image (link loop) flash=$((text + data))" >&2
+# The flight images' budgets (issue 21, docs/firmware.md): 64 KB of flash (the tick, the
+# estimator, the link's framing, CRC table, handshake hashes, signed link, replay rule, upload
+# and parameters) and 16 KB of RAM: data, bss (the server: its flight computer, which holds
+# the configuration flown or being uploaded) and the deepest stack any path from the reset
+# handler can reach, bounded from the disassembly (scripts/firmware_stack.py, which fails if
+# the bound does not hold: recursion, a call through a register, a frame sized by data), plus
+# one exception's frame with the FPU's registers (104 B).
+flight_image_budgets() {
+    local board=$1 checked=$2 listing=$3 text data bss bound
+    read -r text data bss _ < <(arm-none-eabi-size "$checked" | tail -n 1)
+    python3 scripts/firmware_stack.py "$listing" Reset >"$work/$board.stack" || {
+        echo "firmware-bench: FAIL: the $board flight image's stack has no static bound (above)" >&2
+        failed=1
+    }
+    bound=$(sed -n 's/^stack_bound=//p' "$work/$board.stack")
+    budget "${board}_link_flash" $((text + data)) 65536
+    budget "${board}_link_ram" $((data + bss + ${bound:-0} + 104)) 16384
+    echo "firmware_flight_image board=$board flash=$((text + data)) ram=$((data + bss + ${bound:-0} + 104)) bss=$bss stack_bound=${bound:-0}"
+}
+flight_image_budgets mps2 "$link_image" "$work/link_image.s"
+flight_image_budgets stm32 "$stm32_image" "$work/stm32_image.s"
 # 2 KB (issue 20: the estimator's budget); 1 KB until the estimator.
 budget stack_tick "${stack_tick:-0}" 2048
 exit "$failed"

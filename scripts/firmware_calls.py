@@ -3,8 +3,8 @@
 
 Usage: firmware_calls.py OBJDUMP_OUTPUT ROOT [FORBIDDEN ...]
 
-Reads `arm-none-eabi-objdump -d` output, follows every direct branch (`bl`, `b`, `b.w`, and
-conditional forms) from ROOT to another function, and prints the reachable functions, one a
+Reads `arm-none-eabi-objdump -d` output, follows every direct branch (`bl`, `b`, their `.n` and `.w`
+forms, and conditional forms) from ROOT to another function, and prints the reachable functions, one a
 line. Exits 1 if any reachable C-ABI function (a name starting `__`, as the compiler's
 soft-float routines are) contains a FORBIDDEN string (listing those on stderr), 2 if ROOT is not in the image. Calls through a register (`blx rN`) are not followed;
 the flight computer's tick makes none (it is generic code with no trait objects or function
@@ -15,7 +15,7 @@ import re
 import sys
 
 HEADER = re.compile(r"^([0-9a-f]+) <(.+)>:$")
-BRANCH = re.compile(r"^\s*[0-9a-f]+:\s+(b|bl|b\.w|b[a-z]{2}(?:\.w)?)\s+[0-9a-f]+ <([^>+]+)(?:\+0x[0-9a-f]+)?>")
+BRANCH = re.compile(r"^\s*[0-9a-f]+:\s+(b|bl|b[a-z]{2})(?:\.[nw])?\s+[0-9a-f]+ <([^>+]+)(?:\+0x[0-9a-f]+)?>")
 INDIRECT = re.compile(r"^\s*[0-9a-f]+:\s+(blx|bx)\s+(r\d+|ip|lr)")
 
 

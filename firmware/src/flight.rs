@@ -8,18 +8,19 @@
 
 use core::convert::Infallible;
 
-use dfmav_control::{Config, ContactGains, FreeFlightGains, MeasurementLimits, PAPER_PLAN_F32};
+use dfmav_control::{Config, PAPER_PHASES, PAPER_PLAN_F32};
 use dfmav_link::{ByteIo, Poll, Server};
 
 use crate::board::{ByteLink, TickTimer};
 
 /// Phases a plan flown by the image may have: every built-in plan (the paper's has 18, the
-/// robust one 17) and a custom plan of up to 20; a longer one is refused at the upload's first
-/// record, by name ("more phases than this flight computer holds").
-pub const PHASES: usize = 20;
+/// robust one 17) and a custom plan of up to 18; a longer one is refused at the upload's first
+/// record, by name ("more phases than this flight computer holds"). The paper plan's own
+/// capacity, so that the boot configuration is a `const` ([`CONFIG`]).
+pub const PHASES: usize = PAPER_PHASES;
 
 /// The flight computer behind the link, in single precision: it boots with the paper plan
-/// ([`config`]) and flies whatever configuration the simulator uploads.
+/// ([`CONFIG`]) and flies whatever configuration the simulator uploads.
 pub type LinkServer = Server<f32, PHASES>;
 
 mod built {
@@ -35,30 +36,23 @@ pub const IDLE_SECONDS: u32 = 30;
 /// The configuration the image boots with (and flies without a host's upload): the paper
 /// plan, equal bit for bit to the simulator's for the paper scenario at
 /// `run.controller_precision = "f32"` (`Config::cast` of the standard `f64` configuration).
-/// Everything but the vehicle parameters and the intervals is built here in `f32`; those,
-/// derived in `f64`, come from `build.rs`, which derives them on the host exactly as the
-/// simulator does and checks that the rest agrees. Any other configuration arrives in the
-/// handshake's upload (`docs/hil.md`), already rounded by the simulator.
-// `inline`: instantiated in the flight binary only, so the library's own code, and with it the
-// bench image's, is what it is without the flight mode.
-#[inline]
-#[must_use]
-pub fn config() -> Config<f32, PHASES> {
-    // `Config::standard`'s fields, but the derived ones from the build: `standard` would derive
-    // the paper's parameters at boot (a settling-time search and f64 rounding, code in the
-    // image for values then thrown away). build.rs checks that the two agree.
-    Config {
-        params: built::PAPER_PARAMS,
-        intervals: built::PAPER_INTERVALS,
-        free_flight: FreeFlightGains::standard(),
-        contact: ContactGains::standard(),
-        plan: PAPER_PLAN_F32.resized(),
-        period_nanos: PERIOD_NANOS,
-        limits: MeasurementLimits::default(),
-        latency_ticks: 0,
-        estimator: None,
-    }
-}
+/// A `static` in flash, so that the server is built from it in place, with no copy of it on
+/// the stack: the plan is the `const` [`PAPER_PLAN_F32`], every real value comes from
+/// `build.rs`, which derives them on the host exactly as the simulator does (the two derived
+/// parameters in `f64`, rounded) and checks that the `f32` plan and gains agree. Any other
+/// configuration arrives in the handshake's upload (`docs/hil.md`), already rounded by the
+/// simulator.
+pub static CONFIG: Config<f32, PHASES> = Config {
+    params: built::PAPER_PARAMS,
+    intervals: built::PAPER_INTERVALS,
+    free_flight: built::FREE_FLIGHT,
+    contact: built::CONTACT,
+    plan: PAPER_PLAN_F32,
+    period_nanos: PERIOD_NANOS,
+    limits: built::LIMITS,
+    latency_ticks: 0,
+    estimator: None,
+};
 
 /// A [`ByteLink`] as the serving loop's byte I/O. A polled UART cannot fail, so neither can
 /// this.

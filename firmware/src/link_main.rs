@@ -18,11 +18,13 @@
     clippy::indexing_slicing
 )]
 
+use core::mem::MaybeUninit;
 use cortex_m_rt::entry;
 use dfmav_firmware::board::TickTimer as _;
 use dfmav_firmware::flight::{self, Ending, LinkServer, UartIo};
 use dfmav_firmware::semihosting::{HostFile, HostPipes, Mode, PipeClosed};
 use dfmav_firmware::{semihosting, stack, target};
+
 use dfmav_link::{ByteIo, LinkKey, Poll};
 
 /// Never reached: `scripts/firmware-bench.sh` checks that the image has no panic path (see
@@ -89,14 +91,27 @@ fn provisioned_key() -> Result<Option<LinkKey>, ()> {
         .ok_or(())
 }
 
-/// Stack painted below `main`'s frame at boot, bytes: more than the serving loop uses, less
-/// than either board's RAM.
+/// Builds the server in `.bss` (it is kilobytes: its flight computer, which holds the
+/// configuration flown or being uploaded) from the configuration in flash. A configuration
+/// that does not validate (it does: build.rs checks it) would be refused to every simulator
+/// until one uploads another.
+#[inline(never)]
+fn boot(key: Option<LinkKey>) -> &'static mut LinkServer {
+    static mut SERVER: MaybeUninit<LinkServer> = MaybeUninit::uninit();
+    // SAFETY: `main` calls this once, before anything else; the reference it returns is the
+    // only one to `SERVER` there will ever be.
+    let slot = unsafe { &mut *core::ptr::addr_of_mut!(SERVER) };
+    slot.write(LinkServer::boot(&flight::CONFIG, key))
+}
+
+/// Stack painted below `main`'s frame at boot, bytes: more than the serving loop uses (its
+/// static bound is under 7 KB: scripts/firmware_stack.py), less than either board's RAM.
 const PAINT_DEPTH: usize = 56 * 1024;
 
 #[entry]
 fn main() -> ! {
-    // The RAM the image uses is its stack (no data, no bss): `main`'s frame, which holds the
-    // server and its computers, and what the serving loop uses below it.
+    // The RAM the image uses: the server in `.bss`, and the stack (`main`'s frame, the boot and
+    // what the serving loop uses below it, which the closing line reports).
     let painted = stack::paint(stack::pointer(), PAINT_DEPTH);
     // SAFETY: the only UART0 and SysTick owners in the program.
     let mut uart = unsafe { target::Uart::new(115_200) };
@@ -111,15 +126,7 @@ fn main() -> ! {
             semihosting::exit(false)
         }
     };
-    let mut server = match LinkServer::with_key(&flight::config(), key) {
-        Ok(server) => server,
-        Err(_) => {
-            semihosting::console(
-                b"dfmav-firmware: error: the flight computer's configuration was rejected\n",
-            );
-            semihosting::exit(false)
-        }
-    };
+    let server = boot(key);
     if server.parameter_hash() != flight::PARAMETER_HASH {
         // The simulator's handshake will refuse this image; say which side is off.
         semihosting::console(
@@ -137,7 +144,7 @@ fn main() -> ! {
     } else {
         Link::Uart(UartIo::new(&mut uart))
     };
-    let (ending, cost) = flight::serve(&mut server, &mut link, &timer, dfmav_firmware_poll);
+    let (ending, cost) = flight::serve(server, &mut link, &timer, dfmav_firmware_poll);
     let stats = server.stats();
     let mut line = semihosting::Line::new();
     line.push(b"dfmav-firmware: session ended: ");

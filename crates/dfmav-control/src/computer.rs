@@ -127,7 +127,12 @@ impl<T: Real> MeasurementLimits<T> {
 }
 
 /// Everything the flight computer is built from.
+///
+/// `repr(C)`, the plan last: a flight computer holds its configuration, and the parts every
+/// tick reads (the gains, the limits) then stay near the start of the computer, within the
+/// M4F's load offsets.
 #[derive(Clone, Copy, Debug)]
+#[repr(C)]
 pub struct Config<T, const N: usize> {
     /// The vehicle, wall and impact parameters the controller assumes: the nominal set (SPEC
     /// 13). The plant's true values are never part of a flight computer's configuration.
@@ -139,8 +144,6 @@ pub struct Config<T, const N: usize> {
     pub free_flight: FreeFlightGains<T>,
     /// VI controller gains.
     pub contact: ContactGains<T>,
-    /// The plan.
-    pub plan: Plan<T, N>,
     /// The tick period, ns, > 0.
     pub period_nanos: i64,
     /// Plausibility limits of measurements.
@@ -153,6 +156,8 @@ pub struct Config<T, const N: usize> {
     /// frames' `imu` and `fix` are fused by an [`Ekf`] and its estimate replaces the frames'
     /// `state` (and the latency compensation). `None`: the frames carry the state.
     pub estimator: Option<EstimatorConfig<T>>,
+    /// The plan.
+    pub plan: Plan<T, N>,
 }
 
 /// Why a [`Config`] was rejected.
@@ -265,14 +270,14 @@ pub struct Telemetry<T> {
 #[derive(Clone, Copy, Debug)]
 #[repr(C)]
 pub struct FlightComputer<T, const N: usize, E = Ekf<T>> {
+    /// The vehicle parameters the laws use: the configuration's, with the wall the estimator
+    /// found.
     params: Params<T>,
-    intervals: Intervals<T>,
     /// The constant row of `G(theta)`, evaluated once.
     arms: ActuatorArms<T>,
-    free_flight: FreeFlightGains<T>,
-    contact: ContactGains<T>,
-    limits: MeasurementLimits<T>,
-    period_nanos: i64,
+    /// The configuration it flies, as given (the only copy of the plan on a board: a
+    /// `dfmav_link::Server` stages an upload in it, [`FlightComputer::config_mut`]).
+    config: Config<T, N>,
     supervisor: Supervisor<T, N>,
     next_tick_nanos: Option<i64>,
     last_time_nanos: Option<i64>,
@@ -381,10 +386,24 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
     /// # Errors
     /// The configuration's first problem ([`Config::validate`]).
     pub fn new(config: &Config<T, N>) -> Result<Self, ConfigError> {
-        let estimator = config
-            .estimator
-            .map(|settings| Ekf::new(settings, config.period_nanos));
-        Self::with_estimator(config, estimator)
+        config.validate()?;
+        Ok(Self::unvalidated(config))
+    }
+
+    /// [`FlightComputer::new`] without the validation, and so without a `Result` around the
+    /// computer (a board's flight computer is kilobytes, which a `Result` and the moves out of
+    /// it would put on the stack again). For a caller that validated `config` itself, or that
+    /// flies no computer before its configuration validates (`dfmav_link::Server::boot`
+    /// refuses every session until it does): the evaluations of a computer of an invalid
+    /// configuration stay bounded and clamped, but mean nothing.
+    #[must_use]
+    pub fn unvalidated(config: &Config<T, N>) -> Self {
+        Self::build(
+            config,
+            config
+                .estimator
+                .map(|settings| Ekf::new(settings, config.period_nanos)),
+        )
     }
 
     /// The computer of `config`, built again in place (as [`FlightComputer::new`] builds it,
@@ -394,15 +413,39 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
     /// The configuration's first problem ([`Config::validate`]).
     pub fn rebuild(&mut self, config: &Config<T, N>) -> Result<(), ConfigError> {
         config.validate()?;
-        // Field by field, as `build` makes them: `*self = Self::build(..)` would put a whole
-        // computer (kilobytes: the plan, the estimator's buffers) on the stack first.
+        self.config = *config;
+        self.restart();
+        Ok(())
+    }
+
+    /// The configuration, to change in place (a board stages an upload or a parameter in it,
+    /// with no second configuration, kilobytes, beside the computer's). Then
+    /// [`FlightComputer::reconfigure`] validates it and builds the computer of it; until then
+    /// the computer is the one of its previous configuration, and its evaluations, bounded
+    /// and clamped, mean nothing.
+    pub fn config_mut(&mut self) -> &mut Config<T, N> {
+        &mut self.config
+    }
+
+    /// The computer of its configuration (changed by [`FlightComputer::config_mut`], or not:
+    /// then the computer afresh), built again in place. Unchanged if the configuration is
+    /// refused.
+    ///
+    /// # Errors
+    /// The configuration's first problem ([`Config::validate`]).
+    pub fn reconfigure(&mut self) -> Result<(), ConfigError> {
+        self.config.validate()?;
+        self.restart();
+        Ok(())
+    }
+
+    /// Every part but the configuration made again from it, in place, as `build` makes them:
+    /// `*self = Self::build(..)` would put a whole computer (kilobytes: the plan, the
+    /// estimator's buffers) on the stack first. A test checks that both give the same computer.
+    fn restart(&mut self) {
+        let config = &self.config;
         self.params = config.params;
-        self.intervals = config.intervals;
         self.arms = ActuatorArms::new(&config.params);
-        self.free_flight = config.free_flight;
-        self.contact = config.contact;
-        self.limits = config.limits;
-        self.period_nanos = config.period_nanos;
         self.supervisor.reset_from(
             &config.plan,
             &config.params,
@@ -414,20 +457,23 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
         self.laws_failed = None;
         self.telemetry = Telemetry::default();
         self.predictor = LatencyPredictor::new(config.latency_ticks);
-        self.estimator = config
-            .estimator
-            .map(|settings| Ekf::new(settings, config.period_nanos));
+        match (&mut self.estimator, config.estimator) {
+            (Some(ekf), Some(settings)) => ekf.reset(settings, config.period_nanos),
+            (estimator, settings) => {
+                *estimator = settings.map(|settings| Ekf::new(settings, config.period_nanos));
+            }
+        }
         self.estimate = EstimateReport {
             wall: config.params.wall_position,
             ..EstimateReport::default()
         };
-        Ok(())
     }
 }
 
 impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
     /// Builds a flight computer around an estimator of one's own (`None`: the frames carry
-    /// the state). The configuration's own estimator settings are ignored.
+    /// the state). The configuration's own estimator settings are replaced by the
+    /// estimator's ([`Estimator::settings`]).
     ///
     /// # Errors
     /// The configuration's first problem ([`Config::validate`]).
@@ -436,21 +482,20 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
         estimator: Option<E>,
     ) -> Result<Self, ConfigError> {
         config.validate()?;
-        Ok(Self::build(config, estimator))
+        let mut computer = Self::build(config, estimator);
+        computer.config.estimator = computer.estimator.as_ref().and_then(Estimator::settings);
+        Ok(computer)
     }
 
-    /// The computer of a valid `config`.
+    /// The computer of `config` (validated or not: the caller's).
     fn build(config: &Config<T, N>, estimator: Option<E>) -> Self {
+        let reach =
+            crate::supervisor::wall_reach(&config.params, config.intervals.wall_position.upper);
         Self {
             params: config.params,
-            intervals: config.intervals,
             arms: ActuatorArms::new(&config.params),
-            free_flight: config.free_flight,
-            contact: config.contact,
-            limits: config.limits,
-            period_nanos: config.period_nanos,
-            supervisor: Supervisor::from_plan(&config.plan)
-                .with_wall_bound(&config.params, config.intervals.wall_position.upper),
+            config: *config,
+            supervisor: Supervisor::from_plan(&config.plan, Some(reach)),
             next_tick_nanos: None,
             last_time_nanos: None,
             ticks: 0,
@@ -465,25 +510,23 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
         }
     }
 
-    /// Its configuration written into `out` (in place: a configuration is kilobytes): the one
-    /// it was built with, up to the estimator's settings, which only an estimator that reports
-    /// them ([`Estimator::settings`], the [`Ekf`]) gives back.
+    /// The configuration it flies (with the estimator's settings, an estimator of one's own
+    /// reporting them: [`Estimator::settings`]).
+    #[must_use]
+    pub fn config(&self) -> &Config<T, N> {
+        &self.config
+    }
+
+    /// Its configuration written into `out` (in place: a configuration is kilobytes):
+    /// [`FlightComputer::config`].
     pub fn write_config(&self, out: &mut Config<T, N>) {
-        out.params = self.params;
-        out.intervals = self.intervals;
-        out.free_flight = self.free_flight;
-        out.contact = self.contact;
-        out.plan = *self.supervisor.plan();
-        out.period_nanos = self.period_nanos;
-        out.limits = self.limits;
-        out.latency_ticks = self.predictor.latency();
-        out.estimator = self.estimator.as_ref().and_then(Estimator::settings);
+        *out = self.config;
     }
 
     /// The tick period, ns.
     #[must_use]
     pub fn period_nanos(&self) -> i64 {
-        self.period_nanos
+        self.config.period_nanos
     }
 
     /// The vehicle parameters the computer was built with.
@@ -495,7 +538,7 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
     /// The intervals it was given.
     #[must_use]
     pub fn intervals(&self) -> &Intervals<T> {
-        &self.intervals
+        &self.config.intervals
     }
 
     /// The supervisor (phase, faults, plan).
@@ -530,7 +573,7 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
                 self.supervisor.flag(FaultKind::Timing);
             }
         }
-        self.next_tick_nanos = Some(sensors.time_nanos.saturating_add(self.period_nanos));
+        self.next_tick_nanos = Some(sensors.time_nanos.saturating_add(self.config.period_nanos));
         self.ticks = self.ticks.saturating_add(1);
         self.evaluate(sensors, false)
     }
@@ -562,11 +605,15 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
             Observed::Waiting => (None, Events::default()),
             Observed::Diverged => (
                 None,
-                self.supervisor
-                    .lost_state(FaultKind::EstimatorDiverged, sensors.contact),
+                self.supervisor.lost_state(
+                    &self.config.plan,
+                    FaultKind::EstimatorDiverged,
+                    sensors.contact,
+                ),
             ),
             Observed::State(state) => {
                 let events = self.supervisor.step(
+                    &self.config.plan,
                     &self.params,
                     now,
                     state.as_ref(),
@@ -605,6 +652,7 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
                     Err(kind) => {
                         self.laws_failed = Some(kind);
                         let fault_events = self.supervisor.fault(
+                            &self.config.plan,
                             kind,
                             &self.params,
                             now,
@@ -689,13 +737,14 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
                 EstimateStatus::Initialising => Observed::Waiting,
                 EstimateStatus::Diverged => Observed::Diverged,
                 EstimateStatus::Valid => Observed::State(
-                    self.limits
+                    self.config
+                        .limits
                         .accepts(&estimate.state)
                         .then_some(estimate.state),
                 ),
             };
         }
-        let valid = self.limits.accepts(&sensors.state);
+        let valid = self.config.limits.accepts(&sensors.state);
         let mut state = sensors.state;
         if valid && self.predictor.latency() > 0 {
             let predicted = self.predictor.predict(
@@ -706,7 +755,7 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
                 sensors.impact_count,
                 interrupt,
             );
-            if self.limits.accepts(&predicted) {
+            if self.config.limits.accepts(&predicted) {
                 state = predicted;
             }
         }
@@ -755,7 +804,8 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
                     ),
                 };
                 let reference = free_flight_reference(params, &x, &z).ok_or(FaultKind::Singular)?;
-                let output = free_flight_control(attitude, &self.free_flight, &reference, state);
+                let output =
+                    free_flight_control(attitude, &self.config.free_flight, &reference, state);
                 Ok(Evaluation {
                     law,
                     command: output.command,
@@ -768,7 +818,7 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
             }
             (Mode::Contact, shape) => {
                 let measured = attitude.to_contact(state);
-                if !self.contact.pitch_allowed(params, measured.theta) {
+                if !self.config.contact.pitch_allowed(params, measured.theta) {
                     return Err(FaultKind::GeometryLimit);
                 }
                 let (contact_shape, target) = match shape {
@@ -784,7 +834,7 @@ impl<T: Real, const N: usize, E: Estimator<T>> FlightComputer<T, N, E> {
                 let vehicle = Vehicle::with_arms(params, self.arms);
                 let reference = contact_reference(&vehicle, contact_shape, &target)
                     .ok_or(FaultKind::Singular)?;
-                let output = contact_control(attitude, &self.contact, &reference, &measured)
+                let output = contact_control(attitude, &self.config.contact, &reference, &measured)
                     .ok_or(FaultKind::Singular)?;
                 Ok(Evaluation {
                     law,

@@ -353,6 +353,31 @@ impl<T: Real> Ekf<T> {
         }
     }
 
+    /// This filter made again, in place, as [`Ekf::new`] makes it (a board's flight computer
+    /// rebuilt after an upload holds no second filter, kilobytes, on the stack). The field
+    /// list is `new`'s; a test checks that both give the same filter.
+    pub fn reset(&mut self, config: EstimatorConfig<T>, period_nanos: i64) {
+        self.config = config;
+        self.period = T::from_nanos(period_nanos);
+        self.period_nanos = period_nanos;
+        self.ring = [Sample::default(); RING];
+        self.ticks = 0;
+        self.head = RING - 1;
+        self.last_impact_count = None;
+        self.last_sample = ImuSample::default();
+        self.last_tick_nanos = 0;
+        self.horizon = Vector::default();
+        self.covariance = [[T::ZERO; N]; N];
+        self.initialised = false;
+        self.wall_found = false;
+        self.block = Block::default();
+        self.output = Vector::default();
+        self.outputs = [Vector::default(); RING];
+        self.stage = Stage::Idle;
+        self.rejected_in_a_row = 0;
+        self.telemetry = EstimatorTelemetry::default();
+    }
+
     /// The configuration.
     #[must_use]
     pub fn config(&self) -> &EstimatorConfig<T> {

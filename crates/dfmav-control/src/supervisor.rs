@@ -4,7 +4,7 @@
 use dfmav_model::{Params, Real, State, TimeLawSample};
 
 use crate::{
-    FaultFlags, FaultKind, Next, Phase, PhaseId, Plan, Primitive, Shape, Source, TimeLaw, Trigger,
+    FaultFlags, FaultKind, Next, PhaseId, Plan, Primitive, Shape, Source, TimeLaw, Trigger,
 };
 
 /// The most phase changes in one evaluation. A plan whose new phase's trigger holds at once
@@ -50,10 +50,18 @@ impl Events {
     }
 }
 
-/// The supervisor's state: the plan, the current phase and its time law.
+/// The farthest a free-flight reference's `x` may go ([`Supervisor::with_wall_bound`]): the
+/// contact point at level pitch [`MAX_OVERRUN`] beyond `wall_upper`.
+pub(crate) fn wall_reach<T: Real>(params: &Params<T>, wall_upper: T) -> T {
+    let level = params.arm_length * params.arm_angle.cos();
+    wall_upper + T::lit(MAX_OVERRUN) - level
+}
+
+/// The supervisor's state: the current phase of a plan and its time law. It holds no copy of
+/// the plan (kilobytes): every evaluation is given the plan it was made from (a flight
+/// computer's, in its configuration).
 #[derive(Clone, Copy, Debug)]
 pub struct Supervisor<T, const N: usize> {
-    plan: Plan<T, N>,
     phase: PhaseId,
     shape: Shape<T>,
     entered_nanos: i64,
@@ -157,16 +165,15 @@ impl<T: Real> Measured<T> {
 
 impl<T: Real, const N: usize> Supervisor<T, N> {
     /// A supervisor at the start of a (validated) plan; the start phase is entered at the first
-    /// evaluation.
+    /// evaluation. Each evaluation is given the same plan.
     #[must_use]
-    pub fn new(plan: Plan<T, N>) -> Self {
-        Self::from_plan(&plan)
+    pub fn new(plan: &Plan<T, N>) -> Self {
+        Self::from_plan(plan, None)
     }
 
-    /// [`Supervisor::new`] from a borrowed plan, copied once, straight into the result (the
-    /// flight computer's constructor, so that it needs no second copy on the stack).
+    /// [`Supervisor::new`], with the approach bound `reach` ([`Supervisor::with_wall_bound`]).
     #[must_use]
-    pub(crate) fn from_plan(plan: &Plan<T, N>) -> Self {
+    pub(crate) fn from_plan(plan: &Plan<T, N>, reach: Option<T>) -> Self {
         let start = plan.start;
         let shape = plan.phase(start).map_or(
             Shape::Lateral {
@@ -175,7 +182,6 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             |p| p.shape,
         );
         Self {
-            plan: *plan,
             phase: start,
             shape,
             entered_nanos: 0,
@@ -188,7 +194,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             rebounds_in_a_row: 0,
             faults: FaultFlags::NONE,
             active_fault: None,
-            reach: None,
+            reach,
             approaching_since: None,
             wall_lost: false,
             after_rebound: false,
@@ -196,11 +202,9 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
     }
 
     /// This supervisor made again, in place, as [`Supervisor::from_plan`] of `plan` with
-    /// [`Supervisor::with_wall_bound`] makes it (a flight computer rebuilt after an upload
-    /// holds no second supervisor on the stack). The field list is `from_plan`'s; a test checks
-    /// that both give the same supervisor.
+    /// [`Supervisor::with_wall_bound`] makes it. The field list is `from_plan`'s; a test
+    /// checks that both give the same supervisor.
     pub(crate) fn reset_from(&mut self, plan: &Plan<T, N>, params: &Params<T>, wall_upper: T) {
-        self.plan = *plan;
         let start = plan.start;
         self.shape = plan.phase(start).map_or(
             Shape::Lateral {
@@ -223,8 +227,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         self.approaching_since = None;
         self.wall_lost = false;
         self.after_rebound = false;
-        let level = params.arm_length * params.arm_angle.cos();
-        self.reach = Some(wall_upper + T::lit(MAX_OVERRUN) - level);
+        self.reach = Some(wall_reach(params, wall_upper));
     }
 
     /// Bounds every approach (SPEC 13): a free-flight reference whose contact point, at level
@@ -233,15 +236,8 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
     /// [`FaultKind::WallNotFound`].
     #[must_use]
     pub fn with_wall_bound(mut self, params: &Params<T>, wall_upper: T) -> Self {
-        let level = params.arm_length * params.arm_angle.cos();
-        self.reach = Some(wall_upper + T::lit(MAX_OVERRUN) - level);
+        self.reach = Some(wall_reach(params, wall_upper));
         self
-    }
-
-    /// The plan.
-    #[must_use]
-    pub fn plan(&self) -> &Plan<T, N> {
-        &self.plan
     }
 
     /// The current phase.
@@ -303,6 +299,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
     /// next valid measurement.
     pub fn step(
         &mut self,
+        plan: &Plan<T, N>,
         params: &Params<T>,
         now_nanos: i64,
         state: Option<&State<T>>,
@@ -336,7 +333,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         };
 
         let Some(state) = state else {
-            self.unmeasured(FaultKind::InvalidMeasurement, contact, &mut events);
+            self.unmeasured(plan, FaultKind::InvalidMeasurement, contact, &mut events);
             return events;
         };
         self.last_impact_count = impact_count;
@@ -345,7 +342,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         // The measured shape coordinates cost a sin/cos: only a phase entry needs them.
         let measured = || Measured::of(params, state);
         if self.pending_entry {
-            self.enter(self.phase, now_nanos, &measured());
+            self.enter(plan, self.phase, now_nanos, &measured());
         }
 
         let mut rebound = events.rebound;
@@ -355,7 +352,8 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             self.rebounds_in_a_row = self.rebounds_in_a_row.saturating_add(counted);
         }
         for _ in 0..MAX_TRANSITIONS_PER_TICK {
-            let Some((next, cause)) = self.decide(params, now_nanos, contact, docked, rebound)
+            let Some((next, cause)) =
+                self.decide(plan, params, now_nanos, contact, docked, rebound)
             else {
                 break;
             };
@@ -370,11 +368,11 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
             match next {
                 Next::Phase(id) => {
                     self.active_fault = None;
-                    self.enter(id, now_nanos, &measured());
+                    self.enter(plan, id, now_nanos, &measured());
                 }
                 Next::Fault(kind) => {
-                    self.raise(kind, contact, &mut events);
-                    self.enter(self.phase, now_nanos, &measured());
+                    self.raise(plan, kind, contact, &mut events);
+                    self.enter(plan, self.phase, now_nanos, &measured());
                 }
             }
             events.record(self.phase);
@@ -392,6 +390,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
     /// while the failure persists.
     pub fn fault(
         &mut self,
+        plan: &Plan<T, N>,
         kind: FaultKind,
         params: &Params<T>,
         now_nanos: i64,
@@ -399,8 +398,8 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         contact: bool,
     ) -> Events {
         let mut events = Events::default();
-        self.raise(kind, contact, &mut events);
-        self.enter(self.phase, now_nanos, &Measured::of(params, state));
+        self.raise(plan, kind, contact, &mut events);
+        self.enter(plan, self.phase, now_nanos, &Measured::of(params, state));
         events.record(self.phase);
         events
     }
@@ -408,36 +407,34 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
     /// An evaluation without a state to act on, for `kind` (an estimator that diverged): the
     /// fault and the safe phase, whose entry waits for the next state, as for an invalid
     /// measurement.
-    pub fn lost_state(&mut self, kind: FaultKind, contact: bool) -> Events {
+    pub fn lost_state(&mut self, plan: &Plan<T, N>, kind: FaultKind, contact: bool) -> Events {
         let mut events = Events::default();
-        self.unmeasured(kind, contact, &mut events);
+        self.unmeasured(plan, kind, contact, &mut events);
         events
     }
 
-    fn unmeasured(&mut self, kind: FaultKind, contact: bool, events: &mut Events) {
+    fn unmeasured(
+        &mut self,
+        plan: &Plan<T, N>,
+        kind: FaultKind,
+        contact: bool,
+        events: &mut Events,
+    ) {
         // The counter and the contact edge are left unread: the next valid measurement sees
         // the impacts and the edge that arrived meanwhile.
-        self.raise(kind, contact, events);
+        self.raise(plan, kind, contact, events);
         self.pending_entry = true;
     }
 
-    fn safe_phase(&self, contact: bool) -> PhaseId {
-        if contact {
-            self.plan.safe_contact
-        } else {
-            self.plan.safe_free_flight
-        }
-    }
-
-    fn raise(&mut self, kind: FaultKind, contact: bool, events: &mut Events) {
+    fn raise(&mut self, plan: &Plan<T, N>, kind: FaultKind, contact: bool, events: &mut Events) {
         self.faults.insert(kind);
         self.active_fault = Some(kind);
         events.fault = Some(kind);
-        self.phase = self.safe_phase(contact);
-    }
-
-    fn current(&self) -> Option<&Phase<T>> {
-        self.plan.phase(self.phase)
+        self.phase = if contact {
+            plan.safe_contact
+        } else {
+            plan.safe_free_flight
+        };
     }
 
     /// Notes the time law's sample the laws of this evaluation used (the flight computer
@@ -461,13 +458,14 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
 
     fn decide(
         &self,
+        plan: &Plan<T, N>,
         params: &Params<T>,
         now_nanos: i64,
         contact: bool,
         docked: bool,
         rebound: bool,
     ) -> Option<(Next, Cause)> {
-        let phase = self.current()?;
+        let phase = plan.phase(self.phase)?;
         let listed = |wanted: Trigger<T>| {
             phase
                 .triggers
@@ -479,10 +477,10 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         // A rebound in a wall-contact phase means the contact was lost (a release and a
         // bounce between two ticks): that is the phase's contact-lost case, handled below.
         if rebound && !phase.shape.in_contact() {
-            let next = if self.rebounds_in_a_row >= self.plan.max_rebounds {
+            let next = if self.rebounds_in_a_row >= plan.max_rebounds {
                 Next::Fault(FaultKind::RepeatedRebounds)
             } else {
-                listed(Trigger::Rebound).unwrap_or(Next::Phase(self.plan.recovery))
+                listed(Trigger::Rebound).unwrap_or(Next::Phase(plan.recovery))
             };
             return Some((next, Cause::Rebound));
         }
@@ -497,7 +495,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         for (trigger, next) in phase.triggers.iter().flatten() {
             let fires = match *trigger {
                 Trigger::Elapsed(duration) => in_phase >= duration,
-                Trigger::AtTime(at) => now_nanos >= at && in_phase >= self.plan.min_dwell_nanos,
+                Trigger::AtTime(at) => now_nanos >= at && in_phase >= plan.min_dwell_nanos,
                 Trigger::ContactMade => contact,
                 Trigger::Docked => docked,
                 Trigger::Rebound => false,
@@ -519,7 +517,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         // (an inelastic re-hit during `recovery`): the plan's `docked` phase, not a fault. A
         // phase with its own `Docked` trigger has used the edge above.
         if docked && !phase.shape.in_contact() {
-            if let Some(id) = self.plan.docked {
+            if let Some(id) = plan.docked {
                 return Some((Next::Phase(id), Cause::Docked));
             }
         }
@@ -560,8 +558,8 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         tilt.max(-g).min(g)
     }
 
-    fn enter(&mut self, id: PhaseId, now_nanos: i64, measured: &Measured<T>) {
-        let Some(phase) = self.plan.phase(id).copied() else {
+    fn enter(&mut self, plan: &Plan<T, N>, id: PhaseId, now_nanos: i64, measured: &Measured<T>) {
+        let Some(phase) = plan.phase(id).copied() else {
             return;
         };
         let keep = !self.pending_entry && phase.shape.same_kind(&self.shape);
@@ -589,7 +587,7 @@ impl<T: Real, const N: usize> Supervisor<T, N> {
         // pushes back towards the wall), except in a `rotate` phase, which may turn the
         // vehicle as fast as its law asks. Before the constant changes: a slide's `theta*` is
         // its constant.
-        let jerk = self.plan.max_jerk;
+        let jerk = plan.max_jerk;
         let (accel, jerk) = match phase.shape {
             Shape::Rotate { .. } => (T::ZERO, None),
             Shape::Lateral { .. } => {

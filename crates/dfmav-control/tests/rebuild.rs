@@ -29,22 +29,45 @@ fn state_of(computer: &FlightComputer<f64, PAPER_PHASES>) -> String {
     format!("{computer:?}")
 }
 
+/// Another estimator's settings: a rebuild between two computers with estimators resets the
+/// filter in place.
+fn robust_imu_slower_fixes() -> Config<f64, PAPER_PHASES> {
+    Config {
+        estimator: Some(EstimatorConfig::standard(5, 5)),
+        ..robust_imu()
+    }
+}
+
+/// Every pair of configurations a rebuild goes between: without and with an estimator, both
+/// ways, and between two estimators.
+fn transitions() -> [(Config<f64, PAPER_PHASES>, Config<f64, PAPER_PHASES>); 3] {
+    [
+        (paper(), robust_imu()),
+        (robust_imu(), paper()),
+        (robust_imu(), robust_imu_slower_fixes()),
+    ]
+}
+
+/// Flies `computer` a little, so that every piece of its state has moved.
+fn fly(computer: &mut FlightComputer<f64, PAPER_PHASES>, period_nanos: i64) {
+    for k in 0..50 {
+        computer.tick(&SensorFrame {
+            time_nanos: k * period_nanos,
+            state: State {
+                x: 0.1,
+                z: 2.8,
+                ..State::default()
+            },
+            ..SensorFrame::default()
+        });
+    }
+}
+
 #[test]
 fn a_rebuilt_computer_is_the_one_new_builds_whatever_it_flew_before() {
-    for (from, to) in [(paper(), robust_imu()), (robust_imu(), paper())] {
+    for (from, to) in transitions() {
         let mut computer = FlightComputer::new(&from).unwrap();
-        // Fly it a little first, so that every piece of state has moved.
-        for k in 0..50 {
-            computer.tick(&SensorFrame {
-                time_nanos: k * from.period_nanos,
-                state: State {
-                    x: 0.1,
-                    z: 2.8,
-                    ..State::default()
-                },
-                ..SensorFrame::default()
-            });
-        }
+        fly(&mut computer, from.period_nanos);
         computer.rebuild(&to).unwrap();
         assert_eq!(
             state_of(&computer),
@@ -63,5 +86,30 @@ fn a_refused_rebuild_leaves_the_computer_as_it_was() {
     let mut bad = robust_imu();
     bad.params.mass = f64::NAN;
     assert!(computer.rebuild(&bad).is_err());
+    assert_eq!(state_of(&computer), before);
+}
+
+#[test]
+fn a_configuration_changed_in_place_is_flown_once_it_validates() {
+    for (from, to) in transitions() {
+        let mut computer = FlightComputer::new(&from).unwrap();
+        fly(&mut computer, from.period_nanos);
+        *computer.config_mut() = to;
+        computer.reconfigure().unwrap();
+        assert_eq!(
+            state_of(&computer),
+            state_of(&FlightComputer::new(&to).unwrap())
+        );
+        assert_eq!(format!("{:?}", computer.config()), format!("{to:?}"));
+    }
+    // Refused: the computer stays the one of its previous configuration, and takes it back
+    // when the value is restored.
+    let mut computer = FlightComputer::new(&paper()).unwrap();
+    let before = state_of(&computer);
+    computer.config_mut().params.mass = f64::NAN;
+    assert!(computer.reconfigure().is_err());
+    computer.config_mut().params.mass = paper().params.mass;
+    assert_eq!(state_of(&computer), before);
+    computer.reconfigure().unwrap();
     assert_eq!(state_of(&computer), before);
 }

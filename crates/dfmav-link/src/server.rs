@@ -132,9 +132,14 @@ struct Session {
 /// validates).
 #[derive(Clone, Debug)]
 pub struct Server<T, const N: usize> {
-    /// The configuration flown, or, while an upload is in progress, the one being received.
-    config: Config<T, N>,
+    /// The flight computer, whose configuration is the one flown or, while an upload is in
+    /// progress, the one being received (staged in place: the server holds no second copy).
     computer: FlightComputer<T, N>,
+    /// The computer's configuration validated: sessions open only then. Not at a boot with a
+    /// configuration that does not validate ([`Server::boot`]), nor after an upload that was
+    /// refused or abandoned (part of it is in the computer's configuration), until an upload
+    /// or a parameter set makes one that validates.
+    flyable: bool,
     period_nanos: i64,
     plan_hash: u64,
     parameter_hash: u64,
@@ -172,9 +177,19 @@ impl<T: WireReal, const N: usize> Server<T, N> {
     /// # Errors
     /// The configuration's first problem.
     pub fn with_key(config: &Config<T, N>, key: Option<LinkKey>) -> Result<Self, ConfigError> {
-        Ok(Self {
-            config: *config,
-            computer: FlightComputer::new(config)?,
+        config.validate()?;
+        Ok(Self::boot(config, key))
+    }
+
+    /// A server for the flight computer of `config`, without a `Result`: what a board builds
+    /// at power-up (the server is kilobytes, and a `Result` around it, or moves out of one,
+    /// would put it on the stack again). A configuration that does not validate is not flown:
+    /// every `Hello` is refused ([`Refusal::Parameters`]) until an upload or a parameter set
+    /// makes it one that does.
+    #[must_use]
+    pub fn boot(config: &Config<T, N>, key: Option<LinkKey>) -> Self {
+        Self {
+            flyable: config.validate().is_ok(),
             period_nanos: config.period_nanos,
             plan_hash: plan_hash(&config.plan),
             parameter_hash: parameter_hash(config),
@@ -183,13 +198,22 @@ impl<T: WireReal, const N: usize> Server<T, N> {
             reader: FrameReader::new(),
             stats: ServerStats::default(),
             signer: key.map(Signer::new),
-        })
+            computer: FlightComputer::unvalidated(config),
+        }
     }
 
-    /// The configuration flown.
+    /// The configuration flown (while an upload is in progress, or after one was refused:
+    /// the one received).
     #[must_use]
     pub fn config(&self) -> &Config<T, N> {
-        &self.config
+        self.computer.config()
+    }
+
+    /// Whether sessions open: the computer's configuration validated (not after an upload
+    /// that was refused or abandoned, until a whole one validates).
+    #[must_use]
+    pub fn flyable(&self) -> bool {
+        self.flyable
     }
 
     /// Whether an upload has started and not ended.
@@ -197,13 +221,25 @@ impl<T: WireReal, const N: usize> Server<T, N> {
         self.upload.is_some_and(|u| !u.accepted)
     }
 
-    /// Ends an upload in progress and restores the configuration flown (from the computer,
-    /// which an upload leaves as it was).
+    /// Ends an upload in progress. Part of it is in the computer's configuration, which is
+    /// then not flown until an upload or a parameter set validates it.
     fn abandon_upload(&mut self) {
         if self.uploading() {
-            self.computer.write_config(&mut self.config);
+            self.flyable = false;
         }
         self.upload = None;
+    }
+
+    /// The computer's configuration, changed in place, validated and flown from now on: its
+    /// hashes and period are the ones the handshake compares.
+    fn reconfigure(&mut self) -> Result<(), ConfigError> {
+        self.computer.reconfigure()?;
+        let config = self.computer.config();
+        self.flyable = true;
+        self.period_nanos = config.period_nanos;
+        self.plan_hash = plan_hash(&config.plan);
+        self.parameter_hash = parameter_hash(config);
+        Ok(())
     }
 
     /// A keyed server refuses, from now on, every timestamp at or before `floor` (a host with a
@@ -459,7 +495,7 @@ impl<T: WireReal, const N: usize> Server<T, N> {
                     Some(Refusal::Period)
                 } else if hello.plan_hash != self.plan_hash {
                     Some(Refusal::Plan)
-                } else if hello.parameter_hash != self.parameter_hash {
+                } else if hello.parameter_hash != self.parameter_hash || !self.flyable {
                     Some(Refusal::Parameters)
                 } else {
                     None
@@ -468,7 +504,7 @@ impl<T: WireReal, const N: usize> Server<T, N> {
                     None if self.session.is_none_or(|s| s.id != hello.session) => {
                         // The computer afresh, built in place from the configuration flown.
                         self.computer
-                            .rebuild(&self.config)
+                            .reconfigure()
                             .err()
                             .map(|_| Refusal::Parameters)
                     }
@@ -587,7 +623,7 @@ impl<T: WireReal, const N: usize> Server<T, N> {
             server.abandon_upload();
             UploadStatus::Refused
         };
-        let phases = match read_record(&mut self.config, index, message.record()) {
+        let phases = match read_record(self.computer.config_mut(), index, message.record()) {
             Ok(phases) => phases,
             Err(error) => {
                 error.describe(text);
@@ -609,12 +645,11 @@ impl<T: WireReal, const N: usize> Server<T, N> {
             text.push("more records than the upload announced");
             return refuse(self);
         }
-        match self.computer.rebuild(&self.config) {
+        match self.reconfigure() {
             Ok(()) => {
-                upload.accepted = true;
-                self.period_nanos = self.config.period_nanos;
-                self.plan_hash = plan_hash(&self.config.plan);
-                self.parameter_hash = parameter_hash(&self.config);
+                if let Some(upload) = self.upload.as_mut() {
+                    upload.accepted = true;
+                }
                 self.stats.uploads += 1;
                 UploadStatus::Accepted
             }
@@ -637,7 +672,7 @@ impl<T: WireReal, const N: usize> Server<T, N> {
         let mut written = false;
         let index = match request.op {
             ParamOp::Get => Some(usize::from(request.index)),
-            ParamOp::Find | ParamOp::Set => param::index_of(&self.config, request.name.as_bytes()),
+            ParamOp::Find | ParamOp::Set => param::index_of(self.config(), request.name.as_bytes()),
         };
         let status = if self.session.is_some() || self.uploading() {
             text.push(if self.session.is_some() {
@@ -646,25 +681,25 @@ impl<T: WireReal, const N: usize> Server<T, N> {
                 "a configuration upload is in progress"
             });
             ParamStatus::Busy
-        } else if let Some(index) = index.filter(|&k| k < param::count(&self.config)) {
-            let old = param::get(&self.config, index).unwrap_or(T::ZERO);
+        } else if let Some(index) = index.filter(|&k| k < param::count(self.config())) {
+            let old = param::get(self.config(), index).unwrap_or(T::ZERO);
             if request.op == ParamOp::Set {
-                param::set(&mut self.config, index, request.value);
-                match self.computer.rebuild(&self.config) {
+                param::set(self.computer.config_mut(), index, request.value);
+                match self.reconfigure() {
                     Ok(()) => {
                         written = true;
-                        self.parameter_hash = parameter_hash(&self.config);
                         self.stats.param_sets += 1;
                     }
                     Err(error) => {
-                        param::set(&mut self.config, index, old);
+                        // The computer is the one of its previous configuration: back to it.
+                        param::set(self.computer.config_mut(), index, old);
                         describe_config_error(&error, &mut text);
                     }
                 }
             }
             if text.as_bytes().is_empty() {
-                value = param::get(&self.config, index).unwrap_or(T::ZERO);
-                param::name_of(&self.config, index, &mut text);
+                value = param::get(self.config(), index).unwrap_or(T::ZERO);
+                param::name_of(self.config(), index, &mut text);
                 ParamStatus::Value
             } else {
                 ParamStatus::Refused
@@ -679,7 +714,7 @@ impl<T: WireReal, const N: usize> Server<T, N> {
             session: request.session,
             status,
             index: index.and_then(|k| u8::try_from(k).ok()).unwrap_or(u8::MAX),
-            count: u8::try_from(param::count(&self.config)).unwrap_or(u8::MAX),
+            count: u8::try_from(param::count(self.config())).unwrap_or(u8::MAX),
             value,
             parameter_hash: self.parameter_hash,
             text,

@@ -121,7 +121,7 @@ fn a_set_on_an_idle_vehicle_is_validated_flown_and_seen_by_the_next_handshake() 
     expected.limits.speed = 40.0;
     assert_eq!(reply.parameter_hash, parameter_hash(&expected));
     assert_eq!(server.parameter_hash(), parameter_hash(&expected));
-    assert_eq!(server.computer().supervisor().plan(), &paper().plan);
+    assert_eq!(&server.computer().config().plan, &paper().plan);
     // The next run's handshake sees it.
     io.input.extend(wire(&hello(&paper(), 1)));
     assert_eq!(

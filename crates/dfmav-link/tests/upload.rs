@@ -108,6 +108,20 @@ fn flown<T: WireReal, const N: usize>(server: &Server<T, N>) -> Vec<Vec<u8>> {
         .collect()
 }
 
+/// Uploads `config` whole: every record stored, the last one accepted.
+fn upload_whole<T: WireReal, const N: usize>(
+    server: &mut Server<T, N>,
+    io: &mut Loop,
+    config: &Config<T, N>,
+    session: u32,
+) -> UploadStatus {
+    let mut status = UploadStatus::Refused;
+    for message in records(config, session) {
+        status = ack(server, io, message).status;
+    }
+    status
+}
+
 fn as_sent(messages: &[UploadMessage]) -> Vec<Vec<u8>> {
     messages.iter().map(|m| m.record().to_vec()).collect()
 }
@@ -178,7 +192,7 @@ fn an_f32_target_receives_the_senders_rounding_bit_for_bit() {
 type Spoil = fn(&mut Config<f64, PAPER_PHASES>);
 
 #[test]
-fn a_refused_value_is_named_and_the_flown_configuration_stays() {
+fn a_refused_value_is_named_and_nothing_half_written_is_flown() {
     let before = flown(&Server::new(&paper()).unwrap());
     let cases: [(Spoil, &str); 4] = [
         (
@@ -225,9 +239,22 @@ fn a_refused_value_is_named_and_the_flown_configuration_stays() {
             last.text.as_str()
         );
         assert_eq!(server.stats().upload_refusals, 1);
-        assert_eq!(flown(&server), before, "{expected}");
+        // The records before the refused one are in the computer's configuration (the target
+        // holds one): it is not flown, every session is refused until an upload validates.
+        assert!(!server.flyable(), "{expected}");
         assert_eq!(server.plan_hash(), plan_hash(&paper().plan));
         let (poll, _) = send(&mut server, &mut io, &hello(&paper(), 99));
+        assert_eq!(
+            poll,
+            Poll::Handshake(Some(Refusal::Parameters)),
+            "{expected}"
+        );
+        assert_eq!(
+            upload_whole(&mut server, &mut io, &paper(), 100),
+            UploadStatus::Accepted
+        );
+        assert_eq!(flown(&server), before, "{expected}");
+        let (poll, _) = send(&mut server, &mut io, &hello(&paper(), 101));
         assert_eq!(poll, Poll::Handshake(None), "{expected}");
     }
 }
@@ -255,7 +282,15 @@ fn records_out_of_order_foreign_or_during_a_flight_change_nothing() {
     io.input.extend(wire(&Frame::<f64>::Upload(stranger)));
     assert_eq!(server.poll(&mut io), Ok(Poll::Foreign));
     assert!(io.output.is_empty());
-    // A Hello abandons the upload: the paper configuration is flown, as it was.
+    // A Hello abandons the upload, whose record 0 is in the computer's configuration: no
+    // session until a whole upload validates.
+    let (poll, _) = send(&mut server, &mut io, &hello(&paper(), 5));
+    assert_eq!(poll, Poll::Handshake(Some(Refusal::Parameters)));
+    assert!(!server.flyable());
+    assert_eq!(
+        upload_whole(&mut server, &mut io, &paper(), 5),
+        UploadStatus::Accepted
+    );
     let (poll, _) = send(&mut server, &mut io, &hello(&paper(), 5));
     assert_eq!(poll, Poll::Handshake(None));
     assert_eq!(flown(&server), before);
@@ -268,7 +303,7 @@ fn records_out_of_order_foreign_or_during_a_flight_change_nothing() {
     let (poll, _) = send(&mut server, &mut io, &sensor_of(5, 0, 0));
     assert_eq!(poll, Poll::Evaluated(0));
     assert_eq!(flown(&server), before);
-    assert_eq!(server.stats().uploads, 0);
+    assert_eq!(server.stats().uploads, 1);
 }
 
 #[test]
@@ -315,7 +350,8 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
     /// Any bytes in any record, in any order: no panic, every record answered, and the
-    /// configuration flown is the paper one or a whole one that validated.
+    /// server flies the paper configuration or a whole one that validated, or none (every
+    /// session refused) until a whole upload validates.
     #[test]
     fn hostile_records_never_panic_nor_leave_a_half_configuration(
         records_sent in proptest::collection::vec(
@@ -352,12 +388,21 @@ proptest! {
         send(&mut server, &mut io, &hello(&paper(), 4));
         let flown_hello = hello(server.config(), 4);
         let (poll, _) = send(&mut server, &mut io, &flown_hello);
-        let flown_hashes = (server.plan_hash(), server.parameter_hash());
-        prop_assert_eq!(flown_hashes, (plan_hash(&server.config().plan), parameter_hash(server.config())));
-        prop_assert!(server.config().validate().is_ok());
-        prop_assert_eq!(poll, Poll::Handshake(None));
-        if server.stats().uploads == 0 {
-            prop_assert_eq!(flown_hashes, (plan_hash(&paper().plan), parameter_hash(&paper())));
+        if server.flyable() {
+            let flown_hashes = (server.plan_hash(), server.parameter_hash());
+            prop_assert_eq!(flown_hashes, (plan_hash(&server.config().plan), parameter_hash(server.config())));
+            prop_assert!(server.config().validate().is_ok());
+            prop_assert_eq!(poll, Poll::Handshake(None));
+            if server.stats().uploads == 0 {
+                prop_assert_eq!(flown_hashes, (plan_hash(&paper().plan), parameter_hash(&paper())));
+            }
+        } else {
+            prop_assert!(matches!(poll, Poll::Handshake(Some(_))), "{:?}", poll);
+            let (poll, _) = send(&mut server, &mut io, &hello(&paper(), 5));
+            prop_assert!(matches!(poll, Poll::Handshake(Some(_))), "{:?}", poll);
+            prop_assert_eq!(upload_whole(&mut server, &mut io, &paper(), 6), UploadStatus::Accepted);
+            let (poll, _) = send(&mut server, &mut io, &hello(&paper(), 6));
+            prop_assert_eq!(poll, Poll::Handshake(None));
         }
     }
 }
