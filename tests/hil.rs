@@ -439,6 +439,79 @@ fn parameters_of_an_idle_flight_computer_are_listed_read_and_set() {
     );
 }
 
+/// An upload abandoned after its first record (a Hello ends it) leaves `dfmav fc` flying
+/// nothing: a run without the upload is refused and told why, a run with it mends it.
+#[test]
+fn an_abandoned_upload_is_not_flown_and_the_next_upload_mends_it() {
+    use dfmav_link::upload::{RECORD_MAX, write_record};
+    use dfmav_link::{Frame, UploadMessage, encode};
+    let dir = tempfile::tempdir().unwrap();
+    let fc = Fc::start(&["--idle-timeout", "5"]);
+    // Record 0 of another scenario's configuration, from another simulator (session 41).
+    let other = dfmav_scenario::load(repo("scenarios/robust_dock.toml").as_ref())
+        .unwrap()
+        .config
+        .controller_config();
+    let mut body = [0_u8; RECORD_MAX];
+    let len = write_record(&other, 0, &mut body).unwrap();
+    let message = UploadMessage {
+        session: 41,
+        index: 0,
+        count: u8::try_from(3 + other.plan.len()).unwrap(),
+        len: u8::try_from(len).unwrap(),
+        body,
+    };
+    let mut wire = [0_u8; dfmav_link::MAX_WIRE_LEN];
+    let n = encode(&Frame::<f64>::Upload(message), &mut wire).unwrap();
+    let target: SocketAddr = fc.address.trim_start_matches("udp://").parse().unwrap();
+    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    socket
+        .set_read_timeout(Some(Duration::from_secs(5)))
+        .unwrap();
+    socket.send_to(&wire[..n], target).unwrap();
+    let mut answer = [0_u8; 1024];
+    let got = socket.recv(&mut answer).unwrap();
+    assert!(got > 0);
+    let run = |extra: &[&str]| {
+        let out = dfmav(
+            &[
+                &[
+                    "run",
+                    &repo(PAPER),
+                    "--set",
+                    "run.duration=1",
+                    "--hil",
+                    &fc.address,
+                ][..],
+                extra,
+                &["--no-log", "-q"][..],
+            ]
+            .concat(),
+            dir.path(),
+        );
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    // The paper run's Hello ends that upload; its hashes are the flight computer's, which
+    // refuses it all the same.
+    let (code, stderr) = run(&["--hil-no-upload"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("it flies no configuration until a whole upload validates"),
+        "{stderr}"
+    );
+    let (code, stderr) = run(&[]);
+    assert_eq!(code, Some(3), "{stderr}");
+    let (code, fc_stderr) = fc.wait();
+    assert_eq!(code, Some(0), "{fc_stderr}");
+    assert!(
+        fc_stderr.contains("no configuration is flown until a whole upload validates"),
+        "{fc_stderr}"
+    );
+}
+
 #[test]
 fn nothing_listening_is_a_clear_error_within_the_handshake_timeout() {
     let dir = tempfile::tempdir().unwrap();

@@ -311,11 +311,21 @@ impl<T: WireReal> LinkClient<T> {
                         let Some(refusal) = reply.refusal else {
                             return Ok(());
                         };
+                        // The same hashes refused: the flight computer holds a configuration
+                        // it does not fly (part of a refused or abandoned upload).
+                        let unflown = refusal == Refusal::Parameters
+                            && (reply.period_nanos, reply.plan_hash, reply.parameter_hash)
+                                == (hello.period_nanos, hello.plan_hash, hello.parameter_hash);
+                        let what = if unflown {
+                            "it flies no configuration until a whole upload validates (an earlier upload was refused or abandoned)"
+                                .to_owned()
+                        } else {
+                            format!("its {} differs from this run's", refusal.describe())
+                        };
                         return Err(Handshake::Refused(
                             refusal,
                             format!(
-                                "its {} differs from this run's (flight computer: {} precision, tick {} ns, plan hash {:#018x}, parameter hash {:#018x}; simulator: {} precision, tick {} ns, plan hash {:#018x}, parameter hash {:#018x}){}",
-                                refusal.describe(),
+                                "{what} (flight computer: {} precision, tick {} ns, plan hash {:#018x}, parameter hash {:#018x}; simulator: {} precision, tick {} ns, plan hash {:#018x}, parameter hash {:#018x}){}",
                                 reply.precision,
                                 reply.period_nanos,
                                 reply.plan_hash,
@@ -327,6 +337,8 @@ impl<T: WireReal> LinkClient<T> {
                                 match refusal {
                                     Refusal::Precision =>
                                         ": set run.controller_precision to the flight computer's",
+                                    _ if unflown =>
+                                        ": run with the configuration upload (the default; not --hil-no-upload)",
                                     _ =>
                                         ": run with the configuration upload (the default; not --hil-no-upload), or start `dfmav fc` with the same scenario, overrides and run.controller_precision",
                                 },

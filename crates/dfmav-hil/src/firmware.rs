@@ -180,10 +180,16 @@ fn serve_as<T: WireReal>(
             Poll::Handshake(Some(
                 refusal @ (Refusal::Plan | Refusal::Parameters | Refusal::Period),
             )) => {
-                eprintln!(
-                    "dfmav fc: refused a simulator whose {} differs; waiting for its configuration upload",
-                    refusal.describe()
-                );
+                if server.flyable() {
+                    eprintln!(
+                        "dfmav fc: refused a simulator whose {} differs; waiting for its configuration upload",
+                        refusal.describe()
+                    );
+                } else {
+                    eprintln!(
+                        "dfmav fc: refused a simulator: no configuration is flown until a whole upload validates (an earlier one was refused or abandoned); waiting for its upload"
+                    );
+                }
                 refused = Some(refusal);
                 last_frame = Instant::now();
             }
