@@ -11,33 +11,16 @@ the flight computer's tick makes none (it is generic code with no trait objects 
 pointers), and the check says so if it finds one.
 """
 
-import re
 import sys
 
-HEADER = re.compile(r"^([0-9a-f]+) <(.+)>:$")
-BRANCH = re.compile(r"^\s*[0-9a-f]+:\s+(b|bl|b[a-z]{2})(?:\.[nw])?\s+[0-9a-f]+ <([^>+]+)(?:\+0x[0-9a-f]+)?>")
-INDIRECT = re.compile(r"^\s*[0-9a-f]+:\s+(blx|bx)\s+(r\d+|ip|lr)")
+from firmware_stack import parse
 
 
 def main() -> int:
     path, root, *forbidden = sys.argv[1:]
-    calls: dict[str, set[str]] = {}
-    indirect: dict[str, int] = {}
-    current = None
-    with open(path, encoding="utf-8", errors="replace") as listing:
-        for line in listing:
-            header = HEADER.match(line)
-            if header:
-                current = header.group(2)
-                calls.setdefault(current, set())
-                continue
-            if current is None:
-                continue
-            branch = BRANCH.match(line)
-            if branch and branch.group(2) != current:
-                calls[current].add(branch.group(2))
-            elif INDIRECT.match(line) and not line.rstrip().endswith("lr"):
-                indirect[current] = indirect.get(current, 0) + 1
+    listing = parse(path)
+    calls = listing.calls
+    indirect = listing.indirect
     if root not in calls:
         print(f"firmware_calls: {root} is not in the image", file=sys.stderr)
         return 2

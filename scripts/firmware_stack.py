@@ -25,6 +25,7 @@ VPUSH = re.compile(r"^\s*[0-9a-f]+:\s+vpush(?:\.\d+)?\s*\{([^}]*)\}")
 SUB_IMM = re.compile(r"^\s*[0-9a-f]+:\s+sub(?:\.w|w)?\s+sp,\s*(?:sp,\s*)?#(\d+)")
 SUB_REG = re.compile(r"^\s*[0-9a-f]+:\s+sub(?:\.w)?\s+sp,\s*(?:sp,\s*)?(?:r\d+|ip|lr)")
 INDIRECT = re.compile(r"^\s*[0-9a-f]+:\s+blx\s+(?:r\d+|ip|lr)")
+JUMP_REGISTER = re.compile(r"^\s*[0-9a-f]+:\s+(?:blx|bx)\s+(?:r\d+|ip|lr)")
 
 
 def register_count(listing: str) -> int:
@@ -42,34 +43,53 @@ def register_count(listing: str) -> int:
     return words
 
 
-def main() -> int:
-    path, root = sys.argv[1:3]
-    frame: dict[str, int] = {}
-    calls: dict[str, set[str]] = {}
-    unsound: dict[str, str] = {}
+class Listing:
+    """A disassembly's functions: each one's frame, direct callees, and what makes a static
+    bound of its stack unsound (a call through a register, a stack adjustment by a register)."""
+
+    def __init__(self) -> None:
+        self.frame: dict[str, int] = {}
+        self.calls: dict[str, set[str]] = {}
+        self.unsound: dict[str, str] = {}
+        # Calls and jumps through a register other than a return (`bx lr`), per function.
+        self.indirect: dict[str, int] = {}
+
+
+def parse(path: str) -> Listing:
+    """Reads `arm-none-eabi-objdump -d` output (shared with firmware_calls.py)."""
+    listing = Listing()
     current = None
-    with open(path, encoding="utf-8", errors="replace") as listing:
-        for line in listing:
+    with open(path, encoding="utf-8", errors="replace") as text:
+        for line in text:
             header = HEADER.match(line)
             if header:
                 current = header.group(2)
-                frame[current] = 0
-                calls[current] = set()
+                listing.frame[current] = 0
+                listing.calls[current] = set()
                 continue
             if current is None:
                 continue
             if m := PUSH.match(line):
-                frame[current] += 4 * register_count(m.group(1))
+                listing.frame[current] += 4 * register_count(m.group(1))
             elif m := VPUSH.match(line):
-                frame[current] += 4 * register_count(m.group(1))
+                listing.frame[current] += 4 * register_count(m.group(1))
             elif m := SUB_IMM.match(line):
-                frame[current] += int(m.group(1))
+                listing.frame[current] += int(m.group(1))
             elif SUB_REG.match(line):
-                unsound[current] = "a stack adjustment by a register"
-            elif INDIRECT.match(line):
-                unsound[current] = "a call through a register"
+                listing.unsound[current] = "a stack adjustment by a register"
             elif (m := BRANCH.match(line)) and m.group(1) != current:
-                calls[current].add(m.group(1))
+                listing.calls[current].add(m.group(1))
+            if INDIRECT.match(line):
+                listing.unsound[current] = "a call through a register"
+            if JUMP_REGISTER.match(line) and not line.rstrip().endswith("lr"):
+                listing.indirect[current] = listing.indirect.get(current, 0) + 1
+    return listing
+
+
+def main() -> int:
+    path, root = sys.argv[1:3]
+    listing = parse(path)
+    frame, calls, unsound = listing.frame, listing.calls, listing.unsound
     if root not in frame:
         print(f"firmware_stack: {root} is not in the image", file=sys.stderr)
         return 2
