@@ -623,6 +623,12 @@ impl<T: WireReal, const N: usize> Server<T, N> {
             server.abandon_upload();
             UploadStatus::Refused
         };
+        // A record past the count (after the last one was accepted) is refused before it is
+        // read: it would change the configuration flown behind its hashes.
+        if self.upload.is_some_and(|u| u.received >= u.count) {
+            text.push("more records than the upload announced");
+            return refuse(self);
+        }
         let phases = match read_record(self.computer.config_mut(), index, message.record()) {
             Ok(phases) => phases,
             Err(error) => {

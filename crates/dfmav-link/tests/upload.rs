@@ -158,6 +158,19 @@ fn an_uploaded_configuration_is_flown_with_the_senders_hashes() {
     assert_eq!(server.stats().uploads, 1);
     assert_eq!(flown(&server), as_sent(&messages));
     assert_eq!(server.plan_hash(), plan_hash(&target.plan));
+    // A record past the count (one more phase) is refused unread: the configuration flown
+    // stays the one its hashes are of.
+    let mut extra = *messages.last().unwrap();
+    extra.index += 1;
+    let answer = ack(&mut server, &mut io, extra);
+    assert_eq!(answer.status, UploadStatus::Refused);
+    assert_eq!(
+        answer.text.as_str(),
+        "more records than the upload announced"
+    );
+    assert!(server.flyable());
+    assert_eq!(flown(&server), as_sent(&messages));
+    assert_eq!(server.plan_hash(), plan_hash(&target.plan));
     // The same handshake is now accepted, and the computer flies the estimator it was sent.
     let (poll, _) = send(&mut server, &mut io, &hello(&target, 7));
     assert_eq!(poll, Poll::Handshake(None));
