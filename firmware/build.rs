@@ -15,7 +15,10 @@
 use std::fmt::Write as _;
 use std::{env, fs, path::PathBuf};
 
-use dfmav_control::{Config, PAPER_PHASES, PAPER_PLAN_F32, PAPER_PLAN_F64};
+use dfmav_control::{
+    Config, ContactGains, FreeFlightGains, MeasurementLimits, PAPER_PHASES, PAPER_PLAN_F32,
+    PAPER_PLAN_F64,
+};
 use dfmav_link::{parameter_hash, plan_hash};
 use dfmav_model::PARAM_NAMES;
 
@@ -82,43 +85,32 @@ fn main() {
         writeln!(code, "    {bits:#010x},").unwrap();
     }
     // The gains and limits, so that the whole flight configuration is a `static` in flash
-    // (the server is built from it in place at boot: docs/firmware.md, "RAM").
-    let g = &rounded.free_flight;
-    let c = &rounded.contact;
-    let l = &rounded.limits;
+    // (the server is built from it at boot: docs/firmware.md, "RAM"), each from its type's
+    // own list of fields (`NAMES`, `to_array`).
     let structs: [(&str, &str, Vec<(&str, f32)>); 3] = [
         (
             "FREE_FLIGHT",
             "dfmav_control::FreeFlightGains",
-            vec![
-                ("height_gain", g.height_gain),
-                ("height_rate_gain", g.height_rate_gain),
-                ("attitude_gain", g.attitude_gain),
-                ("attitude_rate_weight", g.attitude_rate_weight),
-                ("position_level", g.position_level),
-                ("velocity_level", g.velocity_level),
-                ("position_gain", g.position_gain),
-                ("velocity_gain", g.velocity_gain),
-            ],
+            FreeFlightGains::<f32>::NAMES
+                .into_iter()
+                .zip(rounded.free_flight.to_array())
+                .collect(),
         ),
         (
             "CONTACT",
             "dfmav_control::ContactGains",
-            vec![
-                ("stiffness", c.stiffness),
-                ("rate_weight", c.rate_weight),
-                ("pitch_margin", c.pitch_margin),
-            ],
+            ContactGains::<f32>::NAMES
+                .into_iter()
+                .zip(rounded.contact.to_array())
+                .collect(),
         ),
         (
             "LIMITS",
             "dfmav_control::MeasurementLimits",
-            vec![
-                ("position", l.position),
-                ("speed", l.speed),
-                ("pitch", l.pitch),
-                ("pitch_rate", l.pitch_rate),
-            ],
+            MeasurementLimits::<f32>::NAMES
+                .into_iter()
+                .zip(rounded.limits.to_array())
+                .collect(),
         ),
     ];
     code.push_str("]);\n");

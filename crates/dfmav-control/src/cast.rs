@@ -6,10 +6,7 @@
 
 use dfmav_model::Real;
 
-use crate::{
-    Config, ContactGains, EstimatorConfig, FreeFlightGains, MeasurementLimits, Phase, Plan,
-    Primitive, Shape, Source, Trigger,
-};
+use crate::{Config, Phase, Plan, Primitive, Shape, Source, Trigger};
 
 /// The float type the flight computer computes in.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -63,41 +60,13 @@ impl<const N: usize> Config<f64, N> {
         Config {
             params: config.params.map(U::lit),
             intervals: config.intervals.map(U::lit),
-            free_flight: free_flight_as(&config.free_flight),
-            contact: ContactGains {
-                stiffness: U::lit(config.contact.stiffness),
-                rate_weight: U::lit(config.contact.rate_weight),
-                pitch_margin: U::lit(config.contact.pitch_margin),
-            },
+            free_flight: config.free_flight.map(U::lit),
+            contact: config.contact.map(U::lit),
             plan: config.plan.cast(),
             period_nanos: config.period_nanos,
-            limits: MeasurementLimits {
-                position: U::lit(config.limits.position),
-                speed: U::lit(config.limits.speed),
-                pitch: U::lit(config.limits.pitch),
-                pitch_rate: U::lit(config.limits.pitch_rate),
-            },
+            limits: config.limits.map(U::lit),
             latency_ticks: config.latency_ticks,
-            estimator: config.estimator.map(|e| EstimatorConfig {
-                fix_every: e.fix_every,
-                fix_latency: e.fix_latency,
-                gyro_noise: U::lit(e.gyro_noise),
-                accel_noise: U::lit(e.accel_noise),
-                gyro_bias_walk: U::lit(e.gyro_bias_walk),
-                accel_bias_walk: U::lit(e.accel_bias_walk),
-                accel_range: U::lit(e.accel_range),
-                fix_position_noise: U::lit(e.fix_position_noise),
-                fix_pitch_noise: U::lit(e.fix_pitch_noise),
-                initial_speed: U::lit(e.initial_speed),
-                initial_gyro_bias: U::lit(e.initial_gyro_bias),
-                initial_accel_bias: U::lit(e.initial_accel_bias),
-                contact_position_noise: U::lit(e.contact_position_noise),
-                contact_speed_noise: U::lit(e.contact_speed_noise),
-                impact_speed_noise: U::lit(e.impact_speed_noise),
-                gate: U::lit(e.gate),
-                max_rejections: e.max_rejections,
-                max_position_sigma: U::lit(e.max_position_sigma),
-            }),
+            estimator: config.estimator.map(|e| e.map(U::lit)),
         }
     }
 }
@@ -107,19 +76,6 @@ impl<const N: usize> Plan<f64, N> {
     #[must_use]
     pub fn cast<U: Real>(&self) -> Plan<U, N> {
         self.map_phases(phase_as, self.max_jerk.map(U::lit))
-    }
-}
-
-fn free_flight_as<T: Real>(g: &FreeFlightGains<f64>) -> FreeFlightGains<T> {
-    FreeFlightGains {
-        height_gain: T::lit(g.height_gain),
-        height_rate_gain: T::lit(g.height_rate_gain),
-        attitude_gain: T::lit(g.attitude_gain),
-        attitude_rate_weight: T::lit(g.attitude_rate_weight),
-        position_level: T::lit(g.position_level),
-        velocity_level: T::lit(g.velocity_level),
-        position_gain: T::lit(g.position_gain),
-        velocity_gain: T::lit(g.velocity_gain),
     }
 }
 

@@ -101,6 +101,13 @@ pub struct MeasurementLimits<T> {
     pub pitch_rate: T,
 }
 
+real_fields!(MeasurementLimits {
+    position,
+    speed,
+    pitch,
+    pitch_rate,
+});
+
 impl<T: Real> Default for MeasurementLimits<T> {
     fn default() -> Self {
         Self {
@@ -348,8 +355,9 @@ impl<T: Real, const N: usize> Config<T, N> {
         if self.period_nanos <= 0 {
             return Err(ConfigError::Period);
         }
-        let l = &self.limits;
-        let ok = [l.position, l.speed, l.pitch, l.pitch_rate]
+        let ok = self
+            .limits
+            .to_array()
             .into_iter()
             .all(|v| v.is_finite() && v > T::ZERO);
         if !ok {

@@ -104,6 +104,28 @@ pub struct EstimatorConfig<T> {
     pub max_position_sigma: T,
 }
 
+real_fields!(EstimatorConfig {
+    gyro_noise,
+    accel_noise,
+    gyro_bias_walk,
+    accel_bias_walk,
+    accel_range,
+    fix_position_noise,
+    fix_pitch_noise,
+    initial_speed,
+    initial_gyro_bias,
+    initial_accel_bias,
+    contact_position_noise,
+    contact_speed_noise,
+    impact_speed_noise,
+    gate,
+    max_position_sigma,
+} and {
+    fix_every,
+    fix_latency,
+    max_rejections,
+});
+
 impl<T: Real> EstimatorConfig<T> {
     /// The tuning for the default sensors (`docs/estimation.md`) with fixes every `fix_every`
     /// ticks, `fix_latency` ticks late.

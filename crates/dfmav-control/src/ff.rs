@@ -24,6 +24,17 @@ pub struct FreeFlightGains<T> {
     pub velocity_gain: T,
 }
 
+real_fields!(FreeFlightGains {
+    height_gain,
+    height_rate_gain,
+    attitude_gain,
+    attitude_rate_weight,
+    position_level,
+    velocity_level,
+    position_gain,
+    velocity_gain,
+});
+
 /// The tuning recipe of the free-flight controller (paper section 4.3, SPEC 8), by name: the
 /// one source of the FF gain defaults (the scenario layer builds its defaults from
 /// [`FreeFlightRecipe::standard`]).
@@ -126,18 +137,9 @@ impl<T: Real> FreeFlightGains<T> {
     /// `true` when every gain is finite and positive.
     #[must_use]
     pub fn is_valid(&self) -> bool {
-        [
-            self.height_gain,
-            self.height_rate_gain,
-            self.attitude_gain,
-            self.attitude_rate_weight,
-            self.position_level,
-            self.velocity_level,
-            self.position_gain,
-            self.velocity_gain,
-        ]
-        .into_iter()
-        .all(|g| g.is_finite() && g > T::ZERO)
+        self.to_array()
+            .into_iter()
+            .all(|g| g.is_finite() && g > T::ZERO)
     }
 }
 

@@ -11,6 +11,8 @@
     clippy::alloc_instead_of_core
 )]
 
+#[macro_use]
+mod fields;
 pub mod approach;
 mod cast;
 mod computer;

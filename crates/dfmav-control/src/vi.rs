@@ -15,6 +15,12 @@ pub struct ContactGains<T> {
     pub pitch_margin: T,
 }
 
+real_fields!(ContactGains {
+    stiffness,
+    rate_weight,
+    pitch_margin,
+});
+
 impl<T: Real> ContactGains<T> {
     /// The paper's gains `(K_P, K_D) = (100, 0.2)` and a 0.05 rad geometry margin.
     #[must_use]
@@ -29,7 +35,7 @@ impl<T: Real> ContactGains<T> {
     /// `true` when every gain is finite and positive.
     #[must_use]
     pub fn is_valid(&self) -> bool {
-        [self.stiffness, self.rate_weight, self.pitch_margin]
+        self.to_array()
             .into_iter()
             .all(|g| g.is_finite() && g > T::ZERO)
     }

@@ -11,6 +11,7 @@
     clippy::alloc_instead_of_core
 )]
 
+mod canonical;
 mod error;
 mod frame;
 mod framing;

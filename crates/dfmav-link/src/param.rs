@@ -10,44 +10,18 @@
 //! parameter hash covers every one of them, so a set changes it and the next run's handshake
 //! sees the change.
 
-use dfmav_control::Config;
+use dfmav_control::{Config, ContactGains, EstimatorConfig, FreeFlightGains, MeasurementLimits};
 use dfmav_model::{
     INTERVAL_NAMES, INTERVAL_VALUES, Intervals, PARAM_COUNT, PARAM_NAMES, Params, Real,
 };
 
-use crate::upload::{Text, estimator_reals, free_flight_reals};
+use crate::upload::Text;
 
-/// The free-flight gains' names, in their declaration order.
-const FREE_FLIGHT: [&str; 8] = [
-    "height_gain",
-    "height_rate_gain",
-    "attitude_gain",
-    "attitude_rate_weight",
-    "position_level",
-    "velocity_level",
-    "position_gain",
-    "velocity_gain",
-];
-const CONTACT: [&str; 3] = ["stiffness", "rate_weight", "pitch_margin"];
-const LIMITS: [&str; 4] = ["position", "speed", "pitch", "pitch_rate"];
-/// The estimator's real settings, in their declaration order.
-const ESTIMATOR: [&str; 15] = [
-    "gyro_noise",
-    "accel_noise",
-    "gyro_bias_walk",
-    "accel_bias_walk",
-    "accel_range",
-    "fix_position_noise",
-    "fix_pitch_noise",
-    "initial_speed",
-    "initial_gyro_bias",
-    "initial_accel_bias",
-    "contact_position_noise",
-    "contact_speed_noise",
-    "impact_speed_noise",
-    "gate",
-    "max_position_sigma",
-];
+// The names of each group's fields, in their declaration order (the types' own lists).
+const FREE_FLIGHT: [&str; 8] = FreeFlightGains::<f64>::NAMES;
+const CONTACT: [&str; 3] = ContactGains::<f64>::NAMES;
+const LIMITS: [&str; 4] = MeasurementLimits::<f64>::NAMES;
+const ESTIMATOR: [&str; 15] = EstimatorConfig::<f64>::REAL_NAMES;
 
 // `group_values` holds a group in an array of the largest group's size.
 const _: () = assert!(
@@ -137,16 +111,10 @@ fn group_values<T: Real, const N: usize>(
     match group {
         0 => fill(&config.params.to_array()),
         1 => fill(&config.intervals.to_array()),
-        2 => fill(&free_flight_reals(config)),
-        3 => {
-            let c = &config.contact;
-            fill(&[c.stiffness, c.rate_weight, c.pitch_margin]);
-        }
-        4 => {
-            let l = &config.limits;
-            fill(&[l.position, l.speed, l.pitch, l.pitch_rate]);
-        }
-        _ => fill(&estimator_reals(config.estimator.as_ref()?)),
+        2 => fill(&config.free_flight.to_array()),
+        3 => fill(&config.contact.to_array()),
+        4 => fill(&config.limits.to_array()),
+        _ => fill(&config.estimator.as_ref()?.reals()),
     }
     Some(out)
 }
@@ -164,85 +132,46 @@ pub fn get<T: Real, const N: usize>(config: &Config<T, N>, index: usize) -> Opti
 /// Sets parameter `index` of `config` to `value` (not validated: [`Config::validate`] is the
 /// caller's); `false` for an index `config` has not.
 pub fn set<T: Real, const N: usize>(config: &mut Config<T, N>, index: usize, value: T) -> bool {
+    set_value(config, index, value).is_some()
+}
+
+fn set_value<T: Real, const N: usize>(
+    config: &mut Config<T, N>,
+    index: usize,
+    value: T,
+) -> Option<()> {
     if index >= count(config) {
-        return false;
+        return None;
     }
-    let Some((group, k)) = locate(index) else {
-        return false;
-    };
+    let (group, k) = locate(index)?;
     match group {
-        0 => {
-            let mut values = config.params.to_array();
-            let Some(slot) = values.get_mut(k) else {
-                return false;
-            };
-            *slot = value;
-            config.params = Params::from_array(values);
-        }
+        0 => config.params = Params::from_array(replaced(config.params.to_array(), k, value)?),
         1 => {
-            let mut values = config.intervals.to_array();
-            let Some(slot) = values.get_mut(k) else {
-                return false;
-            };
-            *slot = value;
-            config.intervals = Intervals::from_array(values);
+            config.intervals =
+                Intervals::from_array(replaced(config.intervals.to_array(), k, value)?);
         }
         2 => {
-            let g = &mut config.free_flight;
-            let slot = match k {
-                0 => &mut g.height_gain,
-                1 => &mut g.height_rate_gain,
-                2 => &mut g.attitude_gain,
-                3 => &mut g.attitude_rate_weight,
-                4 => &mut g.position_level,
-                5 => &mut g.velocity_level,
-                6 => &mut g.position_gain,
-                _ => &mut g.velocity_gain,
-            };
-            *slot = value;
+            config.free_flight =
+                FreeFlightGains::from_array(replaced(config.free_flight.to_array(), k, value)?);
         }
         3 => {
-            let c = &mut config.contact;
-            let slot = match k {
-                0 => &mut c.stiffness,
-                1 => &mut c.rate_weight,
-                _ => &mut c.pitch_margin,
-            };
-            *slot = value;
+            config.contact =
+                ContactGains::from_array(replaced(config.contact.to_array(), k, value)?);
         }
         4 => {
-            let l = &mut config.limits;
-            let slot = match k {
-                0 => &mut l.position,
-                1 => &mut l.speed,
-                2 => &mut l.pitch,
-                _ => &mut l.pitch_rate,
-            };
-            *slot = value;
+            config.limits =
+                MeasurementLimits::from_array(replaced(config.limits.to_array(), k, value)?);
         }
         _ => {
-            let Some(e) = config.estimator.as_mut() else {
-                return false;
-            };
-            let slot = match k {
-                0 => &mut e.gyro_noise,
-                1 => &mut e.accel_noise,
-                2 => &mut e.gyro_bias_walk,
-                3 => &mut e.accel_bias_walk,
-                4 => &mut e.accel_range,
-                5 => &mut e.fix_position_noise,
-                6 => &mut e.fix_pitch_noise,
-                7 => &mut e.initial_speed,
-                8 => &mut e.initial_gyro_bias,
-                9 => &mut e.initial_accel_bias,
-                10 => &mut e.contact_position_noise,
-                11 => &mut e.contact_speed_noise,
-                12 => &mut e.impact_speed_noise,
-                13 => &mut e.gate,
-                _ => &mut e.max_position_sigma,
-            };
-            *slot = value;
+            let e = config.estimator.as_mut()?;
+            *e = e.with_reals(replaced(e.reals(), k, value)?);
         }
     }
-    true
+    Some(())
+}
+
+/// `values` with its value `k` replaced by `value`; `None` past its end.
+fn replaced<T, const K: usize>(mut values: [T; K], k: usize, value: T) -> Option<[T; K]> {
+    *values.get_mut(k)? = value;
+    Some(values)
 }

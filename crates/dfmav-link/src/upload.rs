@@ -16,13 +16,15 @@
 //! ([`describe_config_error`] names what it refused).
 
 use dfmav_control::{
-    Config, ConfigError, EstimatorConfig, FaultKind, Goal, MAX_TRIGGERS, Next, Phase,
-    PlanErrorKind, Primitive, Shape, Source, Trigger, known_phase_name,
+    Config, ConfigError, ContactGains, EstimatorConfig, FaultKind, FreeFlightGains, Goal,
+    MAX_TRIGGERS, MeasurementLimits, Next, Phase, PlanErrorKind, Primitive, Shape, Source, Trigger,
+    known_phase_name,
 };
 use dfmav_model::IntervalErrorKind;
-use dfmav_model::{INTERVAL_VALUES, Intervals, PARAM_COUNT, ParamErrorKind, Params};
+use dfmav_model::{Intervals, ParamErrorKind, Params};
 
 use crate::WireReal;
+use crate::canonical;
 use crate::wire::{Reader, Writer};
 
 /// The most bytes of one record.
@@ -283,7 +285,7 @@ pub fn write_record<T: WireReal, const N: usize>(
                 w.u8(1);
                 w.u32(e.fix_every);
                 w.u32(e.fix_latency);
-                for v in estimator_reals(e) {
+                for v in e.reals() {
                     w.real(v);
                 }
                 w.u32(e.max_rejections);
@@ -301,99 +303,16 @@ fn write_controller<T: WireReal, const N: usize>(w: &mut Writer<'_>, config: &Co
     for v in config.intervals.to_array() {
         w.real(v);
     }
-    for v in free_flight_reals(config) {
+    for v in config.free_flight.to_array() {
         w.real(v);
     }
-    let c = &config.contact;
-    for v in [c.stiffness, c.rate_weight, c.pitch_margin] {
+    for v in config.contact.to_array() {
         w.real(v);
     }
-    let l = &config.limits;
-    for v in [l.position, l.speed, l.pitch, l.pitch_rate] {
+    for v in config.limits.to_array() {
         w.real(v);
     }
-    let plan = &config.plan;
-    for id in [
-        plan.start,
-        plan.recovery,
-        plan.safe_free_flight,
-        plan.safe_contact,
-    ] {
-        w.u8(id);
-    }
-    match plan.docked {
-        Some(id) => {
-            w.u8(1);
-            w.u8(id);
-        }
-        None => w.u8(0),
-    }
-    w.i64(plan.min_dwell_nanos);
-    w.u8(plan.max_rebounds);
-    match plan.goal {
-        Goal::Duration => w.u8(0),
-        Goal::Phase {
-            phase,
-            after_release,
-        } => {
-            w.u8(1);
-            w.u8(phase);
-            w.u8(u8::from(after_release));
-        }
-    }
-    match plan.max_jerk {
-        Some(jerk) => {
-            w.u8(1);
-            w.real(jerk);
-        }
-        None => w.u8(0),
-    }
-}
-
-pub(crate) fn free_flight_reals<T: Copy, const N: usize>(config: &Config<T, N>) -> [T; 8] {
-    let g = &config.free_flight;
-    [
-        g.height_gain,
-        g.height_rate_gain,
-        g.attitude_gain,
-        g.attitude_rate_weight,
-        g.position_level,
-        g.velocity_level,
-        g.position_gain,
-        g.velocity_gain,
-    ]
-}
-
-/// The estimator's reals in their wire order (its declaration order).
-pub(crate) fn estimator_reals<T: Copy>(e: &EstimatorConfig<T>) -> [T; 15] {
-    [
-        e.gyro_noise,
-        e.accel_noise,
-        e.gyro_bias_walk,
-        e.accel_bias_walk,
-        e.accel_range,
-        e.fix_position_noise,
-        e.fix_pitch_noise,
-        e.initial_speed,
-        e.initial_gyro_bias,
-        e.initial_accel_bias,
-        e.contact_position_noise,
-        e.contact_speed_noise,
-        e.impact_speed_noise,
-        e.gate,
-        e.max_position_sigma,
-    ]
-}
-
-fn write_source<T: WireReal>(w: &mut Writer<'_>, source: Source<T>) {
-    match source {
-        Source::Keep => w.u8(0),
-        Source::Measured => w.u8(1),
-        Source::Given(v) => {
-            w.u8(2);
-            w.real(v);
-        }
-    }
+    canonical::plan_settings(w, &config.plan);
 }
 
 fn write_phase<T: WireReal>(w: &mut Writer<'_>, phase: &Phase<T>) -> Option<()> {
@@ -403,76 +322,17 @@ fn write_phase<T: WireReal>(w: &mut Writer<'_>, phase: &Phase<T>) -> Option<()> 
     }
     w.u8(u8::try_from(name.len()).ok()?);
     w.bytes(name);
-    let (tag, constant) = match phase.shape {
-        Shape::Lateral { height } => (0, height),
-        Shape::Slide { pitch } => (1, pitch),
-        Shape::Rotate { height } => (2, height),
-    };
-    w.u8(tag);
-    write_source(w, constant);
-    write_source(w, phase.value);
-    write_source(w, phase.rate);
-    match phase.law {
-        Primitive::Coast => w.u8(0),
-        Primitive::Accelerate { accel, until_rate } => {
-            w.u8(1);
-            w.real(accel);
-            match until_rate {
-                Some(rate) => {
-                    w.u8(1);
-                    w.real(rate);
-                }
-                None => w.u8(0),
-            }
-        }
-        Primitive::Exponential { gain, until_rate } => {
-            w.u8(2);
-            w.real(gain);
-            w.real(until_rate);
-        }
-        Primitive::Trapezoid {
-            peak_rate,
-            accel,
-            duration,
-        } => {
-            w.u8(3);
-            w.real(peak_rate);
-            w.real(accel);
-            w.real(duration);
-        }
-    }
+    canonical::shape(w, phase.shape);
+    canonical::source(w, phase.value);
+    canonical::source(w, phase.rate);
+    canonical::law(w, phase.law);
     for slot in &phase.triggers {
         let Some((trigger, next)) = slot else {
             w.u8(0);
             continue;
         };
         w.u8(1);
-        match *trigger {
-            Trigger::Elapsed(nanos) => {
-                w.u8(0);
-                w.i64(nanos);
-            }
-            Trigger::AtTime(nanos) => {
-                w.u8(1);
-                w.i64(nanos);
-            }
-            Trigger::ContactMade => w.u8(2),
-            Trigger::Docked => w.u8(3),
-            Trigger::Rebound => w.u8(4),
-            Trigger::ContactLost => w.u8(5),
-            Trigger::WallDistanceBelow(v) => {
-                w.u8(6);
-                w.real(v);
-            }
-            Trigger::ValueBelow(v) => {
-                w.u8(7);
-                w.real(v);
-            }
-            Trigger::ValueAbove(v) => {
-                w.u8(8);
-                w.real(v);
-            }
-        }
+        canonical::trigger(w, *trigger);
         match *next {
             Next::Phase(id) => {
                 w.u8(0);
@@ -513,11 +373,7 @@ pub fn read_record<T: WireReal, const N: usize>(
             }
             config.period_nanos = r.i64();
             config.latency_ticks = r.u32();
-            let mut values = [T::ZERO; PARAM_COUNT];
-            for v in &mut values {
-                *v = r.real();
-            }
-            config.params = Params::from_array(values);
+            config.params = Params::from_array(reals(&mut r));
             config.plan.clear();
             "vehicle"
         }
@@ -583,37 +439,10 @@ fn read_controller<T: WireReal, const N: usize>(
     r: &mut Reader<'_>,
     config: &mut Config<T, N>,
 ) -> Result<(), UploadError> {
-    let mut ends = [T::ZERO; INTERVAL_VALUES];
-    for v in &mut ends {
-        *v = r.real();
-    }
-    config.intervals = Intervals::from_array(ends);
-    let g = &mut config.free_flight;
-    for v in [
-        &mut g.height_gain,
-        &mut g.height_rate_gain,
-        &mut g.attitude_gain,
-        &mut g.attitude_rate_weight,
-        &mut g.position_level,
-        &mut g.velocity_level,
-        &mut g.position_gain,
-        &mut g.velocity_gain,
-    ] {
-        *v = r.real();
-    }
-    let c = &mut config.contact;
-    for v in [&mut c.stiffness, &mut c.rate_weight, &mut c.pitch_margin] {
-        *v = r.real();
-    }
-    let l = &mut config.limits;
-    for v in [
-        &mut l.position,
-        &mut l.speed,
-        &mut l.pitch,
-        &mut l.pitch_rate,
-    ] {
-        *v = r.real();
-    }
+    config.intervals = Intervals::from_array(reals(r));
+    config.free_flight = FreeFlightGains::from_array(reals(r));
+    config.contact = ContactGains::from_array(reals(r));
+    config.limits = MeasurementLimits::from_array(reals(r));
     let plan = &mut config.plan;
     plan.start = r.u8();
     plan.recovery = r.u8();
@@ -634,50 +463,25 @@ fn read_controller<T: WireReal, const N: usize>(
     Ok(())
 }
 
+/// `K` reals in order.
+fn reals<T: WireReal, const K: usize>(r: &mut Reader<'_>) -> [T; K] {
+    let mut values = [T::ZERO; K];
+    for v in &mut values {
+        *v = r.real();
+    }
+    values
+}
+
 fn read_estimator<T: WireReal>(r: &mut Reader<'_>) -> EstimatorConfig<T> {
     let fix_every = r.u32();
     let fix_latency = r.u32();
-    let mut v = [T::ZERO; 15];
-    for slot in &mut v {
-        *slot = r.real();
-    }
-    let [
-        gyro_noise,
-        accel_noise,
-        gyro_bias_walk,
-        accel_bias_walk,
-        accel_range,
-        fix_position_noise,
-        fix_pitch_noise,
-        initial_speed,
-        initial_gyro_bias,
-        initial_accel_bias,
-        contact_position_noise,
-        contact_speed_noise,
-        impact_speed_noise,
-        gate,
-        max_position_sigma,
-    ] = v;
+    let values = reals(r);
+    let max_rejections = r.u32();
     EstimatorConfig {
-        fix_every,
-        fix_latency,
-        gyro_noise,
-        accel_noise,
-        gyro_bias_walk,
-        accel_bias_walk,
-        accel_range,
-        fix_position_noise,
-        fix_pitch_noise,
-        initial_speed,
-        initial_gyro_bias,
-        initial_accel_bias,
-        contact_position_noise,
-        contact_speed_noise,
-        impact_speed_noise,
-        gate,
-        max_rejections: r.u32(),
-        max_position_sigma,
+        max_rejections,
+        ..EstimatorConfig::standard(fix_every, fix_latency)
     }
+    .with_reals(values)
 }
 
 fn read_source<T: WireReal>(

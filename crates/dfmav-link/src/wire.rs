@@ -3,6 +3,18 @@
 
 use crate::WireReal;
 
+impl crate::canonical::Sink for Writer<'_> {
+    fn u8(&mut self, value: u8) {
+        Writer::u8(self, value);
+    }
+    fn i64(&mut self, value: i64) {
+        Writer::i64(self, value);
+    }
+    fn real<T: WireReal>(&mut self, value: T) {
+        Writer::real(self, value);
+    }
+}
+
 /// Writes fields one after another.
 pub(crate) struct Writer<'a> {
     out: &'a mut [u8],
