@@ -8,7 +8,8 @@ each function's frame from its prologue (`push`/`stmdb sp!` registers, `vpush` r
 `sub sp, #N`), follows every direct branch (`bl`, `b`, their `.n` and `.w` forms, conditional forms) to another
 function, and prints `stack_bound=BYTES` (ROOT's frame plus the deepest chain of callee
 frames) and that chain, one function a line with its frame. Exits 1 if the bound is not
-sound for this image: a call through a register (`blx rN`, which it cannot follow), a cycle
+sound for this image: a call or jump through a register (`blx rN`, `bx rN`, which it
+cannot follow), a callee missing from the listing, a cycle
 in the call graph (recursion), or a stack adjustment by a register (a frame whose size
 depends on data); 2 if ROOT is not in the image.
 """
@@ -24,7 +25,6 @@ PUSH = re.compile(r"^\s*[0-9a-f]+:\s+(?:push(?:\.w)?|stmdb(?:\.w)?\s+sp!,)\s*\{(
 VPUSH = re.compile(r"^\s*[0-9a-f]+:\s+vpush(?:\.\d+)?\s*\{([^}]*)\}")
 SUB_IMM = re.compile(r"^\s*[0-9a-f]+:\s+sub(?:\.w|w)?\s+sp,\s*(?:sp,\s*)?#(\d+)")
 SUB_REG = re.compile(r"^\s*[0-9a-f]+:\s+sub(?:\.w)?\s+sp,\s*(?:sp,\s*)?(?:r\d+|ip|lr)")
-INDIRECT = re.compile(r"^\s*[0-9a-f]+:\s+blx\s+(?:r\d+|ip|lr)")
 JUMP_REGISTER = re.compile(r"^\s*[0-9a-f]+:\s+(?:blx|bx)\s+(?:r\d+|ip|lr)")
 
 
@@ -79,9 +79,9 @@ def parse(path: str) -> Listing:
                 listing.unsound[current] = "a stack adjustment by a register"
             elif (m := BRANCH.match(line)) and m.group(1) != current:
                 listing.calls[current].add(m.group(1))
-            if INDIRECT.match(line):
-                listing.unsound[current] = "a call through a register"
             if JUMP_REGISTER.match(line) and not line.rstrip().endswith("lr"):
+                # A call (`blx rN`) or a tail call (`bx rN`) the listing cannot follow.
+                listing.unsound[current] = "a call or jump through a register"
                 listing.indirect[current] = listing.indirect.get(current, 0) + 1
     return listing
 
@@ -127,6 +127,10 @@ def main() -> int:
         name = deepest[name][1]
     failed = 0
     reached = set(deepest)
+    for name in sorted(reached - set(frame)):
+        print(f"firmware_stack: {name} is called but not in the listing: the bound does not hold",
+              file=sys.stderr)
+        failed = 1
     for name in sorted(reached & set(unsound)):
         print(f"firmware_stack: {name} has {unsound[name]}: the bound does not hold",
               file=sys.stderr)

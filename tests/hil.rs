@@ -457,21 +457,24 @@ fn an_abandoned_upload_is_not_flown_and_the_next_upload_mends_it() {
     let message = UploadMessage {
         session: 41,
         index: 0,
-        count: u8::try_from(3 + other.plan.len()).unwrap(),
+        count: u8::try_from(dfmav_link::upload::record_count(&other)).unwrap(),
         len: u8::try_from(len).unwrap(),
         body,
     };
     let mut wire = [0_u8; dfmav_link::MAX_WIRE_LEN];
     let n = encode(&Frame::<f64>::Upload(message), &mut wire).unwrap();
-    let target: SocketAddr = fc.address.trim_start_matches("udp://").parse().unwrap();
     let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
     socket
         .set_read_timeout(Some(Duration::from_secs(5)))
         .unwrap();
-    socket.send_to(&wire[..n], target).unwrap();
+    socket.send_to(&wire[..n], fc.socket()).unwrap();
     let mut answer = [0_u8; 1024];
     let got = socket.recv(&mut answer).unwrap();
-    assert!(got > 0);
+    let ack = dfmav_link::decode::<f64>(&answer[..got]);
+    assert!(
+        matches!(ack, Ok(Frame::UploadAck(a)) if a.session == 41 && a.status == dfmav_link::UploadStatus::Stored),
+        "{ack:?}"
+    );
     let run = |extra: &[&str]| {
         let out = dfmav(
             &[
@@ -1155,6 +1158,28 @@ fn stranger_frames() -> Vec<Vec<u8>> {
     stuffed.truncate(n);
     stuffed.push(0);
     frames.push(stuffed);
+    // An upload's first record (the hover plan's) and a parameter set: a stranger must not
+    // reconfigure the flight computer in the middle of a session.
+    let hover = dfmav_scenario::load(repo("scenarios/hover.toml").as_ref()).unwrap();
+    let hover = hover.config.controller_config();
+    let mut body = [0_u8; dfmav_link::upload::RECORD_MAX];
+    let len = dfmav_link::upload::write_record(&hover, 0, &mut body).unwrap();
+    frames.push(wire(&Frame::Upload(dfmav_link::UploadMessage {
+        session: 7,
+        index: 0,
+        count: u8::try_from(dfmav_link::upload::record_count(&hover)).unwrap(),
+        len: u8::try_from(len).unwrap(),
+        body,
+    })));
+    let mut name = dfmav_link::Text::new();
+    name.push("params.mass");
+    frames.push(wire(&Frame::Param(dfmav_link::ParamRequest {
+        session: 7,
+        op: dfmav_link::ParamOp::Set,
+        index: 0,
+        value: 1.0,
+        name,
+    })));
     // Forged sensor frames for the first counters, NaN and shifted, under guessed sessions.
     for counter in 0..50 {
         for (session, x) in [(7, f64::NAN), (counter, 3.0)] {

@@ -428,9 +428,11 @@ impl<T: Real, const N: usize> FlightComputer<T, N> {
 
     /// The configuration, to change in place (a board stages an upload or a parameter in it,
     /// with no second configuration, kilobytes, beside the computer's). Then
-    /// [`FlightComputer::reconfigure`] validates it and builds the computer of it; until then
-    /// the computer is the one of its previous configuration, and its evaluations, bounded
-    /// and clamped, mean nothing.
+    /// [`FlightComputer::reconfigure`] validates it and builds the computer of it. Until then
+    /// the computer is neither the old one nor the new: its laws and supervisor read the
+    /// changed plan, gains and limits, its parameters, estimator and predictor are the old
+    /// ones, and its evaluations, bounded and clamped, mean nothing. Do not fly it (the
+    /// link's server opens no session on a configuration that has not validated).
     pub fn config_mut(&mut self) -> &mut Config<T, N> {
         &mut self.config
     }

@@ -82,6 +82,7 @@ fn a_rebuilt_computer_is_the_one_new_builds_whatever_it_flew_before() {
 #[test]
 fn a_refused_rebuild_leaves_the_computer_as_it_was() {
     let mut computer = FlightComputer::new(&paper()).unwrap();
+    fly(&mut computer, paper().period_nanos);
     let before = state_of(&computer);
     let mut bad = robust_imu();
     bad.params.mass = f64::NAN;
@@ -102,14 +103,18 @@ fn a_configuration_changed_in_place_is_flown_once_it_validates() {
         );
         assert_eq!(format!("{:?}", computer.config()), format!("{to:?}"));
     }
-    // Refused: the computer stays the one of its previous configuration, and takes it back
-    // when the value is restored.
+    // Refused: the computer stays the one it was, flown state and all, and takes its
+    // configuration back when the value is restored; reconfigured then, it starts afresh.
     let mut computer = FlightComputer::new(&paper()).unwrap();
+    fly(&mut computer, paper().period_nanos);
     let before = state_of(&computer);
     computer.config_mut().params.mass = f64::NAN;
     assert!(computer.reconfigure().is_err());
     computer.config_mut().params.mass = paper().params.mass;
     assert_eq!(state_of(&computer), before);
     computer.reconfigure().unwrap();
-    assert_eq!(state_of(&computer), before);
+    assert_eq!(
+        state_of(&computer),
+        state_of(&FlightComputer::new(&paper()).unwrap())
+    );
 }

@@ -222,11 +222,8 @@ impl<T: WireReal, const N: usize> Server<T, N> {
     }
 
     /// Ends an upload in progress. Part of it is in the computer's configuration, which is
-    /// then not flown until an upload or a parameter set validates it.
+    /// not flown (record 0 made it unflyable) until an upload or a parameter set validates it.
     fn abandon_upload(&mut self) {
-        if self.uploading() {
-            self.flyable = false;
-        }
         self.upload = None;
     }
 
@@ -611,7 +608,9 @@ impl<T: WireReal, const N: usize> Server<T, N> {
         let index = usize::from(message.index);
         let count = usize::from(message.count);
         if index == 0 {
-            self.abandon_upload();
+            // From here the configuration is written in place: it is flown again only once a
+            // whole upload (or a parameter set) validates it.
+            self.flyable = false;
             self.upload = Some(Upload {
                 session: message.session,
                 received: 0,
@@ -646,10 +645,6 @@ impl<T: WireReal, const N: usize> Server<T, N> {
         upload.received += 1;
         if upload.received < upload.count {
             return UploadStatus::Stored;
-        }
-        if upload.received > upload.count {
-            text.push("more records than the upload announced");
-            return refuse(self);
         }
         match self.reconfigure() {
             Ok(()) => {

@@ -426,7 +426,11 @@ fn a_precision_refusal_is_not_fixed_by_an_upload() {
     // precision is the image's.
     let mut server = Server::new(&paper().cast::<f32>()).unwrap();
     let mut io = Loop::default();
-    let mut hello = hello(&paper().cast::<f32>(), 1);
+    assert_eq!(
+        upload_whole(&mut server, &mut io, &robust().cast::<f32>(), 1),
+        UploadStatus::Accepted
+    );
+    let mut hello = hello(&robust().cast::<f32>(), 1);
     if let Frame::Hello(h) = &mut hello {
         h.precision = Precision::F64;
     }
